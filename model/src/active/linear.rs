@@ -1,0 +1,238 @@
+//! The linearised model (small-signal MET `I(z) = z`, or MET off) as one state-space system,
+//!
+//! ```text
+//! x' = A x + b_st a_st,     A = blockdiag(A_i) + B T⁻¹ L
+//! ```
+//!
+//! with `x` the `5N` segment states (segment-major: `x[5 i + s]`), `B` the pressure input
+//! `-1/m_i` of each `u_r` row, `L` the fluid rows `ell_i` and `T` the pressure operator of
+//! [`super::pressure`]. Its eigenvalues decide stability; `(jω I - A)⁻¹ b_st` is the
+//! frequency response, solved here segment by segment: each segment's
+//! `q_i = (jω I - A_i)⁻¹ b p_i` turns the fluid rows into one complex tridiagonal system
+//! `(T - diag(ell_i · h_i)) p = s`, factored by faer's sparse LU.
+
+use faer::prelude::*;
+use faer::sparse::{SparseColMat, Triplet};
+use faer::{c64, Mat};
+
+use super::micromechanics::{STATES, U_R, V, XI_O, XI_R};
+use super::pressure::Thomas;
+use super::{Cochlea, ModelError};
+
+/// Errors of the linear analyses.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LinearError {
+    /// The eigenvalue iteration did not converge.
+    #[error("the eigenvalue solver did not converge for the {size}×{size} state matrix")]
+    NoConvergence {
+        /// Order of the matrix.
+        size: usize,
+    },
+    /// The frequency is not finite and positive.
+    #[error("frequency_hz = {value} is out of range: it must be finite and > 0")]
+    BadFrequency {
+        /// The value given.
+        value: f64,
+    },
+    /// A segment or the pressure system is singular at this frequency.
+    #[error("the frequency-domain system is singular at {frequency_hz} Hz")]
+    Singular {
+        /// The frequency in hertz.
+        frequency_hz: f64,
+    },
+    /// The model could not be built.
+    #[error(transparent)]
+    Model(#[from] ModelError),
+}
+
+/// Complex amplitudes (phasors, `x(t) = Re(X e^{jωt})`) of every segment at one frequency.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrequencyResponse {
+    /// Frequency in hertz.
+    pub frequency_hz: f64,
+    /// RL displacement, m.
+    pub rl_displacement_m: Vec<c64>,
+    /// BM displacement, m.
+    pub bm_displacement_m: Vec<c64>,
+    /// RL velocity, m/s.
+    pub rl_velocity_m_per_s: Vec<c64>,
+    /// OHC potential, V.
+    pub ohc_potential_v: Vec<c64>,
+    /// Pressure, Pa.
+    pub pressure_pa: Vec<c64>,
+}
+
+/// What the eigenvalues of the linearised model say.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Stability {
+    /// Largest real part of all eigenvalues, 1/s (negative: asymptotically stable).
+    pub max_real_part_per_s: f64,
+    /// Imaginary part of that eigenvalue over 2π, Hz.
+    pub frequency_of_max_hz: f64,
+    /// Eigenvalues with a non-negative real part.
+    pub unstable_modes: usize,
+    /// Largest `|λ|`, 1/s (the stiffest mode; `|λ| dt` bounds explicit steps).
+    pub max_modulus_per_s: f64,
+    /// Order of the state matrix (`5N`).
+    pub order: usize,
+}
+
+impl Stability {
+    /// True if every eigenvalue has a negative real part.
+    pub fn is_stable(&self) -> bool {
+        self.unstable_modes == 0
+    }
+}
+
+impl Cochlea {
+    /// `T⁻¹`, dense (N×N), column by column with the Thomas factors.
+    fn pressure_inverse(&self) -> Result<Mat<f64>, LinearError> {
+        let t = self.pressure_matrix();
+        let n = t.len();
+        let f = Thomas::new(t).ok_or(ModelError::SingularPressure)?;
+        let mut inv = Mat::<f64>::zeros(n, n);
+        let mut col = vec![0.0; n];
+        for j in 0..n {
+            col.iter_mut().for_each(|x| *x = 0.0);
+            col[j] = 1.0;
+            f.solve_in_place(&mut col);
+            for (i, x) in col.iter().enumerate() {
+                inv[(i, j)] = *x;
+            }
+        }
+        Ok(inv)
+    }
+
+    /// The linearised state matrix `A` (5N × 5N, segment-major `x[5 i + s]`) and the stapes
+    /// input column `b_st` (per unit stapes acceleration, m/s²). The Boltzmann MET is replaced
+    /// by its small-signal slope; a model with the MET off stays passive.
+    pub fn state_space(&self) -> Result<(Mat<f64>, Vec<f64>), LinearError> {
+        let locals = self.locals();
+        let n = locals.len();
+        let tinv = self.pressure_inverse()?;
+        let order = STATES * n;
+        let mut a = Mat::<f64>::zeros(order, order);
+        for (i, l) in locals.iter().enumerate() {
+            for r in 0..STATES {
+                for c in 0..STATES {
+                    a[(STATES * i + r, STATES * i + c)] = l.a[r][c];
+                }
+            }
+        }
+        let mut b_st = vec![0.0; order];
+        let p = &self.config().params;
+        let source = -p.fluid_density_kg_per_m3 * p.stapes_area_m2 / p.dx_m();
+        for (i, li) in locals.iter().enumerate() {
+            let bi = li.b[U_R];
+            let row = STATES * i + U_R;
+            for (j, lj) in locals.iter().enumerate() {
+                let g = bi * tinv[(i, j)];
+                for c in 0..STATES {
+                    a[(row, STATES * j + c)] += g * lj.ell[c];
+                }
+            }
+            b_st[row] = bi * tinv[(i, 0)] * source;
+        }
+        Ok((a, b_st))
+    }
+
+    /// Eigenvalues of the linearised state matrix, and the summary of [`Stability`].
+    ///
+    /// A dense nonsymmetric eigenvalue problem of order `5N` (about a minute at N = 700 on
+    /// one core).
+    pub fn stability(&self) -> Result<(Stability, Vec<c64>), LinearError> {
+        let (a, _) = self.state_space()?;
+        let order = a.nrows();
+        let eig = a.eigenvalues().map_err(|_| LinearError::NoConvergence { size: order })?;
+        let mut worst = c64::new(f64::NEG_INFINITY, 0.0);
+        let mut unstable = 0;
+        let mut max_mod = 0.0f64;
+        for e in &eig {
+            if e.re > worst.re {
+                worst = *e;
+            }
+            if !(e.re < 0.0) {
+                unstable += 1;
+            }
+            max_mod = max_mod.max((e.re * e.re + e.im * e.im).sqrt());
+        }
+        let s = Stability {
+            max_real_part_per_s: worst.re,
+            frequency_of_max_hz: worst.im.abs() / (2.0 * std::f64::consts::PI),
+            unstable_modes: unstable,
+            max_modulus_per_s: max_mod,
+            order,
+        };
+        Ok((s, eig))
+    }
+
+    /// The steady-state response of the linearised model to a stapes acceleration
+    /// `a_st(t) = Re(A e^{jωt})` of complex amplitude `accel_amplitude` (m/s²).
+    pub fn frequency_response(
+        &self,
+        frequency_hz: f64,
+        accel_amplitude: c64,
+    ) -> Result<FrequencyResponse, LinearError> {
+        if !(frequency_hz.is_finite() && frequency_hz > 0.0) {
+            return Err(LinearError::BadFrequency { value: frequency_hz });
+        }
+        let omega = 2.0 * std::f64::consts::PI * frequency_hz;
+        let jw = c64::new(0.0, omega);
+        let locals = self.locals();
+        let n = locals.len();
+        let singular = LinearError::Singular { frequency_hz };
+        // h_i = (jω I - A_i)⁻¹ b_i: the segment states per pascal.
+        let mut h = Vec::with_capacity(n);
+        for l in locals {
+            let m = Mat::<c64>::from_fn(STATES, STATES, |r, c| {
+                let d = if r == c { jw } else { c64::new(0.0, 0.0) };
+                d - c64::new(l.a[r][c], 0.0)
+            });
+            let rhs = Mat::<c64>::from_fn(STATES, 1, |r, _| c64::new(l.b[r], 0.0));
+            let x = m.partial_piv_lu().solve(&rhs);
+            let hi: [c64; STATES] = std::array::from_fn(|r| x[(r, 0)]);
+            if hi.iter().any(|z| !(z.re.is_finite() && z.im.is_finite())) {
+                return Err(singular);
+            }
+            h.push(hi);
+        }
+        let t = self.pressure_matrix();
+        let mut triplets = Vec::with_capacity(3 * n);
+        for i in 0..n {
+            let ell_h: c64 = (0..STATES).map(|c| h[i][c] * locals[i].ell[c]).sum();
+            triplets.push(Triplet::new(i, i, c64::new(t.diag[i], 0.0) - ell_h));
+            if i > 0 {
+                triplets.push(Triplet::new(i, i - 1, c64::new(t.sub[i], 0.0)));
+            }
+            if i + 1 < n {
+                triplets.push(Triplet::new(i, i + 1, c64::new(t.sup[i], 0.0)));
+            }
+        }
+        let sys = SparseColMat::<usize, c64>::try_new_from_triplets(n, n, &triplets).map_err(|_| singular.clone())?;
+        let lu = sys.sp_lu().map_err(|_| singular.clone())?;
+        let p_par = &self.config().params;
+        let mut rhs = Mat::<c64>::zeros(n, 1);
+        rhs[(0, 0)] = accel_amplitude * (-p_par.fluid_density_kg_per_m3 * p_par.stapes_area_m2 / p_par.dx_m());
+        let p = lu.solve(&rhs);
+        let mut out = FrequencyResponse {
+            frequency_hz,
+            rl_displacement_m: Vec::with_capacity(n),
+            bm_displacement_m: Vec::with_capacity(n),
+            rl_velocity_m_per_s: Vec::with_capacity(n),
+            ohc_potential_v: Vec::with_capacity(n),
+            pressure_pa: Vec::with_capacity(n),
+        };
+        for (i, hi) in h.iter().enumerate() {
+            let pi = p[(i, 0)];
+            if !(pi.re.is_finite() && pi.im.is_finite()) {
+                return Err(singular);
+            }
+            out.rl_displacement_m.push(hi[XI_R] * pi);
+            out.bm_displacement_m.push((hi[XI_R] + hi[XI_O]) * pi);
+            out.rl_velocity_m_per_s.push(hi[U_R] * pi);
+            out.ohc_potential_v.push(hi[V] * pi);
+            out.pressure_pa.push(pi);
+        }
+        Ok(out)
+    }
+}

@@ -1,0 +1,428 @@
+//! The active electromechanical cochlea of Liu & Neely (2010), "Distortion product emissions
+//! from a cochlear model with nonlinear mechanoelectrical transduction in outer hair cells",
+//! J. Acoust. Soc. Am. 127(4), 2420–2432, with the parameters of Liu & Neely (2009).
+//!
+//! A 1-D long-wave fluid couples `N` micromechanical segments; each segment carries an outer
+//! hair cell whose piezoelectric motor is driven by its MET current:
+//!
+//! ```text
+//! xi_b = xi_r + xi_o                          BM = reticular lamina (RL) + OHC displacement
+//! m xi_b'' + r xi_b' + k xi_b = -p            BM per unit area, p = p_SV - p_ST in Pa
+//! M xi_o'' + R xi_o' + K xi_o = Td V          OHC and its load, per cell (piezo d-form)
+//! (C + Cg) V' = g I(alpha_d xi_r + alpha_v u_r) - G V - Td u_o     membrane (volts)
+//! d/dx (A dp/dx) = -rho w u_r'                fluid, with stapes and helicotrema boundaries
+//! ```
+//!
+//! [`micromechanics`] holds the segment equations, [`pressure`] the fluid, [`met`] the
+//! Boltzmann MET, [`linear`] the linearised state matrix, its eigenvalues and a frequency-domain
+//! solve. [`Cochlea`] integrates the model in time with RK4 (reference) or the trapezoidal
+//! rule with the Boltzmann remainder explicit (IMEX, the fast default).
+//!
+//! # Example
+//! ```
+//! use corti_model::active::{Cochlea, CochleaConfig, Frames};
+//! let mut cochlea = Cochlea::new(CochleaConfig::default())?;
+//! let input = vec![0.0; 100]; // stapes velocity, m/s, one sample per 10 µs step
+//! let mut frames = Frames::new(cochlea.segments(), input.len());
+//! cochlea.step_block(&input, &mut frames)?;
+//! assert_eq!(frames.len(), 100);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+pub mod frames;
+pub mod linear;
+pub mod met;
+pub mod micromechanics;
+pub mod params;
+pub mod pressure;
+mod rk4;
+pub mod segments;
+mod trapezoidal;
+
+use serde::{Deserialize, Serialize};
+
+pub use frames::Frames;
+pub use params::{ActiveParams, Integrator, LogQuadratic, Met, ParamError, StapesInput};
+
+use micromechanics::{Local, STATES};
+use pressure::{Thomas, Tridiagonal};
+use segments::Segments;
+
+/// A pressure magnitude (Pa) no physical stimulus reaches in the cochlea: beyond it the
+/// integration is declared diverged.
+pub const DIVERGED_PRESSURE_PA: f64 = 1e9;
+
+/// State values below this magnitude are set to zero every [`FLUSH_INTERVAL_STEPS`] steps, so
+/// that decaying tails never reach subnormal numbers (which are slow on most CPUs).
+pub const FLUSH_BELOW: f64 = 1e-250;
+/// Steps between two flushes of tiny state values.
+pub const FLUSH_INTERVAL_STEPS: u64 = 256;
+
+/// Everything that selects a model: parameters, MET, integrator and input quantity.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct CochleaConfig {
+    /// Physical and numerical parameters.
+    pub params: ActiveParams,
+    /// MET current: Boltzmann (default), linear or off (passive).
+    pub met: Met,
+    /// Time integrator: trapezoidal/IMEX (default) or RK4.
+    pub integrator: Integrator,
+    /// What the input samples are: stapes displacement, velocity (default) or acceleration.
+    pub input: StapesInput,
+}
+
+/// Errors of [`Cochlea::new`] and [`Cochlea::restore`].
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ModelError {
+    /// A parameter is out of range.
+    #[error(transparent)]
+    Param(#[from] ParamError),
+    /// The pressure matrix has a zero pivot (cannot happen for valid parameters).
+    #[error("the pressure matrix is singular at these parameters")]
+    SingularPressure,
+    /// The trapezoidal update of segment `segment` is singular at this time step.
+    #[error("the trapezoidal update of segment {segment} is singular at dt_s = {dt_s}")]
+    SingularUpdate {
+        /// Segment index from the base.
+        segment: usize,
+        /// The time step in seconds.
+        dt_s: f64,
+    },
+    /// A saved state does not fit this model.
+    #[error("saved state has {found} segments, the model has {expected}")]
+    StateMismatch {
+        /// Segments of the model.
+        expected: usize,
+        /// Segments of the state.
+        found: usize,
+    },
+}
+
+/// Errors of [`Cochlea::step_block`].
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StepError {
+    /// An input sample is NaN or infinite. Nothing was stepped: the state is as before.
+    #[error("input sample {index} of the block is {value}: stapes input must be finite")]
+    NonFiniteInput {
+        /// Index of the first bad sample in the block.
+        index: usize,
+        /// Its value.
+        value: f64,
+    },
+    /// The output buffer cannot hold the block. Nothing was stepped.
+    #[error(
+        "output buffer holds {capacity} frames of {segments} segments; the block needs {needed} frames of {expected}"
+    )]
+    OutputTooSmall {
+        /// Frames the block needs.
+        needed: usize,
+        /// Frames the buffer holds.
+        capacity: usize,
+        /// Segments of the model.
+        expected: usize,
+        /// Segments per frame of the buffer.
+        segments: usize,
+    },
+    /// The solution grew without bound (unstable parameters or time step). The model has been
+    /// reset to rest; the frames of this block are not valid.
+    #[error("the model diverged at step {step} of the block (|p| > {DIVERGED_PRESSURE_PA} Pa or not finite); it was reset to rest")]
+    Diverged {
+        /// Step index within the block.
+        step: usize,
+    },
+}
+
+/// The complete dynamic state of a [`Cochlea`]: save it with [`Cochlea::state`] and put it
+/// back with [`Cochlea::restore`] (for instance between independent streams).
+#[derive(Debug, Clone, PartialEq)]
+pub struct State {
+    /// Segment states `q[s][i]`, `s` in (xi_r m, u_r m/s, xi_o m, u_o m/s, V volts).
+    pub(crate) q: [Vec<f64>; STATES],
+    /// Pressure at the current time, Pa.
+    pub(crate) p: Vec<f64>,
+    /// Boltzmann remainder `g (I(z) - z) / (C + Cg)` in V/s at the current and previous step.
+    pub(crate) nl: Vec<f64>,
+    pub(crate) nl_prev: Vec<f64>,
+    /// Last two raw input samples (for the differentiators).
+    pub(crate) input_hist: [f64; 2],
+    /// Stapes acceleration at the current time, m/s².
+    pub(crate) a_st: f64,
+    /// Steps taken since rest.
+    pub(crate) steps: u64,
+}
+
+impl State {
+    fn rest(n: usize) -> Self {
+        Self {
+            q: std::array::from_fn(|_| vec![0.0; n]),
+            p: vec![0.0; n],
+            nl: vec![0.0; n],
+            nl_prev: vec![0.0; n],
+            input_hist: [0.0; 2],
+            a_st: 0.0,
+            steps: 0,
+        }
+    }
+
+    /// Steps taken since rest.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// RL displacement `xi_r` of every segment, m.
+    pub fn rl_displacement_m(&self) -> &[f64] {
+        &self.q[micromechanics::XI_R]
+    }
+
+    /// True if every value is finite and the pressure is below [`DIVERGED_PRESSURE_PA`].
+    fn is_sane(&self) -> bool {
+        self.q.iter().all(|v| v.iter().all(|x| x.is_finite()))
+            && self.p.iter().all(|x| x.abs() < DIVERGED_PRESSURE_PA)
+            && self.nl.iter().all(|x| x.is_finite())
+    }
+
+    fn flush_tiny(&mut self) {
+        let flush = |v: &mut Vec<f64>| {
+            for x in v.iter_mut() {
+                if x.abs() < FLUSH_BELOW {
+                    *x = 0.0;
+                }
+            }
+        };
+        self.q.iter_mut().for_each(flush);
+        flush(&mut self.p);
+        flush(&mut self.nl);
+        flush(&mut self.nl_prev);
+    }
+}
+
+/// Per-segment coefficients in structure-of-arrays form (index = segment), shared by the
+/// integrators.
+#[derive(Debug, Clone)]
+pub(crate) struct Coefficients {
+    /// Row `u_r'` of `A` (5 coefficients).
+    pub ur_row: [Vec<f64>; STATES],
+    /// `K/M`, `R/M`, `Td/M` of row `u_o'`.
+    pub uo_row: [Vec<f64>; 3],
+    /// `g alpha_d / Ct`, `g alpha_v / Ct`, `-Td / Ct`, `-G / Ct` of row `V'`.
+    pub v_row: [Vec<f64>; 4],
+    /// `1 / m`.
+    pub inv_m: Vec<f64>,
+    /// The fluid row `ell`.
+    pub ell: [Vec<f64>; STATES],
+    /// `alpha_d`, `alpha_v`.
+    pub alpha_d: Vec<f64>,
+    pub alpha_v: Vec<f64>,
+    /// `g / Ct`.
+    pub met_gain: Vec<f64>,
+    /// Boltzmann: `Imax`, `1/Is`, `y0`, `p0`.
+    pub imax: Vec<f64>,
+    pub inv_is: Vec<f64>,
+    pub y0: Vec<f64>,
+    pub p0: Vec<f64>,
+}
+
+impl Coefficients {
+    fn new(locals: &[Local]) -> Self {
+        let col = |f: &dyn Fn(&Local) -> f64| locals.iter().map(f).collect::<Vec<f64>>();
+        use micromechanics::{U_O, U_R, V, XI_O, XI_R};
+        Self {
+            ur_row: std::array::from_fn(|c| col(&|l| l.a[U_R][c])),
+            uo_row: [col(&|l| -l.a[U_O][XI_O]), col(&|l| -l.a[U_O][U_O]), col(&|l| l.a[U_O][V])],
+            v_row: [col(&|l| l.a[V][XI_R]), col(&|l| l.a[V][U_R]), col(&|l| l.a[V][U_O]), col(&|l| l.a[V][V])],
+            inv_m: col(&|l| -l.b[U_R]),
+            ell: std::array::from_fn(|c| col(&|l| l.ell[c])),
+            alpha_d: col(&|l| l.alpha_d),
+            alpha_v: col(&|l| l.alpha_v),
+            met_gain: col(&|l| l.met_gain),
+            imax: col(&|l| l.boltzmann.imax_a),
+            inv_is: col(&|l| l.boltzmann.inv_is),
+            y0: col(&|l| l.boltzmann.y0),
+            p0: col(&|l| l.boltzmann.p0),
+        }
+    }
+}
+
+/// The Boltzmann remainder `g/Ct (I(z) - z)` in V/s for `z = alpha_d xi_r + alpha_v u_r`.
+#[inline(always)]
+pub(crate) fn remainder(c: &Coefficients, i: usize, xi_r: f64, u_r: f64) -> f64 {
+    let z = c.alpha_d[i].mul_add(xi_r, c.alpha_v[i] * u_r);
+    let y = z.mul_add(c.inv_is[i], c.y0[i]).clamp(-700.0, 700.0);
+    let current = c.imax[i] * (1.0 / (1.0 + met::exp(-y)) - c.p0[i]);
+    c.met_gain[i] * (current - z)
+}
+
+enum Kernel {
+    Trapezoidal(trapezoidal::Trapezoidal),
+    Explicit(rk4::Explicit),
+}
+
+/// The active cochlea, ready to step.
+pub struct Cochlea {
+    config: CochleaConfig,
+    segments: Segments,
+    locals: Vec<Local>,
+    coef: Coefficients,
+    pressure: Tridiagonal,
+    kernel: Kernel,
+    state: State,
+    /// `-rho Ast / dx`: the stapes source of fluid row 0 per unit stapes acceleration.
+    stapes_source: f64,
+}
+
+impl std::fmt::Debug for Cochlea {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Cochlea").field("config", &self.config).field("steps", &self.state.steps).finish()
+    }
+}
+
+impl Cochlea {
+    /// Validates the configuration and precomputes everything the steps need.
+    pub fn new(config: CochleaConfig) -> Result<Self, ModelError> {
+        let p = &config.params;
+        p.validate()?;
+        let segments = Segments::new(p);
+        let locals = Local::all(p, &segments, config.met);
+        let coef = Coefficients::new(&locals);
+        let pressure = Tridiagonal::pressure(p, &segments);
+        let kernel = match config.integrator {
+            Integrator::Trapezoidal => Kernel::Trapezoidal(trapezoidal::Trapezoidal::new(&locals, &pressure, p.dt_s)?),
+            Integrator::Rk4 | Integrator::ForwardEuler => Kernel::Explicit(rk4::Explicit::new(
+                Thomas::new(&pressure).ok_or(ModelError::SingularPressure)?,
+                segments.len(),
+                config.integrator,
+            )),
+        };
+        let stapes_source = -p.fluid_density_kg_per_m3 * p.stapes_area_m2 / p.dx_m();
+        let state = State::rest(segments.len());
+        Ok(Self { config, segments, locals, coef, pressure, kernel, state, stapes_source })
+    }
+
+    /// The configuration this model was built with.
+    pub fn config(&self) -> &CochleaConfig {
+        &self.config
+    }
+
+    /// Number of segments `N`.
+    pub fn segments(&self) -> usize {
+        self.segments.len()
+    }
+
+    /// Per-segment parameters (place `x_m` of each cell centre, maps).
+    pub fn segment_table(&self) -> &Segments {
+        &self.segments
+    }
+
+    /// Each segment's linear system.
+    pub fn locals(&self) -> &[Local] {
+        &self.locals
+    }
+
+    /// The pressure operator.
+    pub fn pressure_matrix(&self) -> &Tridiagonal {
+        &self.pressure
+    }
+
+    /// Time step in seconds.
+    pub fn dt_s(&self) -> f64 {
+        self.config.params.dt_s
+    }
+
+    /// The current state (clone it to save it).
+    pub fn state(&self) -> &State {
+        &self.state
+    }
+
+    /// Puts back a saved state.
+    pub fn restore(&mut self, state: &State) -> Result<(), ModelError> {
+        let n = self.segments();
+        if state.p.len() != n || state.q.iter().any(|v| v.len() != n) {
+            return Err(ModelError::StateMismatch { expected: n, found: state.p.len() });
+        }
+        self.state.clone_from(state);
+        self.invalidate_caches();
+        Ok(())
+    }
+
+    /// Returns the model to rest (zero state, zero input history).
+    pub fn reset(&mut self) {
+        let n = self.segments();
+        self.state = State::rest(n);
+        self.invalidate_caches();
+    }
+
+    fn invalidate_caches(&mut self) {
+        if let Kernel::Explicit(e) = &mut self.kernel {
+            e.invalidate();
+        }
+    }
+
+    /// Converts one raw input sample to stapes acceleration (m/s²) and shifts the history.
+    #[inline]
+    fn acceleration(&mut self, sample: f64) -> f64 {
+        let h = self.config.params.dt_s;
+        let [u1, u2] = self.state.input_hist;
+        let a = match self.config.input {
+            StapesInput::Acceleration => sample,
+            StapesInput::Velocity => (sample - u1) / h,
+            StapesInput::Displacement => (sample - 2.0 * u1 + u2) / (h * h),
+        };
+        self.state.input_hist = [sample, u1];
+        a
+    }
+
+    /// Steps the model once per input sample and writes frame `j` (the state after sample `j`)
+    /// into row `j` of `out`. Input samples are stapes displacement (m), velocity (m/s) or
+    /// acceleration (m/s²) as the configuration says, one per `dt_s`.
+    ///
+    /// Allocates nothing. Bad input leaves the state untouched; divergence resets the model.
+    pub fn step_block(&mut self, input: &[f64], out: &mut Frames) -> Result<(), StepError> {
+        out.set_len(0);
+        if let Some((index, &value)) = input.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+            return Err(StepError::NonFiniteInput { index, value });
+        }
+        let n = self.segments();
+        if out.capacity() < input.len() || out.segments() != n {
+            return Err(StepError::OutputTooSmall {
+                needed: input.len(),
+                capacity: out.capacity(),
+                expected: n,
+                segments: out.segments(),
+            });
+        }
+        let boltzmann = self.config.met == Met::Boltzmann;
+        for (j, &sample) in input.iter().enumerate() {
+            let a_next = self.acceleration(sample);
+            let ok = match &mut self.kernel {
+                Kernel::Trapezoidal(t) => {
+                    t.step(&mut self.state, &self.coef, boltzmann, self.stapes_source * a_next, out.rows_mut(j))
+                }
+                Kernel::Explicit(e) => e.step(
+                    &mut self.state,
+                    &self.coef,
+                    boltzmann,
+                    self.stapes_source,
+                    a_next,
+                    self.config.params.dt_s,
+                    out.rows_mut(j),
+                ),
+            };
+            self.state.a_st = a_next;
+            self.state.steps += 1;
+            if !ok {
+                self.reset();
+                return Err(StepError::Diverged { step: j });
+            }
+            if self.state.steps % FLUSH_INTERVAL_STEPS == 0 {
+                self.state.flush_tiny();
+            }
+        }
+        if !self.state.is_sane() {
+            self.reset();
+            return Err(StepError::Diverged { step: input.len().saturating_sub(1) });
+        }
+        out.set_len(input.len());
+        Ok(())
+    }
+}

@@ -1,0 +1,278 @@
+//! Parameters of the active model, their defaults (Liu & Neely 2009 table, as the spec of this
+//! project fixes them) and their valid ranges.
+
+use serde::{Deserialize, Serialize};
+
+use crate::greenwood::Greenwood;
+
+/// A quantity that varies along the cochlea, log-quadratic in the shifted place
+/// `s = (x - delta) / L`: `ln v(s) = a + b s + c s²`, through the values at the base (`s = 0`),
+/// the middle (`s = 0.5`) and the apex (`s = 1`). Basal of `s = 0` the parabola is extrapolated.
+/// The map is smooth: abrupt inhomogeneities reflect waves and destabilise the active model.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LogQuadratic {
+    /// Value at the base, `s = 0`.
+    pub base: f64,
+    /// Value at the middle, `s = 0.5`.
+    pub middle: f64,
+    /// Value at the apex, `s = 1`.
+    pub apex: f64,
+}
+
+impl LogQuadratic {
+    /// A map through `base`, `middle` and `apex`.
+    pub const fn new(base: f64, middle: f64, apex: f64) -> Self {
+        Self { base, middle, apex }
+    }
+
+    /// `v(s) = exp(a + b s + c s²)` with `a = ln v_b`, `b = 4 ln v_m - 3 ln v_b - ln v_a`,
+    /// `c = 2 ln v_a - 4 ln v_m + 2 ln v_b`.
+    pub fn at(&self, s: f64) -> f64 {
+        let (lb, lm, la) = (self.base.ln(), self.middle.ln(), self.apex.ln());
+        let b = 4.0 * lm - 3.0 * lb - la;
+        let c = 2.0 * la - 4.0 * lm + 2.0 * lb;
+        (lb + b * s + c * s * s).exp()
+    }
+}
+
+/// How the stapes drives the model: the kind of quantity in the input samples.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum StapesInput {
+    /// Stapes displacement in metres. Differentiated twice by backward differences
+    /// (a one-sample delay; magnitude error `(ω dt)² / 12`).
+    Displacement,
+    /// Stapes velocity in m/s (the level map is a velocity map). Differentiated by a backward
+    /// difference, which is second-order accurate at the half sample: a delay of `dt / 2` and a
+    /// magnitude error `(ω dt)² / 24` (0.016 % at 1 kHz, 1.6 % at 10 kHz for dt = 10 µs).
+    #[default]
+    Velocity,
+    /// Stapes acceleration in m/s², used as it is (exact).
+    Acceleration,
+}
+
+/// Mechanoelectrical transduction of the outer hair cells.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Met {
+    /// Boltzmann MET current `I(z) = Imax [sig(y0 + z / Is) - p0]`: compressive, level dependent.
+    #[default]
+    Boltzmann,
+    /// The small-signal MET `I(z) = z`: the linear active model.
+    Linear,
+    /// MET current off (`g = 0`): the passive cochlea. The piezoelectric coupling stays.
+    Off,
+}
+
+/// Time integrator of the active model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Integrator {
+    /// Classical fourth-order Runge–Kutta: four pressure solves a step; the reference.
+    Rk4,
+    /// Trapezoidal rule (A-stable) for the linear part, the Boltzmann remainder explicit by
+    /// second-order Adams–Bashforth (IMEX, "CNAB2"): one pressure solve a step; the fast default.
+    #[default]
+    Trapezoidal,
+    /// Forward Euler: only a negative control (it diverges at dt = 10 µs).
+    ForwardEuler,
+}
+
+/// Parameters of the active electromechanical cochlea (after Liu & Neely 2010).
+///
+/// SI units throughout. Every field's default is the value of the project's model spec; the
+/// valid range is what [`ActiveParams::validate`] enforces.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ActiveParams {
+    /// `N`, the number of segments (default 700; 8 to 20 000).
+    pub segments: usize,
+    /// `dt`, the time step in seconds (default 1e-5; > 0 and ≤ 1e-3).
+    pub dt_s: f64,
+    /// `L`, the length of the basilar membrane in metres (default 0.035; > 0 and ≤ 1).
+    pub length_m: f64,
+    /// `rho`, the fluid density in kg/m³ (default 1000; > 0).
+    pub fluid_density_kg_per_m3: f64,
+    /// `A`, the effective scala area `1 / A = 1 / A_SV + 1 / A_ST` in m² (default 1.0e-6; > 0).
+    pub scala_area_m2: f64,
+    /// `Ast`, the stapes footplate area in m² (default 3.2e-6; > 0).
+    pub stapes_area_m2: f64,
+    /// `Mh`, the acoustic mass of the helicotrema in kg/m⁴ (default 5e6; > 0).
+    pub helicotrema_mass_kg_per_m4: f64,
+    /// BM width `w(x) = w0 + w1 x / L` in metres at the base (default 1.0e-4; > 0).
+    pub bm_width_base_m: f64,
+    /// BM width increase from base to apex, `w1`, in metres (default 4.0e-4; ≥ 0).
+    pub bm_width_increase_m: f64,
+    /// `delta`, the place shift in metres of all maps (default 2.1e-3; 0 ≤ delta < L / 2).
+    pub place_shift_m: f64,
+    /// The Greenwood map that tunes the BM stiffness: `k = m (2π f_GW(x - delta))²`.
+    pub greenwood: Greenwood,
+    /// `m`, effective partition mass per area in kg/m² (default 4 × (3.8e-4, 2.8e-3, 2.1e-2)).
+    pub bm_mass_kg_per_m2: LogQuadratic,
+    /// `r`, BM resistance per area in Pa·s/m (default 15, 32, 86).
+    pub bm_resistance_pa_s_per_m: LogQuadratic,
+    /// `M`, OHC load mass per cell in kg (default 2.8e-11, 5.0e-10, 2.8e-8).
+    pub ohc_mass_kg: LogQuadratic,
+    /// `K`, OHC load (short-circuit) stiffness per cell in N/m (default 0.2, 0.011, 7.6e-4).
+    pub ohc_stiffness_n_per_m: LogQuadratic,
+    /// `R`, OHC load resistance per cell in N·s/m (default 9.4e-7, 9.2e-7, 2.7e-6).
+    pub ohc_resistance_n_s_per_m: LogQuadratic,
+    /// `G`, basolateral conductance in siemens (default 91e-9, 51e-9, 33e-9).
+    pub ohc_conductance_s: LogQuadratic,
+    /// `C`, basolateral capacitance in farads (default 14e-12, 32e-12, 79e-12).
+    pub ohc_capacitance_f: LogQuadratic,
+    /// `Cg`, motor (gating) capacitance in farads (default 18e-12, 33e-12, 70e-12).
+    pub motor_capacitance_f: LogQuadratic,
+    /// `alpha_d`, MET displacement sensitivity in A/m (default 1.6e-3, 6.2e-4, 2.0e-4).
+    pub met_displacement_a_per_m: LogQuadratic,
+    /// `alpha_v`, MET velocity sensitivity in A·s/m (default 4.4e-6, 1.8e-6, 6.8e-7).
+    pub met_velocity_a_s_per_m: LogQuadratic,
+    /// `Imax`, MET saturation current in amperes (default 670e-12, 320e-12, 83e-12).
+    pub met_saturation_a: LogQuadratic,
+    /// `Td`, piezoelectric force per volt in N/V (default 3.0e-7; > 0).
+    pub piezo_n_per_v: f64,
+    /// `p0`, resting open probability of the MET channels (default 0.5; 0 < p0 < 1).
+    /// Values other than 0.5 give even-order distortion.
+    pub met_resting_open_probability: f64,
+    /// Length in metres of the raised-cosine roll-off of the OHC gain `g(x)` to zero at the apex
+    /// (default 3e-3; 0 ≤ taper ≤ L).
+    pub gain_taper_m: f64,
+    /// Uniform scale of the OHC gain `g(x)` (default 1; 0 ≤ scale ≤ 2).
+    pub gain_scale: f64,
+}
+
+impl Default for ActiveParams {
+    fn default() -> Self {
+        Self {
+            segments: 700,
+            dt_s: 1e-5,
+            length_m: 0.035,
+            fluid_density_kg_per_m3: 1000.0,
+            scala_area_m2: 1.0e-6,
+            stapes_area_m2: 3.2e-6,
+            helicotrema_mass_kg_per_m4: 5e6,
+            bm_width_base_m: 1.0e-4,
+            bm_width_increase_m: 4.0e-4,
+            place_shift_m: 2.1e-3,
+            greenwood: Greenwood::HUMAN,
+            bm_mass_kg_per_m2: LogQuadratic::new(4.0 * 3.8e-4, 4.0 * 2.8e-3, 4.0 * 2.1e-2),
+            bm_resistance_pa_s_per_m: LogQuadratic::new(15.0, 32.0, 86.0),
+            ohc_mass_kg: LogQuadratic::new(2.8e-11, 5.0e-10, 2.8e-8),
+            ohc_stiffness_n_per_m: LogQuadratic::new(0.2, 0.011, 7.6e-4),
+            ohc_resistance_n_s_per_m: LogQuadratic::new(9.4e-7, 9.2e-7, 2.7e-6),
+            ohc_conductance_s: LogQuadratic::new(91e-9, 51e-9, 33e-9),
+            ohc_capacitance_f: LogQuadratic::new(14e-12, 32e-12, 79e-12),
+            motor_capacitance_f: LogQuadratic::new(18e-12, 33e-12, 70e-12),
+            met_displacement_a_per_m: LogQuadratic::new(1.6e-3, 6.2e-4, 2.0e-4),
+            met_velocity_a_s_per_m: LogQuadratic::new(4.4e-6, 1.8e-6, 6.8e-7),
+            met_saturation_a: LogQuadratic::new(670e-12, 320e-12, 83e-12),
+            piezo_n_per_v: 3.0e-7,
+            met_resting_open_probability: 0.5,
+            gain_taper_m: 3e-3,
+            gain_scale: 1.0,
+        }
+    }
+}
+
+/// A parameter outside its valid range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ParamError {
+    /// A number outside its bound (or not finite).
+    #[error("parameter `{field}` = {value} is out of range: it must be {bound}")]
+    OutOfRange {
+        /// The field's name as in the parameter file (`bm_mass_kg_per_m2.apex`).
+        field: &'static str,
+        /// The offending value.
+        value: f64,
+        /// The bound, in words (`finite and > 0`).
+        bound: &'static str,
+    },
+}
+
+fn check(field: &'static str, value: f64, ok: bool, bound: &'static str) -> Result<(), ParamError> {
+    if ok && value.is_finite() {
+        Ok(())
+    } else {
+        Err(ParamError::OutOfRange { field, value, bound })
+    }
+}
+
+fn positive(field: &'static str, value: f64) -> Result<(), ParamError> {
+    check(field, value, value > 0.0, "finite and > 0")
+}
+
+fn positive_map(fields: [&'static str; 3], map: &LogQuadratic) -> Result<(), ParamError> {
+    positive(fields[0], map.base)?;
+    positive(fields[1], map.middle)?;
+    positive(fields[2], map.apex)
+}
+
+macro_rules! lq_fields {
+    ($name:literal) => {
+        [concat!($name, ".base"), concat!($name, ".middle"), concat!($name, ".apex")]
+    };
+}
+
+impl ActiveParams {
+    /// Checks every field against its documented range; the error names field, value and bound.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let n = self.segments as f64;
+        check("segments", n, (8..=20_000).contains(&self.segments), "an integer in 8..=20000")?;
+        check("dt_s", self.dt_s, self.dt_s > 0.0 && self.dt_s <= 1e-3, "> 0 and <= 1e-3 s")?;
+        check("length_m", self.length_m, self.length_m > 0.0 && self.length_m <= 1.0, "> 0 and <= 1 m")?;
+        positive("fluid_density_kg_per_m3", self.fluid_density_kg_per_m3)?;
+        positive("scala_area_m2", self.scala_area_m2)?;
+        positive("stapes_area_m2", self.stapes_area_m2)?;
+        positive("helicotrema_mass_kg_per_m4", self.helicotrema_mass_kg_per_m4)?;
+        positive("bm_width_base_m", self.bm_width_base_m)?;
+        check("bm_width_increase_m", self.bm_width_increase_m, self.bm_width_increase_m >= 0.0, "finite and >= 0")?;
+        check(
+            "place_shift_m",
+            self.place_shift_m,
+            self.place_shift_m >= 0.0 && self.place_shift_m < 0.5 * self.length_m,
+            ">= 0 and < length_m / 2",
+        )?;
+        positive("greenwood.scale_hz", self.greenwood.scale_hz)?;
+        positive("greenwood.slope", self.greenwood.slope)?;
+        check(
+            "greenwood.offset",
+            self.greenwood.offset,
+            self.greenwood.offset < 1.0,
+            "finite and < 1 (so f > 0 at the apex)",
+        )?;
+        check(
+            "greenwood.length_m",
+            self.greenwood.length_m,
+            (self.greenwood.length_m - self.length_m).abs() <= 1e-12 * self.length_m,
+            "equal to length_m",
+        )?;
+        positive_map(lq_fields!("bm_mass_kg_per_m2"), &self.bm_mass_kg_per_m2)?;
+        positive_map(lq_fields!("bm_resistance_pa_s_per_m"), &self.bm_resistance_pa_s_per_m)?;
+        positive_map(lq_fields!("ohc_mass_kg"), &self.ohc_mass_kg)?;
+        positive_map(lq_fields!("ohc_stiffness_n_per_m"), &self.ohc_stiffness_n_per_m)?;
+        positive_map(lq_fields!("ohc_resistance_n_s_per_m"), &self.ohc_resistance_n_s_per_m)?;
+        positive_map(lq_fields!("ohc_conductance_s"), &self.ohc_conductance_s)?;
+        positive_map(lq_fields!("ohc_capacitance_f"), &self.ohc_capacitance_f)?;
+        positive_map(lq_fields!("motor_capacitance_f"), &self.motor_capacitance_f)?;
+        positive_map(lq_fields!("met_displacement_a_per_m"), &self.met_displacement_a_per_m)?;
+        positive_map(lq_fields!("met_velocity_a_s_per_m"), &self.met_velocity_a_s_per_m)?;
+        positive_map(lq_fields!("met_saturation_a"), &self.met_saturation_a)?;
+        positive("piezo_n_per_v", self.piezo_n_per_v)?;
+        let p0 = self.met_resting_open_probability;
+        check("met_resting_open_probability", p0, p0 > 0.0 && p0 < 1.0, "> 0 and < 1")?;
+        check(
+            "gain_taper_m",
+            self.gain_taper_m,
+            self.gain_taper_m >= 0.0 && self.gain_taper_m <= self.length_m,
+            ">= 0 and <= length_m",
+        )?;
+        check("gain_scale", self.gain_scale, (0.0..=2.0).contains(&self.gain_scale), ">= 0 and <= 2")?;
+        Ok(())
+    }
+
+    /// `dx = L / N`, the segment length in metres.
+    pub fn dx_m(&self) -> f64 {
+        self.length_m / self.segments as f64
+    }
+}

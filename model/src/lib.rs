@@ -1,0 +1,19 @@
+//! # corti_model
+//!
+//! The numerics of Corti, a simulation of the human auditory periphery: pure functions and
+//! plain structs, no ROS, no async, no I/O, no clock.
+//!
+//! - [`active`]: the active electromechanical cochlea (Liu & Neely 2010) in the time and
+//!   frequency domains.
+//! - [`greenwood`]: Greenwood's frequency–place map.
+//! - [`stimulus`]: tones, two-tone complexes, clicks, chirps and seeded noise as stapes motion,
+//!   and the level conversions dB SPL ↔ Pa ↔ stapes velocity.
+//! - [`analysis`]: steady-state amplitudes of simulated profiles and their peak place.
+//!
+//! SI units throughout (metres, seconds, pascals, volts); names carry the unit where a number
+//! could be misread.
+
+pub mod active;
+pub mod analysis;
+pub mod greenwood;
+pub mod stimulus;
