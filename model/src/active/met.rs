@@ -57,24 +57,39 @@ pub fn exp(x: f64) -> f64 {
     let t = x.mul_add(LOG2E, SHIFT);
     let n = t - SHIFT;
     let r = (-n).mul_add(LN2_LO, (-n).mul_add(LN2_HI, x));
-    let mut poly: f64 = 1.0 / 6_227_020_800.0;
-    for c in [
-        1.0 / 479_001_600.0,
-        1.0 / 39_916_800.0,
-        1.0 / 3_628_800.0,
-        1.0 / 362_880.0,
-        1.0 / 40_320.0,
-        1.0 / 5_040.0,
-        1.0 / 720.0,
-        1.0 / 120.0,
-        1.0 / 24.0,
-        1.0 / 6.0,
+    // Estrin's scheme: a short dependency chain (the kernels are latency-bound here).
+    const C: [f64; 14] = [
+        1.0,
+        1.0,
         0.5,
-        1.0,
-        1.0,
-    ] {
-        poly = poly.mul_add(r, c);
-    }
+        1.0 / 6.0,
+        1.0 / 24.0,
+        1.0 / 120.0,
+        1.0 / 720.0,
+        1.0 / 5_040.0,
+        1.0 / 40_320.0,
+        1.0 / 362_880.0,
+        1.0 / 3_628_800.0,
+        1.0 / 39_916_800.0,
+        1.0 / 479_001_600.0,
+        1.0 / 6_227_020_800.0,
+    ];
+    let r2 = r * r;
+    let r4 = r2 * r2;
+    let r8 = r4 * r4;
+    let p01 = C[1].mul_add(r, C[0]);
+    let p23 = C[3].mul_add(r, C[2]);
+    let p45 = C[5].mul_add(r, C[4]);
+    let p67 = C[7].mul_add(r, C[6]);
+    let p89 = C[9].mul_add(r, C[8]);
+    let p1011 = C[11].mul_add(r, C[10]);
+    let p1213 = C[13].mul_add(r, C[12]);
+    let q0 = p23.mul_add(r2, p01);
+    let q1 = p67.mul_add(r2, p45);
+    let q2 = p1011.mul_add(r2, p89);
+    let s0 = q1.mul_add(r4, q0);
+    let s1 = p1213.mul_add(r4, q2);
+    let poly = s1.mul_add(r8, s0);
     // n sits in the low bits of t (two's complement); 2^n has exponent field n + 1023.
     let bits = (t.to_bits().wrapping_add(1023)) << 52;
     poly * f64::from_bits(bits)

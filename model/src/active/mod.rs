@@ -30,6 +30,7 @@
 //! ```
 
 pub mod frames;
+mod lanes;
 pub mod linear;
 pub mod met;
 pub mod micromechanics;
@@ -44,7 +45,7 @@ use serde::{Deserialize, Serialize};
 pub use frames::Frames;
 pub use params::{ActiveParams, Integrator, LogQuadratic, Met, ParamError, StapesInput};
 
-use micromechanics::{Local, STATES};
+use micromechanics::Local;
 use pressure::{Thomas, Tridiagonal};
 use segments::Segments;
 
@@ -137,13 +138,10 @@ pub enum StepError {
 /// back with [`Cochlea::restore`] (for instance between independent streams).
 #[derive(Debug, Clone, PartialEq)]
 pub struct State {
-    /// Segment states `q[s][i]`, `s` in (xi_r m, u_r m/s, xi_o m, u_o m/s, V volts).
-    pub(crate) q: [Vec<f64>; STATES],
-    /// Pressure at the current time, Pa.
-    pub(crate) p: Vec<f64>,
-    /// Boltzmann remainder `g (I(z) - z) / (C + Cg)` in V/s at the current and previous step.
-    pub(crate) nl: Vec<f64>,
-    pub(crate) nl_prev: Vec<f64>,
+    /// Number of segments (the groups are padded beyond it with segments at rest).
+    pub(crate) segments: usize,
+    /// The segments' dynamic values, in groups of lanes.
+    pub(crate) groups: Vec<lanes::StateGroup>,
     /// Last two raw input samples (for the differentiators).
     pub(crate) input_hist: [f64; 2],
     /// Stapes acceleration at the current time, m/s².
@@ -153,12 +151,11 @@ pub struct State {
 }
 
 impl State {
+    /// At rest.
     fn rest(n: usize) -> Self {
         Self {
-            q: std::array::from_fn(|_| vec![0.0; n]),
-            p: vec![0.0; n],
-            nl: vec![0.0; n],
-            nl_prev: vec![0.0; n],
+            segments: n,
+            groups: vec![lanes::StateGroup::default(); lanes::groups(n)],
             input_hist: [0.0; 2],
             a_st: 0.0,
             steps: 0,
@@ -170,87 +167,44 @@ impl State {
         self.steps
     }
 
+    fn component(&self, f: impl Fn(&lanes::StateGroup) -> &lanes::Lane) -> Vec<f64> {
+        self.groups.iter().flat_map(|g| *f(g)).take(self.segments).collect()
+    }
+
     /// RL displacement `xi_r` of every segment, m.
-    pub fn rl_displacement_m(&self) -> &[f64] {
-        &self.q[micromechanics::XI_R]
+    pub fn rl_displacement_m(&self) -> Vec<f64> {
+        self.component(|g| &g.q[micromechanics::XI_R])
+    }
+
+    /// OHC potential `V` of every segment, V.
+    pub fn ohc_potential_v(&self) -> Vec<f64> {
+        self.component(|g| &g.q[micromechanics::V])
+    }
+
+    /// Pressure of every segment, Pa.
+    pub fn pressure_pa(&self) -> Vec<f64> {
+        self.component(|g| &g.p)
     }
 
     /// True if every value is finite and the pressure is below [`DIVERGED_PRESSURE_PA`].
     fn is_sane(&self) -> bool {
-        self.q.iter().all(|v| v.iter().all(|x| x.is_finite()))
-            && self.p.iter().all(|x| x.abs() < DIVERGED_PRESSURE_PA)
-            && self.nl.iter().all(|x| x.is_finite())
+        self.groups.iter().all(|g| {
+            g.q.iter().flatten().all(|x| x.is_finite())
+                && g.p.iter().all(|x| x.abs() < DIVERGED_PRESSURE_PA)
+                && g.nl.iter().all(|x| x.is_finite())
+        })
     }
 
+    /// Sets values below [`FLUSH_BELOW`] to zero.
     fn flush_tiny(&mut self) {
-        let flush = |v: &mut Vec<f64>| {
-            for x in v.iter_mut() {
+        for g in &mut self.groups {
+            for x in g.q.iter_mut().chain([&mut g.p, &mut g.nl, &mut g.nl_prev]).flatten() {
                 if x.abs() < FLUSH_BELOW {
                     *x = 0.0;
                 }
             }
-        };
-        self.q.iter_mut().for_each(flush);
-        flush(&mut self.p);
-        flush(&mut self.nl);
-        flush(&mut self.nl_prev);
-    }
-}
-
-/// Per-segment coefficients in structure-of-arrays form (index = segment), shared by the
-/// integrators.
-#[derive(Debug, Clone)]
-pub(crate) struct Coefficients {
-    /// Row `u_r'` of `A` (5 coefficients).
-    pub ur_row: [Vec<f64>; STATES],
-    /// `K/M`, `R/M`, `Td/M` of row `u_o'`.
-    pub uo_row: [Vec<f64>; 3],
-    /// `g alpha_d / Ct`, `g alpha_v / Ct`, `-Td / Ct`, `-G / Ct` of row `V'`.
-    pub v_row: [Vec<f64>; 4],
-    /// `1 / m`.
-    pub inv_m: Vec<f64>,
-    /// The fluid row `ell`.
-    pub ell: [Vec<f64>; STATES],
-    /// `alpha_d`, `alpha_v`.
-    pub alpha_d: Vec<f64>,
-    pub alpha_v: Vec<f64>,
-    /// `g / Ct`.
-    pub met_gain: Vec<f64>,
-    /// Boltzmann: `Imax`, `1/Is`, `y0`, `p0`.
-    pub imax: Vec<f64>,
-    pub inv_is: Vec<f64>,
-    pub y0: Vec<f64>,
-    pub p0: Vec<f64>,
-}
-
-impl Coefficients {
-    fn new(locals: &[Local]) -> Self {
-        let col = |f: &dyn Fn(&Local) -> f64| locals.iter().map(f).collect::<Vec<f64>>();
-        use micromechanics::{U_O, U_R, V, XI_O, XI_R};
-        Self {
-            ur_row: std::array::from_fn(|c| col(&|l| l.a[U_R][c])),
-            uo_row: [col(&|l| -l.a[U_O][XI_O]), col(&|l| -l.a[U_O][U_O]), col(&|l| l.a[U_O][V])],
-            v_row: [col(&|l| l.a[V][XI_R]), col(&|l| l.a[V][U_R]), col(&|l| l.a[V][U_O]), col(&|l| l.a[V][V])],
-            inv_m: col(&|l| -l.b[U_R]),
-            ell: std::array::from_fn(|c| col(&|l| l.ell[c])),
-            alpha_d: col(&|l| l.alpha_d),
-            alpha_v: col(&|l| l.alpha_v),
-            met_gain: col(&|l| l.met_gain),
-            imax: col(&|l| l.boltzmann.imax_a),
-            inv_is: col(&|l| l.boltzmann.inv_is),
-            y0: col(&|l| l.boltzmann.y0),
-            p0: col(&|l| l.boltzmann.p0),
         }
     }
-}
-
-/// The Boltzmann remainder `g/Ct (I(z) - z)` in V/s for `z = alpha_d xi_r + alpha_v u_r`.
-#[inline(always)]
-pub(crate) fn remainder(c: &Coefficients, i: usize, xi_r: f64, u_r: f64) -> f64 {
-    let z = c.alpha_d[i].mul_add(xi_r, c.alpha_v[i] * u_r);
-    let y = z.mul_add(c.inv_is[i], c.y0[i]).clamp(-700.0, 700.0);
-    let current = c.imax[i] * (1.0 / (1.0 + met::exp(-y)) - c.p0[i]);
-    c.met_gain[i] * (current - z)
 }
 
 enum Kernel {
@@ -263,7 +217,7 @@ pub struct Cochlea {
     config: CochleaConfig,
     segments: Segments,
     locals: Vec<Local>,
-    coef: Coefficients,
+    coef: Vec<lanes::SegmentGroup>,
     pressure: Tridiagonal,
     kernel: Kernel,
     state: State,
@@ -284,7 +238,7 @@ impl Cochlea {
         p.validate()?;
         let segments = Segments::new(p);
         let locals = Local::all(p, &segments, config.met);
-        let coef = Coefficients::new(&locals);
+        let coef = lanes::SegmentGroup::all(&locals);
         let pressure = Tridiagonal::pressure(p, &segments);
         let kernel = match config.integrator {
             Integrator::Trapezoidal => Kernel::Trapezoidal(trapezoidal::Trapezoidal::new(&locals, &pressure, p.dt_s)?),
@@ -337,8 +291,8 @@ impl Cochlea {
     /// Puts back a saved state.
     pub fn restore(&mut self, state: &State) -> Result<(), ModelError> {
         let n = self.segments();
-        if state.p.len() != n || state.q.iter().any(|v| v.len() != n) {
-            return Err(ModelError::StateMismatch { expected: n, found: state.p.len() });
+        if state.segments != n {
+            return Err(ModelError::StateMismatch { expected: n, found: state.segments });
         }
         self.state.clone_from(state);
         self.invalidate_caches();
@@ -353,8 +307,9 @@ impl Cochlea {
     }
 
     fn invalidate_caches(&mut self) {
-        if let Kernel::Explicit(e) = &mut self.kernel {
-            e.invalidate();
+        match &mut self.kernel {
+            Kernel::Explicit(e) => e.invalidate(),
+            Kernel::Trapezoidal(t) => t.invalidate(),
         }
     }
 
@@ -396,7 +351,7 @@ impl Cochlea {
             let a_next = self.acceleration(sample);
             let ok = match &mut self.kernel {
                 Kernel::Trapezoidal(t) => {
-                    t.step(&mut self.state, &self.coef, boltzmann, self.stapes_source * a_next, out.rows_mut(j))
+                    t.step(&mut self.state, boltzmann, self.stapes_source * a_next, out.rows_mut(j))
                 }
                 Kernel::Explicit(e) => e.step(
                     &mut self.state,

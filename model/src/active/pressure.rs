@@ -143,6 +143,16 @@ impl Thomas {
 }
 
 impl Thomas {
+    /// Order of the factored matrix.
+    pub fn len(&self) -> usize {
+        self.l.len()
+    }
+
+    /// True for an empty matrix.
+    pub fn is_empty(&self) -> bool {
+        self.l.is_empty()
+    }
+
     /// Solves `T x = r` in place and reports whether every `|x_i| < bound` (false for NaN).
     /// The check rides along the back-substitution, off its critical path.
     #[inline(always)]

@@ -6,12 +6,14 @@
 
 use faer::traits::pulp::Arch;
 
+use super::lanes::{self, array, fma, store_row, Lane, SegmentGroup, StateGroup, W};
 use super::micromechanics::STATES;
 use super::params::Integrator;
 use super::pressure::Thomas;
-use super::{remainder, Coefficients, State, DIVERGED_PRESSURE_PA};
+use super::{State, DIVERGED_PRESSURE_PA};
 
-type Block = [Vec<f64>; STATES];
+/// Segment states (or their derivatives) in lane groups.
+type Block = Vec<[Lane; STATES]>;
 
 pub(crate) struct Explicit {
     thomas: Thomas,
@@ -20,25 +22,23 @@ pub(crate) struct Explicit {
     k: [Block; 4],
     /// Stage state.
     tmp: Block,
-    /// Pressure of the last evaluation.
-    p: Vec<f64>,
+    /// Pressure of the last evaluation (lane groups).
+    p: Vec<Lane>,
     /// `k[0]` holds f(q_n, a_n) of the current state.
     k1_valid: bool,
     arch: Arch,
 }
 
-fn block(n: usize) -> Block {
-    std::array::from_fn(|_| vec![0.0; n])
-}
-
 impl Explicit {
     pub(crate) fn new(thomas: Thomas, n: usize, method: Integrator) -> Self {
+        let g = lanes::groups(n);
+        let block = || vec![[[0.0; W]; STATES]; g];
         Self {
             thomas,
             method,
-            k: std::array::from_fn(|_| block(n)),
-            tmp: block(n),
-            p: vec![0.0; n],
+            k: [block(), block(), block(), block()],
+            tmp: block(),
+            p: vec![[0.0; W]; g],
             k1_valid: false,
             arch: Arch::new(),
         }
@@ -53,7 +53,7 @@ impl Explicit {
     pub(crate) fn step(
         &mut self,
         st: &mut State,
-        coef: &Coefficients,
+        coef: &[SegmentGroup],
         boltzmann: bool,
         source: f64,
         a_next: f64,
@@ -62,67 +62,75 @@ impl Explicit {
     ) -> bool {
         let Self { thomas, method, k, tmp, p, k1_valid, arch } = self;
         let method = *method;
+        let a_now = st.a_st;
+        let groups = &mut st.groups;
         arch.dispatch(
             #[inline(always)]
             || {
                 let mut ok = true;
                 let [k1, k2, k3, k4] = k;
                 if !*k1_valid {
-                    ok &= deriv(coef, thomas, &st.q, source * st.a_st, boltzmann, k1, p);
+                    load_state(tmp, groups);
+                    ok &= deriv(coef, thomas, tmp, source * a_now, boltzmann, k1, p);
                 }
                 match method {
-                    Integrator::ForwardEuler => axpy(&mut st.q, h, k1),
+                    Integrator::ForwardEuler => {
+                        for (s, d) in groups.iter_mut().zip(k1.iter()) {
+                            for r in 0..STATES {
+                                s.q[r] = fma(&[h; W], &d[r], &s.q[r]);
+                            }
+                        }
+                    }
                     _ => {
-                        let a_mid = 0.5 * (st.a_st + a_next);
-                        combine(tmp, &st.q, 0.5 * h, k1);
+                        let a_mid = 0.5 * (a_now + a_next);
+                        combine(tmp, groups, 0.5 * h, k1);
                         ok &= deriv(coef, thomas, tmp, source * a_mid, boltzmann, k2, p);
-                        combine(tmp, &st.q, 0.5 * h, k2);
+                        combine(tmp, groups, 0.5 * h, k2);
                         ok &= deriv(coef, thomas, tmp, source * a_mid, boltzmann, k3, p);
-                        combine(tmp, &st.q, h, k3);
+                        combine(tmp, groups, h, k3);
                         ok &= deriv(coef, thomas, tmp, source * a_next, boltzmann, k4, p);
-                        for s in 0..STATES {
-                            let n = st.q[s].len();
-                            let (q, d1, d2, d3, d4) =
-                                (&mut st.q[s][..n], &k1[s][..n], &k2[s][..n], &k3[s][..n], &k4[s][..n]);
-                            for i in 0..n {
-                                q[i] += h / 6.0 * (d1[i] + 2.0 * (d2[i] + d3[i]) + d4[i]);
+                        for ((s, ((d1, d2), d3)), d4) in
+                            groups.iter_mut().zip(k1.iter().zip(k2.iter()).zip(k3.iter())).zip(k4.iter())
+                        {
+                            for r in 0..STATES {
+                                s.q[r] = array!(W, |l| (h / 6.0)
+                                    .mul_add(d1[r][l] + 2.0 * (d2[r][l] + d3[r][l]) + d4[r][l], s.q[r][l]));
                             }
                         }
                     }
                 }
-                ok &= deriv(coef, thomas, &st.q, source * a_next, boltzmann, k1, p);
+                load_state(tmp, groups);
+                ok &= deriv(coef, thomas, tmp, source * a_next, boltzmann, k1, p);
                 *k1_valid = true;
-                st.p.copy_from_slice(p);
                 let [o_xr, o_xb, o_ur, o_v, o_p] = out;
-                o_xr.copy_from_slice(&st.q[0]);
-                for ((xb, xr), xo) in o_xb.iter_mut().zip(&st.q[0]).zip(&st.q[2]) {
-                    *xb = xr + xo;
+                for (g, (s, pg)) in groups.iter_mut().zip(p.iter()).enumerate() {
+                    s.p = *pg;
+                    store_row(o_xr, g, &s.q[0]);
+                    store_row(o_xb, g, &array!(W, |l| s.q[0][l] + s.q[2][l]));
+                    store_row(o_ur, g, &s.q[1]);
+                    store_row(o_v, g, &s.q[4]);
+                    store_row(o_p, g, pg);
                 }
-                o_ur.copy_from_slice(&st.q[1]);
-                o_v.copy_from_slice(&st.q[4]);
-                o_p.copy_from_slice(p);
                 ok
             },
         )
     }
 }
 
-/// `tmp = q + c k`.
+/// `tmp = q`.
 #[inline(always)]
-fn combine(tmp: &mut Block, q: &Block, c: f64, k: &Block) {
-    for s in 0..STATES {
-        for ((t, x), d) in tmp[s].iter_mut().zip(&q[s]).zip(&k[s]) {
-            *t = c.mul_add(*d, *x);
-        }
+fn load_state(tmp: &mut Block, groups: &[StateGroup]) {
+    for (t, s) in tmp.iter_mut().zip(groups) {
+        *t = s.q;
     }
 }
 
-/// `q += c k`.
+/// `tmp = q + c k`.
 #[inline(always)]
-fn axpy(q: &mut Block, c: f64, k: &Block) {
-    for s in 0..STATES {
-        for (x, d) in q[s].iter_mut().zip(&k[s]) {
-            *x = c.mul_add(*d, *x);
+fn combine(tmp: &mut Block, groups: &[StateGroup], c: f64, k: &Block) {
+    for ((t, s), d) in tmp.iter_mut().zip(groups).zip(k) {
+        for r in 0..STATES {
+            t[r] = fma(&[c; W], &d[r], &s.q[r]);
         }
     }
 }
@@ -130,57 +138,42 @@ fn axpy(q: &mut Block, c: f64, k: &Block) {
 /// `dq = f(q)` with the pressure `p` of the fluid rows; `source0` is `s_0` (Pa/m²).
 #[inline(always)]
 fn deriv(
-    coef: &Coefficients,
+    coef: &[SegmentGroup],
     thomas: &Thomas,
     q: &Block,
     source0: f64,
     boltzmann: bool,
     dq: &mut Block,
-    p: &mut [f64],
+    p: &mut [Lane],
 ) -> bool {
-    let n = p.len();
-    let [xr, ur, xo, uo, v] = q;
-    let (xr, ur, xo, uo, v) = (&xr[..n], &ur[..n], &xo[..n], &uo[..n], &v[..n]);
-    let ell: [&[f64]; STATES] = std::array::from_fn(|r| &coef.ell[r][..n]);
-    for i in 0..n {
-        let mut b = ell[0][i] * xr[i];
-        b = ell[1][i].mul_add(ur[i], b);
-        b = ell[2][i].mul_add(xo[i], b);
-        b = ell[3][i].mul_add(uo[i], b);
-        b = ell[4][i].mul_add(v[i], b);
-        p[i] = b;
-    }
-    p[0] += source0;
-    let ok = thomas.solve_in_place_bounded(p, DIVERGED_PRESSURE_PA);
-    let ur_row: [&[f64]; STATES] = std::array::from_fn(|r| &coef.ur_row[r][..n]);
-    let [ko, ro, to] = &coef.uo_row;
-    let (ko, ro, to) = (&ko[..n], &ro[..n], &to[..n]);
-    let [vd, vv, vo, vg] = &coef.v_row;
-    let (vd, vv, vo, vg) = (&vd[..n], &vv[..n], &vo[..n], &vg[..n]);
-    let inv_m = &coef.inv_m[..n];
-    let [d_xr, d_ur, d_xo, d_uo, d_v] = dq;
-    let (d_xr, d_ur, d_xo, d_uo, d_v) = (&mut d_xr[..n], &mut d_ur[..n], &mut d_xo[..n], &mut d_uo[..n], &mut d_v[..n]);
-    for i in 0..n {
-        d_xr[i] = ur[i];
-        d_xo[i] = uo[i];
-        d_uo[i] = to[i].mul_add(v[i], -(ko[i].mul_add(xo[i], ro[i] * uo[i])));
-        let mut a = (-inv_m[i]) * p[i];
-        a = ur_row[0][i].mul_add(xr[i], a);
-        a = ur_row[1][i].mul_add(ur[i], a);
-        a = ur_row[2][i].mul_add(xo[i], a);
-        a = ur_row[3][i].mul_add(uo[i], a);
-        a = ur_row[4][i].mul_add(v[i], a);
-        d_ur[i] = a;
-        let mut dv = vd[i] * xr[i];
-        dv = vv[i].mul_add(ur[i], dv);
-        dv = vo[i].mul_add(uo[i], dv);
-        dv = vg[i].mul_add(v[i], dv);
-        d_v[i] = dv;
-    }
-    if boltzmann {
-        for i in 0..n {
-            d_v[i] += remainder(coef, i, xr[i], ur[i]);
+    for ((c, x), pg) in coef.iter().zip(q).zip(p.iter_mut()) {
+        let mut b = [0.0; W];
+        for (ell, xs) in c.ell.iter().zip(x) {
+            b = fma(ell, xs, &b);
         }
+        *pg = b;
+    }
+    let n = thomas.len();
+    let flat = p.as_flattened_mut();
+    flat[0] += source0;
+    let ok = thomas.solve_in_place_bounded(&mut flat[..n], DIVERGED_PRESSURE_PA);
+    for (((c, x), pg), d) in coef.iter().zip(q).zip(p.iter()).zip(dq.iter_mut()) {
+        let [xr, ur, xo, uo, v] = x;
+        let d_uo: Lane =
+            array!(W, |l| c.uo_row[2][l].mul_add(v[l], -(c.uo_row[0][l].mul_add(xo[l], c.uo_row[1][l] * uo[l]))));
+        let mut d_ur: Lane = array!(W, |l| -c.inv_m[l] * pg[l]);
+        for (row, xs) in c.ur_row.iter().zip(x) {
+            d_ur = fma(row, xs, &d_ur);
+        }
+        let mut d_v: Lane = array!(W, |l| c.v_row[0][l] * xr[l]);
+        d_v = fma(&c.v_row[1], ur, &d_v);
+        d_v = fma(&c.v_row[2], uo, &d_v);
+        d_v = fma(&c.v_row[3], v, &d_v);
+        if boltzmann {
+            let nl = c.met.remainder(xr, ur);
+            d_v = array!(W, |l| d_v[l] + nl[l]);
+        }
+        *d = [*ur, d_ur, *uo, d_uo, d_v];
     }
     ok
 }

@@ -1,191 +1,395 @@
 //! The fast integrator: trapezoidal rule for the linear part, Adams–Bashforth 2 for the
 //! Boltzmann remainder (IMEX "CNAB2").
 //!
-//! Per segment, with `P = (I - h/2 A)⁻¹`:
+//! Per segment, with `P = (I - h/2 A)⁻¹` (so that `P (I + h/2 A) = 2P - I`):
 //!
 //! ```text
-//! q_{n+1} = P (I + h/2 A) q_n + h/2 P b (p_n + p_{n+1}) + h P e_V (3/2 n_n - 1/2 n_{n-1})
+//! q_{n+1} = (2P - I) q_n + h/2 P b (p_n + p_{n+1}) + h P e_V (3/2 n_n - 1/2 n_{n-1})
+//!         = y + (h/2) P b p_{n+1},     y = P v - q_n,
+//! v = 2 q_n + (h/2) b p_n + h e_V n*   (b = -e_ur / m)
 //! ```
 //!
-//! Writing `q_{n+1} = y + (h/2) P b p_{n+1}` and substituting into the fluid rows
+//! and substituting `q_{n+1}` into the fluid rows
 //! `T p = ell · q + s` gives one constant tridiagonal system
-//! `(T - diag(ell · (h/2) P b)) p_{n+1} = ell · y + s_{n+1}`, factored once. A step is two
-//! vectorised sweeps over the segments around one Thomas solve.
+//! `(T - diag(ell · (h/2) P b)) p_{n+1} = ell · y + s_{n+1}`, factored once.
+//!
+//! A step is one fused sweep over the segments: the back-substitution of this step's solve,
+//! the local update, the next step's explicit part and the next step's elimination, in one
+//! pass. The next elimination runs in the direction of the pass, so passes alternate between
+//! the `LU` factors (eliminate base → apex, substitute apex → base) and the `UL` factors
+//! (eliminate apex → base, substitute base → apex). The two recurrences are independent chains
+//! that the CPU overlaps with the vector work of the segments.
 
 use faer::linalg::solvers::DenseSolveCore;
 use faer::prelude::*;
 use faer::traits::pulp::Arch;
 
-use super::micromechanics::{Local, STATES, U_R, V};
-use super::pressure::{Thomas, Tridiagonal};
-use super::{remainder, Coefficients, ModelError, State, DIVERGED_PRESSURE_PA};
+use super::lanes::{self, array, fma, load, store_row, Lane, MetGroup, W};
+use super::micromechanics::{Local, STATES, U_R, V, XI_R};
+use super::pressure::Tridiagonal;
+use super::{ModelError, State, DIVERGED_PRESSURE_PA};
+
+/// A first-order recurrence `x_k = a_k + b_k x_{k-1}` over the four rows of a group, in the
+/// order of a pass, as a two-step parallel scan plus one fused multiply-add with the value
+/// carried in from the previous group: `x = scan(a) + beta x_prev`. Only that last FMA (and a
+/// broadcast) lies on the serial chain, so a group of four rows costs one FMA latency.
+#[derive(Debug, Clone, Copy, Default)]
+struct Scan {
+    /// `b_k` where row k has a predecessor in the group, else 0.
+    s1: Lane,
+    /// `b_k b_{k-1}` where row k has two predecessors in the group, else 0.
+    s2: Lane,
+    /// `b_k b_{k-1} … b_first`: the weight of the carried-in value.
+    beta: Lane,
+}
+
+impl Scan {
+    /// The scan of coefficients `b` (lane order), run base → apex if `down`.
+    fn new(b: Lane, down: bool) -> Self {
+        let ord: [usize; W] = if down { [0, 1, 2, 3] } else { [3, 2, 1, 0] };
+        let mut s = Self::default();
+        let mut prod = 1.0;
+        for (j, &k) in ord.iter().enumerate() {
+            prod *= b[k];
+            s.beta[k] = if prod.abs() < 1e-280 { 0.0 } else { prod };
+            if j >= 1 {
+                s.s1[k] = b[k];
+            }
+            if j >= 2 {
+                s.s2[k] = b[k] * b[ord[j - 1]];
+            }
+        }
+        s
+    }
+
+    /// `x` for inputs `a` and the carried-in `prev`.
+    #[inline(always)]
+    fn run<const DOWN: bool>(&self, a: &Lane, prev: f64) -> Lane {
+        let sh1 = if DOWN { [0.0, a[0], a[1], a[2]] } else { [a[1], a[2], a[3], 0.0] };
+        let x = fma(&self.s1, &sh1, a);
+        let sh2 = if DOWN { [0.0, 0.0, x[0], x[1]] } else { [x[2], x[3], 0.0, 0.0] };
+        let x = fma(&self.s2, &sh2, &x);
+        fma(&self.beta, &[prev; W], &x)
+    }
+
+    /// The value to carry into the next group.
+    #[inline(always)]
+    fn last<const DOWN: bool>(x: &Lane) -> f64 {
+        if DOWN {
+            x[W - 1]
+        } else {
+            x[0]
+        }
+    }
+}
+
+/// The Thomas data one pass direction needs for one group of rows (padding rows are
+/// identity rows).
+///
+/// LU: eliminate base → apex `z_i = r_i - l_i z_{i-1}`, substitute apex → base
+/// `p_i = z_i / u_i - (sup_i / u_i) p_{i+1}`. UL: eliminate apex → base
+/// `z_i = r_i - l'_i z_{i+1}`, substitute base → apex `p_i = z_i / u'_i - (sub_i / u'_i) p_{i-1}`.
+/// A base → apex pass substitutes with UL and eliminates the next step with LU; an apex → base
+/// pass substitutes with LU and eliminates with UL. The stapes source of row 0 enters the
+/// substitution as `(z_i + s_0 zeta_i) / u_i`, `zeta` being the eliminated unit vector `e_0`.
+#[derive(Debug, Clone, Copy, Default)]
+struct DirGroup {
+    substitute: Scan,
+    inv: Lane,
+    zeta: Lane,
+    eliminate: Scan,
+}
+
+/// The data of the base → apex passes and of the apex → base passes. `None` on a zero pivot.
+fn chains(t: &Tridiagonal, padded: usize) -> Option<(Vec<DirGroup>, Vec<DirGroup>)> {
+    let n = t.len();
+    let mut sub = vec![0.0; padded];
+    let mut sup = vec![0.0; padded];
+    let mut diag = vec![1.0; padded];
+    sub[1..n].copy_from_slice(&t.sub[1..n]);
+    sup[..n - 1].copy_from_slice(&t.sup[..n - 1]);
+    diag[..n].copy_from_slice(&t.diag);
+    let good = |u: f64| u.is_finite() && u != 0.0;
+    let zeros = || vec![0.0; padded];
+    let (mut lu_l, mut lu_c, mut lu_inv, mut lu_zeta) = (zeros(), zeros(), zeros(), zeros());
+    let (mut ul_l, mut ul_c, mut ul_inv, mut ul_zeta) = (zeros(), zeros(), zeros(), zeros());
+    ul_zeta[0] = 1.0;
+    // LU, top-down.
+    let (mut u_prev, mut zeta) = (1.0, 1.0);
+    for i in 0..padded {
+        let l = if i == 0 { 0.0 } else { sub[i] / u_prev };
+        let u = diag[i] - if i == 0 { 0.0 } else { l * sup[i - 1] };
+        if !good(u) {
+            return None;
+        }
+        zeta *= if i == 0 { 1.0 } else { -l };
+        if zeta.abs() < 1e-280 {
+            zeta = 0.0;
+        }
+        (lu_l[i], lu_inv[i], lu_c[i], lu_zeta[i]) = (l, 1.0 / u, sup[i] / u, zeta);
+        u_prev = u;
+    }
+    // UL, bottom-up.
+    let mut u_next = 1.0;
+    for i in (0..padded).rev() {
+        let last = i + 1 == padded;
+        let l = if last { 0.0 } else { sup[i] / u_next };
+        let u = diag[i] - if last { 0.0 } else { l * sub[i + 1] };
+        if !good(u) {
+            return None;
+        }
+        (ul_l[i], ul_inv[i], ul_c[i]) = (l, 1.0 / u, sub[i] / u);
+        u_next = u;
+    }
+    let neg = |v: &[f64], g: usize| -> Lane {
+        let x = load(v, g);
+        array!(W, |k| -x[k])
+    };
+    let down = (0..padded / W)
+        .map(|g| DirGroup {
+            substitute: Scan::new(neg(&ul_c, g), true),
+            inv: load(&ul_inv, g),
+            zeta: load(&ul_zeta, g),
+            eliminate: Scan::new(neg(&lu_l, g), true),
+        })
+        .collect();
+    let up = (0..padded / W)
+        .map(|g| DirGroup {
+            substitute: Scan::new(neg(&lu_c, g), false),
+            inv: load(&lu_inv, g),
+            zeta: load(&lu_zeta, g),
+            eliminate: Scan::new(neg(&ul_l, g), false),
+        })
+        .collect();
+    Some((down, up))
+}
+
+/// The trapezoidal update of one group of segments.
+#[derive(Debug, Clone, Copy, Default)]
+struct UpdateGroup {
+    /// `P = (I - h/2 A)⁻¹`, `p[r][c]`.
+    p: [[Lane; STATES]; STATES],
+    /// `-h / (2 m)`: the pressure's weight in `v_ur`.
+    hb: Lane,
+    /// Fluid row `ell`.
+    ell: [Lane; STATES],
+    /// The Boltzmann remainder.
+    met: MetGroup,
+}
+
+impl UpdateGroup {
+    /// The explicit part `y = P v - q`, `v = 2q + hb p e_ur + h n* e_V`, and its fluid row
+    /// `ell · y`.
+    #[inline(always)]
+    fn explicit(&self, x: &[Lane; STATES], p: &Lane, nstar_h: &Lane) -> ([Lane; STATES], Lane) {
+        let mut v: [Lane; STATES] = array!(STATES, |s| array!(W, |l| 2.0 * x[s][l]));
+        v[U_R] = fma(&self.hb, p, &v[U_R]);
+        v[V] = array!(W, |l| v[V][l] + nstar_h[l]);
+        let mut r_acc = [0.0; W];
+        let mut out = [[0.0; W]; STATES];
+        for r in 0..STATES {
+            let mut y: Lane = array!(W, |l| -x[r][l]);
+            for (s, vs) in v.iter().enumerate() {
+                y = fma(&self.p[r][s], vs, &y);
+            }
+            r_acc = fma(&self.ell[r], &y, &r_acc);
+            out[r] = y;
+        }
+        (out, r_acc)
+    }
+
+    /// `q_{n+1} = y + hb P e_ur p_{n+1}`.
+    #[inline(always)]
+    fn implicit(&self, y: &[Lane; STATES], p: &Lane) -> [Lane; STATES] {
+        let hp: Lane = array!(W, |l| self.hb[l] * p[l]);
+        array!(STATES, |r| fma(&self.p[r][U_R], &hp, &y[r]))
+    }
+}
+
+/// The explicit part `y` of the pending step of one group and its eliminated fluid row `z`.
+#[derive(Debug, Clone, Copy, Default)]
+struct PendingGroup {
+    y: [Lane; STATES],
+    z: Lane,
+}
+
+/// Which factorisation the pending right-hand side was eliminated with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Pending {
+    /// Nothing pending: the next step starts from the state alone.
+    None,
+    /// Eliminated base → apex (LU): the next pass runs apex → base.
+    Down,
+    /// Eliminated apex → base (UL): the next pass runs base → apex.
+    Up,
+}
 
 pub(crate) struct Trapezoidal {
-    /// `P (I + h/2 A)`, row-major: `m[r][c][i]`.
-    m: [[Vec<f64>; STATES]; STATES],
-    /// `(h/2) P b`.
-    pb: [Vec<f64>; STATES],
-    /// `h P e_V`.
-    pc: [Vec<f64>; STATES],
-    /// Fluid row `ell`.
-    ell: [Vec<f64>; STATES],
-    /// Factors of `T - diag(ell · pb)`.
-    thomas: Thomas,
-    /// Right-hand side, then pressure, scratch (N).
-    rhs: Vec<f64>,
+    update: Vec<UpdateGroup>,
+    /// Thomas data of the base → apex and the apex → base passes.
+    down: Vec<DirGroup>,
+    up: Vec<DirGroup>,
+    pending_groups: Vec<PendingGroup>,
+    pending: Pending,
+    /// `h`, s.
+    h: f64,
     arch: Arch,
 }
 
 impl Trapezoidal {
     pub(crate) fn new(locals: &[Local], t: &Tridiagonal, h: f64) -> Result<Self, ModelError> {
         let n = locals.len();
-        let zeros = || std::array::from_fn::<Vec<f64>, STATES, _>(|_| vec![0.0; n]);
-        let mut m: [[Vec<f64>; STATES]; STATES] = std::array::from_fn(|_| zeros());
-        let (mut pb, mut pc, mut ell) = (zeros(), zeros(), zeros());
+        let mut update = vec![UpdateGroup::default(); lanes::groups(n)];
+        for (g, m) in update.iter_mut().zip(MetGroup::all(locals)) {
+            g.met = m;
+        }
         let mut modified = t.clone();
+        let eye = |r: usize, c: usize| f64::from(u8::from(r == c));
         for (i, l) in locals.iter().enumerate() {
-            let lhs = Mat::<f64>::from_fn(STATES, STATES, |r, c| f64::from(u8::from(r == c)) - 0.5 * h * l.a[r][c]);
-            let rhs = Mat::<f64>::from_fn(STATES, STATES, |r, c| f64::from(u8::from(r == c)) + 0.5 * h * l.a[r][c]);
+            let lhs = Mat::<f64>::from_fn(STATES, STATES, |r, c| eye(r, c) - 0.5 * h * l.a[r][c]);
             let p_inv = lhs.partial_piv_lu().inverse();
             if !p_inv.col_iter().all(|c| c.iter().all(|x| x.is_finite())) {
                 return Err(ModelError::SingularUpdate { segment: i, dt_s: h });
             }
-            let update = &p_inv * &rhs;
+            let (g, k) = (&mut update[i / W], i % W);
+            let hb = 0.5 * h * l.b[U_R];
+            g.hb[k] = hb;
             let mut ell_pb = 0.0;
             for r in 0..STATES {
                 for c in 0..STATES {
-                    m[r][c][i] = update[(r, c)];
+                    g.p[r][c][k] = p_inv[(r, c)];
                 }
-                pb[r][i] = 0.5 * h * p_inv[(r, U_R)] * l.b[U_R];
-                pc[r][i] = h * p_inv[(r, V)];
-                ell[r][i] = l.ell[r];
-                ell_pb += l.ell[r] * pb[r][i];
+                g.ell[r][k] = l.ell[r];
+                ell_pb += l.ell[r] * hb * p_inv[(r, U_R)];
             }
             modified.diag[i] -= ell_pb;
         }
-        let thomas = Thomas::new(&modified).ok_or(ModelError::SingularPressure)?;
-        Ok(Self { m, pb, pc, ell, thomas, rhs: vec![0.0; n], arch: Arch::new() })
+        let np = lanes::padded(n);
+        let (down, up) = chains(&modified, np).ok_or(ModelError::SingularPressure)?;
+        Ok(Self {
+            update,
+            down,
+            up,
+            pending_groups: vec![PendingGroup::default(); np / W],
+            pending: Pending::None,
+            h,
+            arch: Arch::new(),
+        })
+    }
+
+    /// Forgets the pending step (after the state was replaced).
+    pub(crate) fn invalidate(&mut self) {
+        self.pending = Pending::None;
     }
 
     /// One step; `source0` is the stapes term `s_0` of fluid row 0 at the new time (Pa/m²).
     /// Returns false if the new pressure is not finite or beyond [`DIVERGED_PRESSURE_PA`].
-    pub(crate) fn step(
-        &mut self,
-        st: &mut State,
-        coef: &Coefficients,
-        boltzmann: bool,
-        source0: f64,
-        out: [&mut [f64]; 5],
-    ) -> bool {
-        let first = st.steps == 0;
-        let Self { m, pb, pc, ell, thomas, rhs, arch } = self;
+    pub(crate) fn step(&mut self, st: &mut State, boltzmann: bool, source0: f64, out: [&mut [f64]; 5]) -> bool {
+        let Self { update, down, up, pending_groups, pending, h, arch } = self;
+        let h = *h;
         arch.dispatch(
             #[inline(always)]
             || {
-                explicit_sweep(m, pb, pc, ell, st, boltzmann, first, rhs);
-                rhs[0] += source0;
-                let ok = thomas.solve_in_place_bounded(rhs, DIVERGED_PRESSURE_PA);
-                implicit_sweep(pb, rhs, st, coef, boltzmann, out);
-                ok
+                if *pending == Pending::None {
+                    prepare(update, down, st, boltzmann, h, pending_groups);
+                    *pending = Pending::Down;
+                }
+                let was_down = *pending == Pending::Down;
+                *pending = if was_down { Pending::Up } else { Pending::Down };
+                if was_down {
+                    Pass { update, dir: up, boltzmann, source0, h }.run::<false>(st, pending_groups, out)
+                } else {
+                    Pass { update, dir: down, boltzmann, source0, h }.run::<true>(st, pending_groups, out)
+                }
             },
         )
     }
 }
 
-/// `y = P(I + h/2 A) q_n + (h/2) P b p_n + h P e_V n*` into the state, and `rhs = ell · y`.
+/// The explicit part and the base → apex elimination from the state alone (first step, or
+/// after a reset or restore).
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn explicit_sweep(
-    m: &[[Vec<f64>; STATES]; STATES],
-    pb: &[Vec<f64>; STATES],
-    pc: &[Vec<f64>; STATES],
-    ell: &[Vec<f64>; STATES],
-    st: &mut State,
+fn prepare(
+    update: &[UpdateGroup],
+    down: &[DirGroup],
+    st: &State,
     boltzmann: bool,
-    first: bool,
-    rhs: &mut [f64],
+    h: f64,
+    pending: &mut [PendingGroup],
 ) {
-    let n = rhs.len();
-    let m: [[&[f64]; STATES]; STATES] = std::array::from_fn(|r| std::array::from_fn(|c| &m[r][c][..n]));
-    let pb: [&[f64]; STATES] = std::array::from_fn(|r| &pb[r][..n]);
-    let pc: [&[f64]; STATES] = std::array::from_fn(|r| &pc[r][..n]);
-    let ell: [&[f64]; STATES] = std::array::from_fn(|r| &ell[r][..n]);
-    let State { q, p, nl, nl_prev, .. } = st;
-    let [q0, q1, q2, q3, q4] = q;
-    let (q0, q1, q2, q3, q4) = (&mut q0[..n], &mut q1[..n], &mut q2[..n], &mut q3[..n], &mut q4[..n]);
-    let (p, nl, nl_prev) = (&p[..n], &nl[..n], &nl_prev[..n]);
-    let (w_now, w_prev) = if !boltzmann {
-        (0.0, 0.0)
-    } else if first {
-        (1.0, 0.0)
-    } else {
-        (1.5, -0.5)
+    let (w_now, w_prev) = match (boltzmann, st.steps == 0) {
+        (false, _) => (0.0, 0.0),
+        (true, true) => (h, 0.0),
+        (true, false) => (1.5 * h, -0.5 * h),
     };
-    for i in 0..n {
-        let x = [q0[i], q1[i], q2[i], q3[i], q4[i]];
-        let nstar = w_now * nl[i] + w_prev * nl_prev[i];
-        let mut y = [0.0; STATES];
-        for r in 0..STATES {
-            let mut acc = pb[r][i].mul_add(p[i], pc[r][i] * nstar);
-            for c in 0..STATES {
-                acc = m[r][c][i].mul_add(x[c], acc);
-            }
-            y[r] = acc;
-        }
-        let mut b = 0.0;
-        for r in 0..STATES {
-            b = ell[r][i].mul_add(y[r], b);
-        }
-        rhs[i] = b;
-        q0[i] = y[0];
-        q1[i] = y[1];
-        q2[i] = y[2];
-        q3[i] = y[3];
-        q4[i] = y[4];
+    let mut z_prev = 0.0;
+    for (((u, d), s), pg) in update.iter().zip(down).zip(&st.groups).zip(pending.iter_mut()) {
+        let nstar_h: Lane = array!(W, |l| w_now * s.nl[l] + w_prev * s.nl_prev[l]);
+        let (y, r) = u.explicit(&s.q, &s.p, &nstar_h);
+        pg.y = y;
+        pg.z = d.eliminate.run::<true>(&r, z_prev);
+        z_prev = Scan::last::<true>(&pg.z);
     }
 }
 
-/// `q_{n+1} = y + (h/2) P b p_{n+1}`, the new remainder, and the output row.
-#[inline(always)]
-fn implicit_sweep(
-    pb: &[Vec<f64>; STATES],
-    p_new: &[f64],
-    st: &mut State,
-    coef: &Coefficients,
+/// One fused pass: finish the pending step and prepare the next.
+struct Pass<'a> {
+    update: &'a [UpdateGroup],
+    dir: &'a [DirGroup],
     boltzmann: bool,
-    out: [&mut [f64]; 5],
-) {
-    let n = p_new.len();
-    let pb: [&[f64]; STATES] = std::array::from_fn(|r| &pb[r][..n]);
-    let State { q, p, nl, nl_prev, .. } = st;
-    let [q0, q1, q2, q3, q4] = q;
-    let (q0, q1, q2, q3, q4) = (&mut q0[..n], &mut q1[..n], &mut q2[..n], &mut q3[..n], &mut q4[..n]);
-    let (p, nl, nl_prev) = (&mut p[..n], &mut nl[..n], &mut nl_prev[..n]);
-    let [o_xr, o_xb, o_ur, o_v, o_p] = out;
-    let (o_xr, o_xb, o_ur, o_v, o_p) = (&mut o_xr[..n], &mut o_xb[..n], &mut o_ur[..n], &mut o_v[..n], &mut o_p[..n]);
-    for i in 0..n {
-        let pn = p_new[i];
-        let xr = pb[0][i].mul_add(pn, q0[i]);
-        let ur = pb[1][i].mul_add(pn, q1[i]);
-        let xo = pb[2][i].mul_add(pn, q2[i]);
-        let uo = pb[3][i].mul_add(pn, q3[i]);
-        let v = pb[4][i].mul_add(pn, q4[i]);
-        q0[i] = xr;
-        q1[i] = ur;
-        q2[i] = xo;
-        q3[i] = uo;
-        q4[i] = v;
-        p[i] = pn;
-        o_xr[i] = xr;
-        o_xb[i] = xr + xo;
-        o_ur[i] = ur;
-        o_v[i] = v;
-        o_p[i] = pn;
-    }
-    if boltzmann {
-        for i in 0..n {
-            nl_prev[i] = nl[i];
-            nl[i] = remainder(coef, i, q0[i], q1[i]);
+    source0: f64,
+    h: f64,
+}
+
+const _: () = assert!(W == 4, "the scans are written for four lanes");
+
+impl Pass<'_> {
+    /// `TOP_DOWN`: base → apex; otherwise apex → base.
+    #[inline(always)]
+    fn run<const TOP_DOWN: bool>(&self, st: &mut State, pending: &mut [PendingGroup], out: [&mut [f64]; 5]) -> bool {
+        let [o_xr, o_xb, o_ur, o_v, o_p] = out;
+        let groups = self.update.len();
+        let (update, dir) = (&self.update[..groups], &self.dir[..groups]);
+        let (state, pending) = (&mut st.groups[..groups], &mut pending[..groups]);
+        let (mut p_prev, mut z_prev) = (0.0f64, 0.0f64);
+        let mut ok = true;
+        let s0 = self.source0;
+        let (w_now, w_prev) = (1.5 * self.h, -0.5 * self.h);
+        for gi in 0..groups {
+            let g = if TOP_DOWN { gi } else { groups - 1 - gi };
+            let (u, d) = (&update[g], &dir[g]);
+            let (s, pg) = (&mut state[g], &mut pending[g]);
+            // Back-substitution of the pending step.
+            let a: Lane = array!(W, |k| s0.mul_add(d.zeta[k], pg.z[k]) * d.inv[k]);
+            let pn = d.substitute.run::<TOP_DOWN>(&a, p_prev);
+            p_prev = Scan::last::<TOP_DOWN>(&pn);
+            for x in &pn {
+                ok &= x.abs() < DIVERGED_PRESSURE_PA;
+            }
+            // Local update, output and the new remainder.
+            let x = u.implicit(&pg.y, &pn);
+            s.q = x;
+            s.p = pn;
+            store_row(o_xr, g, &x[XI_R]);
+            store_row(o_xb, g, &array!(W, |l| x[XI_R][l] + x[2][l]));
+            store_row(o_ur, g, &x[U_R]);
+            store_row(o_v, g, &x[V]);
+            store_row(o_p, g, &pn);
+            let nstar_h = if self.boltzmann {
+                let now = u.met.remainder(&x[XI_R], &x[U_R]);
+                let nstar_h = array!(W, |l| w_now.mul_add(now[l], w_prev * s.nl[l]));
+                s.nl_prev = s.nl;
+                s.nl = now;
+                nstar_h
+            } else {
+                [0.0; W]
+            };
+            // The next step's explicit part and elimination.
+            let (y, r) = u.explicit(&x, &pn, &nstar_h);
+            pg.y = y;
+            pg.z = d.eliminate.run::<TOP_DOWN>(&r, z_prev);
+            z_prev = Scan::last::<TOP_DOWN>(&pg.z);
         }
+        ok
     }
 }
