@@ -1,38 +1,47 @@
 //! The caller-owned buffer that [`Cochlea::step_block`](super::Cochlea::step_block) fills.
 
-/// Per-step output of the active model, row-major: row `j` holds the `N` segments of the frame
-/// after step `j` of the block. Allocate it once and reuse it; stepping never allocates.
+use super::lanes;
+
+/// The five per-step outputs of the active model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Output {
+    /// `xi_r`, reticular-lamina displacement, m.
+    RlDisplacement,
+    /// `xi_b = xi_r + xi_o`, basilar-membrane displacement, m.
+    BmDisplacement,
+    /// `u_r`, reticular-lamina velocity, m/s.
+    RlVelocity,
+    /// `V`, OHC receptor potential (relative to rest), V.
+    OhcPotential,
+    /// `p = p_SV - p_ST`, trans-partition pressure, Pa.
+    Pressure,
+}
+
+impl Output {
+    /// All outputs, in storage order.
+    pub const ALL: [Output; 5] =
+        [Output::RlDisplacement, Output::BmDisplacement, Output::RlVelocity, Output::OhcPotential, Output::Pressure];
+}
+
+/// Per-step output of the active model: frame `j` holds the `N` segments of each output after
+/// step `j` of the block. Allocate it once and reuse it; stepping never allocates.
+///
+/// Rows are stored with a stride padded to the model's SIMD lane groups; the accessors return
+/// exactly `N` values.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Frames {
     segments: usize,
+    stride: usize,
     capacity: usize,
     len: usize,
-    /// `xi_r`, reticular-lamina displacement in metres.
-    pub rl_displacement_m: Vec<f64>,
-    /// `xi_b = xi_r + xi_o`, basilar-membrane displacement in metres.
-    pub bm_displacement_m: Vec<f64>,
-    /// `u_r`, reticular-lamina velocity in m/s.
-    pub rl_velocity_m_per_s: Vec<f64>,
-    /// `V`, OHC receptor potential in volts (relative to rest).
-    pub ohc_potential_v: Vec<f64>,
-    /// `p = p_SV - p_ST`, trans-partition pressure in pascals.
-    pub pressure_pa: Vec<f64>,
+    data: [Vec<f64>; 5],
 }
 
 impl Frames {
     /// A buffer for up to `capacity` steps of a `segments`-segment model.
     pub fn new(segments: usize, capacity: usize) -> Self {
-        let n = segments * capacity;
-        Self {
-            segments,
-            capacity,
-            len: 0,
-            rl_displacement_m: vec![0.0; n],
-            bm_displacement_m: vec![0.0; n],
-            rl_velocity_m_per_s: vec![0.0; n],
-            ohc_potential_v: vec![0.0; n],
-            pressure_pa: vec![0.0; n],
-        }
+        let stride = lanes::padded(segments);
+        Self { segments, stride, capacity, len: 0, data: std::array::from_fn(|_| vec![0.0; stride * capacity]) }
     }
 
     /// Segments per frame.
@@ -59,45 +68,41 @@ impl Frames {
         self.len = len.min(self.capacity);
     }
 
-    fn row(v: &[f64], n: usize, j: usize) -> &[f64] {
-        &v[j * n..(j + 1) * n]
+    /// Output `which` of frame `j` (`N` values). Panics if `j >= capacity()`.
+    pub fn get(&self, which: Output, j: usize) -> &[f64] {
+        let start = j * self.stride;
+        &self.data[which as usize][start..start + self.segments]
     }
 
-    /// RL displacement (m) of frame `j`. Panics if `j >= capacity()`.
+    /// RL displacement (m) of frame `j`.
     pub fn rl_displacement(&self, j: usize) -> &[f64] {
-        Self::row(&self.rl_displacement_m, self.segments, j)
+        self.get(Output::RlDisplacement, j)
     }
 
     /// BM displacement (m) of frame `j`.
     pub fn bm_displacement(&self, j: usize) -> &[f64] {
-        Self::row(&self.bm_displacement_m, self.segments, j)
+        self.get(Output::BmDisplacement, j)
     }
 
     /// RL velocity (m/s) of frame `j`.
     pub fn rl_velocity(&self, j: usize) -> &[f64] {
-        Self::row(&self.rl_velocity_m_per_s, self.segments, j)
+        self.get(Output::RlVelocity, j)
     }
 
     /// OHC potential (V) of frame `j`.
     pub fn ohc_potential(&self, j: usize) -> &[f64] {
-        Self::row(&self.ohc_potential_v, self.segments, j)
+        self.get(Output::OhcPotential, j)
     }
 
     /// Pressure (Pa) of frame `j`.
     pub fn pressure(&self, j: usize) -> &[f64] {
-        Self::row(&self.pressure_pa, self.segments, j)
+        self.get(Output::Pressure, j)
     }
 
-    /// Mutable rows `j` of the five outputs, for the integrators.
+    /// The padded rows `j` of the five outputs, for the integrators.
     pub(crate) fn rows_mut(&mut self, j: usize) -> [&mut [f64]; 5] {
-        let n = self.segments;
-        let r = j * n..(j + 1) * n;
-        [
-            &mut self.rl_displacement_m[r.clone()],
-            &mut self.bm_displacement_m[r.clone()],
-            &mut self.rl_velocity_m_per_s[r.clone()],
-            &mut self.ohc_potential_v[r.clone()],
-            &mut self.pressure_pa[r],
-        ]
+        let r = j * self.stride..(j + 1) * self.stride;
+        let [a, b, c, d, e] = &mut self.data;
+        [&mut a[r.clone()], &mut b[r.clone()], &mut c[r.clone()], &mut d[r.clone()], &mut e[r]]
     }
 }

@@ -42,24 +42,6 @@ pub(crate) fn load(v: &[f64], g: usize) -> Lane {
     out
 }
 
-/// Stores lanes of group `g`.
-#[inline(always)]
-pub(crate) fn store(v: &mut [f64], g: usize, x: &Lane) {
-    v[g * W..(g + 1) * W].copy_from_slice(x);
-}
-
-/// Stores the first `min(W, len - g W)` lanes of group `g` into an unpadded row.
-#[inline(always)]
-pub(crate) fn store_row(v: &mut [f64], g: usize, x: &Lane) {
-    let start = g * W;
-    if start + W <= v.len() {
-        v[start..start + W].copy_from_slice(x);
-    } else {
-        let rest = v.len() - start;
-        v[start..].copy_from_slice(&x[..rest]);
-    }
-}
-
 /// `a * b + c` lane by lane (fused).
 #[inline(always)]
 pub(crate) fn fma(a: &Lane, b: &Lane, c: &Lane) -> Lane {

@@ -6,7 +6,7 @@
 
 use faer::traits::pulp::Arch;
 
-use super::lanes::{self, array, fma, store_row, Lane, SegmentGroup, StateGroup, W};
+use super::lanes::{self, array, fma, Lane, SegmentGroup, StateGroup, W};
 use super::micromechanics::STATES;
 use super::params::Integrator;
 use super::pressure::Thomas;
@@ -103,13 +103,19 @@ impl Explicit {
                 ok &= deriv(coef, thomas, tmp, source * a_next, boltzmann, k1, p);
                 *k1_valid = true;
                 let [o_xr, o_xb, o_ur, o_v, o_p] = out;
-                for (g, (s, pg)) in groups.iter_mut().zip(p.iter()).enumerate() {
+                let rows = o_xr
+                    .chunks_exact_mut(W)
+                    .zip(o_xb.chunks_exact_mut(W))
+                    .zip(o_ur.chunks_exact_mut(W))
+                    .zip(o_v.chunks_exact_mut(W))
+                    .zip(o_p.chunks_exact_mut(W));
+                for ((s, pg), ((((a, b), c), d), e)) in groups.iter_mut().zip(p.iter()).zip(rows) {
                     s.p = *pg;
-                    store_row(o_xr, g, &s.q[0]);
-                    store_row(o_xb, g, &array!(W, |l| s.q[0][l] + s.q[2][l]));
-                    store_row(o_ur, g, &s.q[1]);
-                    store_row(o_v, g, &s.q[4]);
-                    store_row(o_p, g, pg);
+                    a.copy_from_slice(&s.q[0]);
+                    b.copy_from_slice(&array!(W, |l| s.q[0][l] + s.q[2][l]));
+                    c.copy_from_slice(&s.q[1]);
+                    d.copy_from_slice(&s.q[4]);
+                    e.copy_from_slice(pg);
                 }
                 ok
             },

@@ -24,7 +24,7 @@ use faer::linalg::solvers::DenseSolveCore;
 use faer::prelude::*;
 use faer::traits::pulp::Arch;
 
-use super::lanes::{self, array, fma, load, store_row, Lane, MetGroup, W};
+use super::lanes::{self, array, fma, load, Lane, MetGroup, StateGroup, W};
 use super::micromechanics::{Local, STATES, U_R, V, XI_R};
 use super::pressure::Tridiagonal;
 use super::{ModelError, State, DIVERGED_PRESSURE_PA};
@@ -185,17 +185,17 @@ impl UpdateGroup {
         let mut v: [Lane; STATES] = array!(STATES, |s| array!(W, |l| 2.0 * x[s][l]));
         v[U_R] = fma(&self.hb, p, &v[U_R]);
         v[V] = array!(W, |l| v[V][l] + nstar_h[l]);
-        let mut r_acc = [0.0; W];
-        let mut out = [[0.0; W]; STATES];
-        for r in 0..STATES {
-            let mut y: Lane = array!(W, |l| -x[r][l]);
-            for (s, vs) in v.iter().enumerate() {
-                y = fma(&self.p[r][s], vs, &y);
-            }
-            r_acc = fma(&self.ell[r], &y, &r_acc);
-            out[r] = y;
-        }
-        (out, r_acc)
+        // Pairwise sums: short dependency chains (this sits on the path to the recurrence).
+        let y: [Lane; STATES] = array!(STATES, |r| {
+            let a = fma(&self.p[r][0], &v[0], &array!(W, |l| -x[r][l]));
+            let b = fma(&self.p[r][2], &v[2], &array!(W, |l| self.p[r][1][l] * v[1][l]));
+            let c = fma(&self.p[r][4], &v[4], &array!(W, |l| self.p[r][3][l] * v[3][l]));
+            array!(W, |l| (a[l] + b[l]) + c[l])
+        });
+        let e01 = fma(&self.ell[1], &y[1], &array!(W, |l| self.ell[0][l] * y[0][l]));
+        let e23 = fma(&self.ell[3], &y[3], &array!(W, |l| self.ell[2][l] * y[2][l]));
+        let r = fma(&self.ell[4], &y[4], &array!(W, |l| e01[l] + e23[l]));
+        (y, r)
     }
 
     /// `q_{n+1} = y + hb P e_ur p_{n+1}`.
@@ -343,53 +343,86 @@ struct Pass<'a> {
 
 const _: () = assert!(W == 4, "the scans are written for four lanes");
 
+/// Output rows of one group: `xi_r`, `xi_b`, `u_r`, `V`, `p`.
+type OutGroup<'a> = [&'a mut [f64]; 5];
+
 impl Pass<'_> {
     /// `TOP_DOWN`: base → apex; otherwise apex → base.
     #[inline(always)]
     fn run<const TOP_DOWN: bool>(&self, st: &mut State, pending: &mut [PendingGroup], out: [&mut [f64]; 5]) -> bool {
         let [o_xr, o_xb, o_ur, o_v, o_p] = out;
-        let groups = self.update.len();
-        let (update, dir) = (&self.update[..groups], &self.dir[..groups]);
-        let (state, pending) = (&mut st.groups[..groups], &mut pending[..groups]);
-        let (mut p_prev, mut z_prev) = (0.0f64, 0.0f64);
-        let mut ok = true;
-        let s0 = self.source0;
-        let (w_now, w_prev) = (1.5 * self.h, -0.5 * self.h);
-        for gi in 0..groups {
-            let g = if TOP_DOWN { gi } else { groups - 1 - gi };
-            let (u, d) = (&update[g], &dir[g]);
-            let (s, pg) = (&mut state[g], &mut pending[g]);
-            // Back-substitution of the pending step.
-            let a: Lane = array!(W, |k| s0.mul_add(d.zeta[k], pg.z[k]) * d.inv[k]);
-            let pn = d.substitute.run::<TOP_DOWN>(&a, p_prev);
-            p_prev = Scan::last::<TOP_DOWN>(&pn);
-            for x in &pn {
-                ok &= x.abs() < DIVERGED_PRESSURE_PA;
+        let mut carry = Carry::default();
+        let rows = o_xr
+            .chunks_exact_mut(W)
+            .zip(o_xb.chunks_exact_mut(W))
+            .zip(o_ur.chunks_exact_mut(W))
+            .zip(o_v.chunks_exact_mut(W))
+            .zip(o_p.chunks_exact_mut(W));
+        let groups = self.update.iter().zip(self.dir).zip(st.groups.iter_mut()).zip(pending.iter_mut()).zip(rows);
+        if TOP_DOWN {
+            for ((((u, d), s), pg), ((((a, b), c), e), f)) in groups {
+                self.group::<TOP_DOWN>(u, d, s, pg, [a, b, c, e, f], &mut carry);
             }
-            // Local update, output and the new remainder.
-            let x = u.implicit(&pg.y, &pn);
-            s.q = x;
-            s.p = pn;
-            store_row(o_xr, g, &x[XI_R]);
-            store_row(o_xb, g, &array!(W, |l| x[XI_R][l] + x[2][l]));
-            store_row(o_ur, g, &x[U_R]);
-            store_row(o_v, g, &x[V]);
-            store_row(o_p, g, &pn);
-            let nstar_h = if self.boltzmann {
-                let now = u.met.remainder(&x[XI_R], &x[U_R]);
-                let nstar_h = array!(W, |l| w_now.mul_add(now[l], w_prev * s.nl[l]));
-                s.nl_prev = s.nl;
-                s.nl = now;
-                nstar_h
-            } else {
-                [0.0; W]
-            };
-            // The next step's explicit part and elimination.
-            let (y, r) = u.explicit(&x, &pn, &nstar_h);
-            pg.y = y;
-            pg.z = d.eliminate.run::<TOP_DOWN>(&r, z_prev);
-            z_prev = Scan::last::<TOP_DOWN>(&pg.z);
+        } else {
+            for ((((u, d), s), pg), ((((a, b), c), e), f)) in groups.rev() {
+                self.group::<TOP_DOWN>(u, d, s, pg, [a, b, c, e, f], &mut carry);
+            }
         }
-        ok
+        // A sum of magnitudes: NaN and infinity stick, and any |p| beyond the bound shows.
+        let total: f64 = carry.abs_sum.iter().sum();
+        total < DIVERGED_PRESSURE_PA
     }
+
+    /// One group of a pass.
+    #[inline(always)]
+    fn group<const TOP_DOWN: bool>(
+        &self,
+        u: &UpdateGroup,
+        d: &DirGroup,
+        s: &mut StateGroup,
+        pg: &mut PendingGroup,
+        out: OutGroup<'_>,
+        carry: &mut Carry,
+    ) {
+        // Back-substitution of the pending step.
+        let s0 = self.source0;
+        let a: Lane = array!(W, |k| s0.mul_add(d.zeta[k], pg.z[k]) * d.inv[k]);
+        let pn = d.substitute.run::<TOP_DOWN>(&a, carry.p);
+        carry.p = Scan::last::<TOP_DOWN>(&pn);
+        carry.abs_sum = array!(W, |l| carry.abs_sum[l] + pn[l].abs());
+        // Local update, output and the new remainder.
+        let x = u.implicit(&pg.y, &pn);
+        s.q = x;
+        s.p = pn;
+        let [o_xr, o_xb, o_ur, o_v, o_p] = out;
+        o_xr.copy_from_slice(&x[XI_R]);
+        o_xb.copy_from_slice(&array!(W, |l| x[XI_R][l] + x[2][l]));
+        o_ur.copy_from_slice(&x[U_R]);
+        o_v.copy_from_slice(&x[V]);
+        o_p.copy_from_slice(&pn);
+        let nstar_h = if self.boltzmann {
+            let now = u.met.remainder(&x[XI_R], &x[U_R]);
+            let (w_now, w_prev) = (1.5 * self.h, -0.5 * self.h);
+            let nstar_h = array!(W, |l| w_now.mul_add(now[l], w_prev * s.nl[l]));
+            s.nl_prev = s.nl;
+            s.nl = now;
+            nstar_h
+        } else {
+            [0.0; W]
+        };
+        // The next step's explicit part and elimination.
+        let (y, r) = u.explicit(&x, &pn, &nstar_h);
+        pg.y = y;
+        pg.z = d.eliminate.run::<TOP_DOWN>(&r, carry.z);
+        carry.z = Scan::last::<TOP_DOWN>(&pg.z);
+    }
+}
+
+/// What a pass carries from group to group: the last pressure and eliminated value, and the
+/// running sum of `|p|` (the divergence check).
+#[derive(Default)]
+struct Carry {
+    p: f64,
+    z: f64,
+    abs_sum: Lane,
 }
