@@ -138,10 +138,12 @@ impl Cochlea {
 
     /// Eigenvalues of the linearised state matrix, and the summary of [`Stability`].
     ///
-    /// A dense nonsymmetric eigenvalue problem of order `5N` (about a minute at N = 700 on
-    /// one core).
+    /// A dense nonsymmetric eigenvalue problem of order `5N` (about 15 s at N = 700 on one
+    /// core). The matrix is balanced first (its entries span some twenty decades, which
+    /// otherwise costs the eigenvalues their accuracy).
     pub fn stability(&self) -> Result<(Stability, Vec<c64>), LinearError> {
-        let (a, _) = self.state_space()?;
+        let (mut a, _) = self.state_space()?;
+        balance(&mut a);
         let order = a.nrows();
         let eig = a.eigenvalues().map_err(|_| LinearError::NoConvergence { size: order })?;
         let mut worst = c64::new(f64::NEG_INFINITY, 0.0);
@@ -234,5 +236,50 @@ impl Cochlea {
             out.pressure_pa.push(pi);
         }
         Ok(out)
+    }
+}
+
+/// Balances `a` in place by a diagonal similarity `D⁻¹ A D` with powers of two (Parlett &
+/// Reinsch 1969, as in EISPACK `balanc`): row and column norms are made comparable, which
+/// leaves the eigenvalues exactly as they were and makes them far better conditioned.
+pub fn balance(a: &mut Mat<f64>) {
+    const RADIX: f64 = 2.0;
+    let n = a.nrows();
+    loop {
+        let mut converged = true;
+        for i in 0..n {
+            let (mut c, mut r) = (0.0, 0.0);
+            for j in 0..n {
+                if j != i {
+                    c += a[(j, i)].abs();
+                    r += a[(i, j)].abs();
+                }
+            }
+            if c == 0.0 || r == 0.0 {
+                continue;
+            }
+            let s = c + r;
+            let mut f = 1.0;
+            let mut g = r / RADIX;
+            while c < g {
+                f *= RADIX;
+                c *= RADIX * RADIX;
+            }
+            g = r * RADIX;
+            while c >= g {
+                f /= RADIX;
+                c /= RADIX * RADIX;
+            }
+            if (c + r) / f < 0.95 * s {
+                converged = false;
+                for j in 0..n {
+                    a[(i, j)] /= f;
+                    a[(j, i)] *= f;
+                }
+            }
+        }
+        if converged {
+            break;
+        }
     }
 }

@@ -42,7 +42,7 @@ mod trapezoidal;
 
 use serde::{Deserialize, Serialize};
 
-pub use frames::Frames;
+pub use frames::{Frames, Output};
 pub use params::{ActiveParams, Integrator, LogQuadratic, Met, ParamError, StapesInput};
 
 use micromechanics::Local;

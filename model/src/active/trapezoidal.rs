@@ -291,8 +291,13 @@ impl Trapezoidal {
             #[inline(always)]
             || {
                 if *pending == Pending::None {
-                    prepare(update, down, st, boltzmann, h, pending_groups);
-                    *pending = Pending::Down;
+                    if st.steps % 2 == 0 {
+                        prepare::<true>(update, down, st, boltzmann, h, pending_groups);
+                        *pending = Pending::Down;
+                    } else {
+                        prepare::<false>(update, up, st, boltzmann, h, pending_groups);
+                        *pending = Pending::Up;
+                    }
                 }
                 let was_down = *pending == Pending::Down;
                 *pending = if was_down { Pending::Up } else { Pending::Down };
@@ -306,12 +311,14 @@ impl Trapezoidal {
     }
 }
 
-/// The explicit part and the base → apex elimination from the state alone (first step, or
-/// after a reset or restore).
+/// The explicit part and the elimination from the state alone (first step, or after a reset
+/// or restore). It eliminates in the direction an uninterrupted run would have used at this
+/// step count (LU after an even number of steps), so that a restored state continues
+/// bit-identically.
 #[inline(always)]
-fn prepare(
+fn prepare<const TOP_DOWN: bool>(
     update: &[UpdateGroup],
-    down: &[DirGroup],
+    dir: &[DirGroup],
     st: &State,
     boltzmann: bool,
     h: f64,
@@ -323,12 +330,22 @@ fn prepare(
         (true, false) => (1.5 * h, -0.5 * h),
     };
     let mut z_prev = 0.0;
-    for (((u, d), s), pg) in update.iter().zip(down).zip(&st.groups).zip(pending.iter_mut()) {
-        let nstar_h: Lane = array!(W, |l| w_now * s.nl[l] + w_prev * s.nl_prev[l]);
+    let mut one = |u: &UpdateGroup, d: &DirGroup, s: &StateGroup, pg: &mut PendingGroup| {
+        let nstar_h: Lane = array!(W, |l| w_now.mul_add(s.nl[l], w_prev * s.nl_prev[l]));
         let (y, r) = u.explicit(&s.q, &s.p, &nstar_h);
         pg.y = y;
-        pg.z = d.eliminate.run::<true>(&r, z_prev);
-        z_prev = Scan::last::<true>(&pg.z);
+        pg.z = d.eliminate.run::<TOP_DOWN>(&r, z_prev);
+        z_prev = Scan::last::<TOP_DOWN>(&pg.z);
+    };
+    let groups = update.iter().zip(dir).zip(&st.groups).zip(pending.iter_mut());
+    if TOP_DOWN {
+        for (((u, d), s), pg) in groups {
+            one(u, d, s, pg);
+        }
+    } else {
+        for (((u, d), s), pg) in groups.rev() {
+            one(u, d, s, pg);
+        }
     }
 }
 

@@ -1,0 +1,61 @@
+//! Same parameters and stimulus give bit-identical frames; save, restore and reset are exact.
+
+use corti_model::active::{Cochlea, CochleaConfig, Frames, Integrator, Met, Output};
+use corti_model::stimulus::Stimulus;
+
+fn frames_of(c: &mut Cochlea, input: &[f64]) -> Vec<Vec<f64>> {
+    let mut f = Frames::new(c.segments(), input.len());
+    c.step_block(input, &mut f).expect("steps");
+    (0..input.len()).flat_map(|j| Output::ALL.map(|o| f.get(o, j).to_vec())).collect()
+}
+
+/// Index of the first value that differs in its bits, if any.
+fn first_difference(a: &[Vec<f64>], b: &[Vec<f64>]) -> Option<usize> {
+    if a.len() != b.len() {
+        return Some(0);
+    }
+    a.iter().flatten().zip(b.iter().flatten()).position(|(x, y)| x.to_bits() != y.to_bits())
+}
+
+fn configs() -> Vec<CochleaConfig> {
+    [Integrator::Trapezoidal, Integrator::Rk4]
+        .into_iter()
+        .map(|integrator| CochleaConfig { integrator, met: Met::Boltzmann, ..Default::default() })
+        .collect()
+}
+
+#[test]
+fn identical_runs_are_bit_identical() {
+    let input = Stimulus::click(80.0, 1e-4).render(Default::default(), 1e-5, 600).expect("render");
+    for cfg in configs() {
+        let a = frames_of(&mut Cochlea::new(cfg.clone()).expect("model"), &input);
+        let b = frames_of(&mut Cochlea::new(cfg.clone()).expect("model"), &input);
+        assert_eq!(first_difference(&a, &b), None);
+        assert!(a.iter().flatten().any(|x| *x != 0.0));
+    }
+}
+
+/// Blocks of any size, a saved and restored state, and a reset all continue exactly.
+#[test]
+fn blocks_save_restore_and_reset_are_exact() {
+    let input = Stimulus::tone(2000.0, 70.0, 0.01).render(Default::default(), 1e-5, 1000).expect("render");
+    for cfg in configs() {
+        let mut whole = Cochlea::new(cfg.clone()).expect("model");
+        let reference = frames_of(&mut whole, &input);
+        let mut c = Cochlea::new(cfg.clone()).expect("model");
+        let mut pieces = Vec::new();
+        for block in [&input[..1], &input[1..333], &input[333..400]] {
+            pieces.extend(frames_of(&mut c, block));
+        }
+        let saved = c.state().clone();
+        let tail = frames_of(&mut c, &input[400..]);
+        pieces.extend(tail.clone());
+        assert_eq!(first_difference(&pieces, &reference), None, "{:?}: blocked run differs", cfg.integrator);
+        c.restore(&saved).expect("same model");
+        let again = frames_of(&mut c, &input[400..]);
+        assert_eq!(first_difference(&again, &tail), None, "{:?}: restored run differs", cfg.integrator);
+        c.reset();
+        let fresh = frames_of(&mut c, &input);
+        assert_eq!(first_difference(&fresh, &reference), None, "{:?}: reset run differs", cfg.integrator);
+    }
+}

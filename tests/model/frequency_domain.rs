@@ -1,0 +1,62 @@
+//! What the model must show, 5: the steady-state linear profile matches the model's own
+//! frequency-domain solve; and that solve matches a dense solve of the assembled state matrix.
+
+use super::common::{config, run};
+use corti_model::active::{Cochlea, Integrator, Met};
+use corti_model::stimulus::db_spl_to_stapes_velocity;
+use faer::prelude::*;
+use faer::{c64, Mat};
+
+fn max_abs(v: impl Iterator<Item = f64>) -> f64 {
+    v.fold(0.0, f64::max)
+}
+
+/// Time domain against `(jω I - A)⁻¹ b`: with the reference RK4 the complex profile (amplitude
+/// and phase) within 1 % of the peak; with the trapezoidal rule, whose error is mostly a phase
+/// lag that accumulates along the travelling wave, the amplitude profile within 1 % of the
+/// peak at 1 kHz (the spec's criterion; the fast integrator's error grows as (ω dt)², see
+/// `integrators::trapezoidal_agrees_with_rk4` for 3 kHz).
+#[test]
+fn time_domain_matches_frequency_domain() {
+    for f in [1000.0, 2000.0, 3000.0] {
+        let c = Cochlea::new(config(Met::Linear, Integrator::Rk4)).expect("model");
+        let v = db_spl_to_stapes_velocity(0.0);
+        let omega = 2.0 * std::f64::consts::PI * f;
+        // a(t) = V ω cos(ωt) = Re(V ω e^{jωt}) on the plateau of the tone.
+        let fd = c.frequency_response(f, c64::new(v * omega, 0.0)).expect("solve");
+        let peak = max_abs(fd.rl_displacement_m.iter().map(|z| z.norm()));
+        let rk4 = run(config(Met::Linear, Integrator::Rk4), f, 0.0);
+        let err = max_abs(
+            rk4.rl_phasor_m.iter().zip(&fd.rl_displacement_m).map(|(&(re, im), z)| (c64::new(re, im) - z).norm()),
+        );
+        assert!(err < 0.01 * peak, "{f} Hz RK4: max phasor error {:.3} % of peak", 100.0 * err / peak);
+        if f == 1000.0 {
+            let trap = run(config(Met::Linear, Integrator::Trapezoidal), f, 0.0);
+            let err =
+                max_abs(trap.rl_displacement_m.iter().zip(&fd.rl_displacement_m).map(|(a, z)| (a - z.norm()).abs()));
+            assert!(err < 0.01 * peak, "{f} Hz trapezoidal: max amplitude error {:.3} % of peak", 100.0 * err / peak);
+        }
+    }
+}
+
+/// The segment-by-segment frequency solve equals a dense LU solve of `(jω I - A) x = b_st`
+/// with the assembled 3500 × 3500 state matrix (which also checks that assembly).
+#[test]
+fn segment_solve_matches_dense_state_space_solve() {
+    let c = Cochlea::new(config(Met::Linear, Integrator::Trapezoidal)).expect("model");
+    let (a, b) = c.state_space().expect("state space");
+    let f = 1500.0;
+    let jw = c64::new(0.0, 2.0 * std::f64::consts::PI * f);
+    let order = a.nrows();
+    let m = Mat::<c64>::from_fn(order, order, |i, j| {
+        let d = if i == j { jw } else { c64::new(0.0, 0.0) };
+        d - c64::new(a[(i, j)], 0.0)
+    });
+    let rhs = Mat::<c64>::from_fn(order, 1, |i, _| c64::new(b[i], 0.0));
+    let x = m.partial_piv_lu().solve(&rhs);
+    let fd = c.frequency_response(f, c64::new(1.0, 0.0)).expect("solve");
+    let peak = max_abs(fd.rl_displacement_m.iter().map(|z| z.norm()));
+    for (i, z) in fd.rl_displacement_m.iter().enumerate() {
+        assert!((x[(5 * i, 0)] - z).norm() < 1e-8 * peak, "segment {i}");
+    }
+}
