@@ -2,6 +2,9 @@
 //! behaviour of the Liu & Neely model (the reference figures of the project's model spec), the
 //! model's own frequency-domain solution and eigenvalues, and bad input.
 
+// Test helpers outside #[test] functions may panic on failure too.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 mod model {
     pub mod common;
     mod determinism;

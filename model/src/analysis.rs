@@ -73,7 +73,7 @@ pub struct Peak {
 pub fn peak(x_m: &[f64], amplitude: &[f64]) -> Option<Peak> {
     let (index, &top) =
         amplitude.iter().enumerate().filter(|(_, a)| a.is_finite()).max_by(|a, b| a.1.total_cmp(b.1))?;
-    if !(top > 0.0) || x_m.len() != amplitude.len() {
+    if top <= 0.0 || x_m.len() != amplitude.len() {
         return None;
     }
     if index == 0 || index + 1 == amplitude.len() || amplitude[index - 1] <= 0.0 || amplitude[index + 1] <= 0.0 {

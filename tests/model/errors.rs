@@ -47,7 +47,8 @@ fn param_error(edit: impl Fn(&mut ActiveParams)) -> ParamError {
 
 #[test]
 fn out_of_range_parameters_name_field_value_and_bound() {
-    let cases: Vec<(Box<dyn Fn(&mut ActiveParams)>, &str, &str)> = vec![
+    type Edit = Box<dyn Fn(&mut ActiveParams)>;
+    let cases: Vec<(Edit, &str, &str)> = vec![
         (Box::new(|p| p.segments = 3), "segments", "8..=20000"),
         (Box::new(|p| p.dt_s = -1e-5), "dt_s", "> 0"),
         (Box::new(|p| p.dt_s = f64::NAN), "dt_s", "> 0"),

@@ -153,7 +153,7 @@ impl Cochlea {
             if e.re > worst.re {
                 worst = *e;
             }
-            if !(e.re < 0.0) {
+            if e.re >= 0.0 || e.re.is_nan() {
                 unstable += 1;
             }
             max_mod = max_mod.max((e.re * e.re + e.im * e.im).sqrt());

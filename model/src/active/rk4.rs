@@ -76,8 +76,8 @@ impl Explicit {
                 match method {
                     Integrator::ForwardEuler => {
                         for (s, d) in groups.iter_mut().zip(k1.iter()) {
-                            for r in 0..STATES {
-                                s.q[r] = fma(&[h; W], &d[r], &s.q[r]);
+                            for (q, dq) in s.q.iter_mut().zip(d) {
+                                *q = fma(&[h; W], dq, q);
                             }
                         }
                     }

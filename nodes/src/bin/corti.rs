@@ -1,1 +1,22 @@
-fn main() {}
+//! `corti`: simulate the active cochlea, draw its figures, measure its speed.
+
+use anyhow::Result;
+use clap::Parser;
+
+use corti_nodes::cli::{BenchCommand, Cli, Command};
+
+fn run(cli: &Cli) -> Result<()> {
+    match &cli.command {
+        Command::Simulate(args) => corti_nodes::simulate::simulate(args),
+        Command::Bench { what: BenchCommand::Active(args) } => corti_nodes::bench::bench_active(args),
+        Command::Stability(args) => corti_nodes::simulate::stability(args),
+    }
+}
+
+fn main() {
+    let cli = Cli::parse();
+    if let Err(e) = run(&cli) {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}

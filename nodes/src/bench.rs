@@ -1,0 +1,141 @@
+//! `corti bench active`: section-samples per second of the active model.
+//!
+//! One thread, the default model (N = 700, dt = 10 µs), a stimulus of `seconds` simulated
+//! seconds fed in blocks, every output (RL and BM displacement, RL velocity, OHC potential,
+//! pressure) of every segment written at every step into a reused caller-owned buffer.
+//! Speed = N · fs · T / CPU seconds; real-time factor = simulated / CPU seconds.
+
+use std::io::Write;
+
+use anyhow::{bail, Result};
+use serde::Serialize;
+
+use corti_model::active::{Cochlea, CochleaConfig, Frames, Integrator, Met, StapesInput};
+use corti_model::stimulus::Stimulus;
+
+use crate::cli::BenchArgs;
+use crate::cpu_time::CpuTimer;
+
+/// One measured configuration.
+#[derive(Debug, Serialize)]
+pub struct Measurement {
+    /// `trapezoidal` or `rk4`.
+    pub integrator: &'static str,
+    /// `linear` or `boltzmann`.
+    pub met: &'static str,
+    /// `tone_1khz_60db` or `click_60db`.
+    pub stimulus: &'static str,
+    /// Segment updates per CPU second: N · steps / seconds.
+    pub section_samples_per_s: f64,
+    /// Simulated seconds per CPU second (> 1: faster than real time).
+    pub real_time_factor: f64,
+    /// CPU nanoseconds per segment and step.
+    pub ns_per_section_sample: f64,
+    /// CPU (or wall) seconds measured.
+    pub seconds: f64,
+    /// True if `seconds` is thread CPU time, false if wall-clock time.
+    pub cpu_time: bool,
+}
+
+/// What `corti bench active --json` prints.
+#[derive(Debug, Serialize)]
+pub struct Report {
+    /// Segments N.
+    pub segments: usize,
+    /// Time step, s.
+    pub dt_s: f64,
+    /// Simulated seconds per configuration.
+    pub simulated_s: f64,
+    /// Steps per block.
+    pub block_steps: usize,
+    /// The configurations.
+    pub configurations: Vec<Measurement>,
+    /// What runs every step, per integrator.
+    pub every_step: Vec<(&'static str, &'static str)>,
+}
+
+const TRAPEZOIDAL_STEP: &str = "one fused sweep over the segments in 4-lane groups, alternating direction: \
+back-substitution of this step's pressure solve (two-step parallel scan + one FMA on the chain per group), \
+local update q = y + (h/2) P b p, output of 5 quantities, Boltzmann remainder (exp + divide) with AB2, \
+next step's explicit part y = P v - q (25 FMA) and its elimination (the other Thomas factorisation)";
+const RK4_STEP: &str = "four stages, each: fluid right-hand side ell·q, one Thomas solve (two serial \
+recurrences of N), segment derivatives with the Boltzmann MET, stage combination; then the output";
+
+/// Runs the benchmark.
+pub fn bench_active(args: &BenchArgs) -> Result<()> {
+    if !(args.seconds.is_finite() && args.seconds > 0.0 && args.seconds <= 100.0) {
+        bail!("--seconds {} is out of range: it must be > 0 and <= 100", args.seconds);
+    }
+    if !(1..=100_000).contains(&args.block) {
+        bail!("--block {} is out of range: it must be 1..=100000 steps", args.block);
+    }
+    let base = CochleaConfig::default();
+    let dt = base.params.dt_s;
+    let steps = (args.seconds / dt).round() as usize;
+    let stimuli = [
+        ("tone_1khz_60db", Stimulus::tone(1000.0, 60.0, args.seconds)),
+        ("click_60db", Stimulus::click(60.0, 1e-3)),
+    ];
+    let mut configurations = Vec::new();
+    for (integrator, iname) in [(Integrator::Trapezoidal, "trapezoidal"), (Integrator::Rk4, "rk4")] {
+        for (met, mname) in [(Met::Linear, "linear"), (Met::Boltzmann, "boltzmann")] {
+            for (sname, stimulus) in &stimuli {
+                let cfg = CochleaConfig { integrator, met, input: StapesInput::Velocity, ..base.clone() };
+                let mut cochlea = Cochlea::new(cfg)?;
+                let n = cochlea.segments();
+                let input = stimulus.render(StapesInput::Velocity, dt, steps)?;
+                let mut frames = Frames::new(n, args.block);
+                let timer = CpuTimer::start();
+                for block in input.chunks(args.block) {
+                    cochlea.step_block(block, &mut frames)?;
+                }
+                let (seconds, cpu_time) = timer.elapsed_s();
+                let samples = (n * steps) as f64;
+                configurations.push(Measurement {
+                    integrator: iname,
+                    met: mname,
+                    stimulus: sname,
+                    section_samples_per_s: samples / seconds,
+                    real_time_factor: steps as f64 * dt / seconds,
+                    ns_per_section_sample: seconds * 1e9 / samples,
+                    seconds,
+                    cpu_time,
+                });
+            }
+        }
+    }
+    let report = Report {
+        segments: base.params.segments,
+        dt_s: dt,
+        simulated_s: steps as f64 * dt,
+        block_steps: args.block,
+        configurations,
+        every_step: vec![("trapezoidal", TRAPEZOIDAL_STEP), ("rk4", RK4_STEP)],
+    };
+    let mut out = std::io::stdout().lock();
+    if args.json {
+        writeln!(out, "{}", serde_json::to_string_pretty(&report)?)?;
+        return Ok(());
+    }
+    writeln!(
+        out,
+        "corti bench active: one thread, N = {}, dt = {} µs, {} s simulated per configuration, blocks of {} steps, all outputs written every step",
+        report.segments,
+        dt * 1e6,
+        report.simulated_s,
+        report.block_steps
+    )?;
+    writeln!(out, "{:<12} {:<10} {:<15} {:>20} {:>17} {:>18}", "integrator", "MET", "stimulus", "section-samples/s", "real-time factor", "ns/section-sample")?;
+    for m in &report.configurations {
+        writeln!(
+            out,
+            "{:<12} {:<10} {:<15} {:>20.3e} {:>17.2} {:>18.2}",
+            m.integrator, m.met, m.stimulus, m.section_samples_per_s, m.real_time_factor, m.ns_per_section_sample
+        )?;
+    }
+    let cpu = report.configurations.iter().all(|m| m.cpu_time);
+    writeln!(out, "(times are {} seconds)", if cpu { "thread CPU" } else { "wall-clock" })?;
+    writeln!(out, "Every step, trapezoidal: {TRAPEZOIDAL_STEP}.")?;
+    writeln!(out, "Every step, rk4: {RK4_STEP}.")?;
+    Ok(())
+}

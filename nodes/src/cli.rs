@@ -1,0 +1,132 @@
+//! Command-line arguments of `corti`.
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+
+use corti_model::active::Integrator;
+
+/// Corti: a simulation of the human auditory periphery (active cochlea after Liu & Neely 2010).
+#[derive(Debug, Parser)]
+#[command(name = "corti", version, about)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// `corti` subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run a tone through the active cochlea and report the peak place, or draw Fig. 5.
+    Simulate(SimulateArgs),
+    /// Measure the speed of the model.
+    Bench {
+        /// What to measure.
+        #[command(subcommand)]
+        what: BenchCommand,
+    },
+    /// Eigenvalues of the linearised model: is it stable?
+    Stability(StabilityArgs),
+}
+
+/// `corti bench …`
+#[derive(Debug, Subcommand)]
+pub enum BenchCommand {
+    /// The active model: both integrators, linear and Boltzmann MET, a tone and a click.
+    Active(BenchArgs),
+}
+
+/// The integrator names on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum IntegratorArg {
+    /// Classical fourth-order Runge–Kutta (the reference).
+    Rk4,
+    /// Trapezoidal rule with the Boltzmann remainder by Adams–Bashforth 2 (the fast default).
+    Trapezoidal,
+}
+
+impl From<IntegratorArg> for Integrator {
+    fn from(a: IntegratorArg) -> Self {
+        match a {
+            IntegratorArg::Rk4 => Integrator::Rk4,
+            IntegratorArg::Trapezoidal => Integrator::Trapezoidal,
+        }
+    }
+}
+
+/// Options shared by everything that builds a model.
+#[derive(Debug, Clone, Args)]
+pub struct ModelArgs {
+    /// MET current off: the passive cochlea.
+    #[arg(long, conflicts_with = "linear")]
+    pub passive: bool,
+    /// Small-signal (linear) MET instead of the Boltzmann.
+    #[arg(long)]
+    pub linear: bool,
+    /// Time integrator.
+    #[arg(long, value_enum, default_value = "trapezoidal")]
+    pub integrator: IntegratorArg,
+    /// Number of segments N (8 to 20000).
+    #[arg(long, default_value_t = 700)]
+    pub segments: usize,
+    /// Time step in seconds (> 0, <= 1e-3).
+    #[arg(long, default_value_t = 1e-5, allow_negative_numbers = true)]
+    pub dt: f64,
+}
+
+/// `corti simulate`.
+#[derive(Debug, Clone, Args)]
+pub struct SimulateArgs {
+    /// Tone frequency in hertz.
+    #[arg(long, value_name = "HZ", required_unless_present = "figure", allow_negative_numbers = true)]
+    pub tone: Option<f64>,
+    /// Tone level in dB SPL (amplitude; stapes velocity 2 nm/s at 0 dB).
+    #[arg(long, value_name = "DB", default_value_t = 0.0, allow_negative_numbers = true)]
+    pub level_db_spl: f64,
+    /// Tone duration in seconds (2.5 ms raised-cosine onset; amplitude over the last ~5 ms).
+    #[arg(long, value_name = "S", default_value_t = 0.025, allow_negative_numbers = true)]
+    pub duration: f64,
+    /// Model options.
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Print one JSON object instead of the summary.
+    #[arg(long)]
+    pub json: bool,
+    /// Write a PNG of the amplitude profile along the cochlea.
+    #[arg(long, value_name = "FILE.png")]
+    pub plot: Option<PathBuf>,
+    /// Write the profile as CSV.
+    #[arg(long, value_name = "FILE")]
+    pub csv: Option<PathBuf>,
+    /// Draw a figure of Liu & Neely (2010) instead (only 5).
+    #[arg(long, value_name = "N", conflicts_with = "tone")]
+    pub figure: Option<u32>,
+    /// Output folder of `--figure`.
+    #[arg(long, value_name = "DIR", default_value = "out")]
+    pub out: PathBuf,
+}
+
+/// `corti bench active`.
+#[derive(Debug, Clone, Args)]
+pub struct BenchArgs {
+    /// Print one JSON object instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Simulated seconds per configuration.
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub seconds: f64,
+    /// Steps per block (the caller-owned frame buffer holds one block).
+    #[arg(long, default_value_t = 100)]
+    pub block: usize,
+}
+
+/// `corti stability`.
+#[derive(Debug, Clone, Args)]
+pub struct StabilityArgs {
+    /// Model options.
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}

@@ -1,0 +1,243 @@
+//! PNG figures: amplitude profiles along the cochlea and the RL displacement surface.
+//!
+//! Text needs a TrueType font, read at run time: `$CORTI_FONT` if set, else the first of the
+//! usual system paths (DejaVu Sans, Liberation Sans, …). Debian/Ubuntu: `fonts-dejavu-core`.
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use anyhow::{anyhow, bail, Context, Result};
+use plotters::coord::{ReverseCoordTranslate, Shift};
+use plotters::prelude::*;
+use plotters::style::{register_font, FontStyle};
+
+const FONT_CANDIDATES: [&str; 6] = [
+    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/TTF/DejaVuSans.ttf",
+    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
+    "/Library/Fonts/Arial.ttf",
+    "C:\\Windows\\Fonts\\arial.ttf",
+];
+
+static FONT: OnceLock<std::result::Result<(), String>> = OnceLock::new();
+
+/// Registers a font as plotters' "sans-serif" once per process.
+fn ensure_font() -> Result<()> {
+    let r = FONT.get_or_init(|| {
+        let candidates: Vec<PathBuf> = std::env::var_os("CORTI_FONT")
+            .map(PathBuf::from)
+            .into_iter()
+            .chain(FONT_CANDIDATES.iter().map(PathBuf::from))
+            .collect();
+        for path in &candidates {
+            if let Ok(bytes) = std::fs::read(path) {
+                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+                if register_font("sans-serif", FontStyle::Normal, bytes).is_ok() {
+                    return Ok(());
+                }
+            }
+        }
+        Err(format!(
+            "no usable TrueType font for figure text: set CORTI_FONT to a .ttf file or install one (Debian/Ubuntu: apt-get install fonts-dejavu-core); tried {}",
+            candidates.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
+        ))
+    });
+    r.clone().map_err(|e| anyhow!(e))
+}
+
+/// One curve of a line plot.
+#[derive(Debug, Clone)]
+pub struct Curve {
+    /// Legend text.
+    pub label: String,
+    /// Points (x, y) in plot units.
+    pub points: Vec<(f64, f64)>,
+    /// Dashed curves are drawn thinner.
+    pub thin: bool,
+}
+
+/// A line plot with axes, units and a legend.
+#[derive(Debug, Clone)]
+pub struct LinePlot {
+    /// Title.
+    pub title: String,
+    /// x-axis label with unit.
+    pub x_label: String,
+    /// y-axis label with unit.
+    pub y_label: String,
+    /// x range.
+    pub x_range: (f64, f64),
+    /// y range.
+    pub y_range: (f64, f64),
+    /// Curves.
+    pub curves: Vec<Curve>,
+    /// Vertical marker lines (x, legend text).
+    pub markers: Vec<(f64, String)>,
+}
+
+const PALETTE: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(23, 190, 207),
+];
+
+fn draw_lines(area: &DrawingArea<BitMapBackend<'_>, Shift>, plot: &LinePlot) -> Result<()> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(&plot.title, ("sans-serif", 22))
+        .margin(16)
+        .x_label_area_size(48)
+        .y_label_area_size(72)
+        .build_cartesian_2d(plot.x_range.0..plot.x_range.1, plot.y_range.0..plot.y_range.1)
+        .map_err(|e| anyhow!("{e}"))?;
+    chart
+        .configure_mesh()
+        .x_desc(&plot.x_label)
+        .y_desc(&plot.y_label)
+        .label_style(("sans-serif", 15))
+        .axis_desc_style(("sans-serif", 17))
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    for (k, c) in plot.curves.iter().enumerate() {
+        let color = PALETTE[k % PALETTE.len()];
+        let style = color.stroke_width(if c.thin { 1 } else { 2 });
+        chart
+            .draw_series(LineSeries::new(c.points.iter().copied(), style))
+            .map_err(|e| anyhow!("{e}"))?
+            .label(&c.label)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(2)));
+    }
+    for (k, (x, label)) in plot.markers.iter().enumerate() {
+        let color = PALETTE[(k + plot.curves.len()) % PALETTE.len()];
+        let style = color.stroke_width(1);
+        chart
+            .draw_series(LineSeries::new([(*x, plot.y_range.0), (*x, plot.y_range.1)], style))
+            .map_err(|e| anyhow!("{e}"))?
+            .label(label)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(1)));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .label_font(("sans-serif", 15))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    Ok(())
+}
+
+/// Writes `plot` as a PNG of `size` pixels.
+pub fn line_plot(path: &Path, size: (u32, u32), plot: &LinePlot) -> Result<()> {
+    ensure_font()?;
+    let root = BitMapBackend::new(path, size).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    draw_lines(&root, plot)?;
+    root.present().map_err(|e| anyhow!("{e}")).with_context(|| format!("writing {}", path.display()))
+}
+
+/// A surface `value[row][col]` over x (columns) and y (rows), drawn as a colour map.
+#[derive(Debug, Clone)]
+pub struct Surface {
+    /// Title.
+    pub title: String,
+    /// x-axis label with unit.
+    pub x_label: String,
+    /// y-axis label with unit.
+    pub y_label: String,
+    /// x of the first and last column.
+    pub x_range: (f64, f64),
+    /// y of the first and last row.
+    pub y_range: (f64, f64),
+    /// Values, rows of equal length, normalised to [-1, 1].
+    pub values: Vec<Vec<f64>>,
+    /// Colour-bar label.
+    pub value_label: String,
+}
+
+/// A diverging blue–white–red map of `v` in [-1, 1].
+fn diverging(v: f64) -> RGBColor {
+    let v = v.clamp(-1.0, 1.0);
+    let (lo, hi) = ((33.0, 102.0, 172.0), (178.0, 24.0, 43.0));
+    let (a, t) = if v < 0.0 { (lo, -v) } else { (hi, v) };
+    let mix = |c: f64| (255.0 + (c - 255.0) * t).round() as u8;
+    RGBColor(mix(a.0), mix(a.1), mix(a.2))
+}
+
+fn draw_surface(area: &DrawingArea<BitMapBackend<'_>, Shift>, s: &Surface) -> Result<()> {
+    let rows = s.values.len();
+    let cols = s.values.first().map_or(0, Vec::len);
+    if rows < 2 || cols < 2 {
+        bail!("a surface needs at least 2 × 2 values");
+    }
+    let (w, _) = area.dim_in_pixel();
+    let (main, bar) = area.split_horizontally(w.saturating_sub(110));
+    let mut chart = ChartBuilder::on(&main)
+        .caption(&s.title, ("sans-serif", 22))
+        .margin(16)
+        .x_label_area_size(48)
+        .y_label_area_size(72)
+        .build_cartesian_2d(s.x_range.0..s.x_range.1, s.y_range.0..s.y_range.1)
+        .map_err(|e| anyhow!("{e}"))?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc(&s.x_label)
+        .y_desc(&s.y_label)
+        .label_style(("sans-serif", 15))
+        .axis_desc_style(("sans-serif", 17))
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    let plotting = chart.plotting_area();
+    let (px, py) = plotting.get_pixel_range();
+    let coord = chart.as_coord_spec().clone();
+    let dx = (s.x_range.1 - s.x_range.0) / (cols - 1) as f64;
+    let dy = (s.y_range.1 - s.y_range.0) / (rows - 1) as f64;
+    for x in px.clone() {
+        for y in py.clone() {
+            if let Some((xv, yv)) = coord.reverse_translate((x, y)) {
+                let c = (((xv - s.x_range.0) / dx).round().max(0.0) as usize).min(cols - 1);
+                let r = (((yv - s.y_range.0) / dy).round().max(0.0) as usize).min(rows - 1);
+                main.draw_pixel((x - main.get_base_pixel().0, y - main.get_base_pixel().1), &diverging(s.values[r][c]))
+                    .map_err(|e| anyhow!("{e}"))?;
+            }
+        }
+    }
+    let mut cb = ChartBuilder::on(&bar)
+        .margin_top(54)
+        .margin_bottom(64)
+        .margin_right(8)
+        .y_label_area_size(56)
+        .build_cartesian_2d(0.0..1.0, -1.0..1.0)
+        .map_err(|e| anyhow!("{e}"))?;
+    cb.configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .y_desc(&s.value_label)
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 15))
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    let steps = 200;
+    cb.draw_series((0..steps).map(|k| {
+        let v0 = -1.0 + 2.0 * k as f64 / steps as f64;
+        let v1 = v0 + 2.0 / steps as f64;
+        Rectangle::new([(0.0, v0), (1.0, v1)], diverging(0.5 * (v0 + v1)).filled())
+    }))
+    .map_err(|e| anyhow!("{e}"))?;
+    Ok(())
+}
+
+/// Writes a line plot and a surface side by side.
+pub fn line_and_surface(path: &Path, size: (u32, u32), left: &LinePlot, right: &Surface) -> Result<()> {
+    ensure_font()?;
+    let root = BitMapBackend::new(path, size).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    let (a, b) = root.split_horizontally(size.0 / 2);
+    draw_lines(&a, left)?;
+    draw_surface(&b, right)?;
+    root.present().map_err(|e| anyhow!("{e}")).with_context(|| format!("writing {}", path.display()))
+}

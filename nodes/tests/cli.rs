@@ -1,0 +1,131 @@
+//! The `corti` command as a user runs it: JSON keys and values, figures, CSV, errors.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn corti(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_corti")).args(args).output().expect("corti runs")
+}
+
+fn json(args: &[&str]) -> serde_json::Value {
+    let out = corti(args);
+    assert!(out.status.success(), "corti {args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).expect("one JSON object")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("corti-cli-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// PNG signature and the IHDR width and height.
+fn png_size(path: &std::path::Path) -> (u32, u32) {
+    let b = std::fs::read(path).unwrap();
+    assert_eq!(&b[..8], b"\x89PNG\r\n\x1a\n", "{} is not a PNG", path.display());
+    let be = |i: usize| u32::from_be_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]]);
+    (be(16), be(20))
+}
+
+#[test]
+fn simulate_json_has_the_documented_keys_and_greenwood_place() {
+    for f in ["600", "1000", "2500"] {
+        let v = json(&["simulate", "--tone", f, "--level-db-spl", "0", "--duration", "0.025", "--json"]);
+        for key in [
+            "frequency_hz",
+            "level_db_spl",
+            "peak_place_m",
+            "greenwood_place_m",
+            "place_error_m",
+            "peak_amplitude_m",
+            "segments",
+            "dt_s",
+            "integrator",
+        ] {
+            assert!(v.get(key).is_some(), "missing {key}: {v}");
+        }
+        let err = v["place_error_m"].as_f64().unwrap();
+        assert!(err.abs() < 0.5e-3, "{f} Hz: place error {err}");
+        let gw = v["greenwood_place_m"].as_f64().unwrap();
+        let f: f64 = f.parse().unwrap();
+        let expect = 0.035 - 0.035 / 2.1 * (f / 165.4 + 0.88).log10();
+        assert!((gw - expect).abs() < 1e-9);
+        assert_eq!(v["segments"], 700);
+        assert_eq!(v["integrator"], "trapezoidal");
+    }
+}
+
+#[test]
+fn simulate_options_change_the_model() {
+    let active = json(&["simulate", "--tone", "1000", "--json"]);
+    let passive = json(&["simulate", "--tone", "1000", "--passive", "--json"]);
+    let gain = 20.0 * (active["peak_amplitude_m"].as_f64().unwrap() / passive["peak_amplitude_m"].as_f64().unwrap()).log10();
+    assert!(gain > 30.0, "gain {gain} dB");
+    assert_eq!(passive["met"], "passive");
+    let rk4 = json(&["simulate", "--tone", "1000", "--integrator", "rk4", "--linear", "--segments", "500", "--dt", "5e-6", "--json"]);
+    assert_eq!(rk4["integrator"], "rk4");
+    assert_eq!(rk4["met"], "linear");
+    assert_eq!(rk4["segments"], 500);
+    assert_eq!(rk4["dt_s"], 5e-6);
+    assert!(rk4["place_error_m"].as_f64().unwrap().abs() < 0.5e-3);
+}
+
+#[test]
+fn plot_csv_and_figure_five_are_written() {
+    let dir = scratch("files");
+    let png = dir.join("profile.png");
+    let csv = dir.join("profile.csv");
+    let out = corti(&["simulate", "--tone", "2000", "--plot", png.to_str().unwrap(), "--csv", csv.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (w, h) = png_size(&png);
+    assert!(w >= 800 && h >= 500);
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(text.starts_with("x_m,rl_amplitude_m,"));
+    assert_eq!(text.lines().count(), 701);
+    let fig = dir.join("fig");
+    let out = corti(&["simulate", "--figure", "5", "--out", fig.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (w, h) = png_size(&fig.join("fig5.png"));
+    assert!(w >= 1200 && h >= 500);
+    // The left panel's data: three frequencies × 700 segments, normalised to at most 1.
+    let left = std::fs::read_to_string(fig.join("fig5_left.csv")).unwrap();
+    assert_eq!(left.lines().count(), 1 + 3 * 700);
+    let max = left.lines().skip(1).map(|l| l.split(',').nth(2).unwrap().parse::<f64>().unwrap().abs()).fold(0.0, f64::max);
+    assert!((max - 1.0).abs() < 1e-12);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn bad_arguments_are_errors_that_name_the_field() {
+    for (args, needle) in [
+        (vec!["simulate", "--tone", "-5"], "--tone"),
+        (vec!["simulate", "--tone", "80000"], "--tone"),
+        (vec!["simulate", "--tone", "1000", "--segments", "3"], "segments"),
+        (vec!["simulate", "--tone", "1000", "--dt", "0"], "dt_s"),
+        (vec!["simulate", "--tone", "1000", "--duration", "0.001"], "duration"),
+        (vec!["simulate", "--figure", "7"], "--figure"),
+        (vec!["bench", "active", "--seconds", "-1"], "--seconds"),
+    ] {
+        let out = corti(&args);
+        assert!(!out.status.success(), "{args:?} should fail");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+}
+
+#[test]
+fn bench_reports_rates_per_configuration() {
+    let v = json(&["bench", "active", "--seconds", "0.01", "--json"]);
+    let configs = v["configurations"].as_array().unwrap();
+    assert_eq!(configs.len(), 8);
+    for c in configs {
+        let rate = c["section_samples_per_s"].as_f64().unwrap();
+        let rtf = c["real_time_factor"].as_f64().unwrap();
+        assert!(rate > 0.0 && rtf > 0.0);
+        // Both describe the same measurement: rate = N fs rtf.
+        assert!((rate / (700.0 * 1e5 * rtf) - 1.0).abs() < 1e-9);
+    }
+}
