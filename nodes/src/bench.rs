@@ -72,10 +72,8 @@ pub fn bench_active(args: &BenchArgs) -> Result<()> {
     let base = CochleaConfig::default();
     let dt = base.params.dt_s;
     let steps = (args.seconds / dt).round() as usize;
-    let stimuli = [
-        ("tone_1khz_60db", Stimulus::tone(1000.0, 60.0, args.seconds)),
-        ("click_60db", Stimulus::click(60.0, 1e-3)),
-    ];
+    let stimuli =
+        [("tone_1khz_60db", Stimulus::tone(1000.0, 60.0, args.seconds)), ("click_60db", Stimulus::click(60.0, 1e-3))];
     let mut configurations = Vec::new();
     for (integrator, iname) in [(Integrator::Trapezoidal, "trapezoidal"), (Integrator::Rk4, "rk4")] {
         for (met, mname) in [(Met::Linear, "linear"), (Met::Boltzmann, "boltzmann")] {
@@ -125,7 +123,11 @@ pub fn bench_active(args: &BenchArgs) -> Result<()> {
         report.simulated_s,
         report.block_steps
     )?;
-    writeln!(out, "{:<12} {:<10} {:<15} {:>20} {:>17} {:>18}", "integrator", "MET", "stimulus", "section-samples/s", "real-time factor", "ns/section-sample")?;
+    writeln!(
+        out,
+        "{:<12} {:<10} {:<15} {:>20} {:>17} {:>18}",
+        "integrator", "MET", "stimulus", "section-samples/s", "real-time factor", "ns/section-sample"
+    )?;
     for m in &report.configurations {
         writeln!(
             out,

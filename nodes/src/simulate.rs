@@ -169,8 +169,18 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
             s.duration_s * 1e3,
             s.window_s * 1e3
         )?;
-        writeln!(out, "Peak |xi_r|:      {:.4e} m at {:.3} mm from the base", s.peak_amplitude_m, s.peak_place_m * 1e3)?;
-        writeln!(out, "Greenwood place:  {:.3} mm (peak error {:+.3} mm)", s.greenwood_place_m * 1e3, s.place_error_m * 1e3)?;
+        writeln!(
+            out,
+            "Peak |xi_r|:      {:.4e} m at {:.3} mm from the base",
+            s.peak_amplitude_m,
+            s.peak_place_m * 1e3
+        )?;
+        writeln!(
+            out,
+            "Greenwood place:  {:.3} mm (peak error {:+.3} mm)",
+            s.greenwood_place_m * 1e3,
+            s.place_error_m * 1e3
+        )?;
         writeln!(out, "Peak |xi_b|:      {:.4e} m", s.bm_peak_amplitude_m)?;
         let rate = (s.segments * s.steps) as f64 / s.compute_s.max(1e-9);
         writeln!(out, "Computed {} steps in {:.3} s ({:.2e} section-samples/s)", s.steps, s.compute_s, rate)?;
@@ -207,8 +217,16 @@ fn plot_profile(path: &Path, s: &Summary, cochlea: &Cochlea, r: &ToneResponse) -
         x_range: (0.0, cochlea.config().params.length_m * 1e3),
         y_range: (-80.0, 5.0),
         curves: vec![
-            Curve { label: "|xi_r| reticular lamina".into(), points: db_profile(x, &r.rl_displacement_m, reference), thin: false },
-            Curve { label: "|xi_b| basilar membrane".into(), points: db_profile(x, &r.bm_displacement_m, reference), thin: true },
+            Curve {
+                label: "|xi_r| reticular lamina".into(),
+                points: db_profile(x, &r.rl_displacement_m, reference),
+                thin: false,
+            },
+            Curve {
+                label: "|xi_b| basilar membrane".into(),
+                points: db_profile(x, &r.bm_displacement_m, reference),
+                thin: true,
+            },
         ],
         markers: vec![(s.greenwood_place_m * 1e3, format!("Greenwood place {:.2} mm", s.greenwood_place_m * 1e3))],
     };
@@ -239,7 +257,11 @@ pub fn figure5(model: &ModelArgs, out: &Path) -> Result<()> {
             thin: false,
         });
         for (i, x) in c.segment_table().x_m.iter().enumerate() {
-            left_csv.push_str(&format!("{f},{x:.6e},{:.6e},{:.6e}\n", r.rl_snapshot_m[i] / norm, r.rl_displacement_m[i] / env_norm));
+            left_csv.push_str(&format!(
+                "{f},{x:.6e},{:.6e},{:.6e}\n",
+                r.rl_snapshot_m[i] / norm,
+                r.rl_displacement_m[i] / env_norm
+            ));
         }
     }
     std::fs::write(out.join("fig5_left.csv"), left_csv)?;

@@ -61,10 +61,23 @@ fn simulate_json_has_the_documented_keys_and_greenwood_place() {
 fn simulate_options_change_the_model() {
     let active = json(&["simulate", "--tone", "1000", "--json"]);
     let passive = json(&["simulate", "--tone", "1000", "--passive", "--json"]);
-    let gain = 20.0 * (active["peak_amplitude_m"].as_f64().unwrap() / passive["peak_amplitude_m"].as_f64().unwrap()).log10();
+    let gain =
+        20.0 * (active["peak_amplitude_m"].as_f64().unwrap() / passive["peak_amplitude_m"].as_f64().unwrap()).log10();
     assert!(gain > 30.0, "gain {gain} dB");
     assert_eq!(passive["met"], "passive");
-    let rk4 = json(&["simulate", "--tone", "1000", "--integrator", "rk4", "--linear", "--segments", "500", "--dt", "5e-6", "--json"]);
+    let rk4 = json(&[
+        "simulate",
+        "--tone",
+        "1000",
+        "--integrator",
+        "rk4",
+        "--linear",
+        "--segments",
+        "500",
+        "--dt",
+        "5e-6",
+        "--json",
+    ]);
     assert_eq!(rk4["integrator"], "rk4");
     assert_eq!(rk4["met"], "linear");
     assert_eq!(rk4["segments"], 500);
@@ -92,7 +105,8 @@ fn plot_csv_and_figure_five_are_written() {
     // The left panel's data: three frequencies × 700 segments, normalised to at most 1.
     let left = std::fs::read_to_string(fig.join("fig5_left.csv")).unwrap();
     assert_eq!(left.lines().count(), 1 + 3 * 700);
-    let max = left.lines().skip(1).map(|l| l.split(',').nth(2).unwrap().parse::<f64>().unwrap().abs()).fold(0.0, f64::max);
+    let max =
+        left.lines().skip(1).map(|l| l.split(',').nth(2).unwrap().parse::<f64>().unwrap().abs()).fold(0.0, f64::max);
     assert!((max - 1.0).abs() < 1e-12);
     std::fs::remove_dir_all(&dir).ok();
 }
