@@ -8,6 +8,7 @@
 mod model {
     pub mod common;
     mod determinism;
+    mod distortion;
     mod errors;
     mod frequency_domain;
     mod integrators;
