@@ -365,6 +365,10 @@ type OutGroup<'a> = [&'a mut [f64]; 5];
 
 impl Pass<'_> {
     /// `TOP_DOWN`: base → apex; otherwise apex → base.
+    ///
+    /// The next step's explicit part of a group runs one group behind its update (software
+    /// pipelining): the Boltzmann remainder's long latency then overlaps with the next group's
+    /// update instead of holding up the elimination chain.
     #[inline(always)]
     fn run<const TOP_DOWN: bool>(&self, st: &mut State, pending: &mut [PendingGroup], out: [&mut [f64]; 5]) -> bool {
         let [o_xr, o_xb, o_ur, o_v, o_p] = out;
@@ -376,38 +380,46 @@ impl Pass<'_> {
             .zip(o_v.chunks_exact_mut(W))
             .zip(o_p.chunks_exact_mut(W));
         let groups = self.update.iter().zip(self.dir).zip(st.groups.iter_mut()).zip(pending.iter_mut()).zip(rows);
+        let mut behind: Option<Behind<'_>> = None;
         if TOP_DOWN {
             for ((((u, d), s), pg), ((((a, b), c), e), f)) in groups {
-                self.group::<TOP_DOWN>(u, d, s, pg, [a, b, c, e, f], &mut carry);
+                self.update_group::<TOP_DOWN>(u, d, s, pg, [a, b, c, e, f], &mut carry);
+                if let Some(prev) = behind.replace(Behind { u, d, s, pg }) {
+                    self.next_step::<TOP_DOWN>(prev, &mut carry);
+                }
             }
         } else {
             for ((((u, d), s), pg), ((((a, b), c), e), f)) in groups.rev() {
-                self.group::<TOP_DOWN>(u, d, s, pg, [a, b, c, e, f], &mut carry);
+                self.update_group::<TOP_DOWN>(u, d, s, pg, [a, b, c, e, f], &mut carry);
+                if let Some(prev) = behind.replace(Behind { u, d, s, pg }) {
+                    self.next_step::<TOP_DOWN>(prev, &mut carry);
+                }
             }
+        }
+        if let Some(prev) = behind {
+            self.next_step::<TOP_DOWN>(prev, &mut carry);
         }
         // A sum of magnitudes: NaN and infinity stick, and any |p| beyond the bound shows.
         let total: f64 = carry.abs_sum.iter().sum();
         total < DIVERGED_PRESSURE_PA
     }
 
-    /// One group of a pass.
+    /// The pending step of one group: back-substitution, local update, output, remainder.
     #[inline(always)]
-    fn group<const TOP_DOWN: bool>(
+    fn update_group<const TOP_DOWN: bool>(
         &self,
         u: &UpdateGroup,
         d: &DirGroup,
         s: &mut StateGroup,
-        pg: &mut PendingGroup,
+        pg: &PendingGroup,
         out: OutGroup<'_>,
         carry: &mut Carry,
     ) {
-        // Back-substitution of the pending step.
         let s0 = self.source0;
         let a: Lane = array!(W, |k| s0.mul_add(d.zeta[k], pg.z[k]) * d.inv[k]);
         let pn = d.substitute.run::<TOP_DOWN>(&a, carry.p);
         carry.p = Scan::last::<TOP_DOWN>(&pn);
         carry.abs_sum = array!(W, |l| carry.abs_sum[l] + pn[l].abs());
-        // Local update, output and the new remainder.
         let x = u.implicit(&pg.y, &pn);
         s.q = x;
         s.p = pn;
@@ -417,22 +429,35 @@ impl Pass<'_> {
         o_ur.copy_from_slice(&x[U_R]);
         o_v.copy_from_slice(&x[V]);
         o_p.copy_from_slice(&pn);
-        let nstar_h = if self.boltzmann {
-            let now = u.met.remainder(&x[XI_R], &x[U_R]);
-            let (w_now, w_prev) = (1.5 * self.h, -0.5 * self.h);
-            let nstar_h = array!(W, |l| w_now.mul_add(now[l], w_prev * s.nl[l]));
+        if self.boltzmann {
             s.nl_prev = s.nl;
-            s.nl = now;
-            nstar_h
+            s.nl = u.met.remainder(&x[XI_R], &x[U_R]);
+        }
+    }
+
+    /// The next step's explicit part and elimination of a group whose update is done.
+    #[inline(always)]
+    fn next_step<const TOP_DOWN: bool>(&self, b: Behind<'_>, carry: &mut Carry) {
+        let Behind { u, d, s, pg } = b;
+        let nstar_h = if self.boltzmann {
+            let (w_now, w_prev) = (1.5 * self.h, -0.5 * self.h);
+            array!(W, |l| w_now.mul_add(s.nl[l], w_prev * s.nl_prev[l]))
         } else {
             [0.0; W]
         };
-        // The next step's explicit part and elimination.
-        let (y, r) = u.explicit(&x, &pn, &nstar_h);
+        let (y, r) = u.explicit(&s.q, &s.p, &nstar_h);
         pg.y = y;
         pg.z = d.eliminate.run::<TOP_DOWN>(&r, carry.z);
         carry.z = Scan::last::<TOP_DOWN>(&pg.z);
     }
+}
+
+/// A group one behind in a pass: updated, its next step not yet prepared.
+struct Behind<'a> {
+    u: &'a UpdateGroup,
+    d: &'a DirGroup,
+    s: &'a mut StateGroup,
+    pg: &'a mut PendingGroup,
 }
 
 /// What a pass carries from group to group: the last pressure and eliminated value, and the
