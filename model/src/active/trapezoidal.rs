@@ -25,7 +25,7 @@ use faer::prelude::*;
 use faer::traits::pulp::Arch;
 
 use super::lanes::{self, array, fma, load, Lane, MetGroup, StateGroup, W};
-use super::micromechanics::{Local, STATES, U_R, V, XI_R};
+use super::micromechanics::{Local, STATES, U_O, U_R, V, XI_O, XI_R};
 use super::pressure::Tridiagonal;
 use super::{ModelError, State, DIVERGED_PRESSURE_PA};
 
@@ -164,11 +164,16 @@ fn chains(t: &Tridiagonal, padded: usize) -> Option<(Vec<DirGroup>, Vec<DirGroup
     Some((down, up))
 }
 
+/// The rows of `P` the update needs: the velocities and the potential. The displacement rows
+/// follow from `xi' = u` exactly: the trapezoidal rule gives `xi_{n+1} = xi_n + h/2 (u_n +
+/// u_{n+1})`.
+const DYNAMIC: [usize; 3] = [U_R, U_O, V];
+
 /// The trapezoidal update of one group of segments.
 #[derive(Debug, Clone, Copy, Default)]
 struct UpdateGroup {
-    /// `P = (I - h/2 A)⁻¹`, `p[r][c]`.
-    p: [[Lane; STATES]; STATES],
+    /// Rows `DYNAMIC` of `P = (I - h/2 A)⁻¹`: `p[k][c]`.
+    p: [[Lane; STATES]; 3],
     /// `-h / (2 m)`: the pressure's weight in `v_ur`.
     hb: Lane,
     /// Fluid row `ell`.
@@ -178,31 +183,44 @@ struct UpdateGroup {
 }
 
 impl UpdateGroup {
-    /// The explicit part `y = P v - q`, `v = 2q + hb p e_ur + h n* e_V`, and its fluid row
-    /// `ell · y`.
+    /// The explicit part `y` (`P v - q` in the velocity and potential rows,
+    /// `v = 2q + hb p e_ur + h n* e_V`; `xi + h/2 (u + y_u)` in the displacement rows) and its
+    /// fluid row `ell · y`. `h2 = h / 2`.
     #[inline(always)]
-    fn explicit(&self, x: &[Lane; STATES], p: &Lane, nstar_h: &Lane) -> ([Lane; STATES], Lane) {
+    fn explicit(&self, x: &[Lane; STATES], p: &Lane, nstar_h: &Lane, h2: f64) -> ([Lane; STATES], Lane) {
         let mut v: [Lane; STATES] = array!(STATES, |s| array!(W, |l| 2.0 * x[s][l]));
         v[U_R] = fma(&self.hb, p, &v[U_R]);
         v[V] = array!(W, |l| v[V][l] + nstar_h[l]);
         // Pairwise sums: short dependency chains (this sits on the path to the recurrence).
-        let y: [Lane; STATES] = array!(STATES, |r| {
-            let a = fma(&self.p[r][0], &v[0], &array!(W, |l| -x[r][l]));
-            let b = fma(&self.p[r][2], &v[2], &array!(W, |l| self.p[r][1][l] * v[1][l]));
-            let c = fma(&self.p[r][4], &v[4], &array!(W, |l| self.p[r][3][l] * v[3][l]));
-            array!(W, |l| (a[l] + b[l]) + c[l])
-        });
+        let mut y = [[0.0; W]; STATES];
+        for (k, &r) in DYNAMIC.iter().enumerate() {
+            let pk = &self.p[k];
+            let a = fma(&pk[0], &v[0], &array!(W, |l| -x[r][l]));
+            let b = fma(&pk[2], &v[2], &array!(W, |l| pk[1][l] * v[1][l]));
+            let c = fma(&pk[4], &v[4], &array!(W, |l| pk[3][l] * v[3][l]));
+            y[r] = array!(W, |l| (a[l] + b[l]) + c[l]);
+        }
+        y[XI_R] = array!(W, |l| h2.mul_add(x[U_R][l] + y[U_R][l], x[XI_R][l]));
+        y[XI_O] = array!(W, |l| h2.mul_add(x[U_O][l] + y[U_O][l], x[XI_O][l]));
         let e01 = fma(&self.ell[1], &y[1], &array!(W, |l| self.ell[0][l] * y[0][l]));
         let e23 = fma(&self.ell[3], &y[3], &array!(W, |l| self.ell[2][l] * y[2][l]));
         let r = fma(&self.ell[4], &y[4], &array!(W, |l| e01[l] + e23[l]));
         (y, r)
     }
 
-    /// `q_{n+1} = y + hb P e_ur p_{n+1}`.
+    /// `q_{n+1} = y + (h/2) P b p_{n+1}`: `hb P[r][ur] p` in the velocity and potential rows,
+    /// `h/2` times the velocity's in the displacement rows.
     #[inline(always)]
-    fn implicit(&self, y: &[Lane; STATES], p: &Lane) -> [Lane; STATES] {
+    fn implicit(&self, y: &[Lane; STATES], p: &Lane, h2: f64) -> [Lane; STATES] {
         let hp: Lane = array!(W, |l| self.hb[l] * p[l]);
-        array!(STATES, |r| fma(&self.p[r][U_R], &hp, &y[r]))
+        let d: [Lane; 3] = array!(3, |k| array!(W, |l| self.p[k][U_R][l] * hp[l]));
+        let mut q = [[0.0; W]; STATES];
+        for (k, &r) in DYNAMIC.iter().enumerate() {
+            q[r] = array!(W, |l| y[r][l] + d[k][l]);
+        }
+        q[XI_R] = array!(W, |l| h2.mul_add(d[0][l], y[XI_R][l]));
+        q[XI_O] = array!(W, |l| h2.mul_add(d[1][l], y[XI_O][l]));
+        q
     }
 }
 
@@ -254,13 +272,22 @@ impl Trapezoidal {
             let (g, k) = (&mut update[i / W], i % W);
             let hb = 0.5 * h * l.b[U_R];
             g.hb[k] = hb;
-            let mut ell_pb = 0.0;
-            for r in 0..STATES {
+            for (row, &r) in DYNAMIC.iter().enumerate() {
                 for c in 0..STATES {
-                    g.p[r][c][k] = p_inv[(r, c)];
+                    g.p[row][c][k] = p_inv[(r, c)];
                 }
-                g.ell[r][k] = l.ell[r];
-                ell_pb += l.ell[r] * hb * p_inv[(r, U_R)];
+            }
+            // (h/2) P b, with the displacement rows from the trapezoidal identity.
+            let mut pb = [0.0; STATES];
+            for &r in &DYNAMIC {
+                pb[r] = hb * p_inv[(r, U_R)];
+            }
+            pb[XI_R] = 0.5 * h * pb[U_R];
+            pb[XI_O] = 0.5 * h * pb[U_O];
+            let mut ell_pb = 0.0;
+            for ((ell, &e), b) in g.ell.iter_mut().zip(&l.ell).zip(&pb) {
+                ell[k] = e;
+                ell_pb += e * b;
             }
             modified.diag[i] -= ell_pb;
         }
@@ -332,7 +359,7 @@ fn prepare<const TOP_DOWN: bool>(
     let mut z_prev = 0.0;
     let mut one = |u: &UpdateGroup, d: &DirGroup, s: &StateGroup, pg: &mut PendingGroup| {
         let nstar_h: Lane = array!(W, |l| w_now.mul_add(s.nl[l], w_prev * s.nl_prev[l]));
-        let (y, r) = u.explicit(&s.q, &s.p, &nstar_h);
+        let (y, r) = u.explicit(&s.q, &s.p, &nstar_h, 0.5 * h);
         pg.y = y;
         pg.z = d.eliminate.run::<TOP_DOWN>(&r, z_prev);
         z_prev = Scan::last::<TOP_DOWN>(&pg.z);
@@ -420,7 +447,7 @@ impl Pass<'_> {
         let pn = d.substitute.run::<TOP_DOWN>(&a, carry.p);
         carry.p = Scan::last::<TOP_DOWN>(&pn);
         carry.abs_sum = array!(W, |l| carry.abs_sum[l] + pn[l].abs());
-        let x = u.implicit(&pg.y, &pn);
+        let x = u.implicit(&pg.y, &pn, 0.5 * self.h);
         s.q = x;
         s.p = pn;
         let [o_xr, o_xb, o_ur, o_v, o_p] = out;
@@ -445,7 +472,7 @@ impl Pass<'_> {
         } else {
             [0.0; W]
         };
-        let (y, r) = u.explicit(&s.q, &s.p, &nstar_h);
+        let (y, r) = u.explicit(&s.q, &s.p, &nstar_h, 0.5 * self.h);
         pg.y = y;
         pg.z = d.eliminate.run::<TOP_DOWN>(&r, carry.z);
         carry.z = Scan::last::<TOP_DOWN>(&pg.z);
