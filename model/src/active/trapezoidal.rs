@@ -172,10 +172,12 @@ const DYNAMIC: [usize; 3] = [U_R, U_O, V];
 /// The trapezoidal update of one group of segments.
 #[derive(Debug, Clone, Copy, Default)]
 struct UpdateGroup {
-    /// Rows `DYNAMIC` of `P = (I - h/2 A)⁻¹`: `p[k][c]`.
-    p: [[Lane; STATES]; 3],
-    /// `-h / (2 m)`: the pressure's weight in `v_ur`.
-    hb: Lane,
+    /// Rows `DYNAMIC` of `2P`, `P = (I - h/2 A)⁻¹`: `p2[k][c]`.
+    p2: [[Lane; STATES]; 3],
+    /// Column `u_r` of those rows of `P` times `-h / (2 m)`: the new pressure's weight.
+    pb: [Lane; 3],
+    /// `-h / (4 m)`: the pressure's weight in `v_ur / 2`.
+    hb2: Lane,
     /// Fluid row `ell`.
     ell: [Lane; STATES],
     /// The Boltzmann remainder.
@@ -184,17 +186,18 @@ struct UpdateGroup {
 
 impl UpdateGroup {
     /// The explicit part `y` (`P v - q` in the velocity and potential rows,
-    /// `v = 2q + hb p e_ur + h n* e_V`; `xi + h/2 (u + y_u)` in the displacement rows) and its
-    /// fluid row `ell · y`. `h2 = h / 2`.
+    /// `v = 2q + hb p e_ur + h n* e_V`, computed as `(2P) (v / 2) - q`; `xi + h/2 (u + y_u)` in
+    /// the displacement rows) and its fluid row `ell · y`. `h2 = h / 2`; `nstar_h2` is
+    /// `(h/2) n*`.
     #[inline(always)]
-    fn explicit(&self, x: &[Lane; STATES], p: &Lane, nstar_h: &Lane, h2: f64) -> ([Lane; STATES], Lane) {
-        let mut v: [Lane; STATES] = array!(STATES, |s| array!(W, |l| 2.0 * x[s][l]));
-        v[U_R] = fma(&self.hb, p, &v[U_R]);
-        v[V] = array!(W, |l| v[V][l] + nstar_h[l]);
+    fn explicit(&self, x: &[Lane; STATES], p: &Lane, nstar_h2: &Lane, h2: f64) -> ([Lane; STATES], Lane) {
+        let mut v = *x;
+        v[U_R] = fma(&self.hb2, p, &v[U_R]);
+        v[V] = array!(W, |l| v[V][l] + nstar_h2[l]);
         // Pairwise sums: short dependency chains (this sits on the path to the recurrence).
         let mut y = [[0.0; W]; STATES];
         for (k, &r) in DYNAMIC.iter().enumerate() {
-            let pk = &self.p[k];
+            let pk = &self.p2[k];
             let a = fma(&pk[0], &v[0], &array!(W, |l| -x[r][l]));
             let b = fma(&pk[2], &v[2], &array!(W, |l| pk[1][l] * v[1][l]));
             let c = fma(&pk[4], &v[4], &array!(W, |l| pk[3][l] * v[3][l]));
@@ -212,8 +215,7 @@ impl UpdateGroup {
     /// `h/2` times the velocity's in the displacement rows.
     #[inline(always)]
     fn implicit(&self, y: &[Lane; STATES], p: &Lane, h2: f64) -> [Lane; STATES] {
-        let hp: Lane = array!(W, |l| self.hb[l] * p[l]);
-        let d: [Lane; 3] = array!(3, |k| array!(W, |l| self.p[k][U_R][l] * hp[l]));
+        let d: [Lane; 3] = array!(3, |k| array!(W, |l| self.pb[k][l] * p[l]));
         let mut q = [[0.0; W]; STATES];
         for (k, &r) in DYNAMIC.iter().enumerate() {
             q[r] = array!(W, |l| y[r][l] + d[k][l]);
@@ -271,16 +273,15 @@ impl Trapezoidal {
             }
             let (g, k) = (&mut update[i / W], i % W);
             let hb = 0.5 * h * l.b[U_R];
-            g.hb[k] = hb;
-            for (row, &r) in DYNAMIC.iter().enumerate() {
-                for c in 0..STATES {
-                    g.p[row][c][k] = p_inv[(r, c)];
-                }
-            }
+            g.hb2[k] = 0.5 * hb;
             // (h/2) P b, with the displacement rows from the trapezoidal identity.
             let mut pb = [0.0; STATES];
-            for &r in &DYNAMIC {
+            for (row, &r) in DYNAMIC.iter().enumerate() {
+                for c in 0..STATES {
+                    g.p2[row][c][k] = 2.0 * p_inv[(r, c)];
+                }
                 pb[r] = hb * p_inv[(r, U_R)];
+                g.pb[row][k] = pb[r];
             }
             pb[XI_R] = 0.5 * h * pb[U_R];
             pb[XI_O] = 0.5 * h * pb[U_O];
@@ -353,8 +354,8 @@ fn prepare<const TOP_DOWN: bool>(
 ) {
     let (w_now, w_prev) = match (boltzmann, st.steps == 0) {
         (false, _) => (0.0, 0.0),
-        (true, true) => (h, 0.0),
-        (true, false) => (1.5 * h, -0.5 * h),
+        (true, true) => (0.5 * h, 0.0),
+        (true, false) => (0.75 * h, -0.25 * h),
     };
     let mut z_prev = 0.0;
     let mut one = |u: &UpdateGroup, d: &DirGroup, s: &StateGroup, pg: &mut PendingGroup| {
@@ -467,7 +468,7 @@ impl Pass<'_> {
     fn next_step<const TOP_DOWN: bool>(&self, b: Behind<'_>, carry: &mut Carry) {
         let Behind { u, d, s, pg } = b;
         let nstar_h = if self.boltzmann {
-            let (w_now, w_prev) = (1.5 * self.h, -0.5 * self.h);
+            let (w_now, w_prev) = (0.75 * self.h, -0.25 * self.h);
             array!(W, |l| w_now.mul_add(s.nl[l], w_prev * s.nl_prev[l]))
         } else {
             [0.0; W]
