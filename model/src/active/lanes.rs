@@ -55,9 +55,11 @@ pub(crate) struct StateGroup {
     pub q: [Lane; STATES],
     /// Pressure, Pa.
     pub p: Lane,
-    /// Boltzmann remainder `g (I(z) - z) / (C + Cg)` (V/s) now and one step before.
+    /// Boltzmann remainder `n = g (I(z) - z) / (C + Cg)` (V/s) now.
     pub nl: Lane,
-    pub nl_prev: Lane,
+    /// The trapezoidal kernel's extrapolated remainder for the next step,
+    /// `(h/2) (3/2 n_n - 1/2 n_{n-1})` (V); zero at rest.
+    pub nstar_h2: Lane,
 }
 
 /// The Boltzmann remainder of one group in folded constants:
@@ -97,7 +99,8 @@ impl MetGroup {
     pub fn remainder(&self, xi_r: &Lane, u_r: &Lane) -> Lane {
         let mut out = [0.0; W];
         for l in 0..W {
-            let y = self.a1[l].mul_add(xi_r[l], self.a2[l].mul_add(u_r[l], self.y0[l])).clamp(-700.0, 700.0);
+            // No clamp needed: `exp` clamps its argument, so sig saturates cleanly at 0 or 1.
+            let y = self.a1[l].mul_add(xi_r[l], self.a2[l].mul_add(u_r[l], self.y0[l]));
             let sig = 1.0 / (1.0 + super::met::exp(-y));
             out[l] = self.g1[l].mul_add(sig, (-self.g2[l]).mul_add(y, self.g3[l]));
         }

@@ -198,7 +198,7 @@ impl State {
     /// Sets values below [`FLUSH_BELOW`] to zero.
     fn flush_tiny(&mut self) {
         for g in &mut self.groups {
-            for x in g.q.iter_mut().chain([&mut g.p, &mut g.nl, &mut g.nl_prev]).flatten() {
+            for x in g.q.iter_mut().chain([&mut g.p, &mut g.nl, &mut g.nstar_h2]).flatten() {
                 if x.abs() < FLUSH_BELOW {
                     *x = 0.0;
                 }

@@ -329,10 +329,13 @@ impl Trapezoidal {
                 }
                 let was_down = *pending == Pending::Down;
                 *pending = if was_down { Pending::Up } else { Pending::Down };
-                if was_down {
-                    Pass { update, dir: up, boltzmann, source0, h }.run::<false>(st, pending_groups, out)
-                } else {
-                    Pass { update, dir: down, boltzmann, source0, h }.run::<true>(st, pending_groups, out)
+                let (dir, top_down) = if was_down { (&up[..], false) } else { (&down[..], true) };
+                let pass = Pass { update, dir, source0, h };
+                match (top_down, boltzmann) {
+                    (true, true) => pass.run::<true, true>(st, pending_groups, out),
+                    (true, false) => pass.run::<true, false>(st, pending_groups, out),
+                    (false, true) => pass.run::<false, true>(st, pending_groups, out),
+                    (false, false) => pass.run::<false, false>(st, pending_groups, out),
                 }
             },
         )
@@ -352,15 +355,17 @@ fn prepare<const TOP_DOWN: bool>(
     h: f64,
     pending: &mut [PendingGroup],
 ) {
-    let (w_now, w_prev) = match (boltzmann, st.steps == 0) {
-        (false, _) => (0.0, 0.0),
-        (true, true) => (0.5 * h, 0.0),
-        (true, false) => (0.75 * h, -0.25 * h),
-    };
+    // The first step has no history: n* = n_0 (first-order); later ones use the stored AB2
+    // extrapolation, so a restored state continues exactly.
+    let first = st.steps == 0;
     let mut z_prev = 0.0;
     let mut one = |u: &UpdateGroup, d: &DirGroup, s: &StateGroup, pg: &mut PendingGroup| {
-        let nstar_h: Lane = array!(W, |l| w_now.mul_add(s.nl[l], w_prev * s.nl_prev[l]));
-        let (y, r) = u.explicit(&s.q, &s.p, &nstar_h, 0.5 * h);
+        let nstar_h2: Lane = match (boltzmann, first) {
+            (false, _) => [0.0; W],
+            (true, true) => array!(W, |l| 0.5 * h * s.nl[l]),
+            (true, false) => s.nstar_h2,
+        };
+        let (y, r) = u.explicit(&s.q, &s.p, &nstar_h2, 0.5 * h);
         pg.y = y;
         pg.z = d.eliminate.run::<TOP_DOWN>(&r, z_prev);
         z_prev = Scan::last::<TOP_DOWN>(&pg.z);
@@ -381,7 +386,6 @@ fn prepare<const TOP_DOWN: bool>(
 struct Pass<'a> {
     update: &'a [UpdateGroup],
     dir: &'a [DirGroup],
-    boltzmann: bool,
     source0: f64,
     h: f64,
 }
@@ -398,7 +402,12 @@ impl Pass<'_> {
     /// pipelining): the Boltzmann remainder's long latency then overlaps with the next group's
     /// update instead of holding up the elimination chain.
     #[inline(always)]
-    fn run<const TOP_DOWN: bool>(&self, st: &mut State, pending: &mut [PendingGroup], out: [&mut [f64]; 5]) -> bool {
+    fn run<const TOP_DOWN: bool, const BOLTZMANN: bool>(
+        &self,
+        st: &mut State,
+        pending: &mut [PendingGroup],
+        out: [&mut [f64]; 5],
+    ) -> bool {
         let [o_xr, o_xb, o_ur, o_v, o_p] = out;
         let mut carry = Carry::default();
         let rows = o_xr
@@ -411,21 +420,21 @@ impl Pass<'_> {
         let mut behind: Option<Behind<'_>> = None;
         if TOP_DOWN {
             for ((((u, d), s), pg), ((((a, b), c), e), f)) in groups {
-                self.update_group::<TOP_DOWN>(u, d, s, pg, [a, b, c, e, f], &mut carry);
+                self.update_group::<TOP_DOWN, BOLTZMANN>(u, d, s, pg, [a, b, c, e, f], &mut carry);
                 if let Some(prev) = behind.replace(Behind { u, d, s, pg }) {
-                    self.next_step::<TOP_DOWN>(prev, &mut carry);
+                    self.next_step::<TOP_DOWN, BOLTZMANN>(prev, &mut carry);
                 }
             }
         } else {
             for ((((u, d), s), pg), ((((a, b), c), e), f)) in groups.rev() {
-                self.update_group::<TOP_DOWN>(u, d, s, pg, [a, b, c, e, f], &mut carry);
+                self.update_group::<TOP_DOWN, BOLTZMANN>(u, d, s, pg, [a, b, c, e, f], &mut carry);
                 if let Some(prev) = behind.replace(Behind { u, d, s, pg }) {
-                    self.next_step::<TOP_DOWN>(prev, &mut carry);
+                    self.next_step::<TOP_DOWN, BOLTZMANN>(prev, &mut carry);
                 }
             }
         }
         if let Some(prev) = behind {
-            self.next_step::<TOP_DOWN>(prev, &mut carry);
+            self.next_step::<TOP_DOWN, BOLTZMANN>(prev, &mut carry);
         }
         // A sum of magnitudes: NaN and infinity stick, and any |p| beyond the bound shows.
         let total: f64 = carry.abs_sum.iter().sum();
@@ -434,7 +443,7 @@ impl Pass<'_> {
 
     /// The pending step of one group: back-substitution, local update, output, remainder.
     #[inline(always)]
-    fn update_group<const TOP_DOWN: bool>(
+    fn update_group<const TOP_DOWN: bool, const BOLTZMANN: bool>(
         &self,
         u: &UpdateGroup,
         d: &DirGroup,
@@ -457,23 +466,20 @@ impl Pass<'_> {
         o_ur.copy_from_slice(&x[U_R]);
         o_v.copy_from_slice(&x[V]);
         o_p.copy_from_slice(&pn);
-        if self.boltzmann {
-            s.nl_prev = s.nl;
-            s.nl = u.met.remainder(&x[XI_R], &x[U_R]);
+        if BOLTZMANN {
+            let now = u.met.remainder(&x[XI_R], &x[U_R]);
+            let (w_now, w_prev) = (0.75 * self.h, -0.25 * self.h);
+            s.nstar_h2 = array!(W, |l| w_now.mul_add(now[l], w_prev * s.nl[l]));
+            s.nl = now;
         }
     }
 
     /// The next step's explicit part and elimination of a group whose update is done.
     #[inline(always)]
-    fn next_step<const TOP_DOWN: bool>(&self, b: Behind<'_>, carry: &mut Carry) {
+    fn next_step<const TOP_DOWN: bool, const BOLTZMANN: bool>(&self, b: Behind<'_>, carry: &mut Carry) {
         let Behind { u, d, s, pg } = b;
-        let nstar_h = if self.boltzmann {
-            let (w_now, w_prev) = (0.75 * self.h, -0.25 * self.h);
-            array!(W, |l| w_now.mul_add(s.nl[l], w_prev * s.nl_prev[l]))
-        } else {
-            [0.0; W]
-        };
-        let (y, r) = u.explicit(&s.q, &s.p, &nstar_h, 0.5 * self.h);
+        let nstar_h2 = if BOLTZMANN { s.nstar_h2 } else { [0.0; W] };
+        let (y, r) = u.explicit(&s.q, &s.p, &nstar_h2, 0.5 * self.h);
         pg.y = y;
         pg.z = d.eliminate.run::<TOP_DOWN>(&r, carry.z);
         carry.z = Scan::last::<TOP_DOWN>(&pg.z);
