@@ -58,8 +58,11 @@ const TRAPEZOIDAL_STEP: &str = "one fused sweep over the segments in 4-lane grou
 back-substitution of this step's pressure solve (two-step parallel scan + one FMA on the chain per group), \
 local update q = y + (h/2) P b p, output of 5 quantities, Boltzmann remainder (exp + divide) with AB2, \
 next step's explicit part y = P v - q (25 FMA) and its elimination (the other Thomas factorisation)";
-const RK4_STEP: &str = "four stages, each: fluid right-hand side ell·q, one Thomas solve (two serial \
-recurrences of N), segment derivatives with the Boltzmann MET, stage combination; then the output";
+const RK4_STEP: &str = "five fused sweeps over the segments in 4-lane groups, alternating direction: \
+stage 1 derivative at the known pressure; stages 2-4 each substitute their pressure (a parallel-scan \
+recurrence), evaluate the derivative with the Boltzmann MET, form the next stage state and eliminate its \
+fluid rows one group behind; the fifth sweep substitutes the new pressure and writes the output (four \
+pressure solves a step)";
 
 /// Runs the benchmark.
 pub fn bench_active(args: &BenchArgs) -> Result<()> {

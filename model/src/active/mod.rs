@@ -46,7 +46,7 @@ pub use frames::{Frames, Output};
 pub use params::{ActiveParams, Integrator, LogQuadratic, Met, ParamError, StapesInput};
 
 use micromechanics::Local;
-use pressure::{Thomas, Tridiagonal};
+use pressure::Tridiagonal;
 use segments::Segments;
 
 /// A pressure magnitude (Pa) no physical stimulus reaches in the cochlea: beyond it the
@@ -217,7 +217,6 @@ pub struct Cochlea {
     config: CochleaConfig,
     segments: Segments,
     locals: Vec<Local>,
-    coef: Vec<lanes::SegmentGroup>,
     pressure: Tridiagonal,
     kernel: Kernel,
     state: State,
@@ -238,19 +237,16 @@ impl Cochlea {
         p.validate()?;
         let segments = Segments::new(p);
         let locals = Local::all(p, &segments, config.met);
-        let coef = lanes::SegmentGroup::all(&locals);
         let pressure = Tridiagonal::pressure(p, &segments);
         let kernel = match config.integrator {
             Integrator::Trapezoidal => Kernel::Trapezoidal(trapezoidal::Trapezoidal::new(&locals, &pressure, p.dt_s)?),
-            Integrator::Rk4 | Integrator::ForwardEuler => Kernel::Explicit(rk4::Explicit::new(
-                Thomas::new(&pressure).ok_or(ModelError::SingularPressure)?,
-                segments.len(),
-                config.integrator,
-            )),
+            Integrator::Rk4 | Integrator::ForwardEuler => {
+                Kernel::Explicit(rk4::Explicit::new(lanes::SegmentGroup::all(&locals), &pressure, config.integrator)?)
+            }
         };
         let stapes_source = -p.fluid_density_kg_per_m3 * p.stapes_area_m2 / p.dx_m();
         let state = State::rest(segments.len());
-        Ok(Self { config, segments, locals, coef, pressure, kernel, state, stapes_source })
+        Ok(Self { config, segments, locals, pressure, kernel, state, stapes_source })
     }
 
     /// The configuration this model was built with.
@@ -308,7 +304,7 @@ impl Cochlea {
 
     fn invalidate_caches(&mut self) {
         match &mut self.kernel {
-            Kernel::Explicit(e) => e.invalidate(),
+            Kernel::Explicit(_) => {}
             Kernel::Trapezoidal(t) => t.invalidate(),
         }
     }
@@ -355,7 +351,6 @@ impl Cochlea {
                 }
                 Kernel::Explicit(e) => e.step(
                     &mut self.state,
-                    &self.coef,
                     boltzmann,
                     self.stapes_source,
                     a_next,

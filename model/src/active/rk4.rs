@@ -1,185 +1,292 @@
 //! Explicit integrators of the full nonlinear model: classical RK4 (the reference) and forward
-//! Euler (a negative control). Each stage evaluates `q' = f(q, a_st)`: the fluid rows
-//! `T p = ell · q + s_0(a_st)` are solved for `p` (one Thomas solve), then the segment
-//! equations give `q'`. The derivative at the end of a step is kept for the next step's first
-//! stage and gives the output pressure.
+//! Euler (a negative control). Each stage evaluates `q' = f(q, p)` with the pressure of the
+//! fluid rows `T p = ell · q + s_0(a_st)`.
+//!
+//! Like the trapezoidal kernel, every solve is split into its two Thomas recurrences and fused
+//! into sweeps over the segments that alternate direction: a sweep substitutes one stage's
+//! pressure, evaluates that stage's derivative, forms the next stage's state and eliminates
+//! its fluid rows. RK4 takes five sweeps a step (the first needs no substitution, the pressure
+//! at the step's start being known; the fifth only substitutes the new pressure), i.e. four
+//! pressure solves. The elimination of each group runs one group behind its derivative, so the
+//! derivative's latency (the Boltzmann remainder) overlaps with the next group's work.
 
 use faer::traits::pulp::Arch;
 
 use super::lanes::{self, array, fma, Lane, SegmentGroup, StateGroup, W};
-use super::micromechanics::STATES;
+use super::micromechanics::{STATES, U_O, U_R, V, XI_O, XI_R};
 use super::params::Integrator;
-use super::pressure::Thomas;
-use super::{State, DIVERGED_PRESSURE_PA};
+use super::pressure::{chains, DirGroup, Scan, Tridiagonal};
+use super::{ModelError, State, DIVERGED_PRESSURE_PA};
 
-/// Segment states (or their derivatives) in lane groups.
-type Block = Vec<[Lane; STATES]>;
+/// Per group: the current stage's state, the weighted sum of the stage derivatives, the
+/// stage pressure and the pending (eliminated) fluid row.
+#[derive(Debug, Clone, Copy, Default)]
+struct StageGroup {
+    tmp: [Lane; STATES],
+    acc: [Lane; STATES],
+    z: Lane,
+}
+
+/// What a sweep does.
+mod stage {
+    /// RK4 stage 1: derivative at the state and its known pressure; no substitution.
+    pub const FIRST: u8 = 0;
+    /// RK4 stages 2 and 3.
+    pub const MIDDLE: u8 = 1;
+    /// RK4 stage 4 and the new state.
+    pub const LAST: u8 = 2;
+    /// Only the new pressure (substitution), stored and written out with the new state.
+    pub const PRESSURE: u8 = 3;
+    /// Forward Euler: derivative at the state, new state.
+    pub const EULER: u8 = 4;
+}
 
 pub(crate) struct Explicit {
-    thomas: Thomas,
+    coef: Vec<SegmentGroup>,
+    /// Thomas data of the base → apex and apex → base sweeps for the pressure matrix `T`.
+    down: Vec<DirGroup>,
+    up: Vec<DirGroup>,
+    stages: Vec<StageGroup>,
     method: Integrator,
-    /// Stage derivatives k1..k4.
-    k: [Block; 4],
-    /// Stage state.
-    tmp: Block,
-    /// Pressure of the last evaluation (lane groups).
-    p: Vec<Lane>,
-    /// `k[0]` holds f(q_n, a_n) of the current state.
-    k1_valid: bool,
     arch: Arch,
 }
 
 impl Explicit {
-    pub(crate) fn new(thomas: Thomas, n: usize, method: Integrator) -> Self {
-        let g = lanes::groups(n);
-        let block = || vec![[[0.0; W]; STATES]; g];
-        Self {
-            thomas,
-            method,
-            k: [block(), block(), block(), block()],
-            tmp: block(),
-            p: vec![[0.0; W]; g],
-            k1_valid: false,
-            arch: Arch::new(),
-        }
-    }
-
-    pub(crate) fn invalidate(&mut self) {
-        self.k1_valid = false;
+    pub(crate) fn new(coef: Vec<SegmentGroup>, t: &Tridiagonal, method: Integrator) -> Result<Self, ModelError> {
+        let n = t.len();
+        let (down, up) = chains(t, lanes::padded(n)).ok_or(ModelError::SingularPressure)?;
+        Ok(Self { stages: vec![StageGroup::default(); lanes::groups(n)], coef, down, up, method, arch: Arch::new() })
     }
 
     /// One step to the new stapes acceleration `a_next` (m/s²); `source` is `-rho Ast / dx`.
-    #[allow(clippy::too_many_arguments)]
+    /// The state's pressure must belong to its state and its stapes acceleration (true at rest
+    /// and after every step).
     pub(crate) fn step(
         &mut self,
         st: &mut State,
-        coef: &[SegmentGroup],
         boltzmann: bool,
         source: f64,
         a_next: f64,
         h: f64,
         out: [&mut [f64]; 5],
     ) -> bool {
-        let Self { thomas, method, k, tmp, p, k1_valid, arch } = self;
-        let method = *method;
-        let a_now = st.a_st;
-        let groups = &mut st.groups;
+        let Self { coef, down, up, stages, method, arch } = self;
+        let (s_mid, s_next) = (source * 0.5 * (st.a_st + a_next), source * a_next);
+        let k = Kernel { coef, down, up, h, s_mid, s_next };
+        let (method, groups) = (*method, &mut st.groups);
         arch.dispatch(
             #[inline(always)]
-            || {
-                let mut ok = true;
-                let [k1, k2, k3, k4] = k;
-                if !*k1_valid {
-                    load_state(tmp, groups);
-                    ok &= deriv(coef, thomas, tmp, source * a_now, boltzmann, k1, p);
-                }
-                match method {
-                    Integrator::ForwardEuler => {
-                        for (s, d) in groups.iter_mut().zip(k1.iter()) {
-                            for (q, dq) in s.q.iter_mut().zip(d) {
-                                *q = fma(&[h; W], dq, q);
-                            }
-                        }
-                    }
-                    _ => {
-                        let a_mid = 0.5 * (a_now + a_next);
-                        combine(tmp, groups, 0.5 * h, k1);
-                        ok &= deriv(coef, thomas, tmp, source * a_mid, boltzmann, k2, p);
-                        combine(tmp, groups, 0.5 * h, k2);
-                        ok &= deriv(coef, thomas, tmp, source * a_mid, boltzmann, k3, p);
-                        combine(tmp, groups, h, k3);
-                        ok &= deriv(coef, thomas, tmp, source * a_next, boltzmann, k4, p);
-                        for ((s, ((d1, d2), d3)), d4) in
-                            groups.iter_mut().zip(k1.iter().zip(k2.iter()).zip(k3.iter())).zip(k4.iter())
-                        {
-                            for r in 0..STATES {
-                                s.q[r] = array!(W, |l| (h / 6.0)
-                                    .mul_add(d1[r][l] + 2.0 * (d2[r][l] + d3[r][l]) + d4[r][l], s.q[r][l]));
-                            }
-                        }
-                    }
-                }
-                load_state(tmp, groups);
-                ok &= deriv(coef, thomas, tmp, source * a_next, boltzmann, k1, p);
-                *k1_valid = true;
-                let [o_xr, o_xb, o_ur, o_v, o_p] = out;
-                let rows = o_xr
-                    .chunks_exact_mut(W)
-                    .zip(o_xb.chunks_exact_mut(W))
-                    .zip(o_ur.chunks_exact_mut(W))
-                    .zip(o_v.chunks_exact_mut(W))
-                    .zip(o_p.chunks_exact_mut(W));
-                for ((s, pg), ((((a, b), c), d), e)) in groups.iter_mut().zip(p.iter()).zip(rows) {
-                    s.p = *pg;
-                    a.copy_from_slice(&s.q[0]);
-                    b.copy_from_slice(&array!(W, |l| s.q[0][l] + s.q[2][l]));
-                    c.copy_from_slice(&s.q[1]);
-                    d.copy_from_slice(&s.q[4]);
-                    e.copy_from_slice(pg);
-                }
-                ok
+            || match (method, boltzmann) {
+                (Integrator::ForwardEuler, true) => k.euler::<true>(groups, stages, out),
+                (Integrator::ForwardEuler, false) => k.euler::<false>(groups, stages, out),
+                (_, true) => k.rk4::<true>(groups, stages, out),
+                (_, false) => k.rk4::<false>(groups, stages, out),
             },
         )
     }
 }
 
-/// `tmp = q`.
-#[inline(always)]
-fn load_state(tmp: &mut Block, groups: &[StateGroup]) {
-    for (t, s) in tmp.iter_mut().zip(groups) {
-        *t = s.q;
+/// The data of one step.
+struct Kernel<'a> {
+    coef: &'a [SegmentGroup],
+    down: &'a [DirGroup],
+    up: &'a [DirGroup],
+    h: f64,
+    s_mid: f64,
+    s_next: f64,
+}
+
+impl<'a> Kernel<'a> {
+    #[inline(always)]
+    fn sweep(&self, dir: &'a [DirGroup], c: f64, weight: f64, s0: f64) -> Sweep<'a> {
+        Sweep { coef: self.coef, dir, c, weight, s0 }
+    }
+
+    /// The five sweeps of an RK4 step.
+    #[inline(always)]
+    fn rk4<const B: bool>(&self, groups: &mut [StateGroup], stages: &mut [StageGroup], out: [&mut [f64]; 5]) -> bool {
+        let mut none: [&mut [f64]; 5] = [&mut [], &mut [], &mut [], &mut [], &mut []];
+        let (h, down, up) = (self.h, self.down, self.up);
+        let mut ok = true;
+        self.sweep(down, 0.5 * h, 1.0, 0.0).run::<true, B, { stage::FIRST }>(groups, stages, &mut none);
+        ok &= self.sweep(up, 0.5 * h, 2.0, self.s_mid).run::<false, B, { stage::MIDDLE }>(groups, stages, &mut none);
+        ok &= self.sweep(down, h, 2.0, self.s_mid).run::<true, B, { stage::MIDDLE }>(groups, stages, &mut none);
+        ok &= self.sweep(up, h / 6.0, 1.0, self.s_next).run::<false, B, { stage::LAST }>(groups, stages, &mut none);
+        let mut out = out;
+        ok &= self.sweep(down, 0.0, 0.0, self.s_next).run::<true, false, { stage::PRESSURE }>(groups, stages, &mut out);
+        ok
+    }
+
+    /// Forward Euler: two sweeps.
+    #[inline(always)]
+    fn euler<const B: bool>(&self, groups: &mut [StateGroup], stages: &mut [StageGroup], out: [&mut [f64]; 5]) -> bool {
+        let mut none: [&mut [f64]; 5] = [&mut [], &mut [], &mut [], &mut [], &mut []];
+        self.sweep(self.down, self.h, 0.0, 0.0).run::<true, B, { stage::EULER }>(groups, stages, &mut none);
+        let mut out = out;
+        self.sweep(self.up, 0.0, 0.0, self.s_next).run::<false, false, { stage::PRESSURE }>(groups, stages, &mut out)
     }
 }
 
-/// `tmp = q + c k`.
+/// One sweep: `c` is the coefficient of the next stage state `q + c k` (or of the new state),
+/// `weight` the weight of this stage's derivative in the sum, `s0` the stapes source term of
+/// the pressure being substituted (Pa/m²), `h` the step (s).
+struct Sweep<'a> {
+    coef: &'a [SegmentGroup],
+    dir: &'a [DirGroup],
+    c: f64,
+    weight: f64,
+    s0: f64,
+}
+
+/// The state derivative `f(x, p)` of one group.
 #[inline(always)]
-fn combine(tmp: &mut Block, groups: &[StateGroup], c: f64, k: &Block) {
-    for ((t, s), d) in tmp.iter_mut().zip(groups).zip(k) {
-        for r in 0..STATES {
-            t[r] = fma(&[c; W], &d[r], &s.q[r]);
+fn derivative<const B: bool>(c: &SegmentGroup, x: &[Lane; STATES], p: &Lane) -> [Lane; STATES] {
+    let [xr, ur, xo, uo, v] = x;
+    let d_uo: Lane =
+        array!(W, |l| c.uo_row[2][l].mul_add(v[l], -(c.uo_row[0][l].mul_add(xo[l], c.uo_row[1][l] * uo[l]))));
+    let mut d_ur: Lane = array!(W, |l| -c.inv_m[l] * p[l]);
+    for (row, xs) in c.ur_row.iter().zip(x) {
+        d_ur = fma(row, xs, &d_ur);
+    }
+    let mut d_v: Lane = array!(W, |l| c.v_row[0][l] * xr[l]);
+    d_v = fma(&c.v_row[1], ur, &d_v);
+    d_v = fma(&c.v_row[2], uo, &d_v);
+    d_v = fma(&c.v_row[3], v, &d_v);
+    if B {
+        let nl = c.met.remainder(xr, ur);
+        d_v = array!(W, |l| d_v[l] + nl[l]);
+    }
+    let mut d = [[0.0; W]; STATES];
+    d[XI_R] = *ur;
+    d[U_R] = d_ur;
+    d[XI_O] = *uo;
+    d[U_O] = d_uo;
+    d[V] = d_v;
+    d
+}
+
+/// `ell · x`.
+#[inline(always)]
+fn fluid_row(c: &SegmentGroup, x: &[Lane; STATES]) -> Lane {
+    let e01 = fma(&c.ell[1], &x[1], &array!(W, |l| c.ell[0][l] * x[0][l]));
+    let e23 = fma(&c.ell[3], &x[3], &array!(W, |l| c.ell[2][l] * x[2][l]));
+    fma(&c.ell[4], &x[4], &array!(W, |l| e01[l] + e23[l]))
+}
+
+/// A group whose fluid row is computed (in `z`) but not yet eliminated.
+struct Behind<'a> {
+    d: &'a DirGroup,
+    g: &'a mut StageGroup,
+}
+
+/// What a sweep carries from group to group.
+#[derive(Default)]
+struct Carry {
+    p: f64,
+    z: f64,
+    abs_sum: Lane,
+}
+
+impl Sweep<'_> {
+    /// One sweep, base → apex if `TOP_DOWN`; `B`: Boltzmann MET; `STAGE`: see [`stage`].
+    /// Returns false if a substituted pressure is not finite or beyond the bound.
+    #[inline(always)]
+    fn run<const TOP_DOWN: bool, const B: bool, const STAGE: u8>(
+        &self,
+        groups: &mut [StateGroup],
+        stages: &mut [StageGroup],
+        out: &mut [&mut [f64]; 5],
+    ) -> bool {
+        let mut carry = Carry::default();
+        let mut behind: Option<Behind<'_>> = None;
+        let items = self.coef.iter().zip(self.dir).zip(groups.iter_mut()).zip(stages.iter_mut()).enumerate();
+        if TOP_DOWN {
+            for (g, (((c, d), s), sg)) in items {
+                self.group::<TOP_DOWN, B, STAGE>(g, c, d, s, sg, out, &mut carry, &mut behind);
+            }
+        } else {
+            for (g, (((c, d), s), sg)) in items.rev() {
+                self.group::<TOP_DOWN, B, STAGE>(g, c, d, s, sg, out, &mut carry, &mut behind);
+            }
+        }
+        if let Some(b) = behind {
+            b.eliminate::<TOP_DOWN>(&mut carry.z);
+        }
+        let total: f64 = carry.abs_sum.iter().sum();
+        total < DIVERGED_PRESSURE_PA
+    }
+
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn group<'g, const TOP_DOWN: bool, const B: bool, const STAGE: u8>(
+        &self,
+        g: usize,
+        c: &SegmentGroup,
+        d: &'g DirGroup,
+        s: &mut StateGroup,
+        sg: &'g mut StageGroup,
+        out: &mut [&mut [f64]; 5],
+        carry: &mut Carry,
+        behind: &mut Option<Behind<'g>>,
+    ) {
+        let pn = if STAGE == stage::FIRST || STAGE == stage::EULER {
+            s.p
+        } else {
+            let a: Lane = array!(W, |k| self.s0.mul_add(d.zeta[k], sg.z[k]) * d.inv[k]);
+            let pn = d.substitute.run::<TOP_DOWN>(&a, carry.p);
+            carry.p = Scan::last::<TOP_DOWN>(&pn);
+            carry.abs_sum = array!(W, |l| carry.abs_sum[l] + pn[l].abs());
+            pn
+        };
+        let cc = [self.c; W];
+        let r = match STAGE {
+            stage::PRESSURE => {
+                s.p = pn;
+                let q = &s.q;
+                let r = g * W..(g + 1) * W;
+                let [o_xr, o_xb, o_ur, o_v, o_p] = out;
+                o_xr[r.clone()].copy_from_slice(&q[XI_R]);
+                o_xb[r.clone()].copy_from_slice(&array!(W, |l| q[XI_R][l] + q[XI_O][l]));
+                o_ur[r.clone()].copy_from_slice(&q[U_R]);
+                o_v[r.clone()].copy_from_slice(&q[V]);
+                o_p[r].copy_from_slice(&pn);
+                return;
+            }
+            stage::FIRST => {
+                let k = derivative::<B>(c, &s.q, &pn);
+                sg.acc = k;
+                sg.tmp = array!(STATES, |i| fma(&cc, &k[i], &s.q[i]));
+                fluid_row(c, &sg.tmp)
+            }
+            stage::MIDDLE => {
+                let k = derivative::<B>(c, &sg.tmp, &pn);
+                let w = [self.weight; W];
+                sg.acc = array!(STATES, |i| fma(&w, &k[i], &sg.acc[i]));
+                sg.tmp = array!(STATES, |i| fma(&cc, &k[i], &s.q[i]));
+                fluid_row(c, &sg.tmp)
+            }
+            stage::LAST => {
+                let k = derivative::<B>(c, &sg.tmp, &pn);
+                s.q = array!(STATES, |i| array!(W, |l| self.c.mul_add(sg.acc[i][l] + k[i][l], s.q[i][l])));
+                fluid_row(c, &s.q)
+            }
+            _ => {
+                let k = derivative::<B>(c, &s.q, &pn);
+                s.q = array!(STATES, |i| fma(&cc, &k[i], &s.q[i]));
+                fluid_row(c, &s.q)
+            }
+        };
+        sg.z = r;
+        if let Some(prev) = behind.replace(Behind { d, g: sg }) {
+            prev.eliminate::<TOP_DOWN>(&mut carry.z);
         }
     }
 }
 
-/// `dq = f(q)` with the pressure `p` of the fluid rows; `source0` is `s_0` (Pa/m²).
-#[inline(always)]
-fn deriv(
-    coef: &[SegmentGroup],
-    thomas: &Thomas,
-    q: &Block,
-    source0: f64,
-    boltzmann: bool,
-    dq: &mut Block,
-    p: &mut [Lane],
-) -> bool {
-    for ((c, x), pg) in coef.iter().zip(q).zip(p.iter_mut()) {
-        let mut b = [0.0; W];
-        for (ell, xs) in c.ell.iter().zip(x) {
-            b = fma(ell, xs, &b);
-        }
-        *pg = b;
+impl Behind<'_> {
+    #[inline(always)]
+    fn eliminate<const TOP_DOWN: bool>(self, z_prev: &mut f64) {
+        self.g.z = self.d.eliminate.run::<TOP_DOWN>(&self.g.z, *z_prev);
+        *z_prev = Scan::last::<TOP_DOWN>(&self.g.z);
     }
-    let n = thomas.len();
-    let flat = p.as_flattened_mut();
-    flat[0] += source0;
-    let ok = thomas.solve_in_place_bounded(&mut flat[..n], DIVERGED_PRESSURE_PA);
-    for (((c, x), pg), d) in coef.iter().zip(q).zip(p.iter()).zip(dq.iter_mut()) {
-        let [xr, ur, xo, uo, v] = x;
-        let d_uo: Lane =
-            array!(W, |l| c.uo_row[2][l].mul_add(v[l], -(c.uo_row[0][l].mul_add(xo[l], c.uo_row[1][l] * uo[l]))));
-        let mut d_ur: Lane = array!(W, |l| -c.inv_m[l] * pg[l]);
-        for (row, xs) in c.ur_row.iter().zip(x) {
-            d_ur = fma(row, xs, &d_ur);
-        }
-        let mut d_v: Lane = array!(W, |l| c.v_row[0][l] * xr[l]);
-        d_v = fma(&c.v_row[1], ur, &d_v);
-        d_v = fma(&c.v_row[2], uo, &d_v);
-        d_v = fma(&c.v_row[3], v, &d_v);
-        if boltzmann {
-            let nl = c.met.remainder(xr, ur);
-            d_v = array!(W, |l| d_v[l] + nl[l]);
-        }
-        *d = [*ur, d_ur, *uo, d_uo, d_v];
-    }
-    ok
 }

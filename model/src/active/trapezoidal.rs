@@ -24,145 +24,10 @@ use faer::linalg::solvers::DenseSolveCore;
 use faer::prelude::*;
 use faer::traits::pulp::Arch;
 
-use super::lanes::{self, array, fma, load, Lane, MetGroup, StateGroup, W};
+use super::lanes::{self, array, fma, Lane, MetGroup, StateGroup, W};
 use super::micromechanics::{Local, STATES, U_O, U_R, V, XI_O, XI_R};
-use super::pressure::Tridiagonal;
+use super::pressure::{chains, DirGroup, Scan, Tridiagonal};
 use super::{ModelError, State, DIVERGED_PRESSURE_PA};
-
-/// A first-order recurrence `x_k = a_k + b_k x_{k-1}` over the four rows of a group, in the
-/// order of a pass, as a two-step parallel scan plus one fused multiply-add with the value
-/// carried in from the previous group: `x = scan(a) + beta x_prev`. Only that last FMA (and a
-/// broadcast) lies on the serial chain, so a group of four rows costs one FMA latency.
-#[derive(Debug, Clone, Copy, Default)]
-struct Scan {
-    /// `b_k` where row k has a predecessor in the group, else 0.
-    s1: Lane,
-    /// `b_k b_{k-1}` where row k has two predecessors in the group, else 0.
-    s2: Lane,
-    /// `b_k b_{k-1} … b_first`: the weight of the carried-in value.
-    beta: Lane,
-}
-
-impl Scan {
-    /// The scan of coefficients `b` (lane order), run base → apex if `down`.
-    fn new(b: Lane, down: bool) -> Self {
-        let ord: [usize; W] = if down { [0, 1, 2, 3] } else { [3, 2, 1, 0] };
-        let mut s = Self::default();
-        let mut prod = 1.0;
-        for (j, &k) in ord.iter().enumerate() {
-            prod *= b[k];
-            s.beta[k] = if prod.abs() < 1e-280 { 0.0 } else { prod };
-            if j >= 1 {
-                s.s1[k] = b[k];
-            }
-            if j >= 2 {
-                s.s2[k] = b[k] * b[ord[j - 1]];
-            }
-        }
-        s
-    }
-
-    /// `x` for inputs `a` and the carried-in `prev`.
-    #[inline(always)]
-    fn run<const DOWN: bool>(&self, a: &Lane, prev: f64) -> Lane {
-        let sh1 = if DOWN { [0.0, a[0], a[1], a[2]] } else { [a[1], a[2], a[3], 0.0] };
-        let x = fma(&self.s1, &sh1, a);
-        let sh2 = if DOWN { [0.0, 0.0, x[0], x[1]] } else { [x[2], x[3], 0.0, 0.0] };
-        let x = fma(&self.s2, &sh2, &x);
-        fma(&self.beta, &[prev; W], &x)
-    }
-
-    /// The value to carry into the next group.
-    #[inline(always)]
-    fn last<const DOWN: bool>(x: &Lane) -> f64 {
-        if DOWN {
-            x[W - 1]
-        } else {
-            x[0]
-        }
-    }
-}
-
-/// The Thomas data one pass direction needs for one group of rows (padding rows are
-/// identity rows).
-///
-/// LU: eliminate base → apex `z_i = r_i - l_i z_{i-1}`, substitute apex → base
-/// `p_i = z_i / u_i - (sup_i / u_i) p_{i+1}`. UL: eliminate apex → base
-/// `z_i = r_i - l'_i z_{i+1}`, substitute base → apex `p_i = z_i / u'_i - (sub_i / u'_i) p_{i-1}`.
-/// A base → apex pass substitutes with UL and eliminates the next step with LU; an apex → base
-/// pass substitutes with LU and eliminates with UL. The stapes source of row 0 enters the
-/// substitution as `(z_i + s_0 zeta_i) / u_i`, `zeta` being the eliminated unit vector `e_0`.
-#[derive(Debug, Clone, Copy, Default)]
-struct DirGroup {
-    substitute: Scan,
-    inv: Lane,
-    zeta: Lane,
-    eliminate: Scan,
-}
-
-/// The data of the base → apex passes and of the apex → base passes. `None` on a zero pivot.
-fn chains(t: &Tridiagonal, padded: usize) -> Option<(Vec<DirGroup>, Vec<DirGroup>)> {
-    let n = t.len();
-    let mut sub = vec![0.0; padded];
-    let mut sup = vec![0.0; padded];
-    let mut diag = vec![1.0; padded];
-    sub[1..n].copy_from_slice(&t.sub[1..n]);
-    sup[..n - 1].copy_from_slice(&t.sup[..n - 1]);
-    diag[..n].copy_from_slice(&t.diag);
-    let good = |u: f64| u.is_finite() && u != 0.0;
-    let zeros = || vec![0.0; padded];
-    let (mut lu_l, mut lu_c, mut lu_inv, mut lu_zeta) = (zeros(), zeros(), zeros(), zeros());
-    let (mut ul_l, mut ul_c, mut ul_inv, mut ul_zeta) = (zeros(), zeros(), zeros(), zeros());
-    ul_zeta[0] = 1.0;
-    // LU, top-down.
-    let (mut u_prev, mut zeta) = (1.0, 1.0);
-    for i in 0..padded {
-        let l = if i == 0 { 0.0 } else { sub[i] / u_prev };
-        let u = diag[i] - if i == 0 { 0.0 } else { l * sup[i - 1] };
-        if !good(u) {
-            return None;
-        }
-        zeta *= if i == 0 { 1.0 } else { -l };
-        if zeta.abs() < 1e-280 {
-            zeta = 0.0;
-        }
-        (lu_l[i], lu_inv[i], lu_c[i], lu_zeta[i]) = (l, 1.0 / u, sup[i] / u, zeta);
-        u_prev = u;
-    }
-    // UL, bottom-up.
-    let mut u_next = 1.0;
-    for i in (0..padded).rev() {
-        let last = i + 1 == padded;
-        let l = if last { 0.0 } else { sup[i] / u_next };
-        let u = diag[i] - if last { 0.0 } else { l * sub[i + 1] };
-        if !good(u) {
-            return None;
-        }
-        (ul_l[i], ul_inv[i], ul_c[i]) = (l, 1.0 / u, sub[i] / u);
-        u_next = u;
-    }
-    let neg = |v: &[f64], g: usize| -> Lane {
-        let x = load(v, g);
-        array!(W, |k| -x[k])
-    };
-    let down = (0..padded / W)
-        .map(|g| DirGroup {
-            substitute: Scan::new(neg(&ul_c, g), true),
-            inv: load(&ul_inv, g),
-            zeta: load(&ul_zeta, g),
-            eliminate: Scan::new(neg(&lu_l, g), true),
-        })
-        .collect();
-    let up = (0..padded / W)
-        .map(|g| DirGroup {
-            substitute: Scan::new(neg(&lu_c, g), false),
-            inv: load(&lu_inv, g),
-            zeta: load(&lu_zeta, g),
-            eliminate: Scan::new(neg(&ul_l, g), false),
-        })
-        .collect();
-    Some((down, up))
-}
 
 /// The rows of `P` the update needs: the velocities and the potential. The displacement rows
 /// follow from `xi' = u` exactly: the trapezoidal rule gives `xi_{n+1} = xi_n + h/2 (u_n +
@@ -389,8 +254,6 @@ struct Pass<'a> {
     source0: f64,
     h: f64,
 }
-
-const _: () = assert!(W == 4, "the scans are written for four lanes");
 
 /// Output rows of one group: `xi_r`, `xi_b`, `u_r`, `V`, `p`.
 type OutGroup<'a> = [&'a mut [f64]; 5];
