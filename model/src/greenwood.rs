@@ -53,6 +53,22 @@ impl Default for Greenwood {
 mod tests {
     use super::*;
 
+    /// Other species through their (A, a, k, L): Greenwood's cat map (A = 456 Hz, a = 2.1,
+    /// k = 0.8, L = 25 mm) runs from 57 kHz at the base to 91 Hz at the apex.
+    #[test]
+    fn other_species_use_their_constants() {
+        let cat = Greenwood { scale_hz: 456.0, slope: 2.1, offset: 0.8, length_m: 0.025 };
+        assert!((cat.frequency_hz(0.0) - 456.0 * (10f64.powf(2.1) - 0.8)).abs() < 1e-9);
+        assert!((cat.frequency_hz(0.025) - 91.2).abs() < 1e-9);
+        let x = cat.place_m(10_000.0);
+        assert!((cat.frequency_hz(x) - 10_000.0).abs() < 1e-8);
+        assert!(x > 0.0 && x < 0.025);
+        // A tenth of the length per 0.21 decade, everywhere (the map is exponential plus an offset).
+        let d = cat.frequency_hz(0.010) + 456.0 * 0.8;
+        let e = cat.frequency_hz(0.0125) + 456.0 * 0.8;
+        assert!((d / e - 10f64.powf(0.21)).abs() < 1e-12);
+    }
+
     #[test]
     fn human_map_end_points_and_inverse() {
         let g = Greenwood::HUMAN;

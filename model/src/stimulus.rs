@@ -356,6 +356,42 @@ mod tests {
     }
 
     #[test]
+    fn chirp_sweeps_logarithmically_and_two_tones_add() {
+        let gate = Gate { duration_s: 0.1, onset_s: 0.0, offset_s: 0.0 };
+        let chirp = Stimulus::Chirp { start_hz: 500.0, end_hz: 8000.0, level_db_spl: 60.0, gate };
+        let dt = 1e-6;
+        let v = chirp.render(StapesInput::Velocity, dt, 100_000).unwrap();
+        // Zero crossings per millisecond measure the instantaneous frequency: 500 Hz at the
+        // start, 2 kHz half-way (the geometric mean), 8 kHz at the end.
+        let rate = |from: usize| {
+            let n = (from..from + 1000).filter(|&i| v[i] <= 0.0 && v[i + 1] > 0.0).count();
+            n as f64 / 1e-3
+        };
+        assert!((rate(0) - 500.0).abs() <= 1000.0);
+        assert!((rate(50_000) - 2000.0).abs() <= 1000.0);
+        assert!((rate(98_000) - 8000.0).abs() <= 1000.0);
+        // A two-tone complex is the sum of its tones.
+        let g = Gate { duration_s: 0.01, onset_s: 2.5e-3, offset_s: 0.0 };
+        let two = Stimulus::TwoTone { frequency_hz: [1000.0, 1200.0], level_db_spl: [60.0, 50.0], gate: g };
+        let a = Stimulus::Tone { frequency_hz: 1000.0, level_db_spl: 60.0, phase_rad: 0.0, gate: g };
+        let b = Stimulus::Tone { frequency_hz: 1200.0, level_db_spl: 50.0, phase_rad: 0.0, gate: g };
+        for kind in [StapesInput::Velocity, StapesInput::Acceleration] {
+            let (s, x, y) = (
+                two.render(kind, 1e-5, 1000).unwrap(),
+                a.render(kind, 1e-5, 1000).unwrap(),
+                b.render(kind, 1e-5, 1000).unwrap(),
+            );
+            for i in 0..1000 {
+                assert!((s[i] - x[i] - y[i]).abs() <= 1e-12 * x[i].abs().max(1e-9));
+            }
+        }
+        // A click is a rectangular velocity pulse of its width.
+        let click = Stimulus::click(60.0, 1e-3).render(StapesInput::Velocity, 1e-5, 300).unwrap();
+        assert_eq!(click.iter().filter(|v| **v > 0.0).count(), 10);
+        assert!((click[100] - 2e-6).abs() < 1e-18);
+    }
+
+    #[test]
     fn noise_is_reproducible_and_has_its_rms() {
         let gate = Gate { duration_s: f64::INFINITY, onset_s: 0.0, offset_s: 0.0 };
         let s = Stimulus::Noise { level_db_spl: 60.0, seed: 7, gate };

@@ -376,3 +376,30 @@ impl Cochlea {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Decaying tails never reach subnormal numbers: values below `FLUSH_BELOW` are set to zero
+    /// every `FLUSH_INTERVAL_STEPS` steps.
+    #[test]
+    fn tiny_values_are_flushed_before_they_become_subnormal() {
+        for integrator in [Integrator::Trapezoidal, Integrator::Rk4] {
+            let mut c = Cochlea::new(CochleaConfig { integrator, ..Default::default() }).unwrap();
+            let mut s = c.state().clone();
+            for g in &mut s.groups {
+                g.q = [[1e-260; lanes::W]; 5];
+            }
+            c.restore(&s).unwrap();
+            let mut frames = Frames::new(c.segments(), FLUSH_INTERVAL_STEPS as usize);
+            c.step_block(&vec![0.0; FLUSH_INTERVAL_STEPS as usize], &mut frames).unwrap();
+            let all =
+                c.state().groups.iter().flat_map(|g| g.q.iter().chain([&g.p, &g.nl, &g.nstar_h2]).flatten().copied());
+            for x in all {
+                assert!(x == 0.0 || x.abs() >= FLUSH_BELOW, "{integrator:?}: {x:e} survived the flush");
+                assert!(!x.is_subnormal());
+            }
+        }
+    }
+}
