@@ -10,7 +10,7 @@ use std::io::Write;
 use anyhow::{bail, Result};
 use serde::Serialize;
 
-use corti_model::active::{Cochlea, CochleaConfig, Frames, Integrator, Met, StapesInput};
+use corti_model::active::{Cochlea, CochleaConfig, Frames, Integrator, Met, Sample, StapesInput};
 use corti_model::stimulus::Stimulus;
 
 use crate::cli::BenchArgs;
@@ -25,6 +25,8 @@ pub struct Measurement {
     pub met: &'static str,
     /// `tone_1khz_60db` or `click_60db`.
     pub stimulus: &'static str,
+    /// Number type of the frame buffer the outputs are written to: `f64` or `f32`.
+    pub frames: &'static str,
     /// Segment updates per CPU second: N · steps / seconds.
     pub section_samples_per_s: f64,
     /// Simulated seconds per CPU second (> 1: faster than real time).
@@ -56,13 +58,26 @@ pub struct Report {
 
 const TRAPEZOIDAL_STEP: &str = "one fused sweep over the segments in 4-lane groups, alternating direction: \
 back-substitution of this step's pressure solve (two-step parallel scan + one FMA on the chain per group), \
-local update q = y + (h/2) P b p, output of 5 quantities, Boltzmann remainder (exp + divide) with AB2, \
-next step's explicit part y = P v - q (25 FMA) and its elimination (the other Thomas factorisation)";
+local update q = y + (h/2) P b p, output of 5 quantities, Boltzmann remainder (exp + divide) with AB2; \
+one group behind: the next step's explicit part y = 2P (v/2) - q in the velocity and potential rows \
+(15 FMA; displacements from xi' = u) and its elimination (the other Thomas factorisation)";
 const RK4_STEP: &str = "five fused sweeps over the segments in 4-lane groups, alternating direction: \
 stage 1 derivative at the known pressure; stages 2-4 each substitute their pressure (a parallel-scan \
 recurrence), evaluate the derivative with the Boltzmann MET, form the next stage state and eliminate its \
 fluid rows one group behind; the fifth sweep substitutes the new pressure and writes the output (four \
 pressure solves a step)";
+
+/// Steps a fresh model through `input` in blocks; returns the seconds and whether they are CPU
+/// seconds.
+fn measure<T: Sample>(cfg: &CochleaConfig, input: &[f64], block: usize) -> Result<(f64, bool)> {
+    let mut cochlea = Cochlea::new(cfg.clone())?;
+    let mut frames = Frames::<T>::with_capacity(cochlea.segments(), block);
+    let timer = CpuTimer::start();
+    for chunk in input.chunks(block) {
+        cochlea.step_block(chunk, &mut frames)?;
+    }
+    Ok(timer.elapsed_s())
+}
 
 /// Runs the benchmark.
 pub fn bench_active(args: &BenchArgs) -> Result<()> {
@@ -82,26 +97,26 @@ pub fn bench_active(args: &BenchArgs) -> Result<()> {
         for (met, mname) in [(Met::Linear, "linear"), (Met::Boltzmann, "boltzmann")] {
             for (sname, stimulus) in &stimuli {
                 let cfg = CochleaConfig { integrator, met, input: StapesInput::Velocity, ..base.clone() };
-                let mut cochlea = Cochlea::new(cfg)?;
-                let n = cochlea.segments();
                 let input = stimulus.render(StapesInput::Velocity, dt, steps)?;
-                let mut frames = Frames::new(n, args.block);
-                let timer = CpuTimer::start();
-                for block in input.chunks(args.block) {
-                    cochlea.step_block(block, &mut frames)?;
+                for frames in ["f64", "f32"] {
+                    let (seconds, cpu_time) = if frames == "f64" {
+                        measure::<f64>(&cfg, &input, args.block)?
+                    } else {
+                        measure::<f32>(&cfg, &input, args.block)?
+                    };
+                    let samples = (cfg.params.segments * steps) as f64;
+                    configurations.push(Measurement {
+                        integrator: iname,
+                        met: mname,
+                        stimulus: sname,
+                        frames,
+                        section_samples_per_s: samples / seconds,
+                        real_time_factor: steps as f64 * dt / seconds,
+                        ns_per_section_sample: seconds * 1e9 / samples,
+                        seconds,
+                        cpu_time,
+                    });
                 }
-                let (seconds, cpu_time) = timer.elapsed_s();
-                let samples = (n * steps) as f64;
-                configurations.push(Measurement {
-                    integrator: iname,
-                    met: mname,
-                    stimulus: sname,
-                    section_samples_per_s: samples / seconds,
-                    real_time_factor: steps as f64 * dt / seconds,
-                    ns_per_section_sample: seconds * 1e9 / samples,
-                    seconds,
-                    cpu_time,
-                });
             }
         }
     }
@@ -128,14 +143,20 @@ pub fn bench_active(args: &BenchArgs) -> Result<()> {
     )?;
     writeln!(
         out,
-        "{:<12} {:<10} {:<15} {:>20} {:>17} {:>18}",
-        "integrator", "MET", "stimulus", "section-samples/s", "real-time factor", "ns/section-sample"
+        "{:<12} {:<10} {:<15} {:<7} {:>20} {:>17} {:>18}",
+        "integrator", "MET", "stimulus", "frames", "section-samples/s", "real-time factor", "ns/section-sample"
     )?;
     for m in &report.configurations {
         writeln!(
             out,
-            "{:<12} {:<10} {:<15} {:>20.3e} {:>17.2} {:>18.2}",
-            m.integrator, m.met, m.stimulus, m.section_samples_per_s, m.real_time_factor, m.ns_per_section_sample
+            "{:<12} {:<10} {:<15} {:<7} {:>20.3e} {:>17.2} {:>18.2}",
+            m.integrator,
+            m.met,
+            m.stimulus,
+            m.frames,
+            m.section_samples_per_s,
+            m.real_time_factor,
+            m.ns_per_section_sample
         )?;
     }
     let cpu = report.configurations.iter().all(|m| m.cpu_time);

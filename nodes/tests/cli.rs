@@ -134,7 +134,7 @@ fn bad_arguments_are_errors_that_name_the_field() {
 fn bench_reports_rates_per_configuration() {
     let v = json(&["bench", "active", "--seconds", "0.01", "--json"]);
     let configs = v["configurations"].as_array().unwrap();
-    assert_eq!(configs.len(), 8);
+    assert_eq!(configs.len(), 16);
     for c in configs {
         let rate = c["section_samples_per_s"].as_f64().unwrap();
         let rtf = c["real_time_factor"].as_f64().unwrap();

@@ -59,3 +59,28 @@ fn blocks_save_restore_and_reset_are_exact() {
         assert_eq!(first_difference(&fresh, &reference), None, "{:?}: reset run differs", cfg.integrator);
     }
 }
+
+/// f32 frames hold the f64 frames rounded to nearest, value for value.
+#[test]
+fn f32_frames_are_the_rounded_f64_frames() {
+    let input = Stimulus::tone(1500.0, 50.0, 0.005).render(Default::default(), 1e-5, 500).expect("render");
+    for cfg in configs() {
+        let mut a = Cochlea::new(cfg.clone()).expect("model");
+        let mut b = Cochlea::new(cfg.clone()).expect("model");
+        let mut f64s = Frames::new(a.segments(), input.len());
+        let mut f32s = Frames::new_f32(b.segments(), input.len());
+        a.step_block(&input, &mut f64s).expect("steps");
+        b.step_block(&input, &mut f32s).expect("steps");
+        for j in 0..input.len() {
+            for o in Output::ALL {
+                let (x, y) = (f64s.get(o, j), f32s.get(o, j));
+                assert_eq!(x.len(), y.len());
+                assert!(
+                    x.iter().zip(y).all(|(x, y)| (*x as f32).to_bits() == y.to_bits()),
+                    "{:?} {o:?} frame {j}",
+                    cfg.integrator
+                );
+            }
+        }
+    }
+}

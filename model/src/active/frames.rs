@@ -23,25 +23,66 @@ impl Output {
         [Output::RlDisplacement, Output::BmDisplacement, Output::RlVelocity, Output::OhcPotential, Output::Pressure];
 }
 
+/// The number type of a frame buffer: `f64` (the model's own precision) or `f32` (half the
+/// memory traffic; the type of the bulk frames the nodes publish).
+pub trait Sample: Copy + Default + PartialEq + std::fmt::Debug + Send + Sync + 'static {
+    /// Converts a model value (rounding to nearest for `f32`).
+    fn from_f64(x: f64) -> Self;
+}
+
+impl Sample for f64 {
+    #[inline(always)]
+    fn from_f64(x: f64) -> Self {
+        x
+    }
+}
+
+impl Sample for f32 {
+    #[inline(always)]
+    fn from_f64(x: f64) -> Self {
+        x as f32
+    }
+}
+
 /// Per-step output of the active model: frame `j` holds the `N` segments of each output after
 /// step `j` of the block. Allocate it once and reuse it; stepping never allocates.
 ///
 /// Rows are stored with a stride padded to the model's SIMD lane groups; the accessors return
-/// exactly `N` values.
+/// exactly `N` values. `Frames` (f64) is the default; `Frames<f32>` halves the memory traffic.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Frames {
+pub struct Frames<T: Sample = f64> {
     segments: usize,
     stride: usize,
     capacity: usize,
     len: usize,
-    data: [Vec<f64>; 5],
+    data: [Vec<T>; 5],
 }
 
-impl Frames {
-    /// A buffer for up to `capacity` steps of a `segments`-segment model.
+impl Frames<f64> {
+    /// An f64 buffer for up to `capacity` steps of a `segments`-segment model.
     pub fn new(segments: usize, capacity: usize) -> Self {
+        Self::with_capacity(segments, capacity)
+    }
+}
+
+impl Frames<f32> {
+    /// An f32 buffer for up to `capacity` steps of a `segments`-segment model.
+    pub fn new_f32(segments: usize, capacity: usize) -> Self {
+        Self::with_capacity(segments, capacity)
+    }
+}
+
+impl<T: Sample> Frames<T> {
+    /// A buffer for up to `capacity` steps of a `segments`-segment model.
+    pub fn with_capacity(segments: usize, capacity: usize) -> Self {
         let stride = lanes::padded(segments);
-        Self { segments, stride, capacity, len: 0, data: std::array::from_fn(|_| vec![0.0; stride * capacity]) }
+        Self {
+            segments,
+            stride,
+            capacity,
+            len: 0,
+            data: std::array::from_fn(|_| vec![T::default(); stride * capacity]),
+        }
     }
 
     /// Segments per frame.
@@ -69,38 +110,38 @@ impl Frames {
     }
 
     /// Output `which` of frame `j` (`N` values). Panics if `j >= capacity()`.
-    pub fn get(&self, which: Output, j: usize) -> &[f64] {
+    pub fn get(&self, which: Output, j: usize) -> &[T] {
         let start = j * self.stride;
         &self.data[which as usize][start..start + self.segments]
     }
 
     /// RL displacement (m) of frame `j`.
-    pub fn rl_displacement(&self, j: usize) -> &[f64] {
+    pub fn rl_displacement(&self, j: usize) -> &[T] {
         self.get(Output::RlDisplacement, j)
     }
 
     /// BM displacement (m) of frame `j`.
-    pub fn bm_displacement(&self, j: usize) -> &[f64] {
+    pub fn bm_displacement(&self, j: usize) -> &[T] {
         self.get(Output::BmDisplacement, j)
     }
 
     /// RL velocity (m/s) of frame `j`.
-    pub fn rl_velocity(&self, j: usize) -> &[f64] {
+    pub fn rl_velocity(&self, j: usize) -> &[T] {
         self.get(Output::RlVelocity, j)
     }
 
     /// OHC potential (V) of frame `j`.
-    pub fn ohc_potential(&self, j: usize) -> &[f64] {
+    pub fn ohc_potential(&self, j: usize) -> &[T] {
         self.get(Output::OhcPotential, j)
     }
 
     /// Pressure (Pa) of frame `j`.
-    pub fn pressure(&self, j: usize) -> &[f64] {
+    pub fn pressure(&self, j: usize) -> &[T] {
         self.get(Output::Pressure, j)
     }
 
     /// The padded rows `j` of the five outputs, for the integrators.
-    pub(crate) fn rows_mut(&mut self, j: usize) -> [&mut [f64]; 5] {
+    pub(crate) fn rows_mut(&mut self, j: usize) -> [&mut [T]; 5] {
         let r = j * self.stride..(j + 1) * self.stride;
         let [a, b, c, d, e] = &mut self.data;
         [&mut a[r.clone()], &mut b[r.clone()], &mut c[r.clone()], &mut d[r.clone()], &mut e[r]]

@@ -42,6 +42,14 @@ pub(crate) fn load(v: &[f64], g: usize) -> Lane {
     out
 }
 
+/// Writes a lane group into an output row chunk of `W` values, converting.
+#[inline(always)]
+pub(crate) fn put<T: super::frames::Sample>(out: &mut [T], x: &Lane) {
+    for (o, v) in out.iter_mut().zip(x) {
+        *o = T::from_f64(*v);
+    }
+}
+
 /// `a * b + c` lane by lane (fused).
 #[inline(always)]
 pub(crate) fn fma(a: &Lane, b: &Lane, c: &Lane) -> Lane {

@@ -43,9 +43,9 @@ impl Boltzmann {
     }
 }
 
-/// `e^x` for `|x| ≤ 708`, branch-free so that it vectorises, relative error below 1e-15:
-/// `x = n ln 2 + r`, `|r| ≤ ln 2 / 2`, `e^r` by its Taylor series to degree 13 (truncation
-/// < 1e-17), `2^n` built in the exponent bits.
+/// `e^x` for `|x| ≤ 708` (clamped beyond), branch-free so that it vectorises, relative error
+/// below 1e-15: `x = n ln 2 + r`, `|r| ≤ ln 2 / 2`, `e^r` by a degree-10 Chebyshev
+/// interpolant, `2^n` built in the exponent bits.
 #[inline(always)]
 pub fn exp(x: f64) -> f64 {
     const LOG2E: f64 = std::f64::consts::LOG2_E;
@@ -57,22 +57,22 @@ pub fn exp(x: f64) -> f64 {
     let t = x.mul_add(LOG2E, SHIFT);
     let n = t - SHIFT;
     let r = (-n).mul_add(LN2_LO, (-n).mul_add(LN2_HI, x));
-    // Estrin's scheme: a short dependency chain (the kernels are latency-bound here).
-    const C: [f64; 14] = [
+    // e^r on |r| <= ln2/2: the degree-10 polynomial interpolating e^r at the Chebyshev nodes
+    // of that interval (computed once in 60-digit arithmetic; interpolation error 2e-16,
+    // 4.5e-16 with rounding), evaluated by Estrin's scheme for a short dependency chain (the
+    // kernels are latency-bound here).
+    const C: [f64; 11] = [
         1.0,
-        1.0,
-        0.5,
-        1.0 / 6.0,
-        1.0 / 24.0,
-        1.0 / 120.0,
-        1.0 / 720.0,
-        1.0 / 5_040.0,
-        1.0 / 40_320.0,
-        1.0 / 362_880.0,
-        1.0 / 3_628_800.0,
-        1.0 / 39_916_800.0,
-        1.0 / 479_001_600.0,
-        1.0 / 6_227_020_800.0,
+        1.000_000_000_000_006_7,
+        0.500_000_000_000_000_6,
+        0.166_666_666_665_544_06,
+        0.041_666_666_666_573_14,
+        0.008_333_333_385_667_782,
+        0.001_388_888_893_248_859_9,
+        0.000_198_411_702_704_400_67,
+        2.480_150_434_699_768_6e-5,
+        2.764_018_079_620_985e-6,
+        2.762_635_724_144_722_3e-7,
     ];
     let r2 = r * r;
     let r4 = r2 * r2;
@@ -82,14 +82,11 @@ pub fn exp(x: f64) -> f64 {
     let p45 = C[5].mul_add(r, C[4]);
     let p67 = C[7].mul_add(r, C[6]);
     let p89 = C[9].mul_add(r, C[8]);
-    let p1011 = C[11].mul_add(r, C[10]);
-    let p1213 = C[13].mul_add(r, C[12]);
     let q0 = p23.mul_add(r2, p01);
     let q1 = p67.mul_add(r2, p45);
-    let q2 = p1011.mul_add(r2, p89);
+    let q2 = C[10].mul_add(r2, p89);
     let s0 = q1.mul_add(r4, q0);
-    let s1 = p1213.mul_add(r4, q2);
-    let poly = s1.mul_add(r8, s0);
+    let poly = q2.mul_add(r8, s0);
     // n sits in the low bits of t (two's complement); 2^n has exponent field n + 1023.
     let bits = (t.to_bits().wrapping_add(1023)) << 52;
     poly * f64::from_bits(bits)

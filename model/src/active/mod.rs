@@ -42,7 +42,7 @@ mod trapezoidal;
 
 use serde::{Deserialize, Serialize};
 
-pub use frames::{Frames, Output};
+pub use frames::{Frames, Output, Sample};
 pub use params::{ActiveParams, Integrator, LogQuadratic, Met, ParamError, StapesInput};
 
 use micromechanics::Local;
@@ -328,7 +328,7 @@ impl Cochlea {
     /// acceleration (m/s²) as the configuration says, one per `dt_s`.
     ///
     /// Allocates nothing. Bad input leaves the state untouched; divergence resets the model.
-    pub fn step_block(&mut self, input: &[f64], out: &mut Frames) -> Result<(), StepError> {
+    pub fn step_block<T: Sample>(&mut self, input: &[f64], out: &mut Frames<T>) -> Result<(), StepError> {
         out.set_len(0);
         if let Some((index, &value)) = input.iter().enumerate().find(|(_, x)| !x.is_finite()) {
             return Err(StepError::NonFiniteInput { index, value });

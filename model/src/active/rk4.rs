@@ -12,7 +12,8 @@
 
 use faer::traits::pulp::Arch;
 
-use super::lanes::{self, array, fma, Lane, SegmentGroup, StateGroup, W};
+use super::frames::Sample;
+use super::lanes::{self, array, fma, put, Lane, SegmentGroup, StateGroup, W};
 use super::micromechanics::{STATES, U_O, U_R, V, XI_O, XI_R};
 use super::params::Integrator;
 use super::pressure::{chains, DirGroup, Scan, Tridiagonal};
@@ -61,14 +62,14 @@ impl Explicit {
     /// One step to the new stapes acceleration `a_next` (m/s²); `source` is `-rho Ast / dx`.
     /// The state's pressure must belong to its state and its stapes acceleration (true at rest
     /// and after every step).
-    pub(crate) fn step(
+    pub(crate) fn step<T: Sample>(
         &mut self,
         st: &mut State,
         boltzmann: bool,
         source: f64,
         a_next: f64,
         h: f64,
-        out: [&mut [f64]; 5],
+        out: [&mut [T]; 5],
     ) -> bool {
         let Self { coef, down, up, stages, method, arch } = self;
         let (s_mid, s_next) = (source * 0.5 * (st.a_st + a_next), source * a_next);
@@ -77,10 +78,10 @@ impl Explicit {
         arch.dispatch(
             #[inline(always)]
             || match (method, boltzmann) {
-                (Integrator::ForwardEuler, true) => k.euler::<true>(groups, stages, out),
-                (Integrator::ForwardEuler, false) => k.euler::<false>(groups, stages, out),
-                (_, true) => k.rk4::<true>(groups, stages, out),
-                (_, false) => k.rk4::<false>(groups, stages, out),
+                (Integrator::ForwardEuler, true) => k.euler::<T, true>(groups, stages, out),
+                (Integrator::ForwardEuler, false) => k.euler::<T, false>(groups, stages, out),
+                (_, true) => k.rk4::<T, true>(groups, stages, out),
+                (_, false) => k.rk4::<T, false>(groups, stages, out),
             },
         )
     }
@@ -104,26 +105,38 @@ impl<'a> Kernel<'a> {
 
     /// The five sweeps of an RK4 step.
     #[inline(always)]
-    fn rk4<const B: bool>(&self, groups: &mut [StateGroup], stages: &mut [StageGroup], out: [&mut [f64]; 5]) -> bool {
-        let mut none: [&mut [f64]; 5] = [&mut [], &mut [], &mut [], &mut [], &mut []];
+    fn rk4<T: Sample, const B: bool>(
+        &self,
+        groups: &mut [StateGroup],
+        stages: &mut [StageGroup],
+        out: [&mut [T]; 5],
+    ) -> bool {
+        let mut none: [&mut [T]; 5] = [&mut [], &mut [], &mut [], &mut [], &mut []];
         let (h, down, up) = (self.h, self.down, self.up);
         let mut ok = true;
-        self.sweep(down, 0.5 * h, 1.0, 0.0).run::<true, B, { stage::FIRST }>(groups, stages, &mut none);
-        ok &= self.sweep(up, 0.5 * h, 2.0, self.s_mid).run::<false, B, { stage::MIDDLE }>(groups, stages, &mut none);
-        ok &= self.sweep(down, h, 2.0, self.s_mid).run::<true, B, { stage::MIDDLE }>(groups, stages, &mut none);
-        ok &= self.sweep(up, h / 6.0, 1.0, self.s_next).run::<false, B, { stage::LAST }>(groups, stages, &mut none);
+        self.sweep(down, 0.5 * h, 1.0, 0.0).run::<T, true, B, { stage::FIRST }>(groups, stages, &mut none);
+        ok &= self.sweep(up, 0.5 * h, 2.0, self.s_mid).run::<T, false, B, { stage::MIDDLE }>(groups, stages, &mut none);
+        ok &= self.sweep(down, h, 2.0, self.s_mid).run::<T, true, B, { stage::MIDDLE }>(groups, stages, &mut none);
+        ok &= self.sweep(up, h / 6.0, 1.0, self.s_next).run::<T, false, B, { stage::LAST }>(groups, stages, &mut none);
         let mut out = out;
-        ok &= self.sweep(down, 0.0, 0.0, self.s_next).run::<true, false, { stage::PRESSURE }>(groups, stages, &mut out);
+        ok &= self
+            .sweep(down, 0.0, 0.0, self.s_next)
+            .run::<T, true, false, { stage::PRESSURE }>(groups, stages, &mut out);
         ok
     }
 
     /// Forward Euler: two sweeps.
     #[inline(always)]
-    fn euler<const B: bool>(&self, groups: &mut [StateGroup], stages: &mut [StageGroup], out: [&mut [f64]; 5]) -> bool {
-        let mut none: [&mut [f64]; 5] = [&mut [], &mut [], &mut [], &mut [], &mut []];
-        self.sweep(self.down, self.h, 0.0, 0.0).run::<true, B, { stage::EULER }>(groups, stages, &mut none);
+    fn euler<T: Sample, const B: bool>(
+        &self,
+        groups: &mut [StateGroup],
+        stages: &mut [StageGroup],
+        out: [&mut [T]; 5],
+    ) -> bool {
+        let mut none: [&mut [T]; 5] = [&mut [], &mut [], &mut [], &mut [], &mut []];
+        self.sweep(self.down, self.h, 0.0, 0.0).run::<T, true, B, { stage::EULER }>(groups, stages, &mut none);
         let mut out = out;
-        self.sweep(self.up, 0.0, 0.0, self.s_next).run::<false, false, { stage::PRESSURE }>(groups, stages, &mut out)
+        self.sweep(self.up, 0.0, 0.0, self.s_next).run::<T, false, false, { stage::PRESSURE }>(groups, stages, &mut out)
     }
 }
 
@@ -191,22 +204,22 @@ impl Sweep<'_> {
     /// One sweep, base → apex if `TOP_DOWN`; `B`: Boltzmann MET; `STAGE`: see [`stage`].
     /// Returns false if a substituted pressure is not finite or beyond the bound.
     #[inline(always)]
-    fn run<const TOP_DOWN: bool, const B: bool, const STAGE: u8>(
+    fn run<T: Sample, const TOP_DOWN: bool, const B: bool, const STAGE: u8>(
         &self,
         groups: &mut [StateGroup],
         stages: &mut [StageGroup],
-        out: &mut [&mut [f64]; 5],
+        out: &mut [&mut [T]; 5],
     ) -> bool {
         let mut carry = Carry::default();
         let mut behind: Option<Behind<'_>> = None;
         let items = self.coef.iter().zip(self.dir).zip(groups.iter_mut()).zip(stages.iter_mut()).enumerate();
         if TOP_DOWN {
             for (g, (((c, d), s), sg)) in items {
-                self.group::<TOP_DOWN, B, STAGE>(g, c, d, s, sg, out, &mut carry, &mut behind);
+                self.group::<T, TOP_DOWN, B, STAGE>(g, c, d, s, sg, out, &mut carry, &mut behind);
             }
         } else {
             for (g, (((c, d), s), sg)) in items.rev() {
-                self.group::<TOP_DOWN, B, STAGE>(g, c, d, s, sg, out, &mut carry, &mut behind);
+                self.group::<T, TOP_DOWN, B, STAGE>(g, c, d, s, sg, out, &mut carry, &mut behind);
             }
         }
         if let Some(b) = behind {
@@ -218,14 +231,14 @@ impl Sweep<'_> {
 
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    fn group<'g, const TOP_DOWN: bool, const B: bool, const STAGE: u8>(
+    fn group<'g, T: Sample, const TOP_DOWN: bool, const B: bool, const STAGE: u8>(
         &self,
         g: usize,
         c: &SegmentGroup,
         d: &'g DirGroup,
         s: &mut StateGroup,
         sg: &'g mut StageGroup,
-        out: &mut [&mut [f64]; 5],
+        out: &mut [&mut [T]; 5],
         carry: &mut Carry,
         behind: &mut Option<Behind<'g>>,
     ) {
@@ -245,11 +258,11 @@ impl Sweep<'_> {
                 let q = &s.q;
                 let r = g * W..(g + 1) * W;
                 let [o_xr, o_xb, o_ur, o_v, o_p] = out;
-                o_xr[r.clone()].copy_from_slice(&q[XI_R]);
-                o_xb[r.clone()].copy_from_slice(&array!(W, |l| q[XI_R][l] + q[XI_O][l]));
-                o_ur[r.clone()].copy_from_slice(&q[U_R]);
-                o_v[r.clone()].copy_from_slice(&q[V]);
-                o_p[r].copy_from_slice(&pn);
+                put(&mut o_xr[r.clone()], &q[XI_R]);
+                put(&mut o_xb[r.clone()], &array!(W, |l| q[XI_R][l] + q[XI_O][l]));
+                put(&mut o_ur[r.clone()], &q[U_R]);
+                put(&mut o_v[r.clone()], &q[V]);
+                put(&mut o_p[r], &pn);
                 return;
             }
             stage::FIRST => {

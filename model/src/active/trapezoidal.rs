@@ -24,7 +24,8 @@ use faer::linalg::solvers::DenseSolveCore;
 use faer::prelude::*;
 use faer::traits::pulp::Arch;
 
-use super::lanes::{self, array, fma, Lane, MetGroup, StateGroup, W};
+use super::frames::Sample;
+use super::lanes::{self, array, fma, put, Lane, MetGroup, StateGroup, W};
 use super::micromechanics::{Local, STATES, U_O, U_R, V, XI_O, XI_R};
 use super::pressure::{chains, DirGroup, Scan, Tridiagonal};
 use super::{ModelError, State, DIVERGED_PRESSURE_PA};
@@ -177,7 +178,13 @@ impl Trapezoidal {
 
     /// One step; `source0` is the stapes term `s_0` of fluid row 0 at the new time (Pa/m²).
     /// Returns false if the new pressure is not finite or beyond [`DIVERGED_PRESSURE_PA`].
-    pub(crate) fn step(&mut self, st: &mut State, boltzmann: bool, source0: f64, out: [&mut [f64]; 5]) -> bool {
+    pub(crate) fn step<T: Sample>(
+        &mut self,
+        st: &mut State,
+        boltzmann: bool,
+        source0: f64,
+        out: [&mut [T]; 5],
+    ) -> bool {
         let Self { update, down, up, pending_groups, pending, h, arch } = self;
         let h = *h;
         arch.dispatch(
@@ -197,10 +204,10 @@ impl Trapezoidal {
                 let (dir, top_down) = if was_down { (&up[..], false) } else { (&down[..], true) };
                 let pass = Pass { update, dir, source0, h };
                 match (top_down, boltzmann) {
-                    (true, true) => pass.run::<true, true>(st, pending_groups, out),
-                    (true, false) => pass.run::<true, false>(st, pending_groups, out),
-                    (false, true) => pass.run::<false, true>(st, pending_groups, out),
-                    (false, false) => pass.run::<false, false>(st, pending_groups, out),
+                    (true, true) => pass.run::<T, true, true>(st, pending_groups, out),
+                    (true, false) => pass.run::<T, true, false>(st, pending_groups, out),
+                    (false, true) => pass.run::<T, false, true>(st, pending_groups, out),
+                    (false, false) => pass.run::<T, false, false>(st, pending_groups, out),
                 }
             },
         )
@@ -256,7 +263,7 @@ struct Pass<'a> {
 }
 
 /// Output rows of one group: `xi_r`, `xi_b`, `u_r`, `V`, `p`.
-type OutGroup<'a> = [&'a mut [f64]; 5];
+type OutGroup<'a, T> = [&'a mut [T]; 5];
 
 impl Pass<'_> {
     /// `TOP_DOWN`: base → apex; otherwise apex → base.
@@ -265,11 +272,11 @@ impl Pass<'_> {
     /// pipelining): the Boltzmann remainder's long latency then overlaps with the next group's
     /// update instead of holding up the elimination chain.
     #[inline(always)]
-    fn run<const TOP_DOWN: bool, const BOLTZMANN: bool>(
+    fn run<T: Sample, const TOP_DOWN: bool, const BOLTZMANN: bool>(
         &self,
         st: &mut State,
         pending: &mut [PendingGroup],
-        out: [&mut [f64]; 5],
+        out: [&mut [T]; 5],
     ) -> bool {
         let [o_xr, o_xb, o_ur, o_v, o_p] = out;
         let mut carry = Carry::default();
@@ -283,14 +290,14 @@ impl Pass<'_> {
         let mut behind: Option<Behind<'_>> = None;
         if TOP_DOWN {
             for ((((u, d), s), pg), ((((a, b), c), e), f)) in groups {
-                self.update_group::<TOP_DOWN, BOLTZMANN>(u, d, s, pg, [a, b, c, e, f], &mut carry);
+                self.update_group::<T, TOP_DOWN, BOLTZMANN>(u, d, s, pg, [a, b, c, e, f], &mut carry);
                 if let Some(prev) = behind.replace(Behind { u, d, s, pg }) {
                     self.next_step::<TOP_DOWN, BOLTZMANN>(prev, &mut carry);
                 }
             }
         } else {
             for ((((u, d), s), pg), ((((a, b), c), e), f)) in groups.rev() {
-                self.update_group::<TOP_DOWN, BOLTZMANN>(u, d, s, pg, [a, b, c, e, f], &mut carry);
+                self.update_group::<T, TOP_DOWN, BOLTZMANN>(u, d, s, pg, [a, b, c, e, f], &mut carry);
                 if let Some(prev) = behind.replace(Behind { u, d, s, pg }) {
                     self.next_step::<TOP_DOWN, BOLTZMANN>(prev, &mut carry);
                 }
@@ -306,13 +313,13 @@ impl Pass<'_> {
 
     /// The pending step of one group: back-substitution, local update, output, remainder.
     #[inline(always)]
-    fn update_group<const TOP_DOWN: bool, const BOLTZMANN: bool>(
+    fn update_group<T: Sample, const TOP_DOWN: bool, const BOLTZMANN: bool>(
         &self,
         u: &UpdateGroup,
         d: &DirGroup,
         s: &mut StateGroup,
         pg: &PendingGroup,
-        out: OutGroup<'_>,
+        out: OutGroup<'_, T>,
         carry: &mut Carry,
     ) {
         let s0 = self.source0;
@@ -324,11 +331,11 @@ impl Pass<'_> {
         s.q = x;
         s.p = pn;
         let [o_xr, o_xb, o_ur, o_v, o_p] = out;
-        o_xr.copy_from_slice(&x[XI_R]);
-        o_xb.copy_from_slice(&array!(W, |l| x[XI_R][l] + x[2][l]));
-        o_ur.copy_from_slice(&x[U_R]);
-        o_v.copy_from_slice(&x[V]);
-        o_p.copy_from_slice(&pn);
+        put(o_xr, &x[XI_R]);
+        put(o_xb, &array!(W, |l| x[XI_R][l] + x[XI_O][l]));
+        put(o_ur, &x[U_R]);
+        put(o_v, &x[V]);
+        put(o_p, &pn);
         if BOLTZMANN {
             let now = u.met.remainder(&x[XI_R], &x[U_R]);
             let (w_now, w_prev) = (0.75 * self.h, -0.25 * self.h);
