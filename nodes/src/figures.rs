@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use anyhow::{anyhow, bail, Context, Result};
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::{ReverseCoordTranslate, Shift};
 use plotters::prelude::*;
 use plotters::style::{register_font, FontStyle};
@@ -85,22 +86,40 @@ const PALETTE: [RGBColor; 6] = [
     RGBColor(23, 190, 207),
 ];
 
-fn draw_lines(area: &DrawingArea<BitMapBackend<'_>, Shift>, plot: &LinePlot) -> Result<()> {
+type Chart<'a, 'b> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// A titled chart over `x` × `y` with labelled axes (and a grid if `grid`).
+fn axes<'a, 'b>(
+    area: &'a DrawingArea<BitMapBackend<'b>, Shift>,
+    title: &str,
+    (x_label, y_label): (&str, &str),
+    x: (f64, f64),
+    y: (f64, f64),
+    grid: bool,
+) -> Result<Chart<'a, 'b>> {
     let mut chart = ChartBuilder::on(area)
-        .caption(&plot.title, ("sans-serif", 22))
+        .caption(title, ("sans-serif", 22))
         .margin(16)
         .x_label_area_size(48)
         .y_label_area_size(72)
-        .build_cartesian_2d(plot.x_range.0..plot.x_range.1, plot.y_range.0..plot.y_range.1)
+        .build_cartesian_2d(x.0..x.1, y.0..y.1)
         .map_err(|e| anyhow!("{e}"))?;
-    chart
-        .configure_mesh()
-        .x_desc(&plot.x_label)
-        .y_desc(&plot.y_label)
+    let mut mesh = chart.configure_mesh();
+    if !grid {
+        mesh.disable_mesh();
+    }
+    mesh.x_desc(x_label)
+        .y_desc(y_label)
         .label_style(("sans-serif", 15))
         .axis_desc_style(("sans-serif", 17))
         .draw()
         .map_err(|e| anyhow!("{e}"))?;
+    Ok(chart)
+}
+
+fn draw_lines(area: &DrawingArea<BitMapBackend<'_>, Shift>, plot: &LinePlot) -> Result<()> {
+    let labels = (plot.x_label.as_str(), plot.y_label.as_str());
+    let mut chart = axes(area, &plot.title, labels, plot.x_range, plot.y_range, true)?;
     for (k, c) in plot.curves.iter().enumerate() {
         let color = PALETTE[k % PALETTE.len()];
         let style = color.stroke_width(if c.thin { 1 } else { 2 });
@@ -175,22 +194,7 @@ fn draw_surface(area: &DrawingArea<BitMapBackend<'_>, Shift>, s: &Surface) -> Re
     }
     let (w, _) = area.dim_in_pixel();
     let (main, bar) = area.split_horizontally(w.saturating_sub(110));
-    let mut chart = ChartBuilder::on(&main)
-        .caption(&s.title, ("sans-serif", 22))
-        .margin(16)
-        .x_label_area_size(48)
-        .y_label_area_size(72)
-        .build_cartesian_2d(s.x_range.0..s.x_range.1, s.y_range.0..s.y_range.1)
-        .map_err(|e| anyhow!("{e}"))?;
-    chart
-        .configure_mesh()
-        .disable_mesh()
-        .x_desc(&s.x_label)
-        .y_desc(&s.y_label)
-        .label_style(("sans-serif", 15))
-        .axis_desc_style(("sans-serif", 17))
-        .draw()
-        .map_err(|e| anyhow!("{e}"))?;
+    let chart = axes(&main, &s.title, (s.x_label.as_str(), s.y_label.as_str()), s.x_range, s.y_range, false)?;
     let plotting = chart.plotting_area();
     let (px, py) = plotting.get_pixel_range();
     let coord = chart.as_coord_spec().clone();

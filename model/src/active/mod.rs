@@ -327,7 +327,8 @@ impl Cochlea {
     /// into row `j` of `out`. Input samples are stapes displacement (m), velocity (m/s) or
     /// acceleration (m/s²) as the configuration says, one per `dt_s`.
     ///
-    /// Allocates nothing. Bad input leaves the state untouched; divergence resets the model.
+    /// `out` may hold f64 ([`Frames::new`]) or f32 ([`Frames::new_f32`]) values. Allocates
+    /// nothing. Bad input leaves the state untouched; divergence resets the model.
     pub fn step_block<T: Sample>(&mut self, input: &[f64], out: &mut Frames<T>) -> Result<(), StepError> {
         out.set_len(0);
         if let Some((index, &value)) = input.iter().enumerate().find(|(_, x)| !x.is_finite()) {

@@ -86,7 +86,10 @@ pub enum Integrator {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ActiveParams {
-    /// `N`, the number of segments (default 700; 8 to 20 000).
+    /// `N`, the number of segments (default 700; 8 to 20 000). With the default maps the
+    /// active model needs about 400 or more (dx ≤ 90 µm): coarser grids have growing basal
+    /// modes, which [`Cochlea::stability`](super::Cochlea::stability) reports. The passive model
+    /// is stable on any grid.
     pub segments: usize,
     /// `dt`, the time step in seconds (default 1e-5; > 0 and ≤ 1e-3).
     pub dt_s: f64,
