@@ -7,6 +7,7 @@
 
 mod model {
     pub mod common;
+    mod config;
     mod determinism;
     mod distortion;
     mod errors;

@@ -162,6 +162,14 @@ impl State {
         }
     }
 
+    /// Back to rest in place.
+    fn set_rest(&mut self) {
+        self.groups.fill(lanes::StateGroup::default());
+        self.input_hist = [0.0; 2];
+        self.a_st = 0.0;
+        self.steps = 0;
+    }
+
     /// Steps taken since rest.
     pub fn steps(&self) -> u64 {
         self.steps
@@ -284,21 +292,24 @@ impl Cochlea {
         &self.state
     }
 
-    /// Puts back a saved state.
+    /// Puts back a saved state (of a model with the same configuration). Allocates nothing.
     pub fn restore(&mut self, state: &State) -> Result<(), ModelError> {
         let n = self.segments();
         if state.segments != n {
             return Err(ModelError::StateMismatch { expected: n, found: state.segments });
         }
-        self.state.clone_from(state);
+        // Field by field: a derived `clone_from` would allocate.
+        self.state.groups.copy_from_slice(&state.groups);
+        self.state.input_hist = state.input_hist;
+        self.state.a_st = state.a_st;
+        self.state.steps = state.steps;
         self.invalidate_caches();
         Ok(())
     }
 
-    /// Returns the model to rest (zero state, zero input history).
+    /// Returns the model to rest (zero state, zero input history). Allocates nothing.
     pub fn reset(&mut self) {
-        let n = self.segments();
-        self.state = State::rest(n);
+        self.state.set_rest();
         self.invalidate_caches();
     }
 
