@@ -124,6 +124,16 @@ impl Thomas {
         Some(Self { l, inv_u, c_over_u })
     }
 
+    /// Order of the factored matrix.
+    pub fn len(&self) -> usize {
+        self.l.len()
+    }
+
+    /// True for an empty matrix.
+    pub fn is_empty(&self) -> bool {
+        self.l.is_empty()
+    }
+
     /// Solves `T x = r` in place (`r` becomes `x`).
     #[inline(always)]
     pub fn solve_in_place(&self, r: &mut [f64]) {
@@ -140,40 +150,6 @@ impl Thomas {
             x = (-cu[i]).mul_add(x, r[i] * inv_u[i]);
             r[i] = x;
         }
-    }
-}
-
-impl Thomas {
-    /// Order of the factored matrix.
-    pub fn len(&self) -> usize {
-        self.l.len()
-    }
-
-    /// True for an empty matrix.
-    pub fn is_empty(&self) -> bool {
-        self.l.is_empty()
-    }
-
-    /// Solves `T x = r` in place and reports whether every `|x_i| < bound` (false for NaN).
-    /// The check rides along the back-substitution, off its critical path.
-    #[inline(always)]
-    pub fn solve_in_place_bounded(&self, r: &mut [f64], bound: f64) -> bool {
-        let n = r.len();
-        let (l, inv_u, cu) = (&self.l[..n], &self.inv_u[..n], &self.c_over_u[..n]);
-        let mut z = r[0];
-        for i in 1..n {
-            z = (-l[i]).mul_add(z, r[i]);
-            r[i] = z;
-        }
-        let mut x = r[n - 1] * inv_u[n - 1];
-        r[n - 1] = x;
-        let mut ok = x.abs() < bound;
-        for i in (0..n - 1).rev() {
-            x = (-cu[i]).mul_add(x, r[i] * inv_u[i]);
-            r[i] = x;
-            ok &= x.abs() < bound;
-        }
-        ok
     }
 }
 
