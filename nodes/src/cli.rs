@@ -57,6 +57,11 @@ impl From<IntegratorArg> for Integrator {
 /// Options shared by everything that builds a model.
 #[derive(Debug, Clone, Args)]
 pub struct ModelArgs {
+    /// A JSON model configuration (`{"params": {...}, "met": "boltzmann", "integrator":
+    /// "trapezoidal", "input": "acceleration"}`; missing keys take their defaults, unknown keys
+    /// are errors). Replaces the other model options.
+    #[arg(long, value_name = "FILE.json", conflicts_with_all = ["passive", "linear", "integrator", "segments", "dt"])]
+    pub config: Option<PathBuf>,
     /// MET current off: the passive cochlea.
     #[arg(long, conflicts_with = "linear")]
     pub passive: bool,

@@ -17,9 +17,22 @@ use crate::figures::{line_and_surface, line_plot, Curve, LinePlot, Surface};
 /// Analysis window: whole cycles of the last ~5 ms.
 const WINDOW_S: f64 = 5e-3;
 
-/// The model configuration of the shared model options. Tones drive the stapes with their
-/// exact acceleration.
-pub fn model_config(m: &ModelArgs) -> CochleaConfig {
+/// The model configuration of the shared model options (or of `--config`). Tones drive the
+/// stapes with their exact acceleration unless the file says otherwise.
+pub fn model_config(m: &ModelArgs) -> Result<CochleaConfig> {
+    if let Some(path) = &m.config {
+        let text = std::fs::read_to_string(path).with_context(|| format!("reading --config {}", path.display()))?;
+        let value: serde_json::Value =
+            serde_json::from_str(&text).with_context(|| format!("parsing --config {}", path.display()))?;
+        let names_input = value.get("input").is_some();
+        let mut c: CochleaConfig =
+            serde_json::from_value(value).with_context(|| format!("parsing --config {}", path.display()))?;
+        if !names_input {
+            c.input = StapesInput::Acceleration;
+        }
+        c.params.validate().with_context(|| format!("checking --config {}", path.display()))?;
+        return Ok(c);
+    }
     let mut c = CochleaConfig {
         met: if m.passive {
             Met::Off
@@ -34,7 +47,7 @@ pub fn model_config(m: &ModelArgs) -> CochleaConfig {
     };
     c.params.segments = m.segments;
     c.params.dt_s = m.dt;
-    c
+    Ok(c)
 }
 
 fn integrator_name(i: Integrator) -> &'static str {
@@ -93,8 +106,8 @@ pub struct Summary {
 /// Runs the tone of `args`; returns the summary and the response.
 pub fn run_tone(args: &SimulateArgs) -> Result<(Summary, ToneResponse, Cochlea)> {
     let Some(f) = args.tone else { bail!("--tone is required (or --figure 5)") };
-    let cfg = model_config(&args.model);
-    let nyquist = 0.5 / args.model.dt;
+    let cfg = model_config(&args.model)?;
+    let nyquist = 0.5 / cfg.params.dt_s;
     if !(f.is_finite() && f > 0.0 && f < nyquist) {
         bail!("--tone {f} is out of range: it must be > 0 and < {nyquist} Hz (half the sampling rate 1/dt)");
     }
@@ -239,7 +252,7 @@ fn plot_profile(path: &Path, s: &Summary, cochlea: &Cochlea, r: &ToneResponse) -
 /// 2 kHz tone, normalised. Writes `fig5.png`, `fig5_left.csv` and `fig5_right.csv` into `out`.
 pub fn figure5(model: &ModelArgs, out: &Path) -> Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let cfg = model_config(model);
+    let cfg = model_config(model)?;
     let duration = 0.025;
     let mut curves = Vec::new();
     let mut left_csv = String::from("frequency_hz,x_m,rl_snapshot_normalised,rl_envelope_normalised\n");
@@ -336,7 +349,7 @@ pub struct StabilitySummary {
 
 /// `corti stability`: eigenvalues of the linearised model.
 pub fn stability(args: &crate::cli::StabilityArgs) -> Result<()> {
-    let mut cfg = model_config(&args.model);
+    let mut cfg = model_config(&args.model)?;
     if cfg.met == Met::Boltzmann {
         cfg.met = Met::Linear;
     }

@@ -86,6 +86,29 @@ fn simulate_options_change_the_model() {
 }
 
 #[test]
+fn a_json_config_file_sets_any_parameter() {
+    let dir = scratch("config");
+    let good = dir.join("model.json");
+    // A shorter place shift moves the low-level peaks basally by about the difference.
+    std::fs::write(&good, r#"{"met": "boltzmann", "params": {"place_shift_m": 0.0011}}"#).unwrap();
+    let shifted = json(&["simulate", "--tone", "1000", "--config", good.to_str().unwrap(), "--json"]);
+    let default = json(&["simulate", "--tone", "1000", "--json"]);
+    let moved = default["peak_place_m"].as_f64().unwrap() - shifted["peak_place_m"].as_f64().unwrap();
+    assert!((0.5e-3..1.5e-3).contains(&moved), "moved {moved}");
+    let bad = dir.join("bad.json");
+    std::fs::write(&bad, r#"{"params": {"place_shift": 0.001}}"#).unwrap();
+    let out = corti(&["simulate", "--tone", "1000", "--config", bad.to_str().unwrap()]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("place_shift"));
+    std::fs::write(&bad, r#"{"params": {"met_resting_open_probability": 2}}"#).unwrap();
+    let out = corti(&["simulate", "--tone", "1000", "--config", bad.to_str().unwrap()]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("met_resting_open_probability"));
+    let out = corti(&["simulate", "--tone", "1000", "--config", good.to_str().unwrap(), "--linear"]);
+    assert!(!out.status.success(), "--config excludes the other model options");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
 fn plot_csv_and_figure_five_are_written() {
     let dir = scratch("files");
     let png = dir.join("profile.png");
