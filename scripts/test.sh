@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Runs every test of the workspace, as CI does (optimised test profile: see Cargo.toml).
+# Runs every test of the workspace, as CI does (optimised test profile: see Cargo.toml), and
+# ends with one line that sums up all test binaries: "tests: N passed, M failed".
 #
 # Tests that start DDS processes (ROS 2 nodes, Cyclone DDS peers) must never multicast on a real
 # network: this script runs the whole suite inside a private network namespace that has only
@@ -8,21 +9,33 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-run() { cargo test --workspace --locked "$@"; }
+log=$(mktemp)
+trap 'rm -f "$log"' EXIT
 
 in_private_netns() {
   unshare -n sh -c 'ip link set lo up && ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo' \
     >/dev/null 2>&1
 }
 
+status=0
 if [ "${CORTI_NO_NETNS:-0}" != 1 ] && command -v unshare >/dev/null && command -v ip >/dev/null && in_private_netns; then
   # Build outside (the registry is online), test inside the namespace.
-  run --no-run "$@"
-  exec unshare -n sh -c 'ip link set lo up; ip link set lo multicast on; ip route add 224.0.0.0/4 dev lo; exec "$0" "$@"' \
-    cargo test --workspace --locked --offline "$@"
+  cargo test --workspace --locked --no-run "$@"
+  unshare -n sh -c 'ip link set lo up; ip link set lo multicast on; ip route add 224.0.0.0/4 dev lo; exec "$0" "$@"' \
+    cargo test --workspace --locked --offline "$@" 2>&1 | tee "$log" || status=$?
+else
+  if [ "${CORTI_NO_NETNS:-0}" != 1 ]; then
+    echo "scripts/test.sh: cannot create a private network namespace (need root or user namespaces, unshare and ip)." >&2
+    echo "  No test speaks DDS yet, so the suite runs here; set CORTI_NO_NETNS=1 to silence this." >&2
+  fi
+  cargo test --workspace --locked "$@" 2>&1 | tee "$log" || status=$?
 fi
-if [ "${CORTI_NO_NETNS:-0}" != 1 ]; then
-  echo "scripts/test.sh: cannot create a private network namespace (need root or user namespaces, unshare and ip)." >&2
-  echo "  No test speaks DDS yet, so the suite runs here; set CORTI_NO_NETNS=1 to silence this." >&2
+
+passed=$(sed -n 's/^test result: [a-zA-Z]*\. \([0-9]*\) passed; \([0-9]*\) failed.*/\1/p' "$log" | awk '{s+=$1} END {print s+0}')
+failed=$(sed -n 's/^test result: [a-zA-Z]*\. \([0-9]*\) passed; \([0-9]*\) failed.*/\2/p' "$log" | awk '{s+=$1} END {print s+0}')
+echo "tests: ${passed} passed, ${failed} failed"
+if [ "$status" -eq 0 ] && [ "$passed" -eq 0 ]; then
+  echo "scripts/test.sh: no test ran" >&2
+  exit 1
 fi
-run "$@"
+exit "$status"
