@@ -44,8 +44,12 @@ fn blocks_save_restore_and_reset_are_exact() {
         let reference = frames_of(&mut whole, &input);
         let mut c = Cochlea::new(cfg.clone()).expect("model");
         let mut pieces = Vec::new();
+        let mut odd = None;
         for block in [&input[..1], &input[1..333], &input[333..400]] {
             pieces.extend(frames_of(&mut c, block));
+            if c.state().steps() == 333 {
+                odd = Some(c.state().clone());
+            }
         }
         let saved = c.state().clone();
         let tail = frames_of(&mut c, &input[400..]);
@@ -54,6 +58,15 @@ fn blocks_save_restore_and_reset_are_exact() {
         c.restore(&saved).expect("same model");
         let again = frames_of(&mut c, &input[400..]);
         assert_eq!(first_difference(&again, &tail), None, "{:?}: restored run differs", cfg.integrator);
+        // A state saved after an odd number of steps (the fused sweeps alternate direction).
+        c.restore(&odd.expect("saved at step 333")).expect("same model");
+        let from_odd = frames_of(&mut c, &input[333..]);
+        assert_eq!(
+            first_difference(&from_odd, &reference[333 * 5..]),
+            None,
+            "{:?}: odd restore differs",
+            cfg.integrator
+        );
         c.reset();
         let fresh = frames_of(&mut c, &input);
         assert_eq!(first_difference(&fresh, &reference), None, "{:?}: reset run differs", cfg.integrator);
