@@ -45,8 +45,6 @@ pub struct Local {
     pub met_gain: f64,
     /// The Boltzmann of this segment.
     pub boltzmann: Boltzmann,
-    /// `beta = rho w / m` (1/m).
-    pub beta: f64,
 }
 
 impl Local {
@@ -80,7 +78,6 @@ impl Local {
             alpha_v: av,
             met_gain,
             boltzmann: Boltzmann::new(s.imax_a[i], p.met_resting_open_probability),
-            beta,
         }
     }
 
