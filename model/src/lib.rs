@@ -15,5 +15,6 @@
 
 pub mod active;
 pub mod analysis;
+pub mod fe;
 pub mod greenwood;
 pub mod stimulus;

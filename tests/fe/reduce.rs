@@ -1,0 +1,1 @@
+//! FE → active model (below).
