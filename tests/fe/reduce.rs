@@ -1,1 +1,130 @@
-//! FE → active model (below).
+//! FE → 1-D: the near-field mass against the deep-chamber expansion, the exported set's 1-D
+//! model against the FE places, its round trip and its rejection of bad files, and the active
+//! model built from it.
+
+use std::sync::OnceLock;
+
+use corti_model::active::{Cochlea, CochleaConfig, Met};
+use corti_model::fe::reduce::{self, FeSegments, SegmentsError, SCHEMA};
+use corti_model::fe::{FeModel, FeParams};
+
+use super::common::{model, MESH_40K};
+
+struct Fixture {
+    model: FeModel,
+    set: FeSegments,
+}
+
+/// One FE model and its 700-segment export, shared by the tests of this file.
+fn fixture() -> &'static Fixture {
+    static F: OnceLock<Fixture> = OnceLock::new();
+    F.get_or_init(|| {
+        let model = model(FeParams::default(), MESH_40K);
+        let sweep = reduce::log_sweep(100.0, 16_000.0, 24);
+        let set = reduce::export(&model, 700, &sweep, 2, "corti tests").unwrap();
+        Fixture { model, set }
+    })
+}
+
+/// `2ρ coth(κH)/κ = 2ρ/(κ²H) + 2ρH/3 + O(κ²H³)`: the near-field mass of a chamber pair of
+/// height H over the long-wave one is `2ρH/3` (0.6667 kg/m² for 1 mm).
+#[test]
+fn near_field_mass_is_two_thirds_rho_h() {
+    let (m_nf, ell) = reduce::near_field_mass(&fixture().model).unwrap();
+    let truth = 2.0 * 1000.0 * 1e-3 / 3.0;
+    let nb = m_nf.len();
+    for &i in &[nb / 4, nb / 2, 3 * nb / 4] {
+        assert!((m_nf[i] / truth - 1.0).abs() < 0.01, "m_nf[{i}] = {}", m_nf[i]);
+    }
+    // The helicotrema's 1-D length is of the order of the gap (0.5 mm) and the height (1 mm).
+    assert!(ell > 0.1e-3 && ell < 1.5e-3, "ℓ = {ell}");
+}
+
+#[test]
+fn the_1d_model_of_the_export_lands_on_the_fe_peaks() {
+    let f = fixture();
+    f.set.validate().unwrap();
+    let mut bare = f.set.clone();
+    for s in &mut bare.segments {
+        s.m_nf_kg_per_m2 = 0.0;
+    }
+    for hz in [200.0, 300.0, 500.0, 700.0, 1000.0, 2000.0, 3000.0, 5000.0, 8000.0] {
+        let fe = f.model.solve(hz).unwrap().peak_place_m;
+        let one = f.set.long_wave_peak_m(hz).unwrap();
+        assert!((one - fe).abs() <= 0.5e-3, "{hz} Hz: 1-D {:.3} mm, FE {:.3} mm", one * 1e3, fe * 1e3);
+        // Without the near-field mass the 1-D model peaks millimetres apical of the FE.
+        let without = bare.long_wave_peak_m(hz).unwrap();
+        assert!(without - fe > 1.5e-3, "{hz} Hz: without m_nf {:.3} mm", without * 1e3);
+    }
+}
+
+#[test]
+fn the_place_map_is_monotone_and_inverts_the_sweep() {
+    let set = &fixture().set;
+    assert!(set.segments.windows(2).all(|w| w[1].cf_hz < w[0].cf_hz));
+    // The CF at each sweep frequency's FE peak place is that frequency.
+    let x: Vec<f64> = set.segments.iter().map(|s| s.x_m).collect();
+    let pr = &set.provenance;
+    for (&f, &xp) in pr.sweep_hz.iter().zip(&pr.sweep_peak_place_m) {
+        let k = x.partition_point(|&v| v < xp).clamp(1, x.len() - 1);
+        let t = (xp - x[k - 1]) / (x[k] - x[k - 1]);
+        let cf = (set.segments[k - 1].cf_hz.ln() * (1.0 - t) + set.segments[k].cf_hz.ln() * t).exp();
+        assert!((cf / f - 1.0).abs() < 0.01, "{f} Hz at {xp}: CF {cf}");
+    }
+    for s in &set.segments {
+        let r = s.eta * s.k_n_per_m3 / (2.0 * std::f64::consts::PI * s.cf_hz);
+        assert!((s.r_pa_s_per_m / r - 1.0).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn export_round_trips_and_bad_files_are_named() {
+    let set = &fixture().set;
+    let text = serde_json::to_string(set).unwrap();
+    let back: FeSegments = serde_json::from_str(&text).unwrap();
+    assert_eq!(&back, set);
+    assert_eq!(back.schema, SCHEMA);
+    let mut wrong = set.clone();
+    wrong.schema = "corti.fe_segments/0".into();
+    assert!(matches!(wrong.validate(), Err(SegmentsError::Schema { .. })));
+    let mut bad = set.clone();
+    bad.segments[12].k_n_per_m3 = f64::NAN;
+    match bad.validate() {
+        Err(SegmentsError::OutOfRange { field, .. }) => assert_eq!(field, "segments[12].k_n_per_m3"),
+        other => panic!("{other:?}"),
+    }
+    let mut short = set.clone();
+    short.segments.pop();
+    assert!(short.validate().unwrap_err().to_string().contains("dx_m"));
+    assert!(serde_json::from_str::<FeSegments>(&text.replace("\"segments\"", "\"segmentz\"")).is_err());
+}
+
+/// The active model with the FE set: its BM takes the set's mechanics and the box's fluid. With
+/// the MET off its peaks stay within 1 mm of the FE: the passive OHC and its load sit in series
+/// with the BM (`xi_b = xi_r + xi_o`) and soften it, which the BM-only 1-D model above lacks.
+#[test]
+fn the_active_model_loads_the_set_and_its_passive_places_follow_the_fe() {
+    let f = fixture();
+    let params = corti_model::active::ActiveParams::default().with_fe_segments(f.set.clone());
+    let c = Cochlea::new(CochleaConfig { params, met: Met::Off, ..Default::default() }).unwrap();
+    let table = c.segment_table();
+    for (i, s) in f.set.segments.iter().enumerate() {
+        assert_eq!(table.k[i], s.k_n_per_m3);
+        assert_eq!(table.m[i], s.m_bm_kg_per_m2 + s.m_nf_kg_per_m2);
+        assert_eq!(table.r[i], s.r_pa_s_per_m);
+        assert!((table.x_m[i] - s.x_m).abs() < 1e-12);
+    }
+    let x: Vec<f64> = table.x_m.clone();
+    for hz in [500.0, 1000.0, 2000.0, 5000.0] {
+        let r = c.frequency_response(hz, faer::c64::new(1.0, 0.0)).unwrap();
+        let amp: Vec<f64> = r.bm_displacement_m.iter().map(|z| z.norm()).collect();
+        let (peak, _) = corti_model::fe::parabolic_peak(&x, &amp);
+        let fe = f.model.solve(hz).unwrap().peak_place_m;
+        assert!((peak - fe).abs() <= 1.0e-3, "{hz} Hz: active passive {:.3} mm, FE {:.3} mm", peak * 1e3, fe * 1e3);
+    }
+    // A set that does not match the segment count is refused, naming the field.
+    let mut p = corti_model::active::ActiveParams::default().with_fe_segments(f.set.clone());
+    p.segments = 600;
+    let e = Cochlea::new(CochleaConfig { params: p, ..Default::default() }).unwrap_err();
+    assert!(e.to_string().contains("segments"), "{e}");
+}

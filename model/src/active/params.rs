@@ -3,6 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::fe::reduce::{FeSegments, SegmentsError};
 use crate::greenwood::Greenwood;
 
 /// A quantity that varies along the cochlea, log-quadratic in the shifted place
@@ -143,6 +144,11 @@ pub struct ActiveParams {
     pub gain_taper_m: f64,
     /// Uniform scale of the OHC gain `g(x)` (default 1; 0 ≤ scale ≤ 2).
     pub gain_scale: f64,
+    /// BM mechanics per segment from the FE box model (`corti fe --export`), or none (default).
+    /// When set, `m = m_bm + m_nf`, `k` and `r` come from it instead of the maps above, and the
+    /// fluid is that of the box: see [`ActiveParams::with_fe_segments`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fe_segments: Option<FeSegments>,
 }
 
 impl Default for ActiveParams {
@@ -174,6 +180,7 @@ impl Default for ActiveParams {
             met_resting_open_probability: 0.5,
             gain_taper_m: 3e-3,
             gain_scale: 1.0,
+            fe_segments: None,
         }
     }
 }
@@ -181,6 +188,9 @@ impl Default for ActiveParams {
 /// A parameter outside its valid range.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ParamError {
+    /// The FE-derived segment set is malformed.
+    #[error("fe_segments: {0}")]
+    FeSegments(#[from] SegmentsError),
     /// A number outside its bound (or not finite).
     #[error("parameter `{field}` = {value} is out of range: it must be {bound}")]
     OutOfRange {
@@ -271,7 +281,33 @@ impl ActiveParams {
             ">= 0 and <= length_m",
         )?;
         check("gain_scale", self.gain_scale, (0.0..=2.0).contains(&self.gain_scale), ">= 0 and <= 2")?;
+        if let Some(fe) = &self.fe_segments {
+            fe.validate()?;
+            let n = fe.segments.len() as f64;
+            check("segments", self.segments as f64, self.segments as f64 == n, "equal to the number of fe_segments")?;
+            let l = fe.length_m;
+            check("length_m", self.length_m, (self.length_m - l).abs() <= 1e-12 * l, "equal to fe_segments.length_m")?;
+        }
         Ok(())
+    }
+
+    /// These parameters with the BM mechanics of an FE-derived set and the fluid of its box, per
+    /// unit depth: BM width 1 m, effective scala area `H/2`, stapes area `H` (the SV end wall),
+    /// helicotrema mass `ρ ℓ / A` (so that `p'(L) = -p(L)/ℓ`), and the set's length, density
+    /// and segment count. The OHC and MET maps are kept.
+    pub fn with_fe_segments(mut self, set: FeSegments) -> Self {
+        let h = set.chamber_height_m;
+        self.segments = set.segments.len();
+        self.length_m = set.length_m;
+        self.greenwood.length_m = set.length_m;
+        self.fluid_density_kg_per_m3 = set.fluid_density_kg_per_m3;
+        self.scala_area_m2 = 0.5 * h;
+        self.stapes_area_m2 = h;
+        self.bm_width_base_m = 1.0;
+        self.bm_width_increase_m = 0.0;
+        self.helicotrema_mass_kg_per_m4 = set.fluid_density_kg_per_m3 * set.helicotrema_length_m / self.scala_area_m2;
+        self.fe_segments = Some(set);
+        self
     }
 
     /// `dx = L / N`, the segment length in metres.

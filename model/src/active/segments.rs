@@ -68,11 +68,19 @@ impl Segments {
                 g * p.gain_scale
             })
             .collect();
+        let (m, k, r) = match &p.fe_segments {
+            Some(fe) => (
+                fe.segments.iter().map(|s| s.m_bm_kg_per_m2 + s.m_nf_kg_per_m2).collect(),
+                fe.segments.iter().map(|s| s.k_n_per_m3).collect(),
+                fe.segments.iter().map(|s| s.r_pa_s_per_m).collect(),
+            ),
+            None => (m, k, map(&p.bm_resistance_pa_s_per_m)),
+        };
         let width_m = x_m.iter().map(|&x| p.bm_width_base_m + p.bm_width_increase_m * x / p.length_m).collect();
         Self {
             m,
             k,
-            r: map(&p.bm_resistance_pa_s_per_m),
+            r,
             ohc_m: map(&p.ohc_mass_kg),
             ohc_k: map(&p.ohc_stiffness_n_per_m),
             ohc_r: map(&p.ohc_resistance_n_s_per_m),

@@ -1,1 +1,404 @@
-//! FE → active model (filled in below).
+//! From the 2-D box to the 1-D active model.
+//!
+//! A 1-D long-wave fluid lacks the 2-D near-field mass: with the same `k`, `m`, `η` a 1-D model
+//! peaks millimetres apical of the FE. The missing mass is taken from the FE itself:
+//!
+//! 1. condense the incompressible fluid onto the BM: `M_fl = ρ Cᵀ H⁻¹ C` (kg per unit depth;
+//!    `(Z_b - ω² M_fl) W = f` is the BM equation with the fluid eliminated);
+//! 2. subtract the 1-D long-wave matrix on the same nodes, `M_1d = (2ρ/H) Rᵀ K⁻¹ R` with `K`
+//!    the 1-D Laplacian (`p'(0) = 0` at the stapes) and `R` the 1-D trace mass. At the
+//!    helicotrema the 1-D pressure obeys `p'(L) = -p(L)/ℓ`: the Green's function of that is the
+//!    one with `p(L) = 0` plus the constant `ℓ`, so `ℓ` is read off the FE as the far-field
+//!    offset `(M_fl - M_1d)_ij / ((2ρ/H) dx²)` between nodes more than `6H` apart;
+//! 3. the near-field mass per area is the local row sum of the difference,
+//!    `m_nf(x_i) = Σ_{|x_j - x_i| ≤ 3H} (M_fl - M_1d)_ij / dx` (≈ 2ρH/3 for a deep chamber).
+//!
+//! The FE place map (peak place of a log-spaced sweep) is inverted to give each active-model
+//! segment its characteristic frequency, and hysteretic damping becomes the viscous
+//! `r = η k / (2π CF)` (hysteretic damping is not causal in time). [`FeSegments`] is the
+//! exported set; [`FeSegments::long_wave_response`] is the passive 1-D frequency-domain model
+//! built from it, whose peaks must land on the FE's.
+
+use faer::prelude::*;
+use faer::sparse::{SparseColMat, Triplet};
+use faer::{c64, Mat, Side};
+use serde::{Deserialize, Serialize};
+
+use super::params::{FeParams, MeshParams};
+use super::{FeError, FeModel};
+
+/// The schema tag of an exported segment set.
+pub const SCHEMA: &str = "corti.fe_segments/1";
+
+/// Where an exported set came from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Provenance {
+    /// Program and version that wrote it.
+    pub generator: String,
+    /// The box model's parameters.
+    pub fe: FeParams,
+    /// The mesh the FE was solved on.
+    pub mesh: MeshParams,
+    /// Frequencies of the place-map sweep, Hz.
+    pub sweep_hz: Vec<f64>,
+    /// FE peak place of each sweep frequency, m.
+    pub sweep_peak_place_m: Vec<f64>,
+}
+
+/// One active-model segment's mechanics, from the FE.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FeSegment {
+    /// Cell centre, m from the base.
+    pub x_m: f64,
+    /// Cell length, m.
+    pub dx_m: f64,
+    /// Characteristic frequency from the FE place map, Hz.
+    pub cf_hz: f64,
+    /// BM stiffness per area, N/m³.
+    pub k_n_per_m3: f64,
+    /// BM mass per area, kg/m².
+    pub m_bm_kg_per_m2: f64,
+    /// Near-field fluid mass per area, kg/m².
+    pub m_nf_kg_per_m2: f64,
+    /// Hysteretic loss factor.
+    pub eta: f64,
+    /// Equivalent viscous resistance `η k / (2π CF)`, Pa·s/m.
+    pub r_pa_s_per_m: f64,
+}
+
+/// The exported FE-derived parameter set of the active model (per unit depth of the box).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FeSegments {
+    /// Must be [`SCHEMA`].
+    pub schema: String,
+    /// How it was made.
+    pub provenance: Provenance,
+    /// BM length, m.
+    pub length_m: f64,
+    /// Height of each chamber, m: the 1-D fluid has the effective area `H/2` per unit depth.
+    pub chamber_height_m: f64,
+    /// Fluid density, kg/m³.
+    pub fluid_density_kg_per_m3: f64,
+    /// `ℓ` of the helicotrema's Robin condition `p'(L) = -p(L) / ℓ`, m (from the condensed FE).
+    pub helicotrema_length_m: f64,
+    /// The segments, base to apex.
+    pub segments: Vec<FeSegment>,
+}
+
+/// A malformed or inconsistent exported set.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SegmentsError {
+    /// The schema tag is not [`SCHEMA`].
+    #[error("schema is `{found}`, expected `{SCHEMA}`")]
+    Schema {
+        /// The tag found.
+        found: String,
+    },
+    /// A value out of range.
+    #[error("`{field}` = {value} is out of range: it must be {bound}")]
+    OutOfRange {
+        /// The field (`segments[12].k_n_per_m3`).
+        field: String,
+        /// The value.
+        value: f64,
+        /// The bound, in words.
+        bound: &'static str,
+    },
+}
+
+fn bad(field: String, value: f64, bound: &'static str) -> SegmentsError {
+    SegmentsError::OutOfRange { field, value, bound }
+}
+
+impl FeSegments {
+    /// Checks the schema tag and every value (finite, positive, ordered, covering `L`).
+    pub fn validate(&self) -> Result<(), SegmentsError> {
+        if self.schema != SCHEMA {
+            return Err(SegmentsError::Schema { found: self.schema.clone() });
+        }
+        let pos = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(bad(name.into(), v, "finite and > 0"))
+            }
+        };
+        pos("length_m", self.length_m)?;
+        pos("chamber_height_m", self.chamber_height_m)?;
+        pos("fluid_density_kg_per_m3", self.fluid_density_kg_per_m3)?;
+        pos("helicotrema_length_m", self.helicotrema_length_m)?;
+        let n = self.segments.len();
+        if !(8..=20_000).contains(&n) {
+            return Err(bad("segments.len()".into(), n as f64, "in 8..=20000"));
+        }
+        let mut covered = 0.0;
+        let mut last_x = f64::NEG_INFINITY;
+        for (i, s) in self.segments.iter().enumerate() {
+            let f = |name: &str| format!("segments[{i}].{name}");
+            pos(&f("dx_m"), s.dx_m)?;
+            pos(&f("cf_hz"), s.cf_hz)?;
+            pos(&f("k_n_per_m3"), s.k_n_per_m3)?;
+            pos(&f("m_bm_kg_per_m2"), s.m_bm_kg_per_m2)?;
+            pos(&f("eta"), s.eta)?;
+            pos(&f("r_pa_s_per_m"), s.r_pa_s_per_m)?;
+            if !(s.m_nf_kg_per_m2.is_finite() && s.m_nf_kg_per_m2 >= 0.0) {
+                return Err(bad(f("m_nf_kg_per_m2"), s.m_nf_kg_per_m2, "finite and >= 0"));
+            }
+            if !(s.x_m.is_finite() && s.x_m > last_x && s.x_m > 0.0 && s.x_m < self.length_m) {
+                return Err(bad(f("x_m"), s.x_m, "increasing, inside (0, length_m)"));
+            }
+            last_x = s.x_m;
+            covered += s.dx_m;
+        }
+        if (covered - self.length_m).abs() > 1e-9 * self.length_m {
+            return Err(bad("sum of segments[].dx_m".into(), covered, "equal to length_m"));
+        }
+        Ok(())
+    }
+
+    /// The passive 1-D long-wave model of this set at `frequency_hz`, cell-centred as the active
+    /// model: `(H/2) p'' = ρω² W`, `Z W = -p` with `Z = k(1 + iη) - ω²(m_bm + m_nf)`,
+    /// `p'(0) = 2ρω² Us` (stapes piston over the SV wall), `p'(L) = -p(L)/ℓ`. Returns the BM
+    /// displacement per segment for `us_m` of stapes displacement (m).
+    pub fn long_wave_response(&self, frequency_hz: f64, us_m: f64) -> Result<Vec<c64>, FeError> {
+        super::check_frequency(frequency_hz)?;
+        let n = self.segments.len();
+        let w2 = (2.0 * std::f64::consts::PI * frequency_hz).powi(2);
+        let a = 0.5 * self.chamber_height_m;
+        let rho = self.fluid_density_kg_per_m3;
+        let z: Vec<c64> = self
+            .segments
+            .iter()
+            .map(|s| c64::new(s.k_n_per_m3 - w2 * (s.m_bm_kg_per_m2 + s.m_nf_kg_per_m2), s.eta * s.k_n_per_m3))
+            .collect();
+        // Rows: (A/dx²)(p_{i-1} - 2p_i + p_{i+1}) + (ρω²/Z_i) p_i = 0 with ghost cells for the BCs.
+        let mut t = Vec::with_capacity(3 * n);
+        let mut rhs = Mat::<c64>::zeros(n, 1);
+        for (i, (seg, &zi)) in self.segments.iter().zip(&z).enumerate() {
+            let dx = seg.dx_m;
+            let c = a / (dx * dx);
+            let mut diag = c64::new(rho * w2, 0.0) / zi;
+            if i > 0 {
+                t.push(Triplet::new(i, i - 1, c64::new(c, 0.0)));
+                diag -= c;
+            } else {
+                // A p'(0) = A · 2ρω²Us: flux into cell 0 through its basal face.
+                rhs[(0, 0)] = c64::new(-a * 2.0 * rho * w2 * us_m / dx, 0.0);
+            }
+            if i + 1 < n {
+                t.push(Triplet::new(i, i + 1, c64::new(c, 0.0)));
+                diag -= c;
+            } else {
+                // Robin at the face x = L, half a cell away: p'(L) = -p(L)/ℓ.
+                let lam = 1.0 / self.helicotrema_length_m;
+                diag -= a / dx * lam / (1.0 + lam * dx / 2.0);
+            }
+            t.push(Triplet::new(i, i, diag));
+        }
+        let sing =
+            || FeError::Solve { frequency_hz, source: super::SolveError::Singular { relative_residual: f64::NAN } };
+        let m = SparseColMat::<usize, c64>::try_new_from_triplets(n, n, &t).map_err(|_| sing())?;
+        let p = m.sp_lu().map_err(|_| sing())?.solve(&rhs);
+        let w: Vec<c64> = (0..n).map(|i| -p[(i, 0)] / z[i]).collect();
+        if w.iter().any(|v| !(v.re.is_finite() && v.im.is_finite())) {
+            return Err(sing());
+        }
+        Ok(w)
+    }
+
+    /// Peak place (parabolic refinement) of [`long_wave_response`](Self::long_wave_response), m.
+    pub fn long_wave_peak_m(&self, frequency_hz: f64) -> Result<f64, FeError> {
+        let w = self.long_wave_response(frequency_hz, 1e-9)?;
+        let x: Vec<f64> = self.segments.iter().map(|s| s.x_m).collect();
+        let amp: Vec<f64> = w.iter().map(|z| z.norm()).collect();
+        Ok(super::parabolic_peak(&x, &amp).0)
+    }
+}
+
+/// The condensed fluid of the box on its BM nodes.
+#[derive(Debug, Clone)]
+pub struct FluidMass {
+    /// `M_fl = ρ Cᵀ H⁻¹ C` (nb × nb, kg per unit depth): the incompressible 2-D fluid.
+    pub m_fl: Mat<f64>,
+    /// `M_1d`, the 1-D long-wave fluid with the helicotrema's Robin length below.
+    pub m_1d: Mat<f64>,
+    /// `ℓ` of `p'(L) = -p(L)/ℓ`, m: the far-field offset of the FE from the 1-D with `p(L) = 0`.
+    pub helicotrema_length_m: f64,
+}
+
+/// Condenses the incompressible fluid onto the BM and builds the matching 1-D matrix.
+pub fn fluid_mass(model: &FeModel) -> Result<FluidMass, FeError> {
+    let mesh = model.mesh();
+    let p = model.params();
+    let nb = mesh.bm_unknowns;
+    let np = mesh.pressure_unknowns;
+    let (h, c) = model.system().fluid_parts(nb);
+    let sing =
+        || FeError::Solve { frequency_hz: 0.0, source: super::SolveError::Singular { relative_residual: f64::NAN } };
+    let h: Vec<Triplet<usize, usize, f64>> = h.into_iter().map(|(r, c, v)| Triplet::new(r, c, v)).collect();
+    let hm = SparseColMat::<usize, f64>::try_new_from_triplets(np, np, &h).map_err(|_| sing())?;
+    let llt = hm.sp_cholesky(Side::Lower).map_err(|_| sing())?;
+    let mut cd = Mat::<f64>::zeros(np, nb);
+    for &(r, col, v) in &c {
+        cd[(r, col)] += v;
+    }
+    let mut x = cd.clone();
+    llt.solve_in_place(x.as_mut());
+    let rho = p.fluid_density_kg_per_m3;
+    let m_fl = (cd.transpose() * &x) * rho;
+    // 1-D: nodes 0..=nx along the BM, p free at 0 (Neumann), p = 0 at nx; W at 1..nx-1.
+    let nx = mesh.nx;
+    let dx = mesh.dx_m();
+    let mut k = Vec::new();
+    for e in 0..nx {
+        for (a, b, v) in [(0, 0, 1.0), (0, 1, -1.0), (1, 0, -1.0), (1, 1, 1.0)] {
+            let (i, j) = (e + a, e + b);
+            if i < nx && j < nx {
+                k.push(Triplet::new(i, j, v / dx));
+            }
+        }
+    }
+    let km = SparseColMat::<usize, f64>::try_new_from_triplets(nx, nx, &k).map_err(|_| sing())?;
+    let kl = km.sp_cholesky(Side::Lower).map_err(|_| sing())?;
+    let mut r = Mat::<f64>::zeros(nx, nb);
+    for w in 0..nb {
+        let node = w + 1;
+        r[(node, w)] += 2.0 * dx / 3.0;
+        r[(node - 1, w)] += dx / 6.0;
+        if node + 1 < nx {
+            r[(node + 1, w)] += dx / 6.0;
+        }
+    }
+    let mut y = r.clone();
+    kl.solve_in_place(y.as_mut());
+    let scale = 2.0 * rho / p.chamber_height_m;
+    let mut m_1d = (r.transpose() * &y) * scale;
+    // Helicotrema length: the median far-field offset between the FE and the Dirichlet 1-D.
+    let reach = ((6.0 * p.chamber_height_m / dx).ceil() as usize).max(1);
+    let mut offsets = Vec::new();
+    let step = (nb / 100).max(1);
+    for i in (reach..nb.saturating_sub(reach)).step_by(step) {
+        for j in (i + reach..nb.saturating_sub(reach)).step_by(step) {
+            offsets.push((m_fl[(i, j)] - m_1d[(i, j)]) / (scale * dx * dx));
+        }
+    }
+    offsets.sort_by(f64::total_cmp);
+    let ell = offsets.get(offsets.len() / 2).copied().unwrap_or(0.0).max(0.0);
+    for j in 0..nb {
+        for i in 0..nb {
+            m_1d[(i, j)] += scale * ell * dx * dx;
+        }
+    }
+    Ok(FluidMass { m_fl, m_1d, helicotrema_length_m: ell })
+}
+
+/// `m_nf(x_i)` at the interior BM nodes, kg/m² (the row sums of `M_fl - M_1d` over
+/// `|x_j - x_i| ≤ 3H`, divided by `dx`), and the helicotrema length `ℓ`, m.
+pub fn near_field_mass(model: &FeModel) -> Result<(Vec<f64>, f64), FeError> {
+    let FluidMass { m_fl, m_1d, helicotrema_length_m } = fluid_mass(model)?;
+    let nb = m_fl.nrows();
+    let dx = model.mesh().dx_m();
+    let reach = (3.0 * model.params().chamber_height_m / dx).round() as usize;
+    let m_nf = (0..nb)
+        .map(|i| {
+            let (lo, hi) = (i.saturating_sub(reach), (i + reach).min(nb - 1));
+            (lo..=hi).map(|j| m_fl[(i, j)] - m_1d[(i, j)]).sum::<f64>() / dx
+        })
+        .collect();
+    Ok((m_nf, helicotrema_length_m))
+}
+
+/// Log-spaced frequencies, `count` of them from `lo_hz` to `hi_hz`.
+pub fn log_sweep(lo_hz: f64, hi_hz: f64, count: usize) -> Vec<f64> {
+    let n = count.max(2);
+    (0..n).map(|i| lo_hz * (hi_hz / lo_hz).powf(i as f64 / (n - 1) as f64)).collect()
+}
+
+/// Builds the exported set for `segments` active-model cells from `model`, with a place-map
+/// sweep over `sweep_hz` solved on `threads` threads (at least two frequencies, whose peaks
+/// must be strictly ordered). `generator` names the program.
+pub fn export(
+    model: &FeModel,
+    segments: usize,
+    sweep_hz: &[f64],
+    threads: usize,
+    generator: &str,
+) -> Result<FeSegments, FeError> {
+    let p = model.params();
+    let mesh = model.mesh();
+    let mut places = Vec::with_capacity(sweep_hz.len());
+    for r in model.sweep(sweep_hz, threads) {
+        let r = r?;
+        places.push((r.frequency_hz, r.peak_place_m));
+    }
+    // Ascending in place (descending in frequency).
+    places.sort_by(|a, b| a.1.total_cmp(&b.1));
+    let (m_nf_nodes, ell) = near_field_mass(model)?;
+    let ell = if ell > 0.0 { ell } else { 0.5 * p.helicotrema_gap_m };
+    // m_nf at interior nodes x_1..x_{nx-1}; interpolate linearly, constant beyond.
+    let node_x: Vec<f64> = (1..mesh.nx).map(|i| mesh.x_m[i]).collect();
+    let interp = |xs: &[f64], ys: &[f64], x: f64| -> f64 {
+        if x <= xs[0] {
+            return ys[0];
+        }
+        if x >= xs[xs.len() - 1] {
+            return ys[ys.len() - 1];
+        }
+        let k = xs.partition_point(|&v| v < x);
+        let t = (x - xs[k - 1]) / (xs[k] - xs[k - 1]);
+        ys[k - 1] + t * (ys[k] - ys[k - 1])
+    };
+    // Inverse place map: log f linear in x between sweep points; beyond the sweep, the ratio to
+    // Greenwood's map at the last point is kept.
+    let px: Vec<f64> = places.iter().map(|q| q.1).collect();
+    let pf: Vec<f64> = places.iter().map(|q| q.0.ln()).collect();
+    let gw = |x: f64| p.greenwood.frequency_hz(x).ln();
+    let log_cf = |x: f64| -> f64 {
+        let n = px.len();
+        if n < 2 || x <= px[0] {
+            return gw(x) + pf[0] - gw(px[0]);
+        }
+        if x >= px[n - 1] {
+            return gw(x) + pf[n - 1] - gw(px[n - 1]);
+        }
+        let k = px.partition_point(|&v| v < x);
+        let (a, b) = (k - 1, k);
+        pf[a] + (x - px[a]) / (px[b] - px[a]) * (pf[b] - pf[a])
+    };
+    let dx = p.length_m / segments as f64;
+    let segs = (0..segments)
+        .map(|i| {
+            let x = (i as f64 + 0.5) * dx;
+            let k = p.stiffness.at(&p.greenwood, x);
+            let cf = log_cf(x).exp();
+            FeSegment {
+                x_m: x,
+                dx_m: dx,
+                cf_hz: cf,
+                k_n_per_m3: k,
+                m_bm_kg_per_m2: p.bm_mass_kg_per_m2,
+                m_nf_kg_per_m2: interp(&node_x, &m_nf_nodes, x).max(0.0),
+                eta: p.loss_factor,
+                r_pa_s_per_m: p.loss_factor * k / (2.0 * std::f64::consts::PI * cf),
+            }
+        })
+        .collect();
+    Ok(FeSegments {
+        schema: SCHEMA.into(),
+        provenance: Provenance {
+            generator: generator.into(),
+            fe: p.clone(),
+            mesh: *model.mesh_params(),
+            sweep_hz: places.iter().map(|q| q.0).collect(),
+            sweep_peak_place_m: px.clone(),
+        },
+        length_m: p.length_m,
+        chamber_height_m: p.chamber_height_m,
+        fluid_density_kg_per_m3: p.fluid_density_kg_per_m3,
+        helicotrema_length_m: ell,
+        segments: segs,
+    })
+}
