@@ -27,6 +27,50 @@ pub enum Command {
     },
     /// Eigenvalues of the linearised model: is it stable?
     Stability(StabilityArgs),
+    /// The finite-element box model: peak places, figures, and the export for the active model.
+    Fe(FeArgs),
+}
+
+/// `corti fe`.
+#[derive(Debug, Clone, Args)]
+pub struct FeArgs {
+    /// Frequencies in hertz, comma-separated (each > 0 and <= 30000).
+    #[arg(
+        long,
+        value_name = "HZ,HZ,...",
+        value_delimiter = ',',
+        default_value = "200,500,1000,2000,5000",
+        allow_negative_numbers = true
+    )]
+    pub freqs: Vec<f64>,
+    /// Elements along the BM (4 to 20000).
+    #[arg(long, default_value_t = 500)]
+    pub nx: usize,
+    /// Elements across each chamber (1 to 1000).
+    #[arg(long, default_value_t = 40)]
+    pub ny: usize,
+    /// Ratio of the element height at the wall to the one at the BM (1 = uniform).
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub grading: f64,
+    /// A JSON file of box parameters (`{"chamber_height_m": 1e-3, ...}`; missing keys take the
+    /// human defaults, unknown keys are errors).
+    #[arg(long, value_name = "FILE.json")]
+    pub config: Option<PathBuf>,
+    /// Threads for the frequencies (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Print one JSON object instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Write Figs. 1–3 of the paper as PNG files into this folder.
+    #[arg(long, value_name = "DIR")]
+    pub plots: Option<PathBuf>,
+    /// Write the FE-derived parameter set of the active model to this JSON file.
+    #[arg(long, value_name = "FILE.json")]
+    pub export: Option<PathBuf>,
+    /// Segments of the exported set.
+    #[arg(long, default_value_t = 700)]
+    pub segments: usize,
 }
 
 /// `corti bench …`
@@ -34,6 +78,23 @@ pub enum Command {
 pub enum BenchCommand {
     /// The active model: both integrators, linear and Boltzmann MET, a tone and a click.
     Active(BenchArgs),
+    /// The FE box model: assembly, ordering, factorisation and solve at three mesh sizes, and a
+    /// 64-frequency sweep on all cores.
+    Fe(BenchFeArgs),
+}
+
+/// `corti bench fe`.
+#[derive(Debug, Clone, Args)]
+pub struct BenchFeArgs {
+    /// Print one JSON object instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Repetitions of each factorisation (the fastest counts).
+    #[arg(long, default_value_t = 3)]
+    pub repeat: usize,
+    /// Skip the largest (≈170k-unknown) mesh.
+    #[arg(long)]
+    pub quick: bool,
 }
 
 /// The integrator names on the command line.
@@ -77,6 +138,10 @@ pub struct ModelArgs {
     /// Time step in seconds (> 0, <= 1e-3).
     #[arg(long, default_value_t = 1e-5, allow_negative_numbers = true)]
     pub dt: f64,
+    /// An FE-derived BM parameter set (`corti fe --export`): the BM mechanics and fluid of the
+    /// box replace the default maps; its segment count replaces `--segments`.
+    #[arg(long, value_name = "FILE.json")]
+    pub fe_params: Option<PathBuf>,
 }
 
 /// `corti simulate`.

@@ -245,3 +245,25 @@ pub fn line_and_surface(path: &Path, size: (u32, u32), left: &LinePlot, right: &
     draw_surface(&b, right)?;
     root.present().map_err(|e| anyhow!("{e}")).with_context(|| format!("writing {}", path.display()))
 }
+
+/// Writes two line plots one above the other.
+pub fn two_line_plots(path: &Path, size: (u32, u32), top: &LinePlot, bottom: &LinePlot) -> Result<()> {
+    ensure_font()?;
+    let root = BitMapBackend::new(path, size).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    let (a, b) = root.split_vertically(size.1 / 2);
+    draw_lines(&a, top)?;
+    draw_lines(&b, bottom)?;
+    root.present().map_err(|e| anyhow!("{e}")).with_context(|| format!("writing {}", path.display()))
+}
+
+/// Writes two surfaces one above the other.
+pub fn two_surfaces(path: &Path, size: (u32, u32), top: &Surface, bottom: &Surface) -> Result<()> {
+    ensure_font()?;
+    let root = BitMapBackend::new(path, size).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    let (a, b) = root.split_vertically(size.1 / 2);
+    draw_surface(&a, top)?;
+    draw_surface(&b, bottom)?;
+    root.present().map_err(|e| anyhow!("{e}")).with_context(|| format!("writing {}", path.display()))
+}

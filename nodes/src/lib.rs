@@ -12,5 +12,6 @@
 pub mod bench;
 pub mod cli;
 pub mod cpu_time;
+pub mod fe;
 pub mod figures;
 pub mod simulate;

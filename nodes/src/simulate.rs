@@ -30,6 +30,9 @@ pub fn model_config(m: &ModelArgs) -> Result<CochleaConfig> {
         if !names_input {
             c.input = StapesInput::Acceleration;
         }
+        if let Some(fe) = &m.fe_params {
+            c.params = c.params.with_fe_segments(crate::fe::read_segments(fe)?);
+        }
         c.params.validate().with_context(|| format!("checking --config {}", path.display()))?;
         return Ok(c);
     }
@@ -47,6 +50,10 @@ pub fn model_config(m: &ModelArgs) -> Result<CochleaConfig> {
     };
     c.params.segments = m.segments;
     c.params.dt_s = m.dt;
+    if let Some(fe) = &m.fe_params {
+        c.params = c.params.with_fe_segments(crate::fe::read_segments(fe)?);
+        c.params.validate().with_context(|| format!("checking --fe-params {}", fe.display()))?;
+    }
     Ok(c)
 }
 

@@ -166,3 +166,64 @@ fn bench_reports_rates_per_configuration() {
         assert!((rate / (700.0 * 1e5 * rtf) - 1.0).abs() < 1e-9);
     }
 }
+
+#[test]
+fn fe_json_has_results_mesh_and_figures() {
+    let dir = scratch("fe");
+    let export = dir.join("fe_set.json");
+    let v = json(&[
+        "fe",
+        "--freqs",
+        "300,1000,4000",
+        "--nx",
+        "250",
+        "--ny",
+        "20",
+        "--json",
+        "--plots",
+        dir.to_str().unwrap(),
+        "--export",
+        export.to_str().unwrap(),
+        "--segments",
+        "500",
+    ]);
+    let results = v["results"].as_array().unwrap();
+    assert_eq!(results.len(), 3);
+    for r in results {
+        for key in ["frequency_hz", "peak_place_m", "greenwood_place_m", "w_max_over_us", "relative_residual"] {
+            assert!(r[key].is_number(), "missing {key}: {r}");
+        }
+        let err = r["peak_place_m"].as_f64().unwrap() - r["greenwood_place_m"].as_f64().unwrap();
+        assert!(err.abs() < 0.5e-3, "{r}");
+        assert!(r["relative_residual"].as_f64().unwrap() <= 1e-9);
+    }
+    assert_eq!(v["mesh"]["nx"], 250);
+    assert!(v["mesh"]["unknowns"].as_u64().unwrap() > 10_000);
+    for fig in ["fig1_bm_envelopes.png", "fig2_bm_displacement_velocity.png", "fig3_pressure.png"] {
+        let (w, h) = png_size(&dir.join(fig));
+        assert!(w >= 1000 && h >= 600, "{fig}: {w}×{h}");
+    }
+    // The export drives the active model.
+    let s = json(&["simulate", "--tone", "1000", "--passive", "--fe-params", export.to_str().unwrap(), "--json"]);
+    assert!(s["peak_place_m"].as_f64().unwrap() > 0.0);
+}
+
+#[test]
+fn fe_bad_input_is_named() {
+    let out = corti(&["fe", "--freqs", "0"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("frequency_hz"));
+    let out = corti(&["fe", "--freqs", "300", "--nx", "40", "--ny", "4"]);
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(!out.status.success() && err.contains("too coarse") && err.contains("nx"), "{err}");
+    let dir = scratch("fe-bad");
+    let bad = dir.join("bad.json");
+    std::fs::write(&bad, r#"{"schema": "corti.fe_segments/0"}"#).unwrap();
+    let out = corti(&["simulate", "--tone", "1000", "--fe-params", bad.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(!out.status.success() && err.contains("bad.json"), "{err}");
+    std::fs::write(&bad, r#"{"chamber_height_m": -1}"#).unwrap();
+    let out = corti(&["fe", "--config", bad.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(!out.status.success() && err.contains("chamber_height_m"), "{err}");
+}

@@ -29,7 +29,8 @@ pub mod params;
 pub mod reduce;
 pub mod solve;
 
-use faer::c64;
+/// Complex double (re-exported for callers of the FE model).
+pub use faer::c64;
 
 pub use assemble::System;
 pub use mesh::{Chamber, Mesh};

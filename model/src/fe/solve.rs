@@ -227,9 +227,39 @@ impl Solver {
         self.symbolic.len_val()
     }
 
-    /// Solves `A x = b` for the complex-symmetric `A` given by its entry `values` (on the
-    /// pattern, both triangles). Returns `x` and the solve's counts.
-    pub fn solve(&self, values: &[c64], b: &[c64], ws: &mut Workspace) -> Result<(Vec<c64>, SolveInfo), SolveError> {
+    /// Only the numeric phase: equilibrates `values`, forms the real-equivalent matrix and
+    /// factorises it by `LDLᵀ` into `ws` (for benchmarks; [`solve`](Self::solve) does this and
+    /// more).
+    pub fn factorize_ldlt(&self, values: &[c64], ws: &mut Workspace) -> Result<(), SolveError> {
+        self.prepare(values, ws)?;
+        let n2 = 2 * self.n;
+        let a = SparseColMatRef::new(
+            SymbolicSparseColMatRef::new_checked(n2, n2, &self.re_col_ptr, None, &self.re_row_idx),
+            &ws.re_values,
+        );
+        ws.l_values.clear();
+        ws.l_values.resize(self.symbolic.len_val(), 0.0);
+        let req = self.symbolic.factorize_numeric_ldlt_scratch::<f64>(Par::Seq, Default::default());
+        if ws.buffer.as_ref().is_none_or(|b| b.len() < req.unaligned_bytes_required()) {
+            ws.buffer = Some(MemBuffer::new(req));
+        }
+        let Some(buffer) = ws.buffer.as_mut() else { return Err(SolveError::Singular { relative_residual: f64::NAN }) };
+        self.symbolic
+            .factorize_numeric_ldlt(
+                &mut ws.l_values,
+                a,
+                Side::Lower,
+                Default::default(),
+                Par::Seq,
+                MemStack::new(buffer),
+                Default::default(),
+            )
+            .map(|_| ())
+            .map_err(|_| SolveError::Singular { relative_residual: f64::NAN })
+    }
+
+    /// Equilibration and the real-equivalent values.
+    fn prepare(&self, values: &[c64], ws: &mut Workspace) -> Result<(), SolveError> {
         let n = self.n;
         // Equilibration D = |diag A|^(-1/2).
         ws.scale.clear();
@@ -258,6 +288,14 @@ impl Solver {
             }
             ws.re_values[o1] = -v.re;
         }
+        Ok(())
+    }
+
+    /// Solves `A x = b` for the complex-symmetric `A` given by its entry `values` (on the
+    /// pattern, both triangles). Returns `x` and the solve's counts.
+    pub fn solve(&self, values: &[c64], b: &[c64], ws: &mut Workspace) -> Result<(Vec<c64>, SolveInfo), SolveError> {
+        let n = self.n;
+        self.prepare(values, ws)?;
         let rhs: Vec<c64> = b.iter().zip(&ws.scale).map(|(&b, &d)| b * d).collect();
         let rhs_norm = norm2(&rhs);
         if rhs_norm == 0.0 {

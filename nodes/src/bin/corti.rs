@@ -10,6 +10,8 @@ fn run(cli: &Cli) -> Result<()> {
         Command::Simulate(args) => corti_nodes::simulate::simulate(args),
         Command::Bench { what: BenchCommand::Active(args) } => corti_nodes::bench::bench_active(args),
         Command::Stability(args) => corti_nodes::simulate::stability(args),
+        Command::Fe(args) => corti_nodes::fe::run(args),
+        Command::Bench { what: BenchCommand::Fe(args) } => corti_nodes::fe::bench(args),
     }
 }
 
