@@ -71,6 +71,23 @@ pub struct FeArgs {
     /// Segments of the exported set.
     #[arg(long, default_value_t = 700)]
     pub segments: usize,
+    /// Refit the BM stiffness to Greenwood's map before solving (on this mesh): `power-law`
+    /// (`k = kC f_GW^kβ` through 200, 500, 1000, 2000, 5000 Hz) or `table` (a smooth correction
+    /// from 20 frequencies, 100 Hz to 10 kHz).
+    #[arg(long, value_enum)]
+    pub calibrate: Option<CalibrateArg>,
+    /// Passes of the calibration.
+    #[arg(long, default_value_t = 3)]
+    pub calibration_passes: usize,
+}
+
+/// `corti fe --calibrate`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum CalibrateArg {
+    /// Refit the two constants of the power law.
+    PowerLaw,
+    /// A tabulated stiffness with a smooth correction.
+    Table,
 }
 
 /// `corti bench …`

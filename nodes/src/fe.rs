@@ -9,7 +9,7 @@ use serde::Serialize;
 use corti_model::fe::reduce::{self, FeSegments};
 use corti_model::fe::{c64, FeModel, FeParams, FeResponse, Mesh, MeshParams, Ordering, Solver, System, Workspace};
 
-use crate::cli::{BenchFeArgs, FeArgs};
+use crate::cli::{BenchFeArgs, CalibrateArg, FeArgs};
 use crate::figures::{self, Curve, LinePlot, Surface};
 
 /// Reads and validates an exported FE segment set, naming the file in every error.
@@ -56,6 +56,7 @@ struct MeshInfo {
 #[derive(Debug, Serialize)]
 struct FeReport {
     mesh: MeshInfo,
+    stiffness: corti_model::fe::Stiffness,
     threads: usize,
     wall_s: f64,
     results: Vec<ResultRow>,
@@ -81,8 +82,22 @@ pub fn run(args: &FeArgs) -> Result<()> {
     }
     let mesh = MeshParams { nx: args.nx, ny: args.ny, grading: args.grading };
     let t0 = Instant::now();
-    let model = FeModel::new(params, mesh, Ordering::NestedDissection).context("building the FE model")?;
     let n_threads = threads(args.threads);
+    let params = match args.calibrate {
+        None => params,
+        Some(CalibrateArg::PowerLaw) => {
+            let five = [200.0, 500.0, 1000.0, 2000.0, 5000.0];
+            reduce::calibrate_power_law(&params, mesh, &five, args.calibration_passes, n_threads)
+                .context("calibrating")?
+        }
+        Some(CalibrateArg::Table) => {
+            let sweep = reduce::log_sweep(100.0, 10_000.0, 20);
+            reduce::calibrate_stiffness_table(&params, mesh, &sweep, args.calibration_passes, 141, n_threads)
+                .context("calibrating")?
+        }
+    };
+    let stiffness = params.stiffness.clone();
+    let model = FeModel::new(params, mesh, Ordering::NestedDissection).context("building the FE model")?;
     let mut results = Vec::with_capacity(args.freqs.len());
     for r in model.sweep(&args.freqs, n_threads) {
         results.push(r?);
@@ -105,6 +120,7 @@ pub fn run(args: &FeArgs) -> Result<()> {
     };
     let m = model.mesh();
     let report = FeReport {
+        stiffness,
         mesh: MeshInfo {
             nx: m.nx,
             ny: m.ny,
@@ -234,7 +250,7 @@ fn plots(model: &FeModel, results: &[FeResponse], dir: &Path) -> Result<()> {
         &dir.join("fig2_bm_displacement_velocity.png"),
         (1100, 900),
         &panel("displacement", "nm", 1e9, &r.bm_displacement_m),
-        &panel("velocity", "mm/s", 1e3, &r.bm_velocity_m_per_s),
+        &panel("velocity", "µm/s", 1e6, &r.bm_velocity_m_per_s),
     )?;
     // Pressure over both chambers: rows from y = -H (ST) to y = +H (SV), columns along x.
     let rows = r.y_m.len();

@@ -29,3 +29,27 @@ fn peaks_follow_greenwood_within_half_a_millimetre() {
         assert!(pair[1].peak_place_m < pair[0].peak_place_m, "not monotone at {} Hz", pair[1].frequency_hz);
     }
 }
+
+/// Other BM and fluid parameters move the map; the stiffness refits bring it back: the spec's
+/// power-law procedure to 0.5 mm, the smooth table calibration to 0.2 mm.
+#[test]
+fn calibration_puts_other_parameter_sets_on_greenwood() {
+    use corti_model::fe::reduce;
+    let p0 = FeParams { loss_factor: 0.1, bm_mass_kg_per_m2: 0.1, chamber_height_m: 0.8e-3, ..FeParams::default() };
+    let check = [150.0, 200.0, 500.0, 1000.0, 2000.0, 3000.0, 5000.0, 8000.0];
+    let worst = |p: &FeParams| {
+        sweep(&model(p.clone(), MESH_40K), &check)
+            .iter()
+            .map(|r| (r.peak_place_m - r.greenwood_place_m).abs())
+            .fold(0.0, f64::max)
+    };
+    let before = worst(&p0);
+    assert!(before > 0.8e-3, "the uncalibrated set is already on the map ({before})");
+    let five = [200.0, 500.0, 1000.0, 2000.0, 5000.0];
+    let power = reduce::calibrate_power_law(&p0, MESH_40K, &five, 3, 2).unwrap();
+    assert!(worst(&power) <= 0.5e-3, "power law: {}", worst(&power));
+    let sweep_hz = reduce::log_sweep(100.0, 10_000.0, 20);
+    let table = reduce::calibrate_stiffness_table(&p0, MESH_40K, &sweep_hz, 3, 141, 2).unwrap();
+    assert!(worst(&table) <= 0.2e-3, "table: {}", worst(&table));
+    assert!(reduce::calibrate_stiffness_table(&p0, MESH_40K, &[1000.0], 1, 141, 1).is_err());
+}

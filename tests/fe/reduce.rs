@@ -99,9 +99,8 @@ fn export_round_trips_and_bad_files_are_named() {
     assert!(serde_json::from_str::<FeSegments>(&text.replace("\"segments\"", "\"segmentz\"")).is_err());
 }
 
-/// The active model with the FE set: its BM takes the set's mechanics and the box's fluid. With
-/// the MET off its peaks stay within 1 mm of the FE: the passive OHC and its load sit in series
-/// with the BM (`xi_b = xi_r + xi_o`) and soften it, which the BM-only 1-D model above lacks.
+/// The active model with the FE set: its BM takes the set's mechanics and the box's fluid, and
+/// with the MET off (its own frequency-domain solve) its peaks land within 0.5 mm of the FE.
 #[test]
 fn the_active_model_loads_the_set_and_its_passive_places_follow_the_fe() {
     let f = fixture();
@@ -115,12 +114,12 @@ fn the_active_model_loads_the_set_and_its_passive_places_follow_the_fe() {
         assert!((table.x_m[i] - s.x_m).abs() < 1e-12);
     }
     let x: Vec<f64> = table.x_m.clone();
-    for hz in [500.0, 1000.0, 2000.0, 5000.0] {
+    for hz in [300.0, 500.0, 1000.0, 2000.0, 5000.0] {
         let r = c.frequency_response(hz, faer::c64::new(1.0, 0.0)).unwrap();
         let amp: Vec<f64> = r.bm_displacement_m.iter().map(|z| z.norm()).collect();
         let (peak, _) = corti_model::fe::parabolic_peak(&x, &amp);
         let fe = f.model.solve(hz).unwrap().peak_place_m;
-        assert!((peak - fe).abs() <= 1.0e-3, "{hz} Hz: active passive {:.3} mm, FE {:.3} mm", peak * 1e3, fe * 1e3);
+        assert!((peak - fe).abs() <= 0.5e-3, "{hz} Hz: active passive {:.3} mm, FE {:.3} mm", peak * 1e3, fe * 1e3);
     }
     // A set that does not match the segment count is refused, naming the field.
     let mut p = corti_model::active::ActiveParams::default().with_fe_segments(f.set.clone());

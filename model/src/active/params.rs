@@ -294,7 +294,9 @@ impl ActiveParams {
     /// These parameters with the BM mechanics of an FE-derived set and the fluid of its box, per
     /// unit depth: BM width 1 m, effective scala area `H/2`, stapes area `H` (the SV end wall),
     /// helicotrema mass `ρ ℓ / A` (so that `p'(L) = -p(L)/ℓ`), and the set's length, density
-    /// and segment count. The OHC and MET maps are kept.
+    /// and segment count. The OHC and MET maps are kept: they were tuned for Liu & Neely's much
+    /// lighter partition, so with the reference FE set the linearised active model is unstable
+    /// for `gain_scale` ≥ 0.85 (check with [`Cochlea::stability`](super::Cochlea::stability)).
     pub fn with_fe_segments(mut self, set: FeSegments) -> Self {
         let h = set.chamber_height_m;
         self.segments = set.segments.len();

@@ -21,16 +21,39 @@ pub enum Stiffness {
         /// `k`, N/m³.
         n_per_m3: f64,
     },
+    /// A table `k(x_i)`, interpolated linearly in `log k` (held constant beyond its ends), as
+    /// [`calibrate_stiffness_table`](super::reduce::calibrate_stiffness_table) makes it.
+    Table {
+        /// Places, m from the base, strictly increasing (at least 2).
+        x_m: Vec<f64>,
+        /// `k(x_i)`, N/m³.
+        n_per_m3: Vec<f64>,
+    },
 }
 
 impl Stiffness {
     /// `k(x)` in N/m³ at `x_m` metres from the base.
     pub fn at(&self, greenwood: &Greenwood, x_m: f64) -> f64 {
-        match *self {
+        match self {
             Self::GreenwoodPowerLaw { coefficient, exponent } => {
-                coefficient * greenwood.frequency_hz(x_m).powf(exponent)
+                coefficient * greenwood.frequency_hz(x_m).powf(*exponent)
             }
-            Self::Uniform { n_per_m3 } => n_per_m3,
+            Self::Uniform { n_per_m3 } => *n_per_m3,
+            Self::Table { x_m: xs, n_per_m3: ks } => {
+                let n = xs.len().min(ks.len());
+                if n == 0 {
+                    return f64::NAN;
+                }
+                if x_m <= xs[0] {
+                    return ks[0];
+                }
+                if x_m >= xs[n - 1] {
+                    return ks[n - 1];
+                }
+                let k = xs[..n].partition_point(|&v| v < x_m).clamp(1, n - 1);
+                let t = (x_m - xs[k - 1]) / (xs[k] - xs[k - 1]);
+                (ks[k - 1].ln() * (1.0 - t) + ks[k].ln() * t).exp()
+            }
         }
     }
 }
@@ -140,12 +163,27 @@ impl FeParams {
         positive("bm_mass_kg_per_m2", self.bm_mass_kg_per_m2)?;
         let eta = self.loss_factor;
         check("loss_factor", eta, eta > 0.0 && eta <= 2.0, "> 0 and <= 2")?;
-        match self.stiffness {
+        match &self.stiffness {
             Stiffness::GreenwoodPowerLaw { coefficient, exponent } => {
-                positive("stiffness.coefficient", coefficient)?;
-                check("stiffness.exponent", exponent, (0.0..=4.0).contains(&exponent), ">= 0 and <= 4")?;
+                positive("stiffness.coefficient", *coefficient)?;
+                check("stiffness.exponent", *exponent, (0.0..=4.0).contains(exponent), ">= 0 and <= 4")?;
             }
-            Stiffness::Uniform { n_per_m3 } => positive("stiffness.n_per_m3", n_per_m3)?,
+            Stiffness::Uniform { n_per_m3 } => positive("stiffness.n_per_m3", *n_per_m3)?,
+            Stiffness::Table { x_m, n_per_m3 } => {
+                check("stiffness.x_m.len()", x_m.len() as f64, x_m.len() >= 2, ">= 2")?;
+                check(
+                    "stiffness.n_per_m3.len()",
+                    n_per_m3.len() as f64,
+                    n_per_m3.len() == x_m.len(),
+                    "equal to stiffness.x_m.len()",
+                )?;
+                for w in x_m.windows(2) {
+                    check("stiffness.x_m", w[1], w[1] > w[0], "strictly increasing")?;
+                }
+                for &k in n_per_m3 {
+                    positive("stiffness.n_per_m3", k)?;
+                }
+            }
         }
         positive("greenwood.scale_hz", self.greenwood.scale_hz)?;
         positive("greenwood.slope", self.greenwood.slope)?;

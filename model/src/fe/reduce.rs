@@ -354,20 +354,7 @@ pub fn export(
     // Inverse place map: log f linear in x between sweep points; beyond the sweep, the ratio to
     // Greenwood's map at the last point is kept.
     let px: Vec<f64> = places.iter().map(|q| q.1).collect();
-    let pf: Vec<f64> = places.iter().map(|q| q.0.ln()).collect();
-    let gw = |x: f64| p.greenwood.frequency_hz(x).ln();
-    let log_cf = |x: f64| -> f64 {
-        let n = px.len();
-        if n < 2 || x <= px[0] {
-            return gw(x) + pf[0] - gw(px[0]);
-        }
-        if x >= px[n - 1] {
-            return gw(x) + pf[n - 1] - gw(px[n - 1]);
-        }
-        let k = px.partition_point(|&v| v < x);
-        let (a, b) = (k - 1, k);
-        pf[a] + (x - px[a]) / (px[b] - px[a]) * (pf[b] - pf[a])
-    };
+    let log_cf = log_cf_map(p.greenwood, places.clone());
     let dx = p.length_m / segments as f64;
     let segs = (0..segments)
         .map(|i| {
@@ -401,4 +388,143 @@ pub fn export(
         helicotrema_length_m: ell,
         segments: segs,
     })
+}
+
+/// Rejects a calibration sweep shorter than `min`.
+fn need_frequencies(freqs: &[f64], min: usize, bound: &'static str) -> Result<(), FeError> {
+    if freqs.len() < min {
+        return Err(FeError::OutOfRange(super::OutOfRange { field: "freqs", value: freqs.len() as f64, bound }));
+    }
+    Ok(())
+}
+
+/// One pass of the stiffness refit: where the FE puts the peak of `f` at `x_n`, the stiffness
+/// there is scaled by `(f_GW(x_n) / f)^2.11` (a BM place scales as `√k`, the fluid loading adds
+/// the rest of the exponent), and the power law `k = kC f_GW^kβ` is refitted to those points by
+/// least squares in `log k`, `log f_GW`. Returns the refitted coefficient and exponent.
+fn refit_pass(model: &FeModel, freqs: &[f64], threads: usize) -> Result<(f64, f64), FeError> {
+    let p = model.params();
+    let mut pts = Vec::with_capacity(freqs.len());
+    for r in model.sweep(freqs, threads) {
+        let r = r?;
+        let x = r.peak_place_m;
+        let target = p.greenwood.frequency_hz(x);
+        let k = p.stiffness.at(&p.greenwood, x) * (target / r.frequency_hz).powf(2.11);
+        pts.push((target.ln(), k.ln()));
+    }
+    let n = pts.len() as f64;
+    let mx = pts.iter().map(|q| q.0).sum::<f64>() / n;
+    let my = pts.iter().map(|q| q.1).sum::<f64>() / n;
+    let sxx: f64 = pts.iter().map(|q| (q.0 - mx).powi(2)).sum();
+    let slope = pts.iter().map(|q| (q.0 - mx) * (q.1 - my)).sum::<f64>() / sxx;
+    Ok(((my - slope * mx).exp(), slope))
+}
+
+/// Refits the Greenwood power law of the BM stiffness so that the FE peaks of `freqs` land on
+/// Greenwood's map (for other chamber heights, masses or loss factors than the reference set):
+/// `passes` rounds of [`refit_pass`] on `mesh`. Returns the parameters with the refitted
+/// `Stiffness::GreenwoodPowerLaw`.
+pub fn calibrate_power_law(
+    params: &FeParams,
+    mesh: MeshParams,
+    freqs: &[f64],
+    passes: usize,
+    threads: usize,
+) -> Result<FeParams, FeError> {
+    need_frequencies(freqs, 2, "at least 2 frequencies")?;
+    let mut p = params.clone();
+    if !matches!(p.stiffness, super::Stiffness::GreenwoodPowerLaw { .. }) {
+        p.stiffness = FeParams::default().stiffness;
+    }
+    for _ in 0..passes {
+        let model = FeModel::new(p.clone(), mesh, super::Ordering::NestedDissection)?;
+        let (coefficient, exponent) = refit_pass(&model, freqs, threads)?;
+        p.stiffness = super::Stiffness::GreenwoodPowerLaw { coefficient, exponent };
+    }
+    Ok(p)
+}
+
+/// `k ∝ CF^2.11` along the FE's place map: the exponent of the stiffness updates.
+const PLACE_EXPONENT: f64 = 2.11;
+/// Under-relaxation of the point-wise update (the basal peaks respond to stiffness over a few
+/// millimetres, so full steps overshoot there).
+const RELAXATION: f64 = 0.7;
+
+/// The FE's own place map from a sweep: `ln CF(x)`, linear in `x` between the sweep's peaks and
+/// keeping the ratio to Greenwood's map beyond them. `places` are `(frequency_hz, peak_m)`.
+fn log_cf_map(greenwood: crate::greenwood::Greenwood, mut places: Vec<(f64, f64)>) -> impl Fn(f64) -> f64 {
+    places.sort_by(|a, b| a.1.total_cmp(&b.1));
+    let px: Vec<f64> = places.iter().map(|q| q.1).collect();
+    let pf: Vec<f64> = places.iter().map(|q| q.0.ln()).collect();
+    move |x: f64| {
+        let gw = |x: f64| greenwood.frequency_hz(x).ln();
+        let n = px.len();
+        if n < 2 || x <= px[0] {
+            return gw(x) + pf[0] - gw(px[0]);
+        }
+        if x >= px[n - 1] {
+            return gw(x) + pf[n - 1] - gw(px[n - 1]);
+        }
+        let k = px.partition_point(|&v| v < x);
+        pf[k - 1] + (x - px[k - 1]) / (px[k] - px[k - 1]) * (pf[k] - pf[k - 1])
+    }
+}
+
+/// Calibrates the BM stiffness so that the FE place map is Greenwood's, beyond what a power
+/// law can fit. Each pass solves `freqs` and measures the place error as a frequency ratio at
+/// each peak, `c_n = ln(f_GW(x_n) / f_n)`; a smooth correction `c(x)` (least-squares cubic in
+/// `x / L` through the `c_n`, constant outside the swept places) scales the stiffness,
+/// `k ← k · exp(2.11 · 0.7 · c(x))`, on a table of `points` places. A smooth correction keeps
+/// `k(x)` free of the ripples that a point-wise one leaves, which flatten the basal peaks.
+/// Starts from `params`' stiffness; returns the parameters with a `Stiffness::Table`.
+pub fn calibrate_stiffness_table(
+    params: &FeParams,
+    mesh: MeshParams,
+    freqs: &[f64],
+    passes: usize,
+    points: usize,
+    threads: usize,
+) -> Result<FeParams, FeError> {
+    need_frequencies(freqs, 4, "at least 4 frequencies")?;
+    let mut p = params.clone();
+    let n = points.max(2);
+    let x_m: Vec<f64> = (0..n).map(|i| p.length_m * i as f64 / (n - 1) as f64).collect();
+    for _ in 0..passes {
+        let model = FeModel::new(p.clone(), mesh, super::Ordering::NestedDissection)?;
+        let mut places = Vec::with_capacity(freqs.len());
+        for r in model.sweep(freqs, threads) {
+            let r = r?;
+            places.push((r.frequency_hz, r.peak_place_m));
+        }
+        let correction = smooth_correction(&p, &places);
+        let k: Vec<f64> = x_m
+            .iter()
+            .map(|&x| p.stiffness.at(&p.greenwood, x) * (PLACE_EXPONENT * RELAXATION * correction(x)).exp())
+            .collect();
+        p.stiffness = super::Stiffness::Table { x_m: x_m.clone(), n_per_m3: k };
+    }
+    Ok(p)
+}
+
+/// The least-squares cubic in `s = x / L` through `ln(f_GW(x_n) / f_n)` at the peaks, held
+/// constant outside the peaks' range.
+fn smooth_correction(p: &FeParams, places: &[(f64, f64)]) -> impl Fn(f64) -> f64 {
+    const DEGREE: usize = 3;
+    let l = p.length_m;
+    let rows: Vec<(f64, f64)> = places.iter().map(|&(f, x)| (x / l, (p.greenwood.frequency_hz(x) / f).ln())).collect();
+    let (lo, hi) = rows.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), r| (a.min(r.0), b.max(r.0)));
+    let mut a = Mat::<f64>::zeros(rows.len(), DEGREE + 1);
+    let mut y = Mat::<f64>::zeros(rows.len(), 1);
+    for (i, &(s, c)) in rows.iter().enumerate() {
+        for d in 0..=DEGREE {
+            a[(i, d)] = s.powi(d as i32);
+        }
+        y[(i, 0)] = c;
+    }
+    let coef = a.qr().solve_lstsq(&y);
+    let coef: Vec<f64> = (0..=DEGREE).map(|d| coef[(d, 0)]).collect();
+    move |x: f64| {
+        let s = (x / l).clamp(lo, hi);
+        coef.iter().rev().fold(0.0, |acc, c| acc * s + c)
+    }
 }
