@@ -1,0 +1,168 @@
+//! Example values of every type, with every array non-empty and every field distinct from its
+//! default: for tests (layout, wire round trips) and documentation.
+
+use crate::msg::*;
+use crate::srv::*;
+
+/// A value with every field set.
+pub trait Example {
+    /// The example.
+    fn example() -> Self;
+}
+
+fn header() -> Header {
+    Header { stamp: Time { sec: 12, nanosec: 345_000_000 }, frame_id: "cochlea".into() }
+}
+
+impl Example for Time {
+    fn example() -> Self {
+        Time { sec: 7, nanosec: 250 }
+    }
+}
+
+impl Example for Header {
+    fn example() -> Self {
+        header()
+    }
+}
+
+impl Example for StapesMotion {
+    fn example() -> Self {
+        StapesMotion {
+            header: header(),
+            stream_id: 3,
+            first_sample_index: 1_000_000_007,
+            sample_rate: 100_000.0,
+            quantity: StapesMotion::VELOCITY,
+            end_of_stream: true,
+            samples: vec![2e-9, -1.5e-9, 0.0, 3.25e-10],
+        }
+    }
+}
+
+impl Example for StimulusSpec {
+    fn example() -> Self {
+        StimulusSpec {
+            kind: StimulusSpec::TWO_TONE,
+            frequency: 1000.0,
+            frequency2: 1200.0,
+            level_db_spl: 60.0,
+            phase: 0.5,
+            duration: 0.2,
+            ramp_duration: 0.0025,
+            delay: 0.01,
+            uri: "sounds/vowel.wav".into(),
+            bag_topic: "/audio".into(),
+            start_offset: 1.5,
+            gain_db: -6.0,
+            looped: true,
+        }
+    }
+}
+
+impl Example for CochleaGeometry {
+    fn example() -> Self {
+        CochleaGeometry {
+            header: header(),
+            model: "liu_neely_2010".into(),
+            n_segments: 3,
+            length: 0.035,
+            position: vec![0.0058, 0.0175, 0.0292],
+            characteristic_frequency: vec![10_000.0, 1200.0, 150.0],
+            bulk_service: "corti/left/frames".into(),
+        }
+    }
+}
+
+impl Example for CochleaProfile {
+    fn example() -> Self {
+        CochleaProfile {
+            header: header(),
+            stream_id: 4,
+            step_index: 2500,
+            reduction: CochleaProfile::PEAK_ABS,
+            window: 0.01,
+            bm_displacement: vec![1e-9, 2e-9],
+            rl_displacement: vec![3e-9, -4e-9],
+            ohc_potential: vec![1e-3, -2e-3],
+        }
+    }
+}
+
+impl Example for CochleaStatus {
+    fn example() -> Self {
+        CochleaStatus {
+            header: header(),
+            stream_id: 5,
+            step_index: 100_000,
+            sim_time: 1.0,
+            real_time_factor: 2.05,
+            samples_rejected: 2,
+            gaps_detected: 1,
+            state: "running".into(),
+        }
+    }
+}
+
+impl Example for CharacteristicPlace {
+    fn example() -> Self {
+        CharacteristicPlace {
+            header: header(),
+            stream_id: 6,
+            window: 0.005,
+            peak_index: 415,
+            peak_position: 0.02079,
+            peak_value: 3.06e-9,
+            characteristic_frequency: 1043.5,
+            stimulus_frequency: 1000.0,
+            place_error: -2.02e-4,
+        }
+    }
+}
+
+impl Example for NeuralDrive {
+    fn example() -> Self {
+        NeuralDrive {
+            header: header(),
+            stream_id: 7,
+            frame_period: 0.001,
+            characteristic_frequency: vec![250.0, 1000.0, 4000.0],
+            rate: vec![12.5, 180.0, 60.0],
+        }
+    }
+}
+
+impl Example for OtoacousticEmission {
+    fn example() -> Self {
+        OtoacousticEmission {
+            header: header(),
+            stream_id: 8,
+            sample_rate: 100_000.0,
+            pressure: vec![1e-6, -2e-6, 5e-7],
+        }
+    }
+}
+
+impl Example for PlayStimulusRequest {
+    fn example() -> Self {
+        PlayStimulusRequest { stimulus: StimulusSpec::example() }
+    }
+}
+
+impl Example for PlayStimulusResponse {
+    fn example() -> Self {
+        PlayStimulusResponse { accepted: false, message: "frequency = 40000 is out of range".into(), stream_id: 9 }
+    }
+}
+
+impl Example for TriggerRequest {
+    fn example() -> Self {
+        TriggerRequest { structure_needs_at_least_one_member: 0 }
+    }
+}
+
+impl Example for TriggerResponse {
+    fn example() -> Self {
+        TriggerResponse { success: true, message: "reset".into() }
+    }
+}

@@ -1,0 +1,235 @@
+//! Messages: `corti_msgs/msg/*` and the standard types they contain.
+
+use serde::{Deserialize, Serialize};
+
+/// `builtin_interfaces/msg/Time`: seconds and nanoseconds.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Time {
+    /// Whole seconds.
+    pub sec: i32,
+    /// Nanoseconds, 0 to 999 999 999.
+    pub nanosec: u32,
+}
+
+impl Time {
+    /// The time `seconds` after the epoch, rounded to the nanosecond (negative times clamp to 0).
+    pub fn from_seconds(seconds: f64) -> Self {
+        let ns = (seconds.max(0.0) * 1e9).round() as u64;
+        Self { sec: (ns / 1_000_000_000).min(i32::MAX as u64) as i32, nanosec: (ns % 1_000_000_000) as u32 }
+    }
+
+    /// Seconds as a float.
+    pub fn seconds(&self) -> f64 {
+        f64::from(self.sec) + 1e-9 * f64::from(self.nanosec)
+    }
+}
+
+/// `std_msgs/msg/Header`.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Header {
+    /// Simulation time of the message's first sample.
+    pub stamp: Time,
+    /// Coordinate frame (empty for Corti's messages).
+    pub frame_id: String,
+}
+
+/// `corti_msgs/msg/StapesMotion`: a block of stapes motion.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct StapesMotion {
+    /// Stamp of the first sample.
+    pub header: Header,
+    /// New for every stimulus.
+    pub stream_id: u32,
+    /// Index of `samples[0]` in the stream.
+    pub first_sample_index: u64,
+    /// Hz.
+    pub sample_rate: f64,
+    /// [`StapesMotion::DISPLACEMENT`], [`StapesMotion::VELOCITY`] or
+    /// [`StapesMotion::ACCELERATION`].
+    pub quantity: u8,
+    /// The last block of the stream.
+    pub end_of_stream: bool,
+    /// Samples in the unit of `quantity`.
+    pub samples: Vec<f64>,
+}
+
+impl StapesMotion {
+    /// Samples in m.
+    pub const DISPLACEMENT: u8 = 0;
+    /// Samples in m/s.
+    pub const VELOCITY: u8 = 1;
+    /// Samples in m/s².
+    pub const ACCELERATION: u8 = 2;
+}
+
+/// `corti_msgs/msg/StimulusSpec`: what the stimulus node plays.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct StimulusSpec {
+    /// One of the kinds below.
+    pub kind: u8,
+    /// Hz.
+    pub frequency: f64,
+    /// Hz.
+    pub frequency2: f64,
+    /// dB SPL re 20 µPa.
+    pub level_db_spl: f64,
+    /// rad.
+    pub phase: f64,
+    /// s.
+    pub duration: f64,
+    /// s.
+    pub ramp_duration: f64,
+    /// s.
+    pub delay: f64,
+    /// WAV path or bag.
+    pub uri: String,
+    /// Audio topic of the bag.
+    pub bag_topic: String,
+    /// s.
+    pub start_offset: f64,
+    /// dB.
+    pub gain_db: f64,
+    /// Repeat a file or bag.
+    #[serde(rename = "loop")]
+    pub looped: bool,
+}
+
+impl StimulusSpec {
+    /// Silence.
+    pub const SILENCE: u8 = 0;
+    /// A tone.
+    pub const TONE: u8 = 1;
+    /// Two tones.
+    pub const TWO_TONE: u8 = 2;
+    /// A click.
+    pub const CLICK: u8 = 3;
+    /// A chirp.
+    pub const CHIRP: u8 = 4;
+    /// Seeded noise.
+    pub const NOISE: u8 = 5;
+    /// A WAV file.
+    pub const WAV_FILE: u8 = 6;
+    /// A rosbag2 bag.
+    pub const BAG: u8 = 7;
+}
+
+/// `corti_msgs/msg/CochleaGeometry` (latched).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct CochleaGeometry {
+    /// Stamp.
+    pub header: Header,
+    /// Model name.
+    pub model: String,
+    /// Segments.
+    pub n_segments: u32,
+    /// m.
+    pub length: f64,
+    /// m from the base.
+    pub position: Vec<f32>,
+    /// Hz.
+    pub characteristic_frequency: Vec<f32>,
+    /// iceoryx2 service name, "" if off.
+    pub bulk_service: String,
+}
+
+/// `corti_msgs/msg/CochleaProfile`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct CochleaProfile {
+    /// Stamp of the window's last step.
+    pub header: Header,
+    /// Stream.
+    pub stream_id: u32,
+    /// Step of the window's end.
+    pub step_index: u64,
+    /// [`CochleaProfile::SNAPSHOT`], [`CochleaProfile::PEAK_ABS`] or [`CochleaProfile::RMS`].
+    pub reduction: u8,
+    /// s.
+    pub window: f64,
+    /// m.
+    pub bm_displacement: Vec<f32>,
+    /// m.
+    pub rl_displacement: Vec<f32>,
+    /// V.
+    pub ohc_potential: Vec<f32>,
+}
+
+impl CochleaProfile {
+    /// The window's last step.
+    pub const SNAPSHOT: u8 = 0;
+    /// Largest magnitude over the window.
+    pub const PEAK_ABS: u8 = 1;
+    /// Root mean square over the window.
+    pub const RMS: u8 = 2;
+}
+
+/// `corti_msgs/msg/CochleaStatus`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct CochleaStatus {
+    /// Stamp.
+    pub header: Header,
+    /// Stream.
+    pub stream_id: u32,
+    /// Steps done.
+    pub step_index: u64,
+    /// s.
+    pub sim_time: f64,
+    /// Simulated over wall-clock seconds.
+    pub real_time_factor: f64,
+    /// Rejected StapesMotion messages.
+    pub samples_rejected: u64,
+    /// Gaps or overlaps seen.
+    pub gaps_detected: u64,
+    /// "idle", "running", "ended", ...
+    pub state: String,
+}
+
+/// `corti_msgs/msg/CharacteristicPlace`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct CharacteristicPlace {
+    /// Stamp.
+    pub header: Header,
+    /// Stream.
+    pub stream_id: u32,
+    /// s.
+    pub window: f64,
+    /// Segment of the peak.
+    pub peak_index: u32,
+    /// m from the base.
+    pub peak_position: f32,
+    /// m.
+    pub peak_value: f32,
+    /// Hz.
+    pub characteristic_frequency: f32,
+    /// Hz, NaN if unknown.
+    pub stimulus_frequency: f32,
+    /// m, NaN if unknown.
+    pub place_error: f32,
+}
+
+/// `corti_msgs/msg/NeuralDrive`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct NeuralDrive {
+    /// Stamp.
+    pub header: Header,
+    /// Stream.
+    pub stream_id: u32,
+    /// s.
+    pub frame_period: f64,
+    /// Hz per channel.
+    pub characteristic_frequency: Vec<f32>,
+    /// spikes/s per channel.
+    pub rate: Vec<f32>,
+}
+
+/// `corti_msgs/msg/OtoacousticEmission`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct OtoacousticEmission {
+    /// Stamp.
+    pub header: Header,
+    /// Stream.
+    pub stream_id: u32,
+    /// Hz.
+    pub sample_rate: f64,
+    /// Pa.
+    pub pressure: Vec<f64>,
+}

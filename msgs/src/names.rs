@@ -1,0 +1,90 @@
+//! Names: topics and services (relative, resolved under the node's namespace), and the ROS 2
+//! and DDS names of every type.
+
+/// `stapes_motion`: stimulus → cochlea.
+pub const STAPES_MOTION: &str = "stapes_motion";
+/// `stimulus/audio_in`: live audio into the stimulus node.
+pub const AUDIO_IN: &str = "stimulus/audio_in";
+/// `cochlea/geometry` (latched).
+pub const COCHLEA_GEOMETRY: &str = "cochlea/geometry";
+/// `cochlea/status`.
+pub const COCHLEA_STATUS: &str = "cochlea/status";
+/// `cochlea/profile`.
+pub const COCHLEA_PROFILE: &str = "cochlea/profile";
+/// `characteristic_place`.
+pub const CHARACTERISTIC_PLACE: &str = "characteristic_place";
+/// `neural_drive`.
+pub const NEURAL_DRIVE: &str = "neural_drive";
+/// `stimulus/play` (`PlayStimulus`).
+pub const PLAY: &str = "stimulus/play";
+/// `stimulus/stop` (`std_srvs/srv/Trigger`).
+pub const STOP: &str = "stimulus/stop";
+/// `cochlea/reset` (`std_srvs/srv/Trigger`).
+pub const RESET: &str = "cochlea/reset";
+
+/// A ROS 2 interface type: its package, kind (`msg` or `srv`) and name.
+pub trait RosType {
+    /// Package, e.g. `corti_msgs`.
+    const PACKAGE: &'static str;
+    /// `msg` or `srv`.
+    const KIND: &'static str;
+    /// Type name, e.g. `StapesMotion` (`PlayStimulus_Request` for a service request).
+    const NAME: &'static str;
+
+    /// `corti_msgs/msg/StapesMotion`, as `ros2 topic` and rosbag2 name it.
+    fn ros_name() -> String {
+        format!("{}/{}/{}", Self::PACKAGE, Self::KIND, Self::NAME)
+    }
+
+    /// `corti_msgs::msg::dds_::StapesMotion_`, the DDS type name.
+    fn dds_name() -> String {
+        format!("{}::{}::dds_::{}_", Self::PACKAGE, Self::KIND, Self::NAME)
+    }
+}
+
+macro_rules! ros_type {
+    ($t:ty, $pkg:literal, $kind:literal, $name:literal) => {
+        impl RosType for $t {
+            const PACKAGE: &'static str = $pkg;
+            const KIND: &'static str = $kind;
+            const NAME: &'static str = $name;
+        }
+    };
+}
+
+use crate::msg::*;
+use crate::srv::*;
+
+ros_type!(Time, "builtin_interfaces", "msg", "Time");
+ros_type!(Header, "std_msgs", "msg", "Header");
+ros_type!(StapesMotion, "corti_msgs", "msg", "StapesMotion");
+ros_type!(StimulusSpec, "corti_msgs", "msg", "StimulusSpec");
+ros_type!(CochleaGeometry, "corti_msgs", "msg", "CochleaGeometry");
+ros_type!(CochleaProfile, "corti_msgs", "msg", "CochleaProfile");
+ros_type!(CochleaStatus, "corti_msgs", "msg", "CochleaStatus");
+ros_type!(CharacteristicPlace, "corti_msgs", "msg", "CharacteristicPlace");
+ros_type!(NeuralDrive, "corti_msgs", "msg", "NeuralDrive");
+ros_type!(OtoacousticEmission, "corti_msgs", "msg", "OtoacousticEmission");
+ros_type!(PlayStimulusRequest, "corti_msgs", "srv", "PlayStimulus_Request");
+ros_type!(PlayStimulusResponse, "corti_msgs", "srv", "PlayStimulus_Response");
+ros_type!(TriggerRequest, "std_srvs", "srv", "Trigger_Request");
+ros_type!(TriggerResponse, "std_srvs", "srv", "Trigger_Response");
+
+/// The DDS topic of a fully qualified ROS topic: `/left/stapes_motion` → `rt/left/stapes_motion`.
+pub fn dds_topic(fully_qualified: &str) -> String {
+    format!("rt{fully_qualified}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn type_names_follow_the_ros2_mapping() {
+        assert_eq!(StapesMotion::ros_name(), "corti_msgs/msg/StapesMotion");
+        assert_eq!(StapesMotion::dds_name(), "corti_msgs::msg::dds_::StapesMotion_");
+        assert_eq!(Header::dds_name(), "std_msgs::msg::dds_::Header_");
+        assert_eq!(PlayStimulusRequest::dds_name(), "corti_msgs::srv::dds_::PlayStimulus_Request_");
+        assert_eq!(dds_topic("/left/stapes_motion"), "rt/left/stapes_motion");
+    }
+}
