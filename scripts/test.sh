@@ -5,7 +5,8 @@
 # Tests that start DDS processes (ROS 2 nodes, Cyclone DDS peers) must never multicast on a real
 # network: this script runs the whole suite inside a private network namespace that has only
 # loopback, when it can create one (root, or unprivileged user namespaces). Set
-# CORTI_NO_NETNS=1 to run in the current namespace (only on a machine without DDS tests).
+# CORTI_NO_NETNS=1 to run in the current namespace: the DDS tests then wrap each of their
+# processes in `unshare -n` themselves, and fail if they cannot.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -22,11 +23,11 @@ if [ "${CORTI_NO_NETNS:-0}" != 1 ] && command -v unshare >/dev/null && command -
   # Build outside (the registry is online), test inside the namespace.
   cargo test --workspace --locked --no-run "$@"
   unshare -n sh -c 'ip link set lo up; ip link set lo multicast on; ip route add 224.0.0.0/4 dev lo; exec "$0" "$@"' \
-    cargo test --workspace --locked --offline "$@" 2>&1 | tee "$log" || status=$?
+    env CORTI_PRIVATE_NETNS=1 cargo test --workspace --locked --offline "$@" 2>&1 | tee "$log" || status=$?
 else
   if [ "${CORTI_NO_NETNS:-0}" != 1 ]; then
     echo "scripts/test.sh: cannot create a private network namespace (need root or user namespaces, unshare and ip)." >&2
-    echo "  No test speaks DDS yet, so the suite runs here; set CORTI_NO_NETNS=1 to silence this." >&2
+    echo "  The DDS tests (nodes/tests/ros.rs) will try unshare themselves and fail rather than use this network." >&2
   fi
   cargo test --workspace --locked "$@" 2>&1 | tee "$log" || status=$?
 fi

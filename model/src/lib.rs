@@ -17,4 +17,5 @@ pub mod active;
 pub mod analysis;
 pub mod fe;
 pub mod greenwood;
+pub mod place;
 pub mod stimulus;

@@ -49,6 +49,8 @@ macro_rules! ros_type {
             const KIND: &'static str = $kind;
             const NAME: &'static str = $name;
         }
+        #[cfg(feature = "ros2")]
+        impl ros2_client::Message for $t {}
     };
 }
 

@@ -29,6 +29,39 @@ pub enum Command {
     Stability(StabilityArgs),
     /// The finite-element box model: peak places, figures, and the export for the active model.
     Fe(FeArgs),
+    /// Start the stimulus, cochlea and readout nodes (ROS 2, DDS) and play a demo sequence of
+    /// tones, printing each characteristic place against Greenwood's.
+    Launch(LaunchArgs),
+}
+
+/// `corti launch`.
+#[derive(Debug, Clone, Args)]
+pub struct LaunchArgs {
+    /// Namespaces, one set of nodes each (e.g. `left,right`); default: one set in `/`.
+    #[arg(long, value_delimiter = ',')]
+    pub ears: Vec<String>,
+    /// Tone frequencies of the demo, Hz.
+    #[arg(long, value_delimiter = ',', default_value = "200,500,1000,2000,5000", allow_negative_numbers = true)]
+    pub freqs: Vec<f64>,
+    /// Tone level, dB SPL (amplitude).
+    #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
+    pub level_db_spl: f64,
+    /// Tone duration, s.
+    #[arg(long, default_value_t = 0.06, allow_negative_numbers = true)]
+    pub duration: f64,
+    /// Stimulus pacing: `as_fast_as_possible` (the cochlea's speed) or `realtime`.
+    #[arg(long, default_value = "as_fast_as_possible")]
+    pub pace: String,
+    /// ROS 2 parameter files for the nodes (applied in order over the built-in defaults).
+    #[arg(long = "params-file", value_name = "FILE.yaml")]
+    pub params_files: Vec<PathBuf>,
+    /// Print one JSON object per tone instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Start no nodes: drive nodes that already run (`corti_stimulus`, `corti_cochlea`,
+    /// `corti_readout` under the same namespaces).
+    #[arg(long)]
+    pub external: bool,
 }
 
 /// `corti fe`.

@@ -11,6 +11,7 @@ fn run(cli: &Cli) -> Result<()> {
         Command::Bench { what: BenchCommand::Active(args) } => corti_nodes::bench::bench_active(args),
         Command::Stability(args) => corti_nodes::simulate::stability(args),
         Command::Fe(args) => corti_nodes::fe::run(args),
+        Command::Launch(args) => corti_nodes::ros::launch::from_cli(args),
         Command::Bench { what: BenchCommand::Fe(args) } => corti_nodes::fe::bench(args),
     }
 }

@@ -1,0 +1,175 @@
+//! The characteristic place: where along the cochlea a stimulus lands.
+//!
+//! Per window of steps, the envelope of every segment, `E_i = max |xi_r,i|` (or the RMS); the
+//! peak is the argmax, refined by the parabola through `log E` at it and its two neighbours
+//! (a Gaussian fitted to three points); its characteristic frequency is Greenwood's at that
+//! place. Secondary peaks are the other local maxima within `threshold_db` of the largest,
+//! largest first (two tones, broadband input).
+
+use crate::greenwood::Greenwood;
+
+/// How the envelope is taken over a window.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Envelope {
+    /// Largest magnitude (default).
+    #[default]
+    PeakAbs,
+    /// Root mean square.
+    Rms,
+}
+
+/// A peak along the cochlea.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Peak {
+    /// Segment of the largest envelope value.
+    pub index: usize,
+    /// Refined place, m from the base.
+    pub position_m: f64,
+    /// Envelope at the refined place (same unit as the input, m for `xi_r`).
+    pub value: f64,
+    /// Greenwood's frequency at `position_m`, Hz.
+    pub characteristic_frequency_hz: f64,
+}
+
+/// The place estimate of one window.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Place {
+    /// The largest peak.
+    pub peak: Peak,
+    /// Other local maxima within the threshold, largest first.
+    pub secondary: Vec<Peak>,
+}
+
+/// Peaks of an envelope `e` sampled at places `x_m` (uniform spacing); `None` if all zero or
+/// not finite.
+pub fn locate(e: &[f64], x_m: &[f64], greenwood: &Greenwood, threshold_db: f64) -> Option<Place> {
+    let n = e.len().min(x_m.len());
+    if n == 0 {
+        return None;
+    }
+    let k = (0..n).fold(0, |b, i| if e[i] > e[b] { i } else { b });
+    if !(e[k].is_finite() && e[k] > 0.0) {
+        return None;
+    }
+    let peak_at = |i: usize| -> Peak {
+        let (pos, val) = if i > 0 && i + 1 < n && e[i - 1] > 0.0 && e[i + 1] > 0.0 {
+            let (a, b, c) = (e[i - 1].ln(), e[i].ln(), e[i + 1].ln());
+            let den = a - 2.0 * b + c;
+            let off = if den < 0.0 { (0.5 * (a - c) / den).clamp(-0.5, 0.5) } else { 0.0 };
+            let h = x_m[i + 1] - x_m[i];
+            (x_m[i] + off * h, (b - 0.25 * (a - c) * off).exp())
+        } else {
+            (x_m[i], e[i])
+        };
+        Peak { index: i, position_m: pos, value: val, characteristic_frequency_hz: greenwood.frequency_hz(pos) }
+    };
+    let floor = e[k] * 10f64.powf(threshold_db.min(0.0) / 20.0);
+    let mut secondary: Vec<Peak> = (1..n.saturating_sub(1))
+        .filter(|&i| i != k && e[i] >= floor && e[i] > e[i - 1] && e[i] >= e[i + 1])
+        .map(peak_at)
+        .collect();
+    secondary.sort_by(|a, b| b.value.total_cmp(&a.value));
+    Some(Place { peak: peak_at(k), secondary })
+}
+
+/// Accumulates the envelope of a window of steps, segment by segment.
+#[derive(Debug, Clone)]
+pub struct WindowEnvelope {
+    mode: Envelope,
+    acc: Vec<f64>,
+    steps: usize,
+}
+
+impl WindowEnvelope {
+    /// For `segments` segments.
+    pub fn new(segments: usize, mode: Envelope) -> Self {
+        Self { mode, acc: vec![0.0; segments], steps: 0 }
+    }
+
+    /// Adds one step's values (one per segment; extra values are ignored).
+    pub fn push<T: Copy + Into<f64>>(&mut self, values: &[T]) {
+        match self.mode {
+            Envelope::PeakAbs => {
+                for (a, &v) in self.acc.iter_mut().zip(values) {
+                    *a = a.max(v.into().abs());
+                }
+            }
+            Envelope::Rms => {
+                for (a, &v) in self.acc.iter_mut().zip(values) {
+                    let v: f64 = v.into();
+                    *a += v * v;
+                }
+            }
+        }
+        self.steps += 1;
+    }
+
+    /// Steps accumulated so far.
+    pub fn steps(&self) -> usize {
+        self.steps
+    }
+
+    /// The envelope so far, and a reset for the next window.
+    pub fn take(&mut self) -> Vec<f64> {
+        let steps = self.steps.max(1) as f64;
+        let out = match self.mode {
+            Envelope::PeakAbs => self.acc.clone(),
+            Envelope::Rms => self.acc.iter().map(|s| (s / steps).sqrt()).collect(),
+        };
+        self.acc.iter_mut().for_each(|a| *a = 0.0);
+        self.steps = 0;
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A Gaussian envelope is located exactly by the log-parabola, between grid points.
+    #[test]
+    fn a_gaussian_peak_is_found_between_segments() {
+        let dx = 50e-6;
+        let x: Vec<f64> = (0..700).map(|i| (i as f64 + 0.5) * dx).collect();
+        let centre = 0.020_812_3;
+        let e: Vec<f64> = x.iter().map(|&x| 3e-9 * (-((x - centre) / 1.2e-3).powi(2)).exp()).collect();
+        let p = locate(&e, &x, &Greenwood::HUMAN, -20.0).unwrap();
+        assert!((p.peak.position_m - centre).abs() < 1e-9, "{}", p.peak.position_m);
+        assert!((p.peak.value / 3e-9 - 1.0).abs() < 1e-9);
+        assert!(p.secondary.is_empty());
+        assert!((p.peak.characteristic_frequency_hz - Greenwood::HUMAN.frequency_hz(centre)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn secondary_peaks_above_the_threshold_come_largest_first() {
+        let x: Vec<f64> = (0..400).map(|i| i as f64 * 1e-4).collect();
+        let bump = |c: f64, a: f64, x: f64| a * (-((x - c) / 1e-3).powi(2)).exp();
+        let e: Vec<f64> =
+            x.iter().map(|&x| bump(0.01, 1.0, x) + bump(0.02, 0.3, x) + bump(0.03, 0.05, x) + 1e-6).collect();
+        let p = locate(&e, &x, &Greenwood::HUMAN, -20.0).unwrap();
+        assert!((p.peak.position_m - 0.01).abs() < 2e-5);
+        assert_eq!(p.secondary.len(), 1, "{:?}", p.secondary);
+        assert!((p.secondary[0].position_m - 0.02).abs() < 2e-5);
+        let wide = locate(&e, &x, &Greenwood::HUMAN, -30.0).unwrap();
+        assert_eq!(wide.secondary.len(), 2);
+        assert!(locate(&[0.0; 5], &x[..5], &Greenwood::HUMAN, -20.0).is_none());
+        assert!(locate(&[f64::NAN; 5], &x[..5], &Greenwood::HUMAN, -20.0).is_none());
+    }
+
+    #[test]
+    fn window_envelopes() {
+        let mut w = WindowEnvelope::new(2, Envelope::Rms);
+        for s in 0..4 {
+            let v = if s % 2 == 0 { 1.0f32 } else { -1.0 };
+            w.push(&[v, 0.5 * v]);
+        }
+        let e = w.take();
+        assert!((e[0] - 1.0).abs() < 1e-12 && (e[1] - 0.5).abs() < 1e-12);
+        assert_eq!(w.steps(), 0);
+        let mut p = WindowEnvelope::new(2, Envelope::PeakAbs);
+        p.push(&[0.1f64, -3.0]);
+        p.push(&[-0.2f64, 1.0]);
+        assert_eq!(p.take(), vec![0.2, 3.0]);
+    }
+}

@@ -1,0 +1,403 @@
+//! The cochlea node: steps the active model on `stapes_motion`, publishes
+//! `cochlea/geometry` (latched), `cochlea/status` and `cochlea/profile`, serves
+//! `cochlea/reset`.
+//!
+//! Every `StapesMotion` is checked before it touches the model: its sample rate must be the
+//! model's `1/dt`, its samples finite and between 1 and `max_block_samples`, its quantity one of
+//! the three. A new `stream_id` starts a new stream from rest; within a stream,
+//! `first_sample_index` must continue where the last block ended (a gap is counted and
+//! stepped over, an overlap rejected). Rejections are counted in `CochleaStatus` and logged.
+
+use std::sync::{Arc, Mutex};
+
+use anyhow::{anyhow, Result};
+use futures::StreamExt;
+use serde::Deserialize;
+
+use corti_model::active::{Cochlea, CochleaConfig, Frames, Integrator, Met, StapesInput};
+use corti_model::greenwood::Greenwood;
+use corti_wire::msg::{CochleaGeometry, CochleaProfile, CochleaStatus, Header, StapesMotion, Time};
+use corti_wire::srv::{TriggerRequest, TriggerResponse};
+use corti_wire::{names, qos as wire_qos};
+use ros2_client::Node;
+
+use super::params::{check, ParamsError};
+use super::Identity;
+
+/// Parameters of the cochlea node.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CochleaParams {
+    /// ROS sim time (accepted; the node stamps with simulation time anyway).
+    pub use_sim_time: bool,
+    /// Segments (8 to 20 000).
+    pub segments: usize,
+    /// Time step, s (> 0, ≤ 1e-3).
+    pub dt_s: f64,
+    /// `boltzmann`, `linear` or `passive`.
+    pub met: String,
+    /// `trapezoidal` or `rk4`.
+    pub integrator: String,
+    /// `cochlea/profile` rate, Hz (1 to 1000).
+    pub profile_rate_hz: f64,
+    /// `cochlea/status` rate, Hz (1 to 100).
+    pub status_rate_hz: f64,
+    /// Largest `StapesMotion` block accepted, samples (1 to 1 000 000).
+    pub max_block_samples: usize,
+    /// An FE-derived parameter set (`corti fe --export`), or "".
+    pub fe_params: String,
+}
+
+impl Default for CochleaParams {
+    fn default() -> Self {
+        Self {
+            use_sim_time: false,
+            segments: 700,
+            dt_s: 1e-5,
+            met: "boltzmann".into(),
+            integrator: "trapezoidal".into(),
+            profile_rate_hz: 100.0,
+            status_rate_hz: 10.0,
+            max_block_samples: 100_000,
+            fe_params: String::new(),
+        }
+    }
+}
+
+impl CochleaParams {
+    /// Checks the ranges; the model checks its own.
+    pub fn validate(&self) -> Result<(), ParamsError> {
+        check(
+            "met",
+            &self.met,
+            matches!(self.met.as_str(), "boltzmann" | "linear" | "passive"),
+            "boltzmann, linear or passive",
+        )?;
+        check(
+            "integrator",
+            &self.integrator,
+            matches!(self.integrator.as_str(), "trapezoidal" | "rk4"),
+            "trapezoidal or rk4",
+        )?;
+        check(
+            "profile_rate_hz",
+            self.profile_rate_hz,
+            (1.0..=1000.0).contains(&self.profile_rate_hz),
+            "in 1..=1000 Hz",
+        )?;
+        check("status_rate_hz", self.status_rate_hz, (1.0..=100.0).contains(&self.status_rate_hz), "in 1..=100 Hz")?;
+        check(
+            "max_block_samples",
+            self.max_block_samples,
+            (1..=1_000_000).contains(&self.max_block_samples),
+            "in 1..=1000000",
+        )?;
+        Ok(())
+    }
+
+    /// The model configuration for stapes input `input`.
+    pub fn config(&self, input: StapesInput) -> Result<CochleaConfig> {
+        let mut c = CochleaConfig {
+            met: match self.met.as_str() {
+                "linear" => Met::Linear,
+                "passive" => Met::Off,
+                _ => Met::Boltzmann,
+            },
+            integrator: if self.integrator == "rk4" { Integrator::Rk4 } else { Integrator::Trapezoidal },
+            input,
+            ..Default::default()
+        };
+        c.params.segments = self.segments;
+        c.params.dt_s = self.dt_s;
+        if !self.fe_params.is_empty() {
+            c.params = c.params.with_fe_segments(crate::fe::read_segments(std::path::Path::new(&self.fe_params))?);
+        }
+        c.params.validate().map_err(|e| anyhow!("cochlea parameters: {e}"))?;
+        Ok(c)
+    }
+}
+
+/// What the status reports.
+#[derive(Debug, Clone, Default)]
+struct Counters {
+    stream_id: u32,
+    step_index: u64,
+    samples_rejected: u64,
+    gaps_detected: u64,
+    state: String,
+    started: Option<std::time::Instant>,
+    sim_at_start: f64,
+}
+
+struct Model {
+    params: CochleaParams,
+    cochlea: Cochlea,
+    input: StapesInput,
+    frames: Frames,
+    envelope: Vec<[f32; 3]>,
+    window_steps: u64,
+    in_window: u64,
+    expected_index: Option<u64>,
+}
+
+/// Steps per call of the model (the frame buffer holds this many).
+const CHUNK_STEPS: usize = 100;
+
+fn input_of(q: u8) -> Option<StapesInput> {
+    match q {
+        StapesMotion::DISPLACEMENT => Some(StapesInput::Displacement),
+        StapesMotion::VELOCITY => Some(StapesInput::Velocity),
+        StapesMotion::ACCELERATION => Some(StapesInput::Acceleration),
+        _ => None,
+    }
+}
+
+impl Model {
+    fn new(params: CochleaParams, input: StapesInput) -> Result<Self> {
+        let cochlea = Cochlea::new(params.config(input)?)?;
+        let n = cochlea.segments();
+        let window_steps = ((1.0 / (params.profile_rate_hz * params.dt_s)).round() as u64).max(1);
+        let frames = Frames::new(n, CHUNK_STEPS);
+        Ok(Self {
+            params,
+            cochlea,
+            input,
+            frames,
+            envelope: vec![[0.0; 3]; n],
+            window_steps,
+            in_window: 0,
+            expected_index: None,
+        })
+    }
+
+    /// Checks a block; `Err` says why it is rejected.
+    fn check(&self, m: &StapesMotion) -> Result<(), String> {
+        let rate = 1.0 / self.params.dt_s;
+        let off = (m.sample_rate - rate).abs();
+        if off.is_nan() || off > 1e-9 * rate {
+            return Err(format!("sample_rate = {} Hz, the model runs at {rate} Hz", m.sample_rate));
+        }
+        if m.samples.is_empty() || m.samples.len() > self.params.max_block_samples {
+            return Err(format!(
+                "{} samples: a block must have 1 to {} (max_block_samples)",
+                m.samples.len(),
+                self.params.max_block_samples
+            ));
+        }
+        if let Some(i) = m.samples.iter().position(|v| !v.is_finite()) {
+            return Err(format!("sample {i} is {}", m.samples[i]));
+        }
+        if input_of(m.quantity).is_none() {
+            return Err(format!("quantity = {} (0 displacement, 1 velocity, 2 acceleration)", m.quantity));
+        }
+        Ok(())
+    }
+}
+
+/// Runs the node until `shutdown` fires.
+pub async fn run(
+    mut node: Node,
+    id: Identity,
+    params: CochleaParams,
+    mut shutdown: tokio::sync::watch::Receiver<bool>,
+) -> Result<()> {
+    params.validate()?;
+    let model = Arc::new(Mutex::new(Model::new(params.clone(), StapesInput::Velocity)?));
+    let counters = Arc::new(Mutex::new(Counters { state: "idle".into(), ..Default::default() }));
+    let geometry_pub = super::publisher::<CochleaGeometry>(&mut node, &id, names::COCHLEA_GEOMETRY, wire_qos::LATCHED)?;
+    let status_pub = super::publisher::<CochleaStatus>(&mut node, &id, names::COCHLEA_STATUS, wire_qos::ROS_DEFAULT)?;
+    let profile_pub =
+        super::publisher::<CochleaProfile>(&mut node, &id, names::COCHLEA_PROFILE, wire_qos::ROS_DEFAULT)?;
+    let motion_sub =
+        super::subscription::<StapesMotion>(&mut node, &id, names::STAPES_MOTION, wire_qos::STAPES_MOTION)?;
+    let reset_srv =
+        super::server::<TriggerRequest, TriggerResponse>(&mut node, &id, names::RESET, "std_srvs", "Trigger")?;
+    let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
+    tokio::spawn(spinner.spin());
+
+    // Geometry, latched.
+    let geometry = {
+        let m = model.lock().map_err(|_| anyhow!("model lock"))?;
+        let x = &m.cochlea.segment_table().x_m;
+        let gw = Greenwood { length_m: m.params.config(StapesInput::Velocity)?.params.length_m, ..Greenwood::HUMAN };
+        CochleaGeometry {
+            header: Header::default(),
+            model: "liu_neely_2010".into(),
+            n_segments: x.len() as u32,
+            length: gw.length_m,
+            position: x.iter().map(|&v| v as f32).collect(),
+            characteristic_frequency: x.iter().map(|&v| gw.frequency_hz(v) as f32).collect(),
+            bulk_service: String::new(),
+        }
+    };
+    geometry_pub.async_publish(geometry).await.map_err(|e| anyhow!("publishing geometry: {e:?}"))?;
+
+    // Status at status_rate_hz.
+    let status_task = {
+        let counters = counters.clone();
+        let dt = params.dt_s;
+        let period = std::time::Duration::from_secs_f64(1.0 / params.status_rate_hz);
+        let mut shutdown = shutdown.clone();
+        tokio::spawn(async move {
+            let mut tick = tokio::time::interval(period);
+            loop {
+                tokio::select! {
+                    _ = tick.tick() => {}
+                    _ = shutdown.changed() => break,
+                }
+                let status = match counters.lock() {
+                    Ok(c) => {
+                        let sim = c.step_index as f64 * dt;
+                        let rtf =
+                            c.started.map_or(0.0, |t| (sim - c.sim_at_start) / t.elapsed().as_secs_f64().max(1e-9));
+                        CochleaStatus {
+                            header: Header { stamp: Time::from_seconds(sim), frame_id: String::new() },
+                            stream_id: c.stream_id,
+                            step_index: c.step_index,
+                            sim_time: sim,
+                            real_time_factor: rtf,
+                            samples_rejected: c.samples_rejected,
+                            gaps_detected: c.gaps_detected,
+                            state: c.state.clone(),
+                        }
+                    }
+                    Err(_) => break,
+                };
+                let _ = status_pub.async_publish(status).await;
+            }
+        })
+    };
+
+    // Reset service.
+    let reset_task = {
+        let model = model.clone();
+        let counters = counters.clone();
+        tokio::spawn(async move {
+            let mut requests = Box::pin(reset_srv.receive_request_stream());
+            while let Some(r) = requests.next().await {
+                let Ok((req_id, _)) = r else { continue };
+                if let Ok(mut m) = model.lock() {
+                    m.cochlea.reset();
+                    m.expected_index = None;
+                    m.in_window = 0;
+                }
+                if let Ok(mut c) = counters.lock() {
+                    c.step_index = 0;
+                    c.state = "idle".into();
+                }
+                let _ = reset_srv
+                    .async_send_response(req_id, TriggerResponse { success: true, message: "cochlea at rest".into() })
+                    .await;
+            }
+        })
+    };
+
+    let mut stream = Box::pin(motion_sub.async_stream());
+    loop {
+        let msg = tokio::select! {
+            m = stream.next() => m,
+            _ = shutdown.changed() => None,
+        };
+        let Some(msg) = msg else { break };
+        let Ok((m, _info)) = msg else { continue };
+        let profiles = handle(&model, &counters, &m);
+        for p in profiles {
+            if let Err(e) = profile_pub.async_publish(p).await {
+                eprintln!("cochlea: publishing a profile failed: {e:?}");
+            }
+        }
+    }
+    status_task.abort();
+    reset_task.abort();
+    Ok(())
+}
+
+/// Steps one block; returns the profiles it completed.
+fn handle(model: &Mutex<Model>, counters: &Mutex<Counters>, m: &StapesMotion) -> Vec<CochleaProfile> {
+    let (Ok(mut md), Ok(mut c)) = (model.lock(), counters.lock()) else { return Vec::new() };
+    let md = &mut *md;
+    if let Err(why) = md.check(m) {
+        c.samples_rejected += 1;
+        eprintln!("cochlea: rejected StapesMotion (stream {}, index {}): {why}", m.stream_id, m.first_sample_index);
+        return Vec::new();
+    }
+    let Some(input) = input_of(m.quantity) else { return Vec::new() };
+    // A new stream starts from rest, with the input quantity it brings.
+    if m.stream_id != c.stream_id || md.expected_index.is_none() {
+        if input != md.input {
+            match Model::new(md.params.clone(), input) {
+                Ok(new) => *md = new,
+                Err(e) => {
+                    c.samples_rejected += 1;
+                    eprintln!("cochlea: cannot switch input to {input:?}: {e:#}");
+                    return Vec::new();
+                }
+            }
+        }
+        md.cochlea.reset();
+        md.in_window = 0;
+        md.envelope.iter_mut().for_each(|e| *e = [0.0; 3]);
+        md.expected_index = Some(m.first_sample_index);
+        c.stream_id = m.stream_id;
+        c.step_index = 0;
+        c.started = Some(std::time::Instant::now());
+        c.sim_at_start = 0.0;
+        c.state = "running".into();
+    } else if input != md.input {
+        c.samples_rejected += 1;
+        eprintln!("cochlea: rejected StapesMotion: quantity changed within stream {}", m.stream_id);
+        return Vec::new();
+    }
+    let expected = md.expected_index.unwrap_or(m.first_sample_index);
+    if m.first_sample_index < expected {
+        c.samples_rejected += 1;
+        c.gaps_detected += 1;
+        eprintln!("cochlea: rejected an overlap: index {} < expected {expected}", m.first_sample_index);
+        return Vec::new();
+    }
+    if m.first_sample_index > expected {
+        c.gaps_detected += 1;
+        eprintln!("cochlea: gap of {} samples in stream {}", m.first_sample_index - expected, m.stream_id);
+    }
+    let n = m.samples.len();
+    md.expected_index = Some(m.first_sample_index + n as u64);
+    let mut out = Vec::new();
+    let dt = md.params.dt_s;
+    for chunk in m.samples.chunks(CHUNK_STEPS) {
+        if let Err(e) = md.cochlea.step_block(chunk, &mut md.frames) {
+            c.samples_rejected += 1;
+            eprintln!("cochlea: {e}");
+            return out;
+        }
+        for s in 0..chunk.len() {
+            let (rl, bm, v) = (md.frames.rl_displacement(s), md.frames.bm_displacement(s), md.frames.ohc_potential(s));
+            for (i, e) in md.envelope.iter_mut().enumerate() {
+                e[0] = e[0].max(rl[i].abs() as f32);
+                e[1] = e[1].max(bm[i].abs() as f32);
+                e[2] = e[2].max(v[i].abs() as f32);
+            }
+            md.in_window += 1;
+            c.step_index += 1;
+            if md.in_window >= md.window_steps {
+                let step_index = c.step_index;
+                out.push(CochleaProfile {
+                    header: Header { stamp: Time::from_seconds(step_index as f64 * dt), frame_id: String::new() },
+                    stream_id: c.stream_id,
+                    step_index,
+                    reduction: CochleaProfile::PEAK_ABS,
+                    window: md.window_steps as f64 * dt,
+                    rl_displacement: md.envelope.iter().map(|e| e[0]).collect(),
+                    bm_displacement: md.envelope.iter().map(|e| e[1]).collect(),
+                    ohc_potential: md.envelope.iter().map(|e| e[2]).collect(),
+                });
+                md.envelope.iter_mut().for_each(|e| *e = [0.0; 3]);
+                md.in_window = 0;
+            }
+        }
+    }
+    if m.end_of_stream {
+        c.state = "ended".into();
+        md.expected_index = None;
+    }
+    out
+}

@@ -1,0 +1,260 @@
+//! `corti launch`: the three nodes in one process (a set per ear), and a demo sequence of tones
+//! played through `stimulus/play`, each characteristic place printed against Greenwood's as
+//! it arrives.
+//!
+//! Everything goes over DDS, as between separate processes: the launcher is a fourth node
+//! that calls the play service and subscribes to `characteristic_place`.
+
+use std::time::{Duration, Instant};
+
+use anyhow::{anyhow, bail, Context as _, Result};
+use futures::StreamExt;
+use serde::Serialize;
+
+use corti_model::greenwood::Greenwood;
+use corti_wire::msg::{CharacteristicPlace, StimulusSpec};
+use corti_wire::srv::{PlayStimulusRequest, PlayStimulusResponse};
+use corti_wire::{names, qos as wire_qos};
+use ros2_client::{ServiceMapping, ServiceTypeName};
+
+use super::args::RosArgs;
+use super::{cochlea, params, readout, stimulus, Identity};
+
+/// What to launch and play.
+#[derive(Debug, Clone)]
+pub struct Launch {
+    /// Namespaces, one node set each (empty: one set in `/`).
+    pub ears: Vec<String>,
+    /// Tone frequencies, Hz.
+    pub freqs: Vec<f64>,
+    /// Tone level, dB SPL.
+    pub level_db_spl: f64,
+    /// Tone duration, s.
+    pub duration_s: f64,
+    /// `--ros-args` for every node (parameter files, -p).
+    pub ros: RosArgs,
+    /// The stimulus node's `pace` (`realtime` or `as_fast_as_possible`).
+    pub pace: String,
+    /// Print JSON lines instead of the table.
+    pub json: bool,
+    /// Start no nodes, only drive the ones already running.
+    pub external: bool,
+}
+
+/// One tone's result.
+#[derive(Debug, Clone, Serialize)]
+pub struct Row {
+    /// Namespace.
+    pub ear: String,
+    /// Stream of the tone.
+    pub stream_id: u32,
+    /// Tone frequency, Hz.
+    pub frequency_hz: f64,
+    /// Characteristic place of the last full window, m from the base.
+    pub peak_position_m: f64,
+    /// Greenwood's place of the tone, m.
+    pub greenwood_place_m: f64,
+    /// Difference, m.
+    pub place_error_m: f64,
+    /// Greenwood's frequency at the peak, Hz.
+    pub characteristic_frequency_hz: f64,
+    /// Windows received for the tone.
+    pub windows: usize,
+}
+
+/// Runs the nodes and the demo; returns one row per ear and tone.
+pub async fn run(opts: Launch) -> Result<Vec<Row>> {
+    if opts.freqs.is_empty() {
+        bail!("--freqs: give at least one frequency");
+    }
+    let ears: Vec<String> = if opts.ears.is_empty() { vec!["/".into()] } else { opts.ears.clone() };
+    // One DDS participant per node, as if each ran in its own process (ros2-client's graph
+    // events, which service clients wait on, come from discovery between participants).
+    let mut contexts = Vec::new();
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    let mut tasks = Vec::new();
+    let mut coordinators = Vec::new();
+    for ear in &ears {
+        let ns = super::args::normalise_namespace(ear)?;
+        let mut ros = opts.ros.clone();
+        ros.namespace = Some(ns.clone());
+        ros.node_name = None;
+        let lid = Identity::new(&RosArgs { namespace: Some(ns.clone()), ..Default::default() }, "corti_launch", &ns)?;
+        if opts.external {
+            coordinators.push((ns, lid));
+            continue;
+        }
+        let cid = Identity::new(&ros, "cochlea", &ns)?;
+        let cp: cochlea::CochleaParams = params::typed("cochlea", &cid.params)?;
+        cp.validate()?;
+        let mut sros = ros.clone();
+        sros.params.push(("pace".into(), opts.pace.clone()));
+        let sid = Identity::new(&sros, "stimulus", &ns)?;
+        let sp: stimulus::StimulusParams = params::typed("stimulus", &sid.params)?;
+        sp.validate()?;
+        let rid = Identity::new(&ros, "readout", &ns)?;
+        let rp: readout::ReadoutParams = params::typed("readout", &rid.params)?;
+        rp.validate()?;
+        if (sp.sample_rate_hz * cp.dt_s - 1.0).abs() > 1e-9 {
+            bail!(
+                "stimulus sample_rate_hz = {} does not match the cochlea's 1 / dt_s = {}",
+                sp.sample_rate_hz,
+                1.0 / cp.dt_s
+            );
+        }
+        for _ in 0..3 {
+            contexts.push(super::context()?);
+        }
+        let k = contexts.len();
+        tasks.push(tokio::spawn(cochlea::run(cid.node(&contexts[k - 3])?, cid, cp, stop_rx.clone())));
+        tasks.push(tokio::spawn(stimulus::run(sid.node(&contexts[k - 2])?, sid, sp, stop_rx.clone())));
+        tasks.push(tokio::spawn(readout::run(rid.node(&contexts[k - 1])?, rid, rp, stop_rx.clone())));
+        coordinators.push((ns, lid));
+    }
+    let mut rows = Vec::new();
+    let gw = Greenwood::HUMAN;
+    let mut result = Ok(());
+    // The launcher's own node per ear (its own participant), all created before the first
+    // tone so that discovery runs while the first ear plays.
+    let mut launcher_contexts = Vec::new();
+    let mut drivers = Vec::new();
+    for (ns, lid) in coordinators {
+        let ctx = super::context()?;
+        let mut node = lid.node(&ctx)?;
+        launcher_contexts.push(ctx);
+        let q = super::qos(wire_qos::ROS_DEFAULT);
+        let client = node
+            .create_client::<PlayStimulusRequest, PlayStimulusResponse>(
+                ServiceMapping::Enhanced,
+                &lid.resolve(names::PLAY)?,
+                &ServiceTypeName::new("corti_msgs", "PlayStimulus"),
+                q.clone(),
+                q,
+            )
+            .map_err(|e| anyhow!("{e:?}"))?;
+        let places = super::subscription::<CharacteristicPlace>(
+            &mut node,
+            &lid,
+            names::CHARACTERISTIC_PLACE,
+            wire_qos::ROS_DEFAULT,
+        )?;
+        let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
+        tokio::spawn(spinner.spin());
+        drivers.push((ns, node, client, places));
+    }
+    for (ns, node, client, places) in drivers {
+        // Matching events can come before anyone waits for them: wait a little, then rely on
+        // retried calls (a request sent before the match is simply not answered).
+        let _ = tokio::time::timeout(Duration::from_secs(5), client.wait_for_service(&node)).await;
+        // Let the stimulus → cochlea → readout topics match before the first tone.
+        tokio::time::sleep(Duration::from_millis(1000)).await;
+        let mut place_stream = Box::pin(places.async_stream());
+        for &f in &opts.freqs {
+            let spec = StimulusSpec {
+                kind: StimulusSpec::TONE,
+                frequency: f,
+                level_db_spl: opts.level_db_spl,
+                duration: opts.duration_s,
+                ramp_duration: 2.5e-3_f64.min(opts.duration_s / 2.0),
+                ..Default::default()
+            };
+            let mut reply = None;
+            for _ in 0..15 {
+                let call = client.async_call_service(PlayStimulusRequest { stimulus: spec.clone() });
+                if let Ok(r) = tokio::time::timeout(Duration::from_secs(2), call).await {
+                    reply = Some(r.map_err(|e| anyhow!("{ns}: calling stimulus/play: {e:?}"))?);
+                    break;
+                }
+            }
+            let Some(reply) = reply else {
+                result = Err(anyhow!("{ns}: stimulus/play did not answer within 30 s"));
+                break;
+            };
+            if !reply.accepted {
+                result = Err(anyhow!("{ns}: {f} Hz rejected: {}", reply.message));
+                break;
+            }
+            // Windows of this stream until the tone's duration is covered (or 30 s pass).
+            let deadline = Instant::now() + Duration::from_secs(30);
+            let mut last: Option<CharacteristicPlace> = None;
+            let mut windows = 0usize;
+            let mut covered = 0.0;
+            while covered + 1e-9 < opts.duration_s {
+                let left = deadline.saturating_duration_since(Instant::now());
+                let Ok(Some(Ok((p, _)))) = tokio::time::timeout(left, place_stream.next()).await else { break };
+                if p.stream_id != reply.stream_id {
+                    continue;
+                }
+                covered += p.window;
+                windows += 1;
+                last = Some(p);
+            }
+            let Some(p) = last else {
+                result = Err(anyhow!("{ns}: no characteristic place arrived for {f} Hz"));
+                break;
+            };
+            let x = f64::from(p.peak_position);
+            let row = Row {
+                ear: ns.clone(),
+                stream_id: reply.stream_id,
+                frequency_hz: f,
+                peak_position_m: x,
+                greenwood_place_m: gw.place_m(f),
+                place_error_m: x - gw.place_m(f),
+                characteristic_frequency_hz: f64::from(p.characteristic_frequency),
+                windows,
+            };
+            if opts.json {
+                println!("{}", serde_json::to_string(&row)?);
+            } else {
+                println!(
+                    "{:>8}  {:>7.0} Hz  place {:>7.3} mm  Greenwood {:>7.3} mm  error {:>+6.3} mm  CF at peak {:>7.0} Hz",
+                    row.ear,
+                    f,
+                    x * 1e3,
+                    row.greenwood_place_m * 1e3,
+                    row.place_error_m * 1e3,
+                    row.characteristic_frequency_hz
+                );
+            }
+            rows.push(row);
+        }
+        if result.is_err() {
+            break;
+        }
+    }
+    let _ = stop_tx.send(true);
+    for t in tasks {
+        match tokio::time::timeout(Duration::from_secs(5), t).await {
+            Ok(Ok(Err(e))) => eprintln!("a node stopped with an error: {e:#}"),
+            Ok(Err(e)) => eprintln!("a node task failed: {e}"),
+            _ => {}
+        }
+    }
+    drop(launcher_contexts);
+    drop(contexts);
+    result.context("the demo sequence")?;
+    Ok(rows)
+}
+
+/// `corti launch` from its command-line arguments.
+pub fn from_cli(a: &crate::cli::LaunchArgs) -> Result<()> {
+    let ros = RosArgs { params_files: a.params_files.clone(), ..Default::default() };
+    let opts = Launch {
+        pace: a.pace.clone(),
+        ears: a.ears.clone(),
+        freqs: a.freqs.clone(),
+        level_db_spl: a.level_db_spl,
+        duration_s: a.duration,
+        ros,
+        json: a.json,
+        external: a.external,
+    };
+    let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().context("starting tokio")?;
+    rt.block_on(async {
+        tokio::select! {
+            r = run(opts) => r.map(|_| ()),
+            _ = tokio::signal::ctrl_c() => Ok(()),
+        }
+    })
+}

@@ -1,0 +1,133 @@
+//! The readout node: the characteristic place of every window from `cochlea/profile`.
+//!
+//! Each profile carries the largest |xi_r| of every segment over its window; the readout
+//! combines `window_s` worth of them (largest value per segment) and locates the peak with
+//! [`corti_model::place::locate`]: argmax, log-parabola refinement, Greenwood's frequency at
+//! the place. Positions come from `cochlea/geometry` (latched) when it has arrived, else from
+//! the segment count over 35 mm. The stimulus frequency is not known to the readout yet, so
+//! `stimulus_frequency` and `place_error` are NaN.
+
+use anyhow::{anyhow, Result};
+use futures::StreamExt;
+use serde::Deserialize;
+
+use corti_model::greenwood::Greenwood;
+use corti_model::place;
+use corti_wire::msg::{CharacteristicPlace, CochleaGeometry, CochleaProfile};
+use corti_wire::{names, qos as wire_qos};
+use ros2_client::Node;
+
+use super::params::{check, ParamsError};
+use super::Identity;
+
+/// Parameters of the readout node.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReadoutParams {
+    /// ROS sim time (accepted).
+    pub use_sim_time: bool,
+    /// Window of each place estimate, s (≥ one profile; default 0.01).
+    pub window_s: f64,
+    /// Secondary peaks within this many dB of the largest (≤ 0; default -20).
+    pub peak_threshold_db: f64,
+}
+
+impl Default for ReadoutParams {
+    fn default() -> Self {
+        Self { use_sim_time: false, window_s: 0.01, peak_threshold_db: -20.0 }
+    }
+}
+
+impl ReadoutParams {
+    /// Checks the ranges.
+    pub fn validate(&self) -> Result<(), ParamsError> {
+        check("window_s", self.window_s, self.window_s > 0.0 && self.window_s <= 10.0, "> 0 and <= 10 s")?;
+        check(
+            "peak_threshold_db",
+            self.peak_threshold_db,
+            (-120.0..=0.0).contains(&self.peak_threshold_db),
+            "in -120..=0 dB",
+        )?;
+        Ok(())
+    }
+}
+
+/// Runs the node until `shutdown` fires.
+pub async fn run(
+    mut node: Node,
+    id: Identity,
+    params: ReadoutParams,
+    mut shutdown: tokio::sync::watch::Receiver<bool>,
+) -> Result<()> {
+    params.validate()?;
+    let profiles =
+        super::subscription::<CochleaProfile>(&mut node, &id, names::COCHLEA_PROFILE, wire_qos::ROS_DEFAULT)?;
+    let geometry = super::subscription::<CochleaGeometry>(&mut node, &id, names::COCHLEA_GEOMETRY, wire_qos::LATCHED)?;
+    let place_pub =
+        super::publisher::<CharacteristicPlace>(&mut node, &id, names::CHARACTERISTIC_PLACE, wire_qos::ROS_DEFAULT)?;
+    let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
+    tokio::spawn(spinner.spin());
+
+    let mut positions: Option<Vec<f64>> = None;
+    let mut greenwood = Greenwood::HUMAN;
+    let mut acc: Vec<f64> = Vec::new();
+    let mut covered = 0.0;
+    let mut stream_id = 0u32;
+    let mut profile_stream = Box::pin(profiles.async_stream());
+    let mut geometry_stream = Box::pin(geometry.async_stream());
+    loop {
+        tokio::select! {
+            _ = shutdown.changed() => break,
+            g = geometry_stream.next() => {
+                if let Some(Ok((g, _))) = g {
+                    if g.position.len() == g.n_segments as usize && g.length > 0.0 && g.length.is_finite() {
+                        positions = Some(g.position.iter().map(|&x| f64::from(x)).collect());
+                        greenwood.length_m = g.length;
+                    }
+                }
+            }
+            p = profile_stream.next() => {
+                let Some(Ok((p, _))) = p else { continue };
+                let n = p.rl_displacement.len();
+                if n < 3 || p.window.is_nan() || p.window <= 0.0 {
+                    continue;
+                }
+                if p.stream_id != stream_id || acc.len() != n {
+                    stream_id = p.stream_id;
+                    acc = vec![0.0; n];
+                    covered = 0.0;
+                }
+                for (a, &v) in acc.iter_mut().zip(&p.rl_displacement) {
+                    *a = a.max(f64::from(v).abs());
+                }
+                covered += p.window;
+                if covered + 1e-12 < params.window_s {
+                    continue;
+                }
+                let x: Vec<f64> = match &positions {
+                    Some(x) if x.len() == n => x.clone(),
+                    _ => (0..n).map(|i| (i as f64 + 0.5) * greenwood.length_m / n as f64).collect(),
+                };
+                if let Some(found) = place::locate(&acc, &x, &greenwood, params.peak_threshold_db) {
+                    let msg = CharacteristicPlace {
+                        header: p.header.clone(),
+                        stream_id,
+                        window: covered,
+                        peak_index: found.peak.index as u32,
+                        peak_position: found.peak.position_m as f32,
+                        peak_value: found.peak.value as f32,
+                        characteristic_frequency: found.peak.characteristic_frequency_hz as f32,
+                        stimulus_frequency: f32::NAN,
+                        place_error: f32::NAN,
+                    };
+                    if let Err(e) = place_pub.async_publish(msg).await {
+                        eprintln!("readout: publishing failed: {e:?}");
+                    }
+                }
+                acc.iter_mut().for_each(|a| *a = 0.0);
+                covered = 0.0;
+            }
+        }
+    }
+    Ok(())
+}

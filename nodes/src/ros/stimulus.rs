@@ -1,0 +1,308 @@
+//! The stimulus node: `stimulus/play` and `stimulus/stop`, and the `stapes_motion` stream.
+//!
+//! A play request is checked field by field (the reply names the field and its bound); an
+//! accepted one starts a new stream (new `stream_id`, indices from 0) and replaces the one
+//! playing. Blocks of `block_samples` are rendered on the fly and paced in real time
+//! (`pace: realtime`) or as fast as the cochlea consumes them (`pace: as_fast_as_possible`:
+//! at most `credit_s` ahead of the step count the cochlea reports on `cochlea/status`).
+
+use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
+use std::sync::Arc;
+
+use anyhow::{anyhow, Result};
+use futures::StreamExt;
+use serde::Deserialize;
+
+use corti_model::active::StapesInput;
+use corti_model::stimulus::{Gate, Stimulus};
+use corti_wire::msg::{CochleaStatus, Header, StapesMotion, StimulusSpec, Time};
+use corti_wire::srv::{PlayStimulusRequest, PlayStimulusResponse, TriggerRequest, TriggerResponse};
+use corti_wire::{names, qos as wire_qos};
+use ros2_client::Node;
+
+use super::params::{check, ParamsError};
+use super::Identity;
+
+/// Parameters of the stimulus node.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StimulusParams {
+    /// ROS sim time (accepted).
+    pub use_sim_time: bool,
+    /// `realtime` or `as_fast_as_possible`.
+    pub pace: String,
+    /// Hz; must match the cochlea's `1/dt` (default 100 000).
+    pub sample_rate_hz: f64,
+    /// Samples per `StapesMotion` (default 100 = 1 ms).
+    pub block_samples: usize,
+    /// How far ahead of the cochlea `as_fast_as_possible` may run, s (default 0.05).
+    pub credit_s: f64,
+    /// Seed of the noise stimuli.
+    pub seed: u64,
+}
+
+impl Default for StimulusParams {
+    fn default() -> Self {
+        Self {
+            use_sim_time: false,
+            pace: "realtime".into(),
+            sample_rate_hz: 100_000.0,
+            block_samples: 100,
+            credit_s: 0.05,
+            seed: 1,
+        }
+    }
+}
+
+impl StimulusParams {
+    /// Checks the ranges.
+    pub fn validate(&self) -> Result<(), ParamsError> {
+        check(
+            "pace",
+            &self.pace,
+            matches!(self.pace.as_str(), "realtime" | "as_fast_as_possible"),
+            "realtime or as_fast_as_possible",
+        )?;
+        check(
+            "sample_rate_hz",
+            self.sample_rate_hz,
+            self.sample_rate_hz >= 1000.0 && self.sample_rate_hz <= 1e7,
+            "in 1000..=1e7 Hz",
+        )?;
+        check("block_samples", self.block_samples, (1..=10_000).contains(&self.block_samples), "in 1..=10000")?;
+        check("credit_s", self.credit_s, self.credit_s > 0.0 && self.credit_s <= 1.0, "> 0 and <= 1 s")?;
+        Ok(())
+    }
+}
+
+/// Longest stimulus accepted, s.
+pub const MAX_DURATION_S: f64 = 3600.0;
+
+/// A request as something to render: the stimulus, its delay in samples and its length.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    /// What to render (None: silence).
+    pub stimulus: Option<Stimulus>,
+    /// Silent samples first.
+    pub delay_samples: u64,
+    /// Samples of the stimulus after the delay.
+    pub samples: u64,
+}
+
+fn field(name: &str, value: f64, ok: bool, bound: &str) -> Result<(), String> {
+    if ok && value.is_finite() {
+        Ok(())
+    } else {
+        Err(format!("{name} = {value} is out of range: it must be {bound}"))
+    }
+}
+
+/// Checks a `StimulusSpec` and turns it into a [`Plan`] at `sample_rate_hz`.
+pub fn plan(spec: &StimulusSpec, sample_rate_hz: f64, seed: u64) -> Result<Plan, String> {
+    let nyquist = 0.5 * sample_rate_hz;
+    field("duration", spec.duration, spec.duration > 0.0 && spec.duration <= MAX_DURATION_S, "> 0 and <= 3600 s")?;
+    field("delay", spec.delay, spec.delay >= 0.0 && spec.delay <= MAX_DURATION_S, ">= 0 and <= 3600 s")?;
+    field(
+        "ramp_duration",
+        spec.ramp_duration,
+        spec.ramp_duration >= 0.0 && 2.0 * spec.ramp_duration <= spec.duration,
+        ">= 0 and <= duration / 2",
+    )?;
+    let level_ok = |l: f64| l.is_finite() && (-50.0..=130.0).contains(&l);
+    let gate = Gate { duration_s: spec.duration, onset_s: spec.ramp_duration, offset_s: spec.ramp_duration };
+    let freq = |name: &str, f: f64| field(name, f, f > 0.0 && f < nyquist, "> 0 and below half the sample rate");
+    let stimulus = match spec.kind {
+        StimulusSpec::SILENCE => None,
+        StimulusSpec::TONE
+        | StimulusSpec::TWO_TONE
+        | StimulusSpec::CHIRP
+        | StimulusSpec::NOISE
+        | StimulusSpec::CLICK => {
+            field("level_db_spl", spec.level_db_spl, level_ok(spec.level_db_spl), ">= -50 and <= 130 dB SPL")?;
+            Some(match spec.kind {
+                StimulusSpec::TONE => {
+                    freq("frequency", spec.frequency)?;
+                    field("phase", spec.phase, spec.phase.is_finite(), "finite")?;
+                    Stimulus::Tone {
+                        frequency_hz: spec.frequency,
+                        level_db_spl: spec.level_db_spl,
+                        phase_rad: spec.phase,
+                        gate,
+                    }
+                }
+                StimulusSpec::TWO_TONE => {
+                    freq("frequency", spec.frequency)?;
+                    freq("frequency2", spec.frequency2)?;
+                    Stimulus::TwoTone {
+                        frequency_hz: [spec.frequency, spec.frequency2],
+                        level_db_spl: [spec.level_db_spl, spec.level_db_spl],
+                        gate,
+                    }
+                }
+                StimulusSpec::CHIRP => {
+                    freq("frequency", spec.frequency)?;
+                    freq("frequency2", spec.frequency2)?;
+                    Stimulus::Chirp {
+                        start_hz: spec.frequency,
+                        end_hz: spec.frequency2,
+                        level_db_spl: spec.level_db_spl,
+                        gate,
+                    }
+                }
+                StimulusSpec::NOISE => Stimulus::Noise { level_db_spl: spec.level_db_spl, seed, gate },
+                _ => Stimulus::Click { level_db_spl: spec.level_db_spl, width_s: 100e-6, delay_s: 0.0 },
+            })
+        }
+        StimulusSpec::WAV_FILE | StimulusSpec::BAG => {
+            return Err(format!("kind = {}: WAV and bag replay are not implemented yet", spec.kind));
+        }
+        other => return Err(format!("kind = {other} is out of range: it must be 0..=7")),
+    };
+    if let Some(s) = &stimulus {
+        s.validate().map_err(|e| e.to_string())?;
+    }
+    Ok(Plan {
+        stimulus,
+        delay_samples: (spec.delay * sample_rate_hz).round() as u64,
+        samples: (spec.duration * sample_rate_hz).round().max(1.0) as u64,
+    })
+}
+
+/// Runs the node until `shutdown` fires.
+pub async fn run(
+    mut node: Node,
+    id: Identity,
+    params: StimulusParams,
+    mut shutdown: tokio::sync::watch::Receiver<bool>,
+) -> Result<()> {
+    params.validate()?;
+    let motion_pub =
+        Arc::new(super::publisher::<StapesMotion>(&mut node, &id, names::STAPES_MOTION, wire_qos::STAPES_MOTION)?);
+    let status_sub =
+        super::subscription::<CochleaStatus>(&mut node, &id, names::COCHLEA_STATUS, wire_qos::ROS_DEFAULT)?;
+    let play = super::server::<PlayStimulusRequest, PlayStimulusResponse>(
+        &mut node,
+        &id,
+        names::PLAY,
+        "corti_msgs",
+        "PlayStimulus",
+    )?;
+    let stop = super::server::<TriggerRequest, TriggerResponse>(&mut node, &id, names::STOP, "std_srvs", "Trigger")?;
+    let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
+    tokio::spawn(spinner.spin());
+
+    // The cochlea's progress: (stream, steps).
+    let consumed = Arc::new((AtomicU32::new(0), AtomicU64::new(0)));
+    let status_task = {
+        let consumed = consumed.clone();
+        tokio::spawn(async move {
+            let mut s = Box::pin(status_sub.async_stream());
+            while let Some(Ok((st, _))) = s.next().await {
+                consumed.0.store(st.stream_id, Ordering::Relaxed);
+                consumed.1.store(st.step_index, Ordering::Relaxed);
+            }
+        })
+    };
+    let next_stream = AtomicU32::new(1);
+    let mut playing: Option<tokio::task::JoinHandle<()>> = None;
+    let mut plays = Box::pin(play.receive_request_stream());
+    let mut stops = Box::pin(stop.receive_request_stream());
+    loop {
+        tokio::select! {
+            _ = shutdown.changed() => break,
+            r = stops.next() => {
+                let Some(Ok((req_id, _))) = r else { continue };
+                let was = playing.take().map(|h| { h.abort(); true }).unwrap_or(false);
+                let message = if was { "stopped" } else { "nothing was playing" };
+                let _ = stop.async_send_response(req_id, TriggerResponse { success: true, message: message.into() }).await;
+            }
+            r = plays.next() => {
+                let Some(Ok((req_id, req))) = r else { continue };
+                let reply = match plan(&req.stimulus, params.sample_rate_hz, params.seed) {
+                    Err(why) => {
+                        eprintln!("stimulus: rejected play request: {why}");
+                        PlayStimulusResponse { accepted: false, message: why, stream_id: 0 }
+                    }
+                    Ok(plan) => {
+                        if let Some(h) = playing.take() {
+                            h.abort();
+                        }
+                        let stream_id = next_stream.fetch_add(1, Ordering::Relaxed);
+                        let message = format!("playing stream {stream_id}: {} samples", plan.delay_samples + plan.samples);
+                        playing = Some(tokio::spawn(stream(motion_pub.clone(), plan, stream_id, params.clone(), consumed.clone())));
+                        PlayStimulusResponse { accepted: true, message, stream_id }
+                    }
+                };
+                let _ = play.async_send_response(req_id, reply).await;
+            }
+        }
+    }
+    if let Some(h) = playing {
+        h.abort();
+    }
+    status_task.abort();
+    Ok(())
+}
+
+/// Publishes one stream, paced.
+async fn stream(
+    publisher: Arc<ros2_client::Publisher<StapesMotion>>,
+    plan: Plan,
+    stream_id: u32,
+    params: StimulusParams,
+    consumed: Arc<(AtomicU32, AtomicU64)>,
+) {
+    let rate = params.sample_rate_hz;
+    let dt = 1.0 / rate;
+    let total = plan.delay_samples + plan.samples;
+    let block = params.block_samples as u64;
+    let credit = (params.credit_s * rate) as u64;
+    let realtime = params.pace == "realtime";
+    let mut tick = tokio::time::interval(std::time::Duration::from_secs_f64(block as f64 * dt));
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Burst);
+    let mut buf = vec![0.0; params.block_samples];
+    let mut start = 0u64;
+    while start < total {
+        let n = block.min(total - start) as usize;
+        if realtime {
+            tick.tick().await;
+        } else {
+            // Stay within `credit` samples of what the cochlea has stepped in this stream.
+            let mut waited = 0u32;
+            loop {
+                let (s, steps) = (consumed.0.load(Ordering::Relaxed), consumed.1.load(Ordering::Relaxed));
+                let done = if s == stream_id { steps } else { 0 };
+                if start < done + credit || waited > 2000 {
+                    break;
+                }
+                waited += 1;
+                tokio::time::sleep(std::time::Duration::from_millis(1)).await;
+            }
+            tokio::task::yield_now().await;
+        }
+        let out = &mut buf[..n];
+        out.iter_mut().for_each(|v| *v = 0.0);
+        if let Some(stim) = &plan.stimulus {
+            // Samples before the stimulus stay zero.
+            let first = start.max(plan.delay_samples);
+            if first < start + n as u64 {
+                let k = (first - start) as usize;
+                let _ = stim.render_into(StapesInput::Velocity, dt, first - plan.delay_samples, &mut out[k..]);
+            }
+        }
+        let msg = StapesMotion {
+            header: Header { stamp: Time::from_seconds(start as f64 * dt), frame_id: String::new() },
+            stream_id,
+            first_sample_index: start,
+            sample_rate: rate,
+            quantity: StapesMotion::VELOCITY,
+            end_of_stream: start + n as u64 >= total,
+            samples: out.to_vec(),
+        };
+        if let Err(e) = publisher.async_publish(msg).await {
+            eprintln!("stimulus: publishing stream {stream_id} failed: {e:?}");
+            return;
+        }
+        start += n as u64;
+    }
+}

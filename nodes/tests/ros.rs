@@ -1,0 +1,164 @@
+//! The node suite over DDS, end to end. Every DDS process runs inside a private network
+//! namespace with only loopback: `scripts/test.sh` runs the suite in one (and says so with
+//! `CORTI_PRIVATE_NETNS=1`); otherwise each test wraps its processes in `unshare -n` itself,
+//! and fails rather than multicast on a real network. Each test has its own `ROS_DOMAIN_ID`, so
+//! tests that share one namespace do not meet.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::process::{Command, Output};
+
+const NETNS_SETUP: &str = "ip link set lo up; ip link set lo multicast on; ip route add 224.0.0.0/4 dev lo";
+
+/// Runs `script` (sh) in a private network namespace, with the binaries' folder as `$B`.
+fn in_private_netns(script: &str) -> Output {
+    let bin_dir = std::path::Path::new(env!("CARGO_BIN_EXE_corti")).parent().unwrap().to_path_buf();
+    let full = format!("B={}; {script}", bin_dir.display());
+    if std::env::var("CORTI_PRIVATE_NETNS").as_deref() == Ok("1") {
+        return Command::new("sh").arg("-c").arg(&full).current_dir(env!("CARGO_MANIFEST_DIR")).output().unwrap();
+    }
+    let wrapped = format!("{NETNS_SETUP} || exit 97; {full}");
+    for flags in [["-n"].as_slice(), ["-r", "-n"].as_slice()] {
+        let out = Command::new("unshare")
+            .args(flags)
+            .args(["sh", "-c", &wrapped])
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .output();
+        if let Ok(o) = out {
+            if o.status.code() != Some(97) && !String::from_utf8_lossy(&o.stderr).contains("unshare failed") {
+                return o;
+            }
+        }
+    }
+    panic!("cannot create a private network namespace (unshare -n): refusing to start DDS processes here");
+}
+
+#[derive(Debug, serde::Deserialize)]
+struct Row {
+    ear: String,
+    frequency_hz: f64,
+    peak_position_m: f64,
+    greenwood_place_m: f64,
+    windows: usize,
+}
+
+fn rows(out: &Output) -> Vec<Row> {
+    assert!(
+        out.status.success(),
+        "exit {:?}\nstdout:\n{}\nstderr:\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter(|l| l.starts_with('{'))
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+fn check_places(rows: &[Row], ears: &[&str], freqs: &[f64]) {
+    assert_eq!(rows.len(), ears.len() * freqs.len(), "{rows:?}");
+    for r in rows {
+        assert!(ears.contains(&r.ear.as_str()), "{r:?}");
+        let gw = corti_model::greenwood::Greenwood::HUMAN.place_m(r.frequency_hz);
+        assert!((r.greenwood_place_m - gw).abs() < 1e-9);
+        assert!(
+            (r.peak_position_m - gw).abs() <= 0.5e-3,
+            "{} {} Hz: place {:.3} mm, Greenwood {:.3} mm",
+            r.ear,
+            r.frequency_hz,
+            r.peak_position_m * 1e3,
+            gw * 1e3
+        );
+        assert!(r.windows >= 5, "{r:?}");
+    }
+}
+
+/// Tones through `stimulus/play`; the characteristic place lands on Greenwood's.
+#[test]
+fn tones_through_the_play_service_land_on_greenwood() {
+    let out = in_private_netns("ROS_DOMAIN_ID=21 $B/corti launch --freqs 500,1000,2000 --json");
+    check_places(&rows(&out), &["/"], &[500.0, 1000.0, 2000.0]);
+}
+
+/// Two ears in two namespaces, each its own three nodes, do not hear each other.
+#[test]
+fn two_namespaces_stay_independent() {
+    let out = in_private_netns("ROS_DOMAIN_ID=22 $B/corti launch --ears left,right --freqs 700,1500 --json");
+    let r = rows(&out);
+    check_places(&r, &["/left", "/right"], &[700.0, 1500.0]);
+}
+
+/// The three node binaries as separate processes, renamed, in a namespace, with parameters
+/// from a file and from -p; `corti launch --external` drives them.
+#[test]
+fn separate_node_processes_with_ros_args() {
+    let script = r#"
+        export ROS_DOMAIN_ID=23
+        $B/corti_cochlea --ros-args -r __ns:=/ear -r __node:=my_cochlea -p profile_rate_hz:=200 2>cochlea.err &
+        C=$!
+        $B/corti_stimulus --ros-args -r __ns:=/ear --params-file params/corti.yaml -p pace:=as_fast_as_possible 2>stimulus.err &
+        S=$!
+        $B/corti_readout --ros-args -r __ns:=/ear -p window_s:=0.01 2>readout.err &
+        R=$!
+        $B/corti launch --external --ears ear --freqs 1000,2000 --json
+        rc=$?
+        kill -INT $C $S $R
+        wait $C; c=$?; wait $S; s=$?; wait $R; r=$?
+        echo "{\"exit\": [$rc, $c, $s, $r]}" >&2
+        exit $rc
+    "#;
+    let dir = std::env::temp_dir().join(format!("corti-ros-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let script = script.replace("params/corti.yaml", concat!(env!("CARGO_MANIFEST_DIR"), "/../params/corti.yaml"));
+    let script = format!("cd {}; {script}", dir.display());
+    let out = in_private_netns(&script);
+    check_places(&rows(&out), &["/ear"], &[1000.0, 2000.0]);
+    // Ctrl-C ends every node cleanly.
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("\"exit\": [0, 0, 0, 0]"), "{err}");
+}
+
+/// Bad parameters are refused before any DDS traffic, naming the key and the bound.
+#[test]
+fn bad_parameters_name_the_key() {
+    let out = in_private_netns("$B/corti_cochlea --ros-args -p profile_rate_hz:=5000");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("profile_rate_hz") && err.contains("1..=1000"), "{err}");
+    let out = in_private_netns("$B/corti_readout --ros-args -p windw_s:=0.01");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("windw_s"), "{err}");
+    let out = in_private_netns("$B/corti_stimulus --ros-args --params-file /nonexistent/p.yaml");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("/nonexistent/p.yaml"), "{err}");
+    let out = in_private_netns("ROS_DOMAIN_ID=999 $B/corti_readout");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("ROS_DOMAIN_ID"), "{err}");
+}
+
+/// An independent peer: a Cyclone DDS participant (PyPI `cyclonedds`) publishes
+/// `stapes_motion` with ROS 2 names, types and default QoS (first a block with a NaN), and reads
+/// `characteristic_place` and `cochlea/status`. The cochlea rejects the bad block, counts it,
+/// and goes on to give the right place.
+#[test]
+fn a_cyclone_dds_peer_drives_the_cochlea() {
+    let peer = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/cyclone_peer.py");
+    let script = format!(
+        "export ROS_DOMAIN_ID=25
+         $B/corti_cochlea --ros-args -r __ns:=/peer 2>/dev/null & C=$!
+         $B/corti_readout --ros-args -r __ns:=/peer 2>/dev/null & R=$!
+         python3 {peer} /peer 1500; rc=$?
+         kill -INT $C $R; wait
+         exit $rc"
+    );
+    let out = in_private_netns(&script);
+    assert!(out.status.success(), "peer failed (pip install cyclonedds):\n{}", String::from_utf8_lossy(&out.stderr));
+    let line = String::from_utf8_lossy(&out.stdout);
+    let v: serde_json::Value = serde_json::from_str(line.lines().last().unwrap_or("{}")).unwrap();
+    let gw = corti_model::greenwood::Greenwood::HUMAN.place_m(1500.0);
+    let place = v["peak_position_m"].as_f64().unwrap_or(f64::NAN);
+    assert!((place - gw).abs() <= 0.5e-3, "{v}: Greenwood {gw}");
+    assert!(v["samples_rejected"].as_u64().unwrap_or(0) >= 1, "{v}");
+    assert!(v["windows"].as_u64().unwrap_or(0) >= 5, "{v}");
+}

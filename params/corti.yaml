@@ -1,0 +1,29 @@
+# Default parameters of the three Corti nodes (ROS 2 layout). `corti launch` embeds this file;
+# pass your own with --params-file (later files and -p values win; a node's key beats /**).
+/**:
+  ros__parameters:
+    use_sim_time: false
+
+cochlea:
+  ros__parameters:
+    segments: 700            # active-model segments
+    dt_s: 1.0e-5             # s; the stimulus sample rate must be 1 / dt_s
+    met: boltzmann           # boltzmann | linear | passive
+    integrator: trapezoidal  # trapezoidal | rk4
+    profile_rate_hz: 100.0   # cochlea/profile rate, Hz
+    status_rate_hz: 10.0     # cochlea/status rate, Hz
+    max_block_samples: 100000
+    fe_params: ""            # an FE-derived set, e.g. params/fe_human_700.json
+
+stimulus:
+  ros__parameters:
+    pace: realtime           # realtime | as_fast_as_possible
+    sample_rate_hz: 100000.0
+    block_samples: 100       # 1 ms blocks
+    credit_s: 0.05           # as_fast_as_possible: how far ahead of the cochlea, s
+    seed: 1
+
+readout:
+  ros__parameters:
+    window_s: 0.01           # s per characteristic-place estimate
+    peak_threshold_db: -20.0 # secondary peaks within this of the largest

@@ -1,0 +1,131 @@
+"""An independent DDS peer: Cyclone DDS (PyPI `cyclonedds`), as an rclpy script would talk.
+
+Usage: cyclone_peer.py NAMESPACE FREQUENCY_HZ
+
+Publishes `stapes_motion` under NAMESPACE with ROS 2 names, types and default QoS: first one
+malformed block (a NaN sample), then a 60 ms tone at 10 dB SPL as stapes velocity in 1 ms
+blocks. Subscribes to `characteristic_place` and `cochlea/status`. Prints one JSON object:
+the last place of the tone's stream and the cochlea's rejection count. Run it only inside a
+private network namespace.
+"""
+
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+
+from cyclonedds.core import Policy, Qos
+from cyclonedds.domain import DomainParticipant
+from cyclonedds.idl import IdlStruct
+from cyclonedds.idl.types import float32, float64, int32, sequence, uint8, uint32, uint64
+from cyclonedds.pub import DataWriter
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+from cyclonedds.util import duration
+
+
+@dataclass
+class Time(IdlStruct, typename="builtin_interfaces::msg::dds_::Time_"):
+    sec: int32
+    nanosec: uint32
+
+
+@dataclass
+class Header(IdlStruct, typename="std_msgs::msg::dds_::Header_"):
+    stamp: Time
+    frame_id: str
+
+
+@dataclass
+class StapesMotion(IdlStruct, typename="corti_msgs::msg::dds_::StapesMotion_"):
+    header: Header
+    stream_id: uint32
+    first_sample_index: uint64
+    sample_rate: float64
+    quantity: uint8
+    end_of_stream: bool
+    samples: sequence[float64]
+
+
+@dataclass
+class CharacteristicPlace(IdlStruct, typename="corti_msgs::msg::dds_::CharacteristicPlace_"):
+    header: Header
+    stream_id: uint32
+    window: float64
+    peak_index: uint32
+    peak_position: float32
+    peak_value: float32
+    characteristic_frequency: float32
+    stimulus_frequency: float32
+    place_error: float32
+
+
+@dataclass
+class CochleaStatus(IdlStruct, typename="corti_msgs::msg::dds_::CochleaStatus_"):
+    header: Header
+    stream_id: uint32
+    step_index: uint64
+    sim_time: float64
+    real_time_factor: float64
+    samples_rejected: uint64
+    gaps_detected: uint64
+    state: str
+
+
+ROS_DEFAULT = Qos(
+    Policy.Reliability.Reliable(duration(milliseconds=100)),
+    Policy.Durability.Volatile,
+    Policy.History.KeepLast(10),
+)
+
+RATE = 100_000.0
+VELOCITY_AT_0_DB = 2e-9  # m/s amplitude at 0 dB SPL (the suite's level map)
+
+
+def main():
+    ns, freq = sys.argv[1].strip("/"), float(sys.argv[2])
+    dp = DomainParticipant(int(__import__("os").environ.get("ROS_DOMAIN_ID", "0")))
+    motion = DataWriter(dp, Topic(dp, f"rt/{ns}/stapes_motion", StapesMotion, qos=ROS_DEFAULT), qos=ROS_DEFAULT)
+    places = DataReader(dp, Topic(dp, f"rt/{ns}/characteristic_place", CharacteristicPlace, qos=ROS_DEFAULT), qos=ROS_DEFAULT)
+    status = DataReader(dp, Topic(dp, f"rt/{ns}/cochlea/status", CochleaStatus, qos=ROS_DEFAULT), qos=ROS_DEFAULT)
+    # Wait for the cochlea to match.
+    deadline = time.time() + 20
+    while motion.get_matched_subscriptions() == [] and time.time() < deadline:
+        time.sleep(0.05)
+    time.sleep(1.0)
+    header = Header(Time(0, 0), "")
+    bad = StapesMotion(header, 76, 0, RATE, 1, False, [0.0, float("nan"), 0.0])
+    motion.write(bad)
+    stream, amp = 77, VELOCITY_AT_0_DB * 10 ** (10 / 20)
+    n_total, block = int(0.06 * RATE), 100
+    for start in range(0, n_total, block):
+        samples = []
+        for k in range(start, start + block):
+            t = k / RATE
+            gate = 0.5 * (1 - math.cos(math.pi * t / 2.5e-3)) if t < 2.5e-3 else 1.0
+            samples.append(amp * gate * math.sin(2 * math.pi * freq * t))
+        msg = StapesMotion(Header(Time(0, int(start / RATE * 1e9)), ""), stream, start, RATE, 1,
+                           start + block >= n_total, samples)
+        motion.write(msg)
+        time.sleep(0.001)
+    last, rejected, windows = None, None, 0
+    deadline = time.time() + 20
+    while time.time() < deadline and windows < 5:
+        for p in places.take(N=50):
+            if p.stream_id == stream:
+                last, windows = p, windows + 1
+        time.sleep(0.02)
+    deadline = time.time() + 5
+    while time.time() < deadline and rejected is None:
+        for s in status.take(N=50):
+            rejected = s.samples_rejected
+        time.sleep(0.05)
+    out = {"windows": windows, "samples_rejected": rejected}
+    if last is not None:
+        out.update(peak_position_m=float(last.peak_position), characteristic_frequency_hz=float(last.characteristic_frequency))
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
