@@ -161,3 +161,15 @@ fn bad_payloads_are_errors_not_panics() {
     huge[n - 24..n - 20].copy_from_slice(&u32::MAX.to_le_bytes());
     assert!(cdr::decode::<NeuralDrive>(&huge).is_err());
 }
+
+/// The launch file and the rclpy examples are valid Python (they need ROS 2 to run, which this
+/// machine does not have).
+#[test]
+fn launch_file_and_rclpy_examples_compile() {
+    for f in ["launch/corti.launch.py", "examples/rclpy/play_tone.py", "examples/rclpy/listen.py"] {
+        let path = root().join(f);
+        let code = "import ast, sys; ast.parse(open(sys.argv[1]).read(), sys.argv[1])";
+        let out = Command::new("python3").args(["-c", code]).arg(&path).output().expect("python3 runs");
+        assert!(out.status.success(), "{f}: {}", String::from_utf8_lossy(&out.stderr));
+    }
+}

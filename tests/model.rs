@@ -14,6 +14,7 @@ mod model {
     mod frequency_domain;
     mod integrators;
     mod level;
+    mod neural;
     mod place;
     mod stability;
 }

@@ -17,5 +17,6 @@ pub mod active;
 pub mod analysis;
 pub mod fe;
 pub mod greenwood;
+pub mod neural;
 pub mod place;
 pub mod stimulus;

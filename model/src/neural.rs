@@ -1,0 +1,313 @@
+//! Neural drive: inner-hair-cell transduction, the IHC membrane and the synapse of an
+//! auditory-nerve fibre, per channel, at the model rate.
+//!
+//! For each channel (a segment), driven by the RL velocity `u_r` (m/s; the IHC stereocilia are
+//! free-standing and follow the fluid, so velocity, not displacement):
+//!
+//! 1. **MET conductance**, a second-order Boltzmann with resting open probability `p0 = 0.1`:
+//!    `G(u) = G_max / (1 + e^{-(u - x0)/s0} (1 + e^{-(u - x0)/s1}))`, `s1 = 1.5 s0`, and `x0` set
+//!    so that `G(0) = p0 G_max` (asymmetric, so the receptor potential has a DC part).
+//! 2. **IHC membrane**, `C V' = -G(u)(V - E_t) - G_k (V - E_k)`, with the endocochlear
+//!    `E_t = +0.1 V`, `E_k = -0.07 V` and a resting potential of −0.06 V; `C = 10 pF` and
+//!    `G_k`, `G_max` follow from the rest and from the membrane time constant
+//!    `τ = C / (G(0) + G_k) = 0.16 ms` (corner ≈ 1 kHz: phase locking fades above 2–4 kHz).
+//!    Stepped exactly for the conductances of each step (exponential integrator).
+//! 3. **Synapse and rate.** Release follows a calcium-like sigmoid of V,
+//!    `q(V) = 1 / (1 + e^{-(V - V_h)/V_s})`; the drive above rest is
+//!    `x = max(0, q - q_rest) / (1 - q_rest)`. Two adapting states `a' = (x - a)/τ`, rapid
+//!    (`τ_f` = 2 ms) and short-term (`τ_s` = 60 ms), divide the drive:
+//!    `R = spont + (R_max - spont) x / ((1 + k_f a_f)(1 + k_s a_s))` spikes/s. At silence
+//!    `R = spont` exactly; a sustained saturating drive settles at
+//!    `spont + (R_max - spont)/((1 + k_f)(1 + k_s))` (≈ 270 spikes/s with the defaults) after an
+//!    onset up to `R_max`.
+//!
+//! Values after the standard IHC and synapse descriptions (e.g. Sumner et al. 2002, J. Acoust.
+//! Soc. Am. 111, 2178; Zilany et al. 2009, 126, 2390), simplified to what the readout spec asks.
+
+use serde::{Deserialize, Serialize};
+
+/// `s1 / s0` of the second-order Boltzmann.
+const S1_OVER_S0: f64 = 1.5;
+
+/// Parameters of the IHC and synapse (SI units; rates in spikes/s).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NeuralParams {
+    /// `s0`, MET sensitivity to RL velocity, m/s (default 1e-4).
+    pub met_sensitivity_m_per_s: f64,
+    /// `p0`, resting open probability (default 0.1).
+    pub met_resting_open_probability: f64,
+    /// IHC capacitance, F (default 10e-12).
+    pub ihc_capacitance_f: f64,
+    /// Membrane time constant at rest, s (default 0.16e-3).
+    pub ihc_time_constant_s: f64,
+    /// `E_t`, endocochlear potential, V (default 0.1).
+    pub endocochlear_potential_v: f64,
+    /// `E_k`, potassium reversal potential, V (default −0.07).
+    pub potassium_potential_v: f64,
+    /// Resting potential, V (default −0.06).
+    pub resting_potential_v: f64,
+    /// `V_h`, half-activation of release, V (default −0.045).
+    pub release_half_v: f64,
+    /// `V_s`, slope of release, V (default 0.004).
+    pub release_slope_v: f64,
+    /// Spontaneous rate, spikes/s (default 50, a high-spontaneous fibre).
+    pub spont_rate: f64,
+    /// Largest (onset) rate, spikes/s (default 2000).
+    pub max_rate: f64,
+    /// `τ_f`, rapid adaptation, s (default 2e-3).
+    pub rapid_adaptation_s: f64,
+    /// `τ_s`, short-term adaptation, s (default 60e-3).
+    pub short_term_adaptation_s: f64,
+    /// `k_f`, strength of rapid adaptation (default 2).
+    pub rapid_strength: f64,
+    /// `k_s`, strength of short-term adaptation (default 2).
+    pub short_term_strength: f64,
+}
+
+impl Default for NeuralParams {
+    fn default() -> Self {
+        Self {
+            met_sensitivity_m_per_s: 1e-4,
+            met_resting_open_probability: 0.1,
+            ihc_capacitance_f: 10e-12,
+            ihc_time_constant_s: 0.16e-3,
+            endocochlear_potential_v: 0.1,
+            potassium_potential_v: -0.07,
+            resting_potential_v: -0.06,
+            release_half_v: -0.045,
+            release_slope_v: 0.004,
+            spont_rate: 50.0,
+            max_rate: 2000.0,
+            rapid_adaptation_s: 2e-3,
+            short_term_adaptation_s: 60e-3,
+            rapid_strength: 2.0,
+            short_term_strength: 2.0,
+        }
+    }
+}
+
+/// A parameter out of range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("neural parameter `{field}` = {value} is out of range: it must be {bound}")]
+pub struct NeuralError {
+    /// The field.
+    pub field: &'static str,
+    /// Its value.
+    pub value: f64,
+    /// The bound.
+    pub bound: &'static str,
+}
+
+fn check(field: &'static str, value: f64, ok: bool, bound: &'static str) -> Result<(), NeuralError> {
+    if ok && value.is_finite() {
+        Ok(())
+    } else {
+        Err(NeuralError { field, value, bound })
+    }
+}
+
+impl NeuralParams {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), NeuralError> {
+        let pos = |f, v: f64| check(f, v, v > 0.0, "> 0");
+        pos("met_sensitivity_m_per_s", self.met_sensitivity_m_per_s)?;
+        let p0 = self.met_resting_open_probability;
+        check("met_resting_open_probability", p0, p0 > 0.0 && p0 < 0.5, "> 0 and < 0.5")?;
+        pos("ihc_capacitance_f", self.ihc_capacitance_f)?;
+        pos("ihc_time_constant_s", self.ihc_time_constant_s)?;
+        let (et, ek, vr) = (self.endocochlear_potential_v, self.potassium_potential_v, self.resting_potential_v);
+        check(
+            "resting_potential_v",
+            vr,
+            ek < vr && vr < et,
+            "between potassium_potential_v and endocochlear_potential_v",
+        )?;
+        pos("release_slope_v", self.release_slope_v)?;
+        check("release_half_v", self.release_half_v, self.release_half_v.is_finite(), "finite")?;
+        check("spont_rate", self.spont_rate, self.spont_rate >= 0.0, ">= 0")?;
+        check("max_rate", self.max_rate, self.max_rate > self.spont_rate, "> spont_rate")?;
+        pos("rapid_adaptation_s", self.rapid_adaptation_s)?;
+        pos("short_term_adaptation_s", self.short_term_adaptation_s)?;
+        check("rapid_strength", self.rapid_strength, self.rapid_strength >= 0.0, ">= 0")?;
+        check("short_term_strength", self.short_term_strength, self.short_term_strength >= 0.0, ">= 0")?;
+        Ok(())
+    }
+}
+
+/// One channel's state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Channel {
+    v: f64,
+    a_fast: f64,
+    a_slow: f64,
+}
+
+/// The neural drive of a set of channels (segments), stepped at `dt`.
+#[derive(Debug, Clone)]
+pub struct NeuralDrive {
+    p: NeuralParams,
+    dt: f64,
+    channels: Vec<usize>,
+    state: Vec<Channel>,
+    rate: Vec<f64>,
+    // Derived constants.
+    g_max: f64,
+    g_k: f64,
+    x0: f64,
+    q_rest: f64,
+    decay_fast: f64,
+    decay_slow: f64,
+}
+
+impl NeuralDrive {
+    /// Channels at `segments` (indices into the model's segments), stepped every `dt_s`.
+    pub fn new(p: NeuralParams, channels: Vec<usize>, dt_s: f64) -> Result<Self, NeuralError> {
+        p.validate()?;
+        check("dt_s", dt_s, dt_s > 0.0 && dt_s <= 1e-4, "> 0 and <= 1e-4 s")?;
+        let (et, ek, vr) = (p.endocochlear_potential_v, p.potassium_potential_v, p.resting_potential_v);
+        // Rest: G0 (vr - et) + Gk (vr - ek) = 0 and G0 + Gk = C / τ.
+        let g_total = p.ihc_capacitance_f / p.ihc_time_constant_s;
+        let g0 = g_total * (vr - ek) / (et - ek);
+        let g_k = g_total - g0;
+        let p0 = p.met_resting_open_probability;
+        let g_max = g0 / p0;
+        // x0: e^{x0/s0} (1 + e^{x0/s1}) = 1/p0 - 1, monotone in x0: bisection.
+        let (s0, s1) = (p.met_sensitivity_m_per_s, S1_OVER_S0 * p.met_sensitivity_m_per_s);
+        let f = |x: f64| (x / s0).exp() * (1.0 + (x / s1).exp()) - (1.0 / p0 - 1.0);
+        let (mut lo, mut hi) = (-50.0 * s0, 50.0 * s0);
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if f(mid) > 0.0 {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        let q_rest = 1.0 / (1.0 + (-(vr - p.release_half_v) / p.release_slope_v).exp());
+        let n = channels.len();
+        Ok(Self {
+            dt: dt_s,
+            state: vec![Channel { v: vr, a_fast: 0.0, a_slow: 0.0 }; n],
+            rate: vec![p.spont_rate; n],
+            channels,
+            g_max,
+            g_k,
+            x0: 0.5 * (lo + hi),
+            q_rest,
+            decay_fast: (-dt_s / p.rapid_adaptation_s).exp(),
+            decay_slow: (-dt_s / p.short_term_adaptation_s).exp(),
+            p,
+        })
+    }
+
+    /// `n` channels evenly spaced in place over `segments` segments (so log-spaced in CF).
+    pub fn evenly_spaced(segments: usize, n: usize) -> Vec<usize> {
+        let n = n.clamp(1, segments.max(1));
+        (0..n).map(|k| (((k as f64 + 0.5) * segments as f64 / n as f64) as usize).min(segments - 1)).collect()
+    }
+
+    /// The segments of the channels.
+    pub fn channels(&self) -> &[usize] {
+        &self.channels
+    }
+
+    /// MET open probability at RL velocity `u` (m/s).
+    pub fn open_probability(&self, u: f64) -> f64 {
+        let (s0, s1) = (self.p.met_sensitivity_m_per_s, S1_OVER_S0 * self.p.met_sensitivity_m_per_s);
+        let e0 = (-(u - self.x0) / s0).min(700.0).exp();
+        let e1 = (-(u - self.x0) / s1).min(700.0).exp();
+        1.0 / (1.0 + e0 * (1.0 + e1))
+    }
+
+    /// Advances one step with the RL velocity of every segment (m/s); returns each channel's
+    /// instantaneous rate, spikes/s. A non-finite input leaves the state as it was.
+    pub fn step(&mut self, rl_velocity: &[f64]) -> &[f64] {
+        let p = self.p;
+        let (et, ek) = (p.endocochlear_potential_v, p.potassium_potential_v);
+        for (k, &seg) in self.channels.iter().enumerate() {
+            let Some(&u) = rl_velocity.get(seg) else { continue };
+            if !u.is_finite() {
+                continue;
+            }
+            let g = self.g_max * self.open_probability(u);
+            let s = &mut self.state[k];
+            // Exact step of C V' = -g (V - Et) - Gk (V - Ek) for constant g over dt.
+            let g_sum = g + self.g_k;
+            let v_inf = (g * et + self.g_k * ek) / g_sum;
+            let decay = (-self.dt * g_sum / p.ihc_capacitance_f).exp();
+            s.v = v_inf + (s.v - v_inf) * decay;
+            let q = 1.0 / (1.0 + (-(s.v - p.release_half_v) / p.release_slope_v).exp());
+            let x = ((q - self.q_rest) / (1.0 - self.q_rest)).max(0.0);
+            s.a_fast = x + (s.a_fast - x) * self.decay_fast;
+            s.a_slow = x + (s.a_slow - x) * self.decay_slow;
+            let gain = 1.0 / ((1.0 + p.rapid_strength * s.a_fast) * (1.0 + p.short_term_strength * s.a_slow));
+            self.rate[k] = p.spont_rate + (p.max_rate - p.spont_rate) * x * gain;
+        }
+        &self.rate
+    }
+
+    /// Back to rest.
+    pub fn reset(&mut self) {
+        for s in &mut self.state {
+            *s = Channel { v: self.p.resting_potential_v, a_fast: 0.0, a_slow: 0.0 };
+        }
+        self.rate.iter_mut().for_each(|r| *r = self.p.spont_rate);
+    }
+}
+
+/// Averages rates over frames of `steps` steps (the anti-aliasing average before `frame_rate`).
+#[derive(Debug, Clone)]
+pub struct FrameAverage {
+    steps: usize,
+    count: usize,
+    sum: Vec<f64>,
+}
+
+impl FrameAverage {
+    /// Frames of `steps` steps over `channels` channels.
+    pub fn new(channels: usize, steps: usize) -> Self {
+        Self { steps: steps.max(1), count: 0, sum: vec![0.0; channels] }
+    }
+
+    /// Adds one step; returns the frame's mean rates when it completes.
+    pub fn push(&mut self, rates: &[f64]) -> Option<Vec<f64>> {
+        for (s, r) in self.sum.iter_mut().zip(rates) {
+            *s += r;
+        }
+        self.count += 1;
+        if self.count < self.steps {
+            return None;
+        }
+        let n = self.count as f64;
+        let out = self.sum.iter().map(|s| s / n).collect();
+        self.sum.iter_mut().for_each(|s| *s = 0.0);
+        self.count = 0;
+        Some(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rest_is_exact_and_the_constants_follow() {
+        let d = NeuralDrive::new(NeuralParams::default(), vec![0, 1], 1e-5).unwrap();
+        assert!((d.open_probability(0.0) - 0.1).abs() < 1e-12);
+        // At rest the membrane stays at -60 mV and the rate at spont.
+        let mut d = d;
+        for _ in 0..1000 {
+            d.step(&[0.0, 0.0]);
+        }
+        assert!((d.state[0].v + 0.06).abs() < 1e-12);
+        assert_eq!(d.step(&[0.0, 0.0])[0], 50.0);
+        // A NaN leaves the state.
+        let before = d.state[1];
+        d.step(&[0.0, f64::NAN]);
+        assert_eq!(d.state[1], before);
+        assert!(NeuralDrive::new(NeuralParams { spont_rate: 2000.0, ..Default::default() }, vec![0], 1e-5).is_err());
+        assert_eq!(NeuralDrive::evenly_spaced(700, 100)[0], 3);
+        assert_eq!(NeuralDrive::evenly_spaced(700, 100).len(), 100);
+    }
+}
