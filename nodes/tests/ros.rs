@@ -162,3 +162,30 @@ fn a_cyclone_dds_peer_drives_the_cochlea() {
     assert!(v["samples_rejected"].as_u64().unwrap_or(0) >= 1, "{v}");
     assert!(v["windows"].as_u64().unwrap_or(0) >= 5, "{v}");
 }
+
+/// `ros2 param get/set` as rmw_fastrtps does it, from Cyclone DDS: the rcl_interfaces
+/// services of a node read its parameter, set it, and refuse a wrong type or an out-of-range
+/// value (naming the bound) without changing it.
+#[test]
+fn parameters_are_read_and_set_over_the_ros_services() {
+    let peer = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/cyclone_params.py");
+    let script = format!(
+        "export ROS_DOMAIN_ID=27
+         $B/corti_readout --ros-args -r __ns:=/peer 2>/dev/null & R=$!
+         python3 {peer} /peer/readout window_s 0.02; rc=$?
+         kill -INT $R; wait
+         exit $rc"
+    );
+    let out = in_private_netns(&script);
+    assert!(out.status.success(), "peer failed:\n{}", String::from_utf8_lossy(&out.stderr));
+    let line = String::from_utf8_lossy(&out.stdout);
+    let v: serde_json::Value = serde_json::from_str(line.lines().last().unwrap_or("{}")).unwrap();
+    assert_eq!(v["before"], 0.01, "{v}");
+    assert_eq!(v["set"]["successful"], true, "{v}");
+    assert_eq!(v["after"], 0.02, "{v}");
+    assert_eq!(v["wrong_type"]["successful"], false, "{v}");
+    assert_eq!(v["out_of_range"]["successful"], false, "{v}");
+    let reason = v["out_of_range"]["reason"].as_str().unwrap_or("");
+    assert!(reason.contains("window_s") && reason.contains("> 0"), "{v}");
+    assert_eq!(v["after_bad"], 0.02, "{v}");
+}

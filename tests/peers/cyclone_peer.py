@@ -13,71 +13,14 @@ import json
 import math
 import sys
 import time
-from dataclasses import dataclass, field
 
-from cyclonedds.core import Policy, Qos
 from cyclonedds.domain import DomainParticipant
-from cyclonedds.idl import IdlStruct
-from cyclonedds.idl.types import float32, float64, int32, sequence, uint8, uint32, uint64
 from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
-from cyclonedds.util import duration
 
+from ros_idl import ROS_DEFAULT, CharacteristicPlace, CochleaStatus, Header, StapesMotion, Time
 
-@dataclass
-class Time(IdlStruct, typename="builtin_interfaces::msg::dds_::Time_"):
-    sec: int32
-    nanosec: uint32
-
-
-@dataclass
-class Header(IdlStruct, typename="std_msgs::msg::dds_::Header_"):
-    stamp: Time
-    frame_id: str
-
-
-@dataclass
-class StapesMotion(IdlStruct, typename="corti_msgs::msg::dds_::StapesMotion_"):
-    header: Header
-    stream_id: uint32
-    first_sample_index: uint64
-    sample_rate: float64
-    quantity: uint8
-    end_of_stream: bool
-    samples: sequence[float64]
-
-
-@dataclass
-class CharacteristicPlace(IdlStruct, typename="corti_msgs::msg::dds_::CharacteristicPlace_"):
-    header: Header
-    stream_id: uint32
-    window: float64
-    peak_index: uint32
-    peak_position: float32
-    peak_value: float32
-    characteristic_frequency: float32
-    stimulus_frequency: float32
-    place_error: float32
-
-
-@dataclass
-class CochleaStatus(IdlStruct, typename="corti_msgs::msg::dds_::CochleaStatus_"):
-    header: Header
-    stream_id: uint32
-    step_index: uint64
-    sim_time: float64
-    real_time_factor: float64
-    samples_rejected: uint64
-    gaps_detected: uint64
-    state: str
-
-
-ROS_DEFAULT = Qos(
-    Policy.Reliability.Reliable(duration(milliseconds=100)),
-    Policy.Durability.Volatile,
-    Policy.History.KeepLast(10),
-)
 
 RATE = 100_000.0
 VELOCITY_AT_0_DB = 2e-9  # m/s amplitude at 0 dB SPL (the suite's level map)

@@ -106,9 +106,24 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
             contexts.push(super::context()?);
         }
         let k = contexts.len();
-        tasks.push(tokio::spawn(cochlea::run(cid.node(&contexts[k - 3])?, cid, cp, stop_rx.clone())));
-        tasks.push(tokio::spawn(stimulus::run(sid.node(&contexts[k - 2])?, sid, sp, stop_rx.clone())));
-        tasks.push(tokio::spawn(readout::run(rid.node(&contexts[k - 1])?, rid, rp, stop_rx.clone())));
+        tasks.push(tokio::spawn(cochlea::run(
+            cid.node_with_params::<cochlea::CochleaParams>(&contexts[k - 3])?,
+            cid,
+            cp,
+            stop_rx.clone(),
+        )));
+        tasks.push(tokio::spawn(stimulus::run(
+            sid.node_with_params::<stimulus::StimulusParams>(&contexts[k - 2])?,
+            sid,
+            sp,
+            stop_rx.clone(),
+        )));
+        tasks.push(tokio::spawn(readout::run(
+            rid.node_with_params::<readout::ReadoutParams>(&contexts[k - 1])?,
+            rid,
+            rp,
+            stop_rx.clone(),
+        )));
         coordinators.push((ns, lid));
     }
     let mut rows = Vec::new();

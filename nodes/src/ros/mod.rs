@@ -167,12 +167,20 @@ pub fn main_of(kind: Kind) -> Result<()> {
     domain_id()?;
     rt.block_on(async move {
         let ctx = context()?;
-        let node = id.node(&ctx)?;
         let (tx, rx) = tokio::sync::watch::channel(false);
         let task = match typed {
-            Params::Stimulus(p) => tokio::spawn(stimulus::run(node, id, p, rx)),
-            Params::Cochlea(p) => tokio::spawn(cochlea::run(node, id, *p, rx)),
-            Params::Readout(p) => tokio::spawn(readout::run(node, id, p, rx)),
+            Params::Stimulus(p) => {
+                let node = id.node_with_params::<stimulus::StimulusParams>(&ctx)?;
+                tokio::spawn(stimulus::run(node, id, p, rx))
+            }
+            Params::Cochlea(p) => {
+                let node = id.node_with_params::<cochlea::CochleaParams>(&ctx)?;
+                tokio::spawn(cochlea::run(node, id, *p, rx))
+            }
+            Params::Readout(p) => {
+                let node = id.node_with_params::<readout::ReadoutParams>(&ctx)?;
+                tokio::spawn(readout::run(node, id, p, rx))
+            }
         };
         tokio::select! {
             r = task => return r.map_err(|e| anyhow!("node task: {e}"))?,
@@ -234,4 +242,108 @@ where
         q,
     )
     .map_err(|e| anyhow!("service {relative}: {e:?}"))
+}
+
+/// A node's typed parameters, checked as a whole.
+pub trait NodeParams: serde::de::DeserializeOwned {
+    /// Ranges and consistency.
+    fn check(&self) -> Result<(), params::ParamsError>;
+}
+
+impl NodeParams for cochlea::CochleaParams {
+    fn check(&self) -> Result<(), params::ParamsError> {
+        self.validate()
+    }
+}
+
+impl NodeParams for stimulus::StimulusParams {
+    fn check(&self) -> Result<(), params::ParamsError> {
+        self.validate()
+    }
+}
+
+impl NodeParams for readout::ReadoutParams {
+    fn check(&self) -> Result<(), params::ParamsError> {
+        self.validate()
+    }
+}
+
+/// A YAML parameter value as a ROS parameter value.
+pub fn to_ros(v: &serde_yaml_ng::Value) -> ros2_client::ParameterValue {
+    use ros2_client::ParameterValue as P;
+    use serde_yaml_ng::Value as V;
+    match v {
+        V::Bool(b) => P::Boolean(*b),
+        V::Number(n) if n.is_i64() => P::Integer(n.as_i64().unwrap_or_default()),
+        V::Number(n) => P::Double(n.as_f64().unwrap_or(f64::NAN)),
+        V::String(s) => P::String(s.clone()),
+        V::Sequence(items) => {
+            if items.iter().all(|i| matches!(i, V::Bool(_))) {
+                P::BooleanArray(items.iter().filter_map(V::as_bool).collect())
+            } else if items.iter().all(|i| i.as_i64().is_some()) {
+                P::IntegerArray(items.iter().filter_map(V::as_i64).collect())
+            } else if items.iter().all(|i| i.as_f64().is_some()) {
+                P::DoubleArray(items.iter().filter_map(V::as_f64).collect())
+            } else {
+                P::StringArray(
+                    items.iter().map(|i| serde_yaml_ng::to_string(i).unwrap_or_default().trim().to_string()).collect(),
+                )
+            }
+        }
+        _ => P::NotSet,
+    }
+}
+
+/// A ROS parameter value as YAML.
+pub fn from_ros(p: &ros2_client::ParameterValue) -> serde_yaml_ng::Value {
+    use ros2_client::ParameterValue as P;
+    use serde_yaml_ng::Value as V;
+    match p {
+        P::NotSet => V::Null,
+        P::Boolean(b) => V::Bool(*b),
+        P::Integer(i) => V::Number((*i).into()),
+        P::Double(d) => V::Number((*d).into()),
+        P::String(s) => V::String(s.clone()),
+        P::ByteArray(b) => V::Sequence(b.iter().map(|&x| V::Number(u64::from(x).into())).collect()),
+        P::BooleanArray(b) => V::Sequence(b.iter().map(|&x| V::Bool(x)).collect()),
+        P::IntegerArray(a) => V::Sequence(a.iter().map(|&x| V::Number(x.into())).collect()),
+        P::DoubleArray(a) => V::Sequence(a.iter().map(|&x| V::Number(x.into())).collect()),
+        P::StringArray(a) => V::Sequence(a.iter().map(|x| V::String(x.clone())).collect()),
+    }
+}
+
+impl Identity {
+    /// Creates the node with `/rosout` and the ROS parameter services: every merged parameter
+    /// is declared with its value, `ros2 param set` is checked against the whole typed set `T`
+    /// (a wrong type or a value out of range is refused with the key and the bound), and
+    /// undeclared names are refused.
+    pub fn node_with_params<T: NodeParams + 'static>(&self, ctx: &Context) -> Result<Node> {
+        let nn = NodeName::new(&self.namespace, &self.name).map_err(|e| anyhow!("node name {}: {e:?}", self.name))?;
+        let current = std::sync::Arc::new(std::sync::Mutex::new(self.params.clone()));
+        let node_name = self.name.clone();
+        let mut opts =
+            NodeOptions::new().enable_rosout(true).start_parameter_services(true).allow_undeclared_parameters(false);
+        for (k, v) in &self.params {
+            opts = opts.declare_parameter(k, to_ros(v));
+        }
+        let for_check = current.clone();
+        let validator = move |name: &str, value: &ros2_client::ParameterValue| -> Result<(), String> {
+            let mut m = for_check.lock().map_err(|_| "parameter lock".to_string())?.clone();
+            if !m.contains_key(name) {
+                return Err(format!("unknown parameter `{name}`"));
+            }
+            m.insert(name.to_string(), from_ros(value));
+            let typed: T = params::typed(&node_name, &m).map_err(|e| e.to_string())?;
+            typed.check().map_err(|e| e.to_string())
+        };
+        let for_set = current;
+        let set_action = move |name: &str, value: &ros2_client::ParameterValue| -> Result<(), String> {
+            if let Ok(mut m) = for_set.lock() {
+                m.insert(name.to_string(), from_ros(value));
+            }
+            Ok(())
+        };
+        opts = opts.parameter_validator(Box::new(validator)).parameter_set_action(Box::new(set_action));
+        ctx.new_node(nn, opts).map_err(|e| anyhow!("creating node {}: {e:?}", self.name))
+    }
 }

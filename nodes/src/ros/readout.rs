@@ -101,14 +101,17 @@ pub async fn run(
                     *a = a.max(f64::from(v).abs());
                 }
                 covered += p.window;
-                if covered + 1e-12 < params.window_s {
+                // `ros2 param set` takes effect at the next window.
+                let window_s = live(&node, "window_s", params.window_s);
+                if covered + 1e-12 < window_s {
                     continue;
                 }
                 let x: Vec<f64> = match &positions {
                     Some(x) if x.len() == n => x.clone(),
                     _ => (0..n).map(|i| (i as f64 + 0.5) * greenwood.length_m / n as f64).collect(),
                 };
-                if let Some(found) = place::locate(&acc, &x, &greenwood, params.peak_threshold_db) {
+                let threshold = live(&node, "peak_threshold_db", params.peak_threshold_db);
+                if let Some(found) = place::locate(&acc, &x, &greenwood, threshold) {
                     let msg = CharacteristicPlace {
                         header: p.header.clone(),
                         stream_id,
@@ -130,4 +133,13 @@ pub async fn run(
         }
     }
     Ok(())
+}
+
+/// The current value of a numeric parameter (set at start or by `ros2 param set`).
+fn live(node: &Node, name: &str, fallback: f64) -> f64 {
+    match node.get_parameter(name) {
+        Some(ros2_client::ParameterValue::Double(v)) => v,
+        Some(ros2_client::ParameterValue::Integer(i)) => i as f64,
+        _ => fallback,
+    }
 }

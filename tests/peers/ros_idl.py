@@ -1,0 +1,109 @@
+"""ROS 2 interface types for the Cyclone DDS peers (IDL names as the rmw layer maps them) and
+the ROS default QoS (reliable, volatile, keep last 10)."""
+
+from dataclasses import dataclass
+
+from cyclonedds.core import Policy, Qos
+from cyclonedds.idl import IdlStruct
+from cyclonedds.idl.types import float32, float64, int32, int64, sequence, uint8, uint32, uint64
+from cyclonedds.util import duration
+
+ROS_DEFAULT = Qos(
+    Policy.Reliability.Reliable(duration(milliseconds=100)),
+    Policy.Durability.Volatile,
+    Policy.History.KeepLast(10),
+)
+
+
+@dataclass
+class Time(IdlStruct, typename="builtin_interfaces::msg::dds_::Time_"):
+    sec: int32
+    nanosec: uint32
+
+
+@dataclass
+class Header(IdlStruct, typename="std_msgs::msg::dds_::Header_"):
+    stamp: Time
+    frame_id: str
+
+
+@dataclass
+class StapesMotion(IdlStruct, typename="corti_msgs::msg::dds_::StapesMotion_"):
+    header: Header
+    stream_id: uint32
+    first_sample_index: uint64
+    sample_rate: float64
+    quantity: uint8
+    end_of_stream: bool
+    samples: sequence[float64]
+
+
+@dataclass
+class CharacteristicPlace(IdlStruct, typename="corti_msgs::msg::dds_::CharacteristicPlace_"):
+    header: Header
+    stream_id: uint32
+    window: float64
+    peak_index: uint32
+    peak_position: float32
+    peak_value: float32
+    characteristic_frequency: float32
+    stimulus_frequency: float32
+    place_error: float32
+
+
+@dataclass
+class CochleaStatus(IdlStruct, typename="corti_msgs::msg::dds_::CochleaStatus_"):
+    header: Header
+    stream_id: uint32
+    step_index: uint64
+    sim_time: float64
+    real_time_factor: float64
+    samples_rejected: uint64
+    gaps_detected: uint64
+    state: str
+
+
+@dataclass
+class ParameterValue(IdlStruct, typename="rcl_interfaces::msg::dds_::ParameterValue_"):
+    type: uint8
+    bool_value: bool
+    integer_value: int64
+    double_value: float64
+    string_value: str
+    byte_array_value: sequence[uint8]
+    bool_array_value: sequence[bool]
+    integer_array_value: sequence[int64]
+    double_array_value: sequence[float64]
+    string_array_value: sequence[str]
+
+
+@dataclass
+class Parameter(IdlStruct, typename="rcl_interfaces::msg::dds_::Parameter_"):
+    name: str
+    value: ParameterValue
+
+
+@dataclass
+class GetRequest(IdlStruct, typename="rcl_interfaces::srv::dds_::GetParameters_Request_"):
+    names: sequence[str]
+
+
+@dataclass
+class GetResponse(IdlStruct, typename="rcl_interfaces::srv::dds_::GetParameters_Response_"):
+    values: sequence[ParameterValue]
+
+
+@dataclass
+class SetResult(IdlStruct, typename="rcl_interfaces::msg::dds_::SetParametersResult_"):
+    successful: bool
+    reason: str
+
+
+@dataclass
+class SetRequest(IdlStruct, typename="rcl_interfaces::srv::dds_::SetParameters_Request_"):
+    parameters: sequence[Parameter]
+
+
+@dataclass
+class SetResponse(IdlStruct, typename="rcl_interfaces::srv::dds_::SetParameters_Response_"):
+    results: sequence[SetResult]
