@@ -189,3 +189,49 @@ fn parameters_are_read_and_set_over_the_ros_services() {
     assert!(reason.contains("window_s") && reason.contains("> 0"), "{v}");
     assert_eq!(v["after_bad"], 0.02, "{v}");
 }
+
+#[derive(Debug, serde::Deserialize)]
+struct NeuralRow {
+    frequency_hz: f64,
+    peak_position_m: f64,
+    best_channel_position_m: Option<f64>,
+    best_channel_rate: Option<f64>,
+    neural_source: Option<String>,
+}
+
+/// Full-rate frames cross from the cochlea process's iceoryx2 publisher to the readout, which
+/// runs the neural drive on them: at 60 dB the channel driven hardest sits within one channel
+/// spacing (0.35 mm) of the characteristic place, and the drive says it came from iceoryx2.
+/// Here the nodes are separate processes, so the frames cross a process boundary.
+#[test]
+fn neural_drive_from_iceoryx2_frames_peaks_at_the_place() {
+    let script = r#"
+        export ROS_DOMAIN_ID=28
+        $B/corti_cochlea --ros-args -r __ns:=/nd 2>/dev/null & C=$!
+        $B/corti_stimulus --ros-args -r __ns:=/nd -p pace:=as_fast_as_possible 2>/dev/null & S=$!
+        $B/corti_readout --ros-args -r __ns:=/nd 2>/dev/null & R=$!
+        $B/corti launch --external --ears nd --freqs 1000,2000 --level-db-spl 60 --json; rc=$?
+        kill -INT $C $S $R; wait
+        exit $rc
+    "#;
+    let out = in_private_netns(script);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rows: Vec<NeuralRow> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter(|l| l.starts_with('{'))
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(rows.len(), 2, "{rows:?}");
+    for r in &rows {
+        assert_eq!(r.neural_source.as_deref(), Some("iceoryx2"), "{r:?}");
+        let best = r.best_channel_position_m.unwrap();
+        assert!(
+            (best - r.peak_position_m).abs() <= 0.35e-3,
+            "{} Hz: best channel at {best}, place {}",
+            r.frequency_hz,
+            r.peak_position_m
+        );
+        let rate = r.best_channel_rate.unwrap();
+        assert!(rate > 200.0 && rate < 600.0, "{r:?}");
+    }
+}

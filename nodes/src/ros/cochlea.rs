@@ -46,6 +46,8 @@ pub struct CochleaParams {
     pub max_block_samples: usize,
     /// An FE-derived parameter set (`corti fe --export`), or "".
     pub fe_params: String,
+    /// Publish full-rate frames on iceoryx2 (`corti/<ns>/frames`).
+    pub frames: bool,
 }
 
 impl Default for CochleaParams {
@@ -60,6 +62,7 @@ impl Default for CochleaParams {
             status_rate_hz: 10.0,
             max_block_samples: 100_000,
             fe_params: String::new(),
+            frames: true,
         }
     }
 }
@@ -138,6 +141,7 @@ struct Model {
     window_steps: u64,
     in_window: u64,
     expected_index: Option<u64>,
+    frames_out: Option<super::frames::FramePublisher>,
 }
 
 /// Steps per call of the model (the frame buffer holds this many).
@@ -167,6 +171,7 @@ impl Model {
             window_steps,
             in_window: 0,
             expected_index: None,
+            frames_out: None,
         })
     }
 
@@ -202,7 +207,22 @@ pub async fn run(
     mut shutdown: tokio::sync::watch::Receiver<bool>,
 ) -> Result<()> {
     params.validate()?;
-    let model = Arc::new(Mutex::new(Model::new(params.clone(), StapesInput::Velocity)?));
+    let mut first = Model::new(params.clone(), StapesInput::Velocity)?;
+    let bulk_service = if params.frames {
+        match super::frames::FramePublisher::start(&id.namespace, first.cochlea.segments(), CHUNK_STEPS) {
+            Ok(p) => {
+                first.frames_out = Some(p);
+                super::frames::service_name(&id.namespace)
+            }
+            Err(e) => {
+                eprintln!("cochlea: no full-rate frames: {e:#}");
+                String::new()
+            }
+        }
+    } else {
+        String::new()
+    };
+    let model = Arc::new(Mutex::new(first));
     let counters = Arc::new(Mutex::new(Counters { state: "idle".into(), ..Default::default() }));
     let geometry_pub = super::publisher::<CochleaGeometry>(&mut node, &id, names::COCHLEA_GEOMETRY, wire_qos::LATCHED)?;
     let status_pub = super::publisher::<CochleaStatus>(&mut node, &id, names::COCHLEA_STATUS, wire_qos::ROS_DEFAULT)?;
@@ -227,7 +247,7 @@ pub async fn run(
             length: gw.length_m,
             position: x.iter().map(|&v| v as f32).collect(),
             characteristic_frequency: x.iter().map(|&v| gw.frequency_hz(v) as f32).collect(),
-            bulk_service: String::new(),
+            bulk_service,
         }
     };
     geometry_pub.async_publish(geometry).await.map_err(|e| anyhow!("publishing geometry: {e:?}"))?;
@@ -326,7 +346,10 @@ fn handle(model: &Mutex<Model>, counters: &Mutex<Counters>, m: &StapesMotion) ->
     if m.stream_id != c.stream_id || md.expected_index.is_none() {
         if input != md.input {
             match Model::new(md.params.clone(), input) {
-                Ok(new) => *md = new,
+                Ok(mut new) => {
+                    new.frames_out = md.frames_out.take();
+                    *md = new;
+                }
                 Err(e) => {
                     c.samples_rejected += 1;
                     eprintln!("cochlea: cannot switch input to {input:?}: {e:#}");
@@ -368,6 +391,26 @@ fn handle(model: &Mutex<Model>, counters: &Mutex<Counters>, m: &StapesMotion) ->
             c.samples_rejected += 1;
             eprintln!("cochlea: {e}");
             return out;
+        }
+        if md.frames_out.is_some() {
+            let n_seg = md.envelope.len();
+            let mut data = Vec::with_capacity(chunk.len() * super::frames::OUTPUTS * n_seg);
+            for s in 0..chunk.len() {
+                data.extend(md.frames.rl_displacement(s).iter().map(|&v| v as f32));
+                data.extend(md.frames.rl_velocity(s).iter().map(|&v| v as f32));
+            }
+            let frame = super::frames::Frame {
+                sequence: 0,
+                stream_id: u64::from(c.stream_id),
+                first_step: c.step_index,
+                segments: n_seg,
+                steps: chunk.len(),
+                dt_ns: (dt * 1e9).round() as u64,
+                data,
+            };
+            if let Some(p) = md.frames_out.as_mut() {
+                p.offer(frame);
+            }
         }
         for s in 0..chunk.len() {
             let (rl, bm, v) = (md.frames.rl_displacement(s), md.frames.bm_displacement(s), md.frames.ohc_potential(s));

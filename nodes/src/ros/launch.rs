@@ -12,7 +12,7 @@ use futures::StreamExt;
 use serde::Serialize;
 
 use corti_model::greenwood::Greenwood;
-use corti_wire::msg::{CharacteristicPlace, StimulusSpec};
+use corti_wire::msg::{CharacteristicPlace, NeuralDrive, StimulusSpec};
 use corti_wire::srv::{PlayStimulusRequest, PlayStimulusResponse};
 use corti_wire::{names, qos as wire_qos};
 use ros2_client::{ServiceMapping, ServiceTypeName};
@@ -60,6 +60,13 @@ pub struct Row {
     pub characteristic_frequency_hz: f64,
     /// Windows received for the tone.
     pub windows: usize,
+    /// Place of the neural channel with the highest mean rate after 20 ms (m), if neural
+    /// drive arrived.
+    pub best_channel_position_m: Option<f64>,
+    /// Its mean rate, spikes/s.
+    pub best_channel_rate: Option<f64>,
+    /// Where the neural drive came from (`iceoryx2`), if any.
+    pub neural_source: Option<String>,
 }
 
 /// Runs the nodes and the demo; returns one row per ear and tone.
@@ -155,15 +162,17 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
         )?;
         let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
         tokio::spawn(spinner.spin());
-        drivers.push((ns, node, client, places));
+        let drives = super::subscription::<NeuralDrive>(&mut node, &lid, names::NEURAL_DRIVE, wire_qos::ROS_DEFAULT)?;
+        drivers.push((ns, node, client, places, drives));
     }
-    for (ns, node, client, places) in drivers {
+    for (ns, node, client, places, drives) in drivers {
         // Matching events can come before anyone waits for them: wait a little, then rely on
         // retried calls (a request sent before the match is simply not answered).
         let _ = tokio::time::timeout(Duration::from_secs(5), client.wait_for_service(&node)).await;
         // Let the stimulus → cochlea → readout topics match before the first tone.
         tokio::time::sleep(Duration::from_millis(1000)).await;
         let mut place_stream = Box::pin(places.async_stream());
+        let mut drive_stream = Box::pin(drives.async_stream());
         for &f in &opts.freqs {
             let spec = StimulusSpec {
                 kind: StimulusSpec::TONE,
@@ -208,8 +217,33 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
                 result = Err(anyhow!("{ns}: no characteristic place arrived for {f} Hz"));
                 break;
             };
+            // Neural drive of this stream, already received (it runs alongside the places).
+            let mut sums: Vec<f64> = Vec::new();
+            let mut cfs: Vec<f32> = Vec::new();
+            let mut source = None;
+            let mut frames = 0usize;
+            while let Ok(Some(Ok((d, _)))) = tokio::time::timeout(Duration::from_millis(300), drive_stream.next()).await
+            {
+                if d.stream_id != reply.stream_id || d.header.stamp.seconds() < 0.02 {
+                    continue;
+                }
+                if sums.len() != d.rate.len() {
+                    sums = vec![0.0; d.rate.len()];
+                }
+                for (a, &r) in sums.iter_mut().zip(&d.rate) {
+                    *a += f64::from(r);
+                }
+                cfs = d.characteristic_frequency.clone();
+                source = Some(d.header.frame_id.clone());
+                frames += 1;
+            }
+            let best =
+                (!sums.is_empty()).then(|| (0..sums.len()).fold(0, |b, k| if sums[k] > sums[b] { k } else { b }));
             let x = f64::from(p.peak_position);
             let row = Row {
+                best_channel_position_m: best.and_then(|k| cfs.get(k)).map(|&cf| gw.place_m(f64::from(cf))),
+                best_channel_rate: best.map(|k| sums[k] / frames.max(1) as f64),
+                neural_source: source,
                 ear: ns.clone(),
                 stream_id: reply.stream_id,
                 frequency_hz: f,

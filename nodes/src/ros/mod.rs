@@ -8,6 +8,7 @@
 
 pub mod args;
 pub mod cochlea;
+pub mod frames;
 pub mod launch;
 pub mod params;
 pub mod readout;
