@@ -444,3 +444,58 @@ fn handle(model: &Mutex<Model>, counters: &Mutex<Counters>, m: &StapesMotion) ->
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn block(stream_id: u32, first: u64, n: usize) -> StapesMotion {
+        StapesMotion {
+            stream_id,
+            first_sample_index: first,
+            sample_rate: 100_000.0,
+            quantity: StapesMotion::VELOCITY,
+            samples: vec![1e-9; n],
+            ..Default::default()
+        }
+    }
+
+    /// Bad blocks are rejected and counted, gaps counted, overlaps refused; the model keeps
+    /// stepping on the good ones (no iceoryx2 here: frames off).
+    #[test]
+    fn blocks_are_checked_counted_and_stepped() {
+        let params = CochleaParams { frames: false, segments: 100, ..Default::default() };
+        let model = Mutex::new(Model::new(params, StapesInput::Velocity).unwrap());
+        let counters = Mutex::new(Counters::default());
+        let rejected = |c: &Mutex<Counters>| c.lock().unwrap().samples_rejected;
+        handle(&model, &counters, &block(1, 0, 100));
+        assert_eq!(counters.lock().unwrap().step_index, 100);
+        // NaN, wrong rate, empty, oversized, unknown quantity: rejected, state unchanged.
+        let mut nan = block(1, 100, 10);
+        nan.samples[3] = f64::NAN;
+        let mut rate = block(1, 100, 10);
+        rate.sample_rate = 44_100.0;
+        let empty = block(1, 100, 0);
+        let huge = block(1, 100, 200_000);
+        let mut q = block(1, 100, 10);
+        q.quantity = 9;
+        for (k, b) in [nan, rate, empty, huge, q].iter().enumerate() {
+            handle(&model, &counters, b);
+            assert_eq!(rejected(&counters), k as u64 + 1);
+            assert_eq!(counters.lock().unwrap().step_index, 100);
+        }
+        // A gap is counted and stepped over; an overlap is refused.
+        handle(&model, &counters, &block(1, 150, 50));
+        assert_eq!(counters.lock().unwrap().gaps_detected, 1);
+        assert_eq!(counters.lock().unwrap().step_index, 150);
+        handle(&model, &counters, &block(1, 120, 50));
+        assert_eq!(counters.lock().unwrap().gaps_detected, 2);
+        assert_eq!(rejected(&counters), 6);
+        // A profile every 10 ms (1000 steps): none yet; a new stream starts from rest.
+        let profiles = handle(&model, &counters, &block(2, 0, 1000));
+        assert_eq!(profiles.len(), 1);
+        assert_eq!(profiles[0].stream_id, 2);
+        assert_eq!(profiles[0].rl_displacement.len(), 100);
+        assert!(profiles[0].rl_displacement.iter().all(|v| v.is_finite()));
+    }
+}

@@ -106,7 +106,10 @@ fn quiet() {
 fn publish_loop(name: &str, max_len: usize, rx: Receiver<Frame>, ready: SyncSender<Result<(), String>>) {
     quiet();
     let setup = || -> Result<_, String> {
-        let node = NodeBuilder::new().signal_handling_mode(SignalHandlingMode::Disabled).create::<ipc::Service>().map_err(|e| format!("{e:?}"))?;
+        let node = NodeBuilder::new()
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .map_err(|e| format!("{e:?}"))?;
         let service_name: ServiceName = name.try_into().map_err(|e| format!("service name {name}: {e:?}"))?;
         let service = node
             .service_builder(&service_name)
@@ -169,7 +172,10 @@ impl FrameSubscriber {
 
 fn subscribe_loop(name: &str, tx: tokio::sync::mpsc::Sender<Frame>, lost: Arc<AtomicU64>) {
     quiet();
-    let Ok(node) = NodeBuilder::new().signal_handling_mode(SignalHandlingMode::Disabled).create::<ipc::Service>() else { return };
+    let Ok(node) = NodeBuilder::new().signal_handling_mode(SignalHandlingMode::Disabled).create::<ipc::Service>()
+    else {
+        return;
+    };
     let service_name: Result<ServiceName, _> = name.try_into();
     let Ok(service_name) = service_name else { return };
     let subscriber = loop {

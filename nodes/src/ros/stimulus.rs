@@ -306,3 +306,45 @@ async fn stream(
         start += n as u64;
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tone() -> StimulusSpec {
+        StimulusSpec {
+            kind: StimulusSpec::TONE,
+            frequency: 1000.0,
+            level_db_spl: 60.0,
+            duration: 0.1,
+            ramp_duration: 0.0025,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn good_specs_plan_and_bad_ones_name_the_field() {
+        let p = plan(&StimulusSpec { delay: 0.01, ..tone() }, 100_000.0, 1).unwrap();
+        assert_eq!((p.delay_samples, p.samples), (1000, 10_000));
+        for (spec, field) in [
+            (StimulusSpec { frequency: 60_000.0, ..tone() }, "frequency"),
+            (StimulusSpec { frequency: f64::NAN, ..tone() }, "frequency"),
+            (StimulusSpec { level_db_spl: 200.0, ..tone() }, "level_db_spl"),
+            (StimulusSpec { duration: 0.0, ..tone() }, "duration"),
+            (StimulusSpec { duration: 1e6, ..tone() }, "duration"),
+            (StimulusSpec { delay: -1.0, ..tone() }, "delay"),
+            (StimulusSpec { ramp_duration: 0.08, ..tone() }, "ramp_duration"),
+            (StimulusSpec { kind: StimulusSpec::TWO_TONE, frequency2: -5.0, ..tone() }, "frequency2"),
+            (StimulusSpec { kind: 42, ..tone() }, "kind"),
+            (StimulusSpec { kind: StimulusSpec::WAV_FILE, ..tone() }, "kind"),
+        ] {
+            let why = plan(&spec, 100_000.0, 1).unwrap_err();
+            assert!(why.starts_with(field), "{field}: {why}");
+        }
+        for kind in [StimulusSpec::SILENCE, StimulusSpec::CLICK, StimulusSpec::NOISE] {
+            assert!(plan(&StimulusSpec { kind, ..tone() }, 100_000.0, 1).is_ok());
+        }
+        let chirp = StimulusSpec { kind: StimulusSpec::CHIRP, frequency2: 4000.0, ..tone() };
+        assert!(plan(&chirp, 100_000.0, 1).is_ok());
+    }
+}
