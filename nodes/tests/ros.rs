@@ -139,8 +139,8 @@ fn bad_parameters_name_the_key() {
 
 /// An independent peer: a Cyclone DDS participant (PyPI `cyclonedds`) publishes
 /// `stapes_motion` with ROS 2 names, types and default QoS (first a block with a NaN), and reads
-/// `characteristic_place` and `cochlea/status`. The cochlea rejects the bad block, counts it,
-/// and goes on to give the right place.
+/// `characteristic_place`, `cochlea/status` and `/rosout`. The cochlea rejects the bad block,
+/// counts it, says why on `/rosout`, and goes on to give the right place.
 #[test]
 fn a_cyclone_dds_peer_drives_the_cochlea() {
     let peer = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/cyclone_peer.py");
@@ -161,6 +161,7 @@ fn a_cyclone_dds_peer_drives_the_cochlea() {
     assert!((place - gw).abs() <= 0.5e-3, "{v}: Greenwood {gw}");
     assert!(v["samples_rejected"].as_u64().unwrap_or(0) >= 1, "{v}");
     assert!(v["windows"].as_u64().unwrap_or(0) >= 5, "{v}");
+    assert_eq!(v["rosout_nan"], true, "the rejection did not reach /rosout: {v}");
 }
 
 /// `ros2 param get/set` as rmw_fastrtps does it, from Cyclone DDS: the rcl_interfaces

@@ -4,8 +4,9 @@ Usage: cyclone_peer.py NAMESPACE FREQUENCY_HZ
 
 Publishes `stapes_motion` under NAMESPACE with ROS 2 names, types and default QoS: first one
 malformed block (a NaN sample), then a 60 ms tone at 10 dB SPL as stapes velocity in 1 ms
-blocks. Subscribes to `characteristic_place` and `cochlea/status`. Prints one JSON object:
-the last place of the tone's stream and the cochlea's rejection count. Run it only inside a
+blocks. Subscribes to `characteristic_place`, `cochlea/status` and `/rosout`. Prints one JSON
+object: the last place of the tone's stream, the cochlea's rejection count, and whether the
+rejection reached `/rosout`. Run it only inside a
 private network namespace.
 """
 
@@ -19,7 +20,7 @@ from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 
-from ros_idl import ROS_DEFAULT, CharacteristicPlace, CochleaStatus, Header, StapesMotion, Time
+from ros_idl import ROS_DEFAULT, CharacteristicPlace, CochleaStatus, Header, Log, StapesMotion, Time
 
 
 RATE = 100_000.0
@@ -32,6 +33,7 @@ def main():
     motion = DataWriter(dp, Topic(dp, f"rt/{ns}/stapes_motion", StapesMotion, qos=ROS_DEFAULT), qos=ROS_DEFAULT)
     places = DataReader(dp, Topic(dp, f"rt/{ns}/characteristic_place", CharacteristicPlace, qos=ROS_DEFAULT), qos=ROS_DEFAULT)
     status = DataReader(dp, Topic(dp, f"rt/{ns}/cochlea/status", CochleaStatus, qos=ROS_DEFAULT), qos=ROS_DEFAULT)
+    rosout = DataReader(dp, Topic(dp, "rt/rosout", Log, qos=ROS_DEFAULT), qos=ROS_DEFAULT)
     # Wait for the cochlea to match.
     deadline = time.time() + 20
     while motion.get_matched_subscriptions() == [] and time.time() < deadline:
@@ -64,7 +66,9 @@ def main():
         for s in status.take(N=50):
             rejected = s.samples_rejected
         time.sleep(0.05)
-    out = {"windows": windows, "samples_rejected": rejected}
+    logged = [entry.msg for entry in rosout.take(N=200)]
+    out = {"windows": windows, "samples_rejected": rejected,
+           "rosout_nan": any("NaN" in m for m in logged)}
     if last is not None:
         out.update(peak_position_m=float(last.peak_position), characteristic_frequency_hz=float(last.characteristic_frequency))
     print(json.dumps(out))

@@ -107,3 +107,14 @@ class SetRequest(IdlStruct, typename="rcl_interfaces::srv::dds_::SetParameters_R
 @dataclass
 class SetResponse(IdlStruct, typename="rcl_interfaces::srv::dds_::SetParameters_Response_"):
     results: sequence[SetResult]
+
+
+@dataclass
+class Log(IdlStruct, typename="rcl_interfaces::msg::dds_::Log_"):
+    stamp: Time
+    level: uint8
+    name: str
+    msg: str
+    file: str
+    function: str
+    line: uint32

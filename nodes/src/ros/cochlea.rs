@@ -320,7 +320,11 @@ pub async fn run(
         };
         let Some(msg) = msg else { break };
         let Ok((m, _info)) = msg else { continue };
-        let profiles = handle(&model, &counters, &m);
+        let (profiles, log) = handle(&model, &counters, &m);
+        for line in log {
+            eprintln!("cochlea: {line}");
+            ros2_client::rosout!(node, ros2_client::ros2::LogLevel::Warn, "{line}");
+        }
         for p in profiles {
             if let Err(e) = profile_pub.async_publish(p).await {
                 eprintln!("cochlea: publishing a profile failed: {e:?}");
@@ -332,13 +336,25 @@ pub async fn run(
     Ok(())
 }
 
-/// Steps one block; returns the profiles it completed.
-fn handle(model: &Mutex<Model>, counters: &Mutex<Counters>, m: &StapesMotion) -> Vec<CochleaProfile> {
+/// Steps one block; returns the profiles it completed and what to log (why a block was
+/// rejected, gaps).
+fn handle(model: &Mutex<Model>, counters: &Mutex<Counters>, m: &StapesMotion) -> (Vec<CochleaProfile>, Vec<String>) {
+    let mut log = Vec::new();
+    let out = step_block(model, counters, m, &mut log);
+    (out, log)
+}
+
+fn step_block(
+    model: &Mutex<Model>,
+    counters: &Mutex<Counters>,
+    m: &StapesMotion,
+    log: &mut Vec<String>,
+) -> Vec<CochleaProfile> {
     let (Ok(mut md), Ok(mut c)) = (model.lock(), counters.lock()) else { return Vec::new() };
     let md = &mut *md;
     if let Err(why) = md.check(m) {
         c.samples_rejected += 1;
-        eprintln!("cochlea: rejected StapesMotion (stream {}, index {}): {why}", m.stream_id, m.first_sample_index);
+        log.push(format!("rejected StapesMotion (stream {}, index {}): {why}", m.stream_id, m.first_sample_index));
         return Vec::new();
     }
     let Some(input) = input_of(m.quantity) else { return Vec::new() };
@@ -352,7 +368,7 @@ fn handle(model: &Mutex<Model>, counters: &Mutex<Counters>, m: &StapesMotion) ->
                 }
                 Err(e) => {
                     c.samples_rejected += 1;
-                    eprintln!("cochlea: cannot switch input to {input:?}: {e:#}");
+                    log.push(format!("cannot switch input to {input:?}: {e:#}"));
                     return Vec::new();
                 }
             }
@@ -368,19 +384,19 @@ fn handle(model: &Mutex<Model>, counters: &Mutex<Counters>, m: &StapesMotion) ->
         c.state = "running".into();
     } else if input != md.input {
         c.samples_rejected += 1;
-        eprintln!("cochlea: rejected StapesMotion: quantity changed within stream {}", m.stream_id);
+        log.push(format!("rejected StapesMotion: quantity changed within stream {}", m.stream_id));
         return Vec::new();
     }
     let expected = md.expected_index.unwrap_or(m.first_sample_index);
     if m.first_sample_index < expected {
         c.samples_rejected += 1;
         c.gaps_detected += 1;
-        eprintln!("cochlea: rejected an overlap: index {} < expected {expected}", m.first_sample_index);
+        log.push(format!("rejected an overlap: index {} < expected {expected}", m.first_sample_index));
         return Vec::new();
     }
     if m.first_sample_index > expected {
         c.gaps_detected += 1;
-        eprintln!("cochlea: gap of {} samples in stream {}", m.first_sample_index - expected, m.stream_id);
+        log.push(format!("gap of {} samples in stream {}", m.first_sample_index - expected, m.stream_id));
     }
     let n = m.samples.len();
     md.expected_index = Some(m.first_sample_index + n as u64);
@@ -389,7 +405,7 @@ fn handle(model: &Mutex<Model>, counters: &Mutex<Counters>, m: &StapesMotion) ->
     for chunk in m.samples.chunks(CHUNK_STEPS) {
         if let Err(e) = md.cochlea.step_block(chunk, &mut md.frames) {
             c.samples_rejected += 1;
-            eprintln!("cochlea: {e}");
+            log.push(format!("{e}"));
             return out;
         }
         if md.frames_out.is_some() {
@@ -468,7 +484,7 @@ mod tests {
         let model = Mutex::new(Model::new(params, StapesInput::Velocity).unwrap());
         let counters = Mutex::new(Counters::default());
         let rejected = |c: &Mutex<Counters>| c.lock().unwrap().samples_rejected;
-        handle(&model, &counters, &block(1, 0, 100));
+        let _ = handle(&model, &counters, &block(1, 0, 100));
         assert_eq!(counters.lock().unwrap().step_index, 100);
         // NaN, wrong rate, empty, oversized, unknown quantity: rejected, state unchanged.
         let mut nan = block(1, 100, 10);
@@ -480,19 +496,20 @@ mod tests {
         let mut q = block(1, 100, 10);
         q.quantity = 9;
         for (k, b) in [nan, rate, empty, huge, q].iter().enumerate() {
-            handle(&model, &counters, b);
+            let (_, log) = handle(&model, &counters, b);
+            assert_eq!(log.len(), 1, "{log:?}");
             assert_eq!(rejected(&counters), k as u64 + 1);
             assert_eq!(counters.lock().unwrap().step_index, 100);
         }
         // A gap is counted and stepped over; an overlap is refused.
-        handle(&model, &counters, &block(1, 150, 50));
+        let _ = handle(&model, &counters, &block(1, 150, 50));
         assert_eq!(counters.lock().unwrap().gaps_detected, 1);
         assert_eq!(counters.lock().unwrap().step_index, 150);
-        handle(&model, &counters, &block(1, 120, 50));
+        let _ = handle(&model, &counters, &block(1, 120, 50));
         assert_eq!(counters.lock().unwrap().gaps_detected, 2);
         assert_eq!(rejected(&counters), 6);
         // A profile every 10 ms (1000 steps): none yet; a new stream starts from rest.
-        let profiles = handle(&model, &counters, &block(2, 0, 1000));
+        let (profiles, _) = handle(&model, &counters, &block(2, 0, 1000));
         assert_eq!(profiles.len(), 1);
         assert_eq!(profiles[0].stream_id, 2);
         assert_eq!(profiles[0].rl_displacement.len(), 100);
