@@ -235,35 +235,43 @@ fn draw_surface(area: &DrawingArea<BitMapBackend<'_>, Shift>, s: &Surface) -> Re
     Ok(())
 }
 
-/// Writes a line plot and a surface side by side.
-pub fn line_and_surface(path: &Path, size: (u32, u32), left: &LinePlot, right: &Surface) -> Result<()> {
+type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+
+/// Writes two panels, side by side or (`stacked`) one above the other, drawn by `draw`.
+fn two_panels(
+    path: &Path,
+    size: (u32, u32),
+    stacked: bool,
+    draw: impl FnOnce(&Area<'_>, &Area<'_>) -> Result<()>,
+) -> Result<()> {
     ensure_font()?;
     let root = BitMapBackend::new(path, size).into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
-    let (a, b) = root.split_horizontally(size.0 / 2);
-    draw_lines(&a, left)?;
-    draw_surface(&b, right)?;
+    let (a, b) = if stacked { root.split_vertically(size.1 / 2) } else { root.split_horizontally(size.0 / 2) };
+    draw(&a, &b)?;
     root.present().map_err(|e| anyhow!("{e}")).with_context(|| format!("writing {}", path.display()))
+}
+
+/// Writes a line plot and a surface side by side.
+pub fn line_and_surface(path: &Path, size: (u32, u32), left: &LinePlot, right: &Surface) -> Result<()> {
+    two_panels(path, size, false, |a, b| {
+        draw_lines(a, left)?;
+        draw_surface(b, right)
+    })
 }
 
 /// Writes two line plots one above the other.
 pub fn two_line_plots(path: &Path, size: (u32, u32), top: &LinePlot, bottom: &LinePlot) -> Result<()> {
-    ensure_font()?;
-    let root = BitMapBackend::new(path, size).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
-    let (a, b) = root.split_vertically(size.1 / 2);
-    draw_lines(&a, top)?;
-    draw_lines(&b, bottom)?;
-    root.present().map_err(|e| anyhow!("{e}")).with_context(|| format!("writing {}", path.display()))
+    two_panels(path, size, true, |a, b| {
+        draw_lines(a, top)?;
+        draw_lines(b, bottom)
+    })
 }
 
 /// Writes two surfaces one above the other.
 pub fn two_surfaces(path: &Path, size: (u32, u32), top: &Surface, bottom: &Surface) -> Result<()> {
-    ensure_font()?;
-    let root = BitMapBackend::new(path, size).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
-    let (a, b) = root.split_vertically(size.1 / 2);
-    draw_surface(&a, top)?;
-    draw_surface(&b, bottom)?;
-    root.present().map_err(|e| anyhow!("{e}")).with_context(|| format!("writing {}", path.display()))
+    two_panels(path, size, true, |a, b| {
+        draw_surface(a, top)?;
+        draw_surface(b, bottom)
+    })
 }

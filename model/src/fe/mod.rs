@@ -240,24 +240,19 @@ impl FeModel {
         let per_wavelength =
             |h: f64| if kappa_max > 0.0 { 2.0 * std::f64::consts::PI / (kappa_max * h) } else { f64::INFINITY };
         let elements_per_wavelength = per_wavelength(dx);
-        if elements_per_wavelength < MIN_ELEMENTS_PER_WAVELENGTH {
-            return Err(FeError::MeshTooCoarse {
-                frequency_hz,
-                direction: "x",
-                field: "nx",
-                value: m.nx as f64,
-                elements_per_wavelength,
-            });
-        }
-        let across = per_wavelength(m.dy_min_m());
-        if across < MIN_ELEMENTS_PER_WAVELENGTH {
-            return Err(FeError::MeshTooCoarse {
-                frequency_hz,
-                direction: "y",
-                field: "ny",
-                value: m.ny as f64,
-                elements_per_wavelength: across,
-            });
+        // Along the BM, and across it in the first element row (the near field's 1/κ).
+        for (direction, field, value, per) in
+            [("x", "nx", m.nx, elements_per_wavelength), ("y", "ny", m.ny, per_wavelength(m.dy_min_m()))]
+        {
+            if per < MIN_ELEMENTS_PER_WAVELENGTH {
+                return Err(FeError::MeshTooCoarse {
+                    frequency_hz,
+                    direction,
+                    field,
+                    value: value as f64,
+                    elements_per_wavelength: per,
+                });
+            }
         }
         let us = self.params.stapes_displacement_m;
         Ok(FeResponse {
