@@ -22,6 +22,7 @@ stimulus:
     block_samples: 100       # 1 ms blocks
     credit_s: 0.05           # as_fast_as_possible: how far ahead of the cochlea, s
     seed: 1
+    audio_channel: 0         # channel of multi-channel WAV files
 
 readout:
   ros__parameters:

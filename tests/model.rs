@@ -16,5 +16,6 @@ mod model {
     mod level;
     mod neural;
     mod place;
+    mod sound;
     mod stability;
 }

@@ -8,6 +8,8 @@
 //! - [`greenwood`]: Greenwood's frequency–place map.
 //! - [`stimulus`]: tones, two-tone complexes, clicks, chirps and seeded noise as stapes motion,
 //!   and the level conversions dB SPL ↔ Pa ↔ stapes velocity.
+//! - [`sound`]: recorded sound (Pa) resampled to the model rate, cut, looped, gated, as
+//!   stapes velocity.
 //! - [`analysis`]: steady-state amplitudes of simulated profiles and their peak place.
 //!
 //! SI units throughout (metres, seconds, pascals, volts); names carry the unit where a number
@@ -19,4 +21,5 @@ pub mod fe;
 pub mod greenwood;
 pub mod neural;
 pub mod place;
+pub mod sound;
 pub mod stimulus;

@@ -46,9 +46,15 @@ pub struct LaunchArgs {
     /// Tone level, dB SPL (amplitude).
     #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
     pub level_db_spl: f64,
-    /// Tone duration, s.
+    /// Tone duration, s (with `--wav`: how much of the file; 0 = all of it).
     #[arg(long, default_value_t = 0.06, allow_negative_numbers = true)]
     pub duration: f64,
+    /// Play this WAV file through the service instead of the tones (full scale = 1 Pa).
+    #[arg(long, value_name = "FILE.wav")]
+    pub wav: Option<PathBuf>,
+    /// Gain of `--wav`, dB.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub gain_db: f64,
     /// Stimulus pacing: `as_fast_as_possible` (the cochlea's speed) or `realtime`.
     #[arg(long, default_value = "as_fast_as_possible")]
     pub pace: String,

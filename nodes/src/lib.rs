@@ -3,6 +3,7 @@
 //! The edge of Corti: the `corti` command line (simulation, figures, benchmarks) and the ROS 2
 //! nodes around the numerics of [`corti_model`]; the model crate stays free of I/O.
 //!
+//! - [`audio`]: WAV files in, as pressure for [`corti_model::sound`].
 //! - [`simulate`]: `corti simulate`, one tone through the active cochlea, or the paper's
 //!   Fig. 5.
 //! - [`bench`]: `corti bench active`, section-samples per second of the integrators.
@@ -11,6 +12,7 @@
 //! - [`ros`]: the stimulus, cochlea and readout nodes, `--ros-args`, parameter files,
 //!   `corti launch`.
 
+pub mod audio;
 pub mod bench;
 pub mod cli;
 pub mod cpu_time;

@@ -236,3 +236,45 @@ fn neural_drive_from_iceoryx2_frames_peaks_at_the_place() {
         assert!(rate > 200.0 && rate < 600.0, "{r:?}");
     }
 }
+
+#[derive(Debug, serde::Deserialize)]
+struct WavRow {
+    uri: Option<String>,
+    peak_position_m: f64,
+}
+
+/// A WAV file (44.1 kHz, 16 bit, written by Python) played through `stimulus/play`: the node
+/// reads and resamples it, and the place lands on Greenwood's place of its tone. A missing file
+/// is refused in the reply, naming the file, and the node keeps serving.
+#[test]
+fn a_wav_file_through_the_play_service_lands_on_greenwood() {
+    let dir = std::env::temp_dir().join(format!("corti-ros-wav-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let wav = dir.join("tone.wav");
+    let make = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/make_wav.py");
+    let st = std::process::Command::new("python3")
+        .args([make, wav.to_str().unwrap(), "--rate", "44100", "--freqs", "1500", "--seconds", "0.08"])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    // 0.5 of full scale = 0.5 Pa = 88 dB SPL; -78 dB brings it to the demo's 10 dB.
+    let script = format!(
+        "export ROS_DOMAIN_ID=29; $B/corti launch --wav {w} --gain-db -78 --json && \
+         $B/corti launch --wav {w}.missing --duration 0.05 --json; echo rc=$? >&2",
+        w = wav.display()
+    );
+    let out = in_private_netns(&script);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let rows: Vec<WavRow> =
+        stdout.lines().filter(|l| l.starts_with('{')).map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(rows.len(), 1, "{stdout}\n{stderr}");
+    assert_eq!(rows[0].uri.as_deref(), Some(wav.to_str().unwrap()));
+    let gw = corti_model::greenwood::Greenwood::HUMAN.place_m(1500.0);
+    assert!((rows[0].peak_position_m - gw).abs() <= 0.5e-3, "{:?} against {gw}", rows[0]);
+    assert!(
+        stderr.contains("tone.wav.missing") && stderr.contains("cannot open") && stderr.contains("rc=1"),
+        "{stderr}"
+    );
+    std::fs::remove_dir_all(dir).ok();
+}

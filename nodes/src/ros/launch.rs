@@ -39,6 +39,10 @@ pub struct Launch {
     pub json: bool,
     /// Start no nodes, only drive the ones already running.
     pub external: bool,
+    /// Play this WAV file instead of the tones.
+    pub wav: Option<std::path::PathBuf>,
+    /// Gain of the WAV file, dB (its full scale is 1 Pa).
+    pub gain_db: f64,
 }
 
 /// One tone's result.
@@ -48,8 +52,10 @@ pub struct Row {
     pub ear: String,
     /// Stream of the tone.
     pub stream_id: u32,
-    /// Tone frequency, Hz.
+    /// Tone frequency, Hz (null for a sound file).
     pub frequency_hz: f64,
+    /// The sound file played, if any.
+    pub uri: Option<String>,
     /// Characteristic place of the last full window, m from the base.
     pub peak_position_m: f64,
     /// Greenwood's place of the tone, m.
@@ -173,15 +179,26 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
         tokio::time::sleep(Duration::from_millis(1000)).await;
         let mut place_stream = Box::pin(places.async_stream());
         let mut drive_stream = Box::pin(drives.async_stream());
-        for &f in &opts.freqs {
-            let spec = StimulusSpec {
-                kind: StimulusSpec::TONE,
-                frequency: f,
-                level_db_spl: opts.level_db_spl,
-                duration: opts.duration_s,
-                ramp_duration: 2.5e-3_f64.min(opts.duration_s / 2.0),
-                ..Default::default()
-            };
+        let items: Vec<(f64, StimulusSpec)> = match &opts.wav {
+            Some(path) => vec![(f64::NAN, wav_spec(path, opts.duration_s, opts.gain_db)?)],
+            None => opts
+                .freqs
+                .iter()
+                .map(|&f| {
+                    let spec = StimulusSpec {
+                        kind: StimulusSpec::TONE,
+                        frequency: f,
+                        level_db_spl: opts.level_db_spl,
+                        duration: opts.duration_s,
+                        ramp_duration: 2.5e-3_f64.min(opts.duration_s / 2.0),
+                        ..Default::default()
+                    };
+                    (f, spec)
+                })
+                .collect(),
+        };
+        for (f, spec) in items {
+            let uri = (spec.kind == StimulusSpec::WAV_FILE).then(|| spec.uri.clone());
             let mut reply = None;
             for _ in 0..15 {
                 let call = client.async_call_service(PlayStimulusRequest { stimulus: spec.clone() });
@@ -195,7 +212,8 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
                 break;
             };
             if !reply.accepted {
-                result = Err(anyhow!("{ns}: {f} Hz rejected: {}", reply.message));
+                let what = uri.clone().unwrap_or_else(|| format!("{f} Hz"));
+                result = Err(anyhow!("{ns}: {what} rejected: {}", reply.message));
                 break;
             }
             // Windows of this stream until the tone's duration is covered (or 30 s pass).
@@ -203,7 +221,7 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
             let mut last: Option<CharacteristicPlace> = None;
             let mut windows = 0usize;
             let mut covered = 0.0;
-            while covered + 1e-9 < opts.duration_s {
+            while covered + 1e-9 < spec.duration {
                 let left = deadline.saturating_duration_since(Instant::now());
                 let Ok(Some(Ok((p, _)))) = tokio::time::timeout(left, place_stream.next()).await else { break };
                 if p.stream_id != reply.stream_id {
@@ -214,7 +232,7 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
                 last = Some(p);
             }
             let Some(p) = last else {
-                result = Err(anyhow!("{ns}: no characteristic place arrived for {f} Hz"));
+                result = Err(anyhow!("{ns}: no characteristic place arrived for stream {}", reply.stream_id));
                 break;
             };
             // Neural drive of this stream, already received (it runs alongside the places).
@@ -247,6 +265,7 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
                 ear: ns.clone(),
                 stream_id: reply.stream_id,
                 frequency_hz: f,
+                uri,
                 peak_position_m: x,
                 greenwood_place_m: gw.place_m(f),
                 place_error_m: x - gw.place_m(f),
@@ -256,7 +275,15 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
             if opts.json {
                 println!("{}", serde_json::to_string(&row)?);
             } else {
-                println!(
+                if let Some(uri) = &row.uri {
+                    println!(
+                        "{:>8}  {uri}  place {:>7.3} mm  CF at peak {:>7.0} Hz",
+                        row.ear,
+                        x * 1e3,
+                        row.characteristic_frequency_hz
+                    );
+                } else {
+                    println!(
                     "{:>8}  {:>7.0} Hz  place {:>7.3} mm  Greenwood {:>7.3} mm  error {:>+6.3} mm  CF at peak {:>7.0} Hz",
                     row.ear,
                     f,
@@ -265,6 +292,7 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
                     row.place_error_m * 1e3,
                     row.characteristic_frequency_hz
                 );
+                }
             }
             rows.push(row);
         }
@@ -286,6 +314,26 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
     Ok(rows)
 }
 
+/// The request for a WAV file: `duration_s` of it (0: all of it, read off the file's header
+/// here so that the launcher knows how long to listen).
+fn wav_spec(path: &std::path::Path, duration_s: f64, gain_db: f64) -> Result<StimulusSpec> {
+    let duration = if duration_s > 0.0 {
+        duration_s
+    } else {
+        let r = hound::WavReader::open(path).with_context(|| format!("--wav {}", path.display()))?;
+        f64::from(r.duration()) / f64::from(r.spec().sample_rate.max(1))
+    };
+    let uri = std::path::absolute(path).with_context(|| format!("--wav {}", path.display()))?;
+    Ok(StimulusSpec {
+        kind: StimulusSpec::WAV_FILE,
+        uri: uri.display().to_string(),
+        duration,
+        gain_db,
+        ramp_duration: 2.5e-3_f64.min(duration / 2.0),
+        ..Default::default()
+    })
+}
+
 /// `corti launch` from its command-line arguments.
 pub fn from_cli(a: &crate::cli::LaunchArgs) -> Result<()> {
     let ros = RosArgs { params_files: a.params_files.clone(), ..Default::default() };
@@ -298,6 +346,8 @@ pub fn from_cli(a: &crate::cli::LaunchArgs) -> Result<()> {
         ros,
         json: a.json,
         external: a.external,
+        wav: a.wav.clone(),
+        gain_db: a.gain_db,
     };
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().context("starting tokio")?;
     rt.block_on(async {

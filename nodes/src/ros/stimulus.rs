@@ -5,7 +5,13 @@
 //! playing. Blocks of `block_samples` are rendered on the fly and paced in real time
 //! (`pace: realtime`) or as fast as the cochlea consumes them (`pace: as_fast_as_possible`:
 //! at most `credit_s` ahead of the step count the cochlea reports on `cochlea/status`).
+//!
+//! WAV files (`kind = WAV_FILE`, `uri` a path or `file://` URI): channel `audio_channel`, from
+//! `start_offset` for `duration` (0: to the end of the file), scaled by `gain_db`, looped when
+//! `loop`, resampled to `sample_rate_hz` ([`corti_model::sound`]); the file is read off the
+//! DDS threads, and a missing or bad file is refused in the reply with the file and the reason.
 
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 use std::sync::Arc;
 
@@ -14,6 +20,7 @@ use futures::StreamExt;
 use serde::Deserialize;
 
 use corti_model::active::StapesInput;
+use corti_model::sound::{Playback, PlaybackSpec};
 use corti_model::stimulus::{Gate, Stimulus};
 use corti_wire::msg::{CochleaStatus, Header, StapesMotion, StimulusSpec, Time};
 use corti_wire::srv::{PlayStimulusRequest, PlayStimulusResponse, TriggerRequest, TriggerResponse};
@@ -39,6 +46,8 @@ pub struct StimulusParams {
     pub credit_s: f64,
     /// Seed of the noise stimuli.
     pub seed: u64,
+    /// Channel of multi-channel sound files to play (0 = first).
+    pub audio_channel: usize,
 }
 
 impl Default for StimulusParams {
@@ -50,6 +59,7 @@ impl Default for StimulusParams {
             block_samples: 100,
             credit_s: 0.05,
             seed: 1,
+            audio_channel: 0,
         }
     }
 }
@@ -71,6 +81,7 @@ impl StimulusParams {
         )?;
         check("block_samples", self.block_samples, (1..=10_000).contains(&self.block_samples), "in 1..=10000")?;
         check("credit_s", self.credit_s, self.credit_s > 0.0 && self.credit_s <= 1.0, "> 0 and <= 1 s")?;
+        check("audio_channel", self.audio_channel, self.audio_channel <= 255, "in 0..=255")?;
         Ok(())
     }
 }
@@ -78,14 +89,32 @@ impl StimulusParams {
 /// Longest stimulus accepted, s.
 pub const MAX_DURATION_S: f64 = 3600.0;
 
-/// A request as something to render: the stimulus, its delay in samples and its length.
+/// What a stream plays.
+#[derive(Debug, Clone)]
+pub enum Source {
+    /// Zeros.
+    Silence,
+    /// A synthetic stimulus.
+    Synth(Stimulus),
+    /// A sound file still to read ([`load`] turns it into [`Source::Sound`]).
+    Wav {
+        /// The file.
+        path: PathBuf,
+        /// Cut, gain, loop and ramps.
+        spec: PlaybackSpec,
+    },
+    /// Recorded sound at the model rate.
+    Sound(Arc<Playback>),
+}
+
+/// A request as something to render: the source, its delay in samples and its length.
 #[derive(Debug, Clone)]
 pub struct Plan {
-    /// What to render (None: silence).
-    pub stimulus: Option<Stimulus>,
+    /// What to render.
+    pub source: Source,
     /// Silent samples first.
     pub delay_samples: u64,
-    /// Samples of the stimulus after the delay.
+    /// Samples of the stimulus after the delay (0 for a file until [`load`] reads it).
     pub samples: u64,
 }
 
@@ -100,8 +129,12 @@ fn field(name: &str, value: f64, ok: bool, bound: &str) -> Result<(), String> {
 /// Checks a `StimulusSpec` and turns it into a [`Plan`] at `sample_rate_hz`.
 pub fn plan(spec: &StimulusSpec, sample_rate_hz: f64, seed: u64) -> Result<Plan, String> {
     let nyquist = 0.5 * sample_rate_hz;
-    field("duration", spec.duration, spec.duration > 0.0 && spec.duration <= MAX_DURATION_S, "> 0 and <= 3600 s")?;
     field("delay", spec.delay, spec.delay >= 0.0 && spec.delay <= MAX_DURATION_S, ">= 0 and <= 3600 s")?;
+    let delay_samples = (spec.delay * sample_rate_hz).round() as u64;
+    if spec.kind == StimulusSpec::WAV_FILE {
+        return plan_wav(spec, sample_rate_hz, delay_samples);
+    }
+    field("duration", spec.duration, spec.duration > 0.0 && spec.duration <= MAX_DURATION_S, "> 0 and <= 3600 s")?;
     field(
         "ramp_duration",
         spec.ramp_duration,
@@ -111,15 +144,15 @@ pub fn plan(spec: &StimulusSpec, sample_rate_hz: f64, seed: u64) -> Result<Plan,
     let level_ok = |l: f64| l.is_finite() && (-50.0..=130.0).contains(&l);
     let gate = Gate { duration_s: spec.duration, onset_s: spec.ramp_duration, offset_s: spec.ramp_duration };
     let freq = |name: &str, f: f64| field(name, f, f > 0.0 && f < nyquist, "> 0 and below half the sample rate");
-    let stimulus = match spec.kind {
-        StimulusSpec::SILENCE => None,
+    let source = match spec.kind {
+        StimulusSpec::SILENCE => Source::Silence,
         StimulusSpec::TONE
         | StimulusSpec::TWO_TONE
         | StimulusSpec::CHIRP
         | StimulusSpec::NOISE
         | StimulusSpec::CLICK => {
             field("level_db_spl", spec.level_db_spl, level_ok(spec.level_db_spl), ">= -50 and <= 130 dB SPL")?;
-            Some(match spec.kind {
+            Source::Synth(match spec.kind {
                 StimulusSpec::TONE => {
                     freq("frequency", spec.frequency)?;
                     field("phase", spec.phase, spec.phase.is_finite(), "finite")?;
@@ -153,18 +186,55 @@ pub fn plan(spec: &StimulusSpec, sample_rate_hz: f64, seed: u64) -> Result<Plan,
                 _ => Stimulus::Click { level_db_spl: spec.level_db_spl, width_s: 100e-6, delay_s: 0.0 },
             })
         }
-        StimulusSpec::WAV_FILE | StimulusSpec::BAG => {
-            return Err(format!("kind = {}: WAV and bag replay are not implemented yet", spec.kind));
+        StimulusSpec::BAG => {
+            return Err(format!(
+                "kind = {}: bag replay is not implemented yet (play WAV files with kind = 6)",
+                spec.kind
+            ));
         }
         other => return Err(format!("kind = {other} is out of range: it must be 0..=7")),
     };
-    if let Some(s) = &stimulus {
+    if let Source::Synth(s) = &source {
         s.validate().map_err(|e| e.to_string())?;
     }
+    Ok(Plan { source, delay_samples, samples: (spec.duration * sample_rate_hz).round().max(1.0) as u64 })
+}
+
+/// The checks of a WAV request that need no file.
+fn plan_wav(spec: &StimulusSpec, sample_rate_hz: f64, delay_samples: u64) -> Result<Plan, String> {
+    let path = spec.uri.strip_prefix("file://").unwrap_or(&spec.uri);
+    if path.is_empty() {
+        return Err("uri is empty: it must name a WAV file (a path or file:// URI)".into());
+    }
+    let playback = PlaybackSpec {
+        start_offset_s: spec.start_offset,
+        duration_s: spec.duration,
+        gain_db: spec.gain_db,
+        looped: spec.looped,
+        ramp_s: spec.ramp_duration,
+    };
+    playback.validate().map_err(|e| e.to_string())?;
+    if spec.duration > 0.0 {
+        field("ramp_duration", spec.ramp_duration, 2.0 * spec.ramp_duration <= spec.duration, "<= duration / 2")?;
+    }
+    if spec.looped && spec.duration == 0.0 {
+        return Err("duration = 0 with loop = true: a looped file needs a duration > 0 s".into());
+    }
+    let samples = (spec.duration * sample_rate_hz).round() as u64;
+    Ok(Plan { source: Source::Wav { path: PathBuf::from(path), spec: playback }, delay_samples, samples })
+}
+
+/// Reads the file of a WAV plan (blocking I/O); other plans pass through.
+pub fn load(plan: Plan, sample_rate_hz: f64, channel: usize) -> Result<Plan, String> {
+    let Source::Wav { path, spec } = &plan.source else { return Ok(plan) };
+    let sound =
+        crate::audio::read_wav(path, channel, spec.start_offset_s, spec.duration_s).map_err(|e| e.to_string())?;
+    let rest = PlaybackSpec { start_offset_s: 0.0, ..*spec };
+    let playback = Playback::new(&sound, sample_rate_hz, &rest).map_err(|e| format!("{}: {e}", path.display()))?;
     Ok(Plan {
-        stimulus,
-        delay_samples: (spec.delay * sample_rate_hz).round() as u64,
-        samples: (spec.duration * sample_rate_hz).round().max(1.0) as u64,
+        samples: playback.samples(),
+        source: Source::Sound(Arc::new(playback)),
+        delay_samples: plan.delay_samples,
     })
 }
 
@@ -218,7 +288,16 @@ pub async fn run(
             }
             r = plays.next() => {
                 let Some(Ok((req_id, req))) = r else { continue };
-                let reply = match plan(&req.stimulus, params.sample_rate_hz, params.seed) {
+                let planned = match plan(&req.stimulus, params.sample_rate_hz, params.seed) {
+                    Ok(p @ Plan { source: Source::Wav { .. }, .. }) => {
+                        let (rate, channel) = (params.sample_rate_hz, params.audio_channel);
+                        tokio::task::spawn_blocking(move || load(p, rate, channel))
+                            .await
+                            .unwrap_or_else(|e| Err(format!("reading the file failed: {e}")))
+                    }
+                    other => other,
+                };
+                let reply = match planned {
                     Err(why) => {
                         eprintln!("stimulus: rejected play request: {why}");
                         PlayStimulusResponse { accepted: false, message: why, stream_id: 0 }
@@ -282,12 +361,16 @@ async fn stream(
         }
         let out = &mut buf[..n];
         out.iter_mut().for_each(|v| *v = 0.0);
-        if let Some(stim) = &plan.stimulus {
-            // Samples before the stimulus stay zero.
-            let first = start.max(plan.delay_samples);
-            if first < start + n as u64 {
-                let k = (first - start) as usize;
-                let _ = stim.render_into(StapesInput::Velocity, dt, first - plan.delay_samples, &mut out[k..]);
+        // Samples before the stimulus stay zero.
+        let first = start.max(plan.delay_samples);
+        if first < start + n as u64 {
+            let (k, from) = ((first - start) as usize, first - plan.delay_samples);
+            match &plan.source {
+                Source::Synth(stim) => {
+                    let _ = stim.render_into(StapesInput::Velocity, dt, from, &mut out[k..]);
+                }
+                Source::Sound(sound) => sound.render_velocity_into(from, &mut out[k..]),
+                Source::Silence | Source::Wav { .. } => {}
             }
         }
         let msg = StapesMotion {
@@ -336,7 +419,23 @@ mod tests {
             (StimulusSpec { ramp_duration: 0.08, ..tone() }, "ramp_duration"),
             (StimulusSpec { kind: StimulusSpec::TWO_TONE, frequency2: -5.0, ..tone() }, "frequency2"),
             (StimulusSpec { kind: 42, ..tone() }, "kind"),
-            (StimulusSpec { kind: StimulusSpec::WAV_FILE, ..tone() }, "kind"),
+            (StimulusSpec { kind: StimulusSpec::BAG, ..tone() }, "kind"),
+            (StimulusSpec { kind: StimulusSpec::WAV_FILE, ..tone() }, "uri"),
+            (StimulusSpec { kind: StimulusSpec::WAV_FILE, uri: "a.wav".into(), gain_db: 1e9, ..tone() }, "`gain_db`"),
+            (
+                StimulusSpec { kind: StimulusSpec::WAV_FILE, uri: "a.wav".into(), start_offset: -1.0, ..tone() },
+                "`start_offset`",
+            ),
+            (
+                StimulusSpec {
+                    kind: StimulusSpec::WAV_FILE,
+                    uri: "a.wav".into(),
+                    duration: 0.0,
+                    looped: true,
+                    ..tone()
+                },
+                "duration",
+            ),
         ] {
             let why = plan(&spec, 100_000.0, 1).unwrap_err();
             assert!(why.starts_with(field), "{field}: {why}");

@@ -1,0 +1,274 @@
+//! Recorded sound as stapes motion.
+//!
+//! A [`Sound`] is one channel of ear-canal pressure `p[n]` in pascals at its own sample rate
+//! (a WAV file, a bag's audio messages, a microphone). A [`Playback`] turns it into stapes
+//! velocity at the model rate:
+//!
+//! 1. cut: `start_offset_s` into the clip, `duration_s` long (0: to the end of the clip);
+//! 2. resample to the model rate `1/dt` with rubato's synchronous FFT resampler (band-limited,
+//!    anti-aliased, startup delay trimmed, so sample 0 stays sample 0);
+//! 3. scale by `10^(gain_db / 20)`;
+//! 4. loop the clip (`looped`) or pad with silence until `duration_s`, and gate the whole
+//!    playback with raised-cosine ramps of `ramp_s`;
+//! 5. the flat middle ear of [`crate::stimulus`]: `v_st = 1e-4 (m/s)/Pa · p`.
+//!
+//! Sample scale: integer audio is read as full scale = 1 Pa (94 dB SPL peak), float audio as
+//! pascals; `gain_db` sets any other calibration.
+
+use rubato::audioadapter_buffers::direct::InterleavedSlice;
+use rubato::{Fft, FixedSync, Resampler};
+
+use crate::stimulus::{Gate, STAPES_VELOCITY_PER_PA};
+
+/// Lowest input sample rate accepted, Hz.
+pub const MIN_SAMPLE_RATE_HZ: u32 = 1_000;
+/// Highest input sample rate accepted, Hz.
+pub const MAX_SAMPLE_RATE_HZ: u32 = 768_000;
+/// Longest clip held in memory at the model rate, s (f32: 0.4 MB per second at 100 kHz).
+pub const MAX_CLIP_S: f64 = 600.0;
+/// Longest playback (looped or padded), s.
+pub const MAX_PLAYBACK_S: f64 = 3600.0;
+
+/// Bad sound or playback settings.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SoundError {
+    /// A number outside its bound.
+    #[error("`{field}` = {value} is out of range: it must be {bound}")]
+    OutOfRange {
+        /// Field name.
+        field: &'static str,
+        /// Offending value.
+        value: f64,
+        /// The bound in words.
+        bound: String,
+    },
+    /// A NaN or infinite sample.
+    #[error("sample {index} of the sound is not finite ({value})")]
+    NotFinite {
+        /// Sample index in the clip.
+        index: usize,
+        /// The value.
+        value: f32,
+    },
+    /// Nothing left to play after the cut.
+    #[error("the sound has no samples after `start_offset` = {start_offset_s} s (it is {length_s} s long)")]
+    Empty {
+        /// Start offset asked for, s.
+        start_offset_s: f64,
+        /// Clip length, s.
+        length_s: f64,
+    },
+    /// The resampler refused the rates.
+    #[error("cannot resample {from_hz} Hz to {to_hz} Hz: {why}")]
+    Resampler {
+        /// Input rate, Hz.
+        from_hz: u32,
+        /// Output rate, Hz.
+        to_hz: u32,
+        /// The resampler's words.
+        why: String,
+    },
+}
+
+fn out_of_range(field: &'static str, value: f64, bound: impl Into<String>) -> SoundError {
+    SoundError::OutOfRange { field, value, bound: bound.into() }
+}
+
+/// One channel of ear-canal pressure, Pa, at `sample_rate_hz`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sound {
+    sample_rate_hz: u32,
+    pressure_pa: Vec<f32>,
+}
+
+impl Sound {
+    /// A sound from its samples (Pa); the rate must be in
+    /// [`MIN_SAMPLE_RATE_HZ`]..=[`MAX_SAMPLE_RATE_HZ`] and every sample finite.
+    pub fn new(sample_rate_hz: u32, pressure_pa: Vec<f32>) -> Result<Self, SoundError> {
+        if !(MIN_SAMPLE_RATE_HZ..=MAX_SAMPLE_RATE_HZ).contains(&sample_rate_hz) {
+            return Err(out_of_range(
+                "sample_rate",
+                f64::from(sample_rate_hz),
+                format!("in {MIN_SAMPLE_RATE_HZ}..={MAX_SAMPLE_RATE_HZ} Hz"),
+            ));
+        }
+        if let Some((index, &value)) = pressure_pa.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(SoundError::NotFinite { index, value });
+        }
+        Ok(Self { sample_rate_hz, pressure_pa })
+    }
+
+    /// Sample rate, Hz.
+    pub fn sample_rate_hz(&self) -> u32 {
+        self.sample_rate_hz
+    }
+
+    /// The samples, Pa.
+    pub fn pressure_pa(&self) -> &[f32] {
+        &self.pressure_pa
+    }
+
+    /// Length, s.
+    pub fn duration_s(&self) -> f64 {
+        self.pressure_pa.len() as f64 / f64::from(self.sample_rate_hz)
+    }
+
+    /// This sound at `to_hz` (band-limited FFT resampling; the same samples when the rates
+    /// agree). The output has `ceil(len · to/from)` samples, aligned with the input.
+    pub fn resampled(&self, to_hz: u32) -> Result<Sound, SoundError> {
+        if to_hz == self.sample_rate_hz || self.pressure_pa.is_empty() {
+            return Ok(Sound { sample_rate_hz: to_hz, pressure_pa: self.pressure_pa.clone() });
+        }
+        let fail = |why: String| SoundError::Resampler { from_hz: self.sample_rate_hz, to_hz, why };
+        // rubato trims `fft_size_out / 2` frames of delay, exact only when both FFT sizes are
+        // even (an odd size leaves a half-sample shift): use an even number of minimal blocks.
+        let (from, to) = (self.sample_rate_hz as usize, to_hz as usize);
+        let min_in = from / gcd(from, to);
+        let chunk = 2 * 1024_usize.div_ceil(2 * min_in) * min_in;
+        let mut fft = Fft::<f32>::new(from, to, chunk, 1, FixedSync::Both).map_err(|e| fail(e.to_string()))?;
+        let n = self.pressure_pa.len();
+        let input = InterleavedSlice::new(&self.pressure_pa, 1, n).map_err(|e| fail(e.to_string()))?;
+        let out = fft.process_all(&input, n, None).map_err(|e| fail(e.to_string()))?;
+        let pressure_pa = out.take_data();
+        if let Some((index, &value)) = pressure_pa.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(SoundError::NotFinite { index, value });
+        }
+        Ok(Sound { sample_rate_hz: to_hz, pressure_pa })
+    }
+}
+
+fn gcd(a: usize, b: usize) -> usize {
+    if b == 0 {
+        a
+    } else {
+        gcd(b, a % b)
+    }
+}
+
+/// How to play a [`Sound`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlaybackSpec {
+    /// Where to start in the clip, s (≥ 0).
+    pub start_offset_s: f64,
+    /// How long to play, s; 0 plays the clip once from `start_offset_s` to its end.
+    pub duration_s: f64,
+    /// Gain, dB (pressure scale `10^(gain_db/20)`), in −120..=120.
+    pub gain_db: f64,
+    /// Repeat the clip until `duration_s` (otherwise silence after the clip's end).
+    pub looped: bool,
+    /// Raised-cosine onset and offset ramps of the whole playback, s.
+    pub ramp_s: f64,
+}
+
+impl Default for PlaybackSpec {
+    fn default() -> Self {
+        Self { start_offset_s: 0.0, duration_s: 0.0, gain_db: 0.0, looped: false, ramp_s: 0.0 }
+    }
+}
+
+impl PlaybackSpec {
+    /// Checks the ranges (every bound named).
+    pub fn validate(&self) -> Result<(), SoundError> {
+        let finite = |field, v: f64, ok: bool, bound: &str| {
+            if ok && v.is_finite() {
+                Ok(())
+            } else {
+                Err(out_of_range(field, v, bound))
+            }
+        };
+        finite("start_offset", self.start_offset_s, self.start_offset_s >= 0.0, ">= 0 s")?;
+        finite(
+            "duration",
+            self.duration_s,
+            (0.0..=MAX_PLAYBACK_S).contains(&self.duration_s),
+            ">= 0 and <= 3600 s (0: to the end of the clip)",
+        )?;
+        finite("gain_db", self.gain_db, (-120.0..=120.0).contains(&self.gain_db), "in -120..=120 dB")?;
+        finite("ramp_duration", self.ramp_s, self.ramp_s >= 0.0, ">= 0 s")
+    }
+}
+
+/// A sound ready to stream as stapes velocity at the model rate.
+#[derive(Debug, Clone)]
+pub struct Playback {
+    /// The cut, resampled, scaled clip: stapes velocity, m/s.
+    velocity_m_per_s: Vec<f32>,
+    /// Samples in the whole playback.
+    samples: u64,
+    looped: bool,
+    gate: Gate,
+    dt_s: f64,
+}
+
+impl Playback {
+    /// Prepares `sound` for a model running at `model_rate_hz` (must be a whole number of Hz).
+    pub fn new(sound: &Sound, model_rate_hz: f64, spec: &PlaybackSpec) -> Result<Self, SoundError> {
+        spec.validate()?;
+        let rounded = model_rate_hz.round();
+        if !(model_rate_hz.is_finite() && (rounded - model_rate_hz).abs() < 1e-6 && (1.0..=1e8).contains(&rounded)) {
+            return Err(out_of_range("model_rate", model_rate_hz, "a whole number of Hz in 1..=1e8"));
+        }
+        let to_hz = rounded as u32;
+        let rate_in = f64::from(sound.sample_rate_hz);
+        let first = (spec.start_offset_s * rate_in).round() as usize;
+        let all = sound.pressure_pa.len();
+        if first >= all {
+            return Err(SoundError::Empty { start_offset_s: spec.start_offset_s, length_s: sound.duration_s() });
+        }
+        // The clip: to the end, or just what `duration` needs when the playback is shorter.
+        let wanted = if spec.duration_s > 0.0 { (spec.duration_s * rate_in).ceil() as usize } else { usize::MAX };
+        let last = all.min(first.saturating_add(wanted));
+        let clip_s = (last - first) as f64 / rate_in;
+        if clip_s > MAX_CLIP_S {
+            return Err(out_of_range(
+                "duration",
+                clip_s,
+                format!("at most {MAX_CLIP_S} s of the clip at a time (set duration, or loop a shorter cut)"),
+            ));
+        }
+        let cut = Sound { sample_rate_hz: sound.sample_rate_hz, pressure_pa: sound.pressure_pa[first..last].to_vec() };
+        let resampled = cut.resampled(to_hz)?;
+        let scale = (STAPES_VELOCITY_PER_PA * 10f64.powf(spec.gain_db / 20.0)) as f32;
+        let mut velocity_m_per_s = resampled.pressure_pa;
+        // Exactly the clip's length at the new rate (the resampler rounds up).
+        velocity_m_per_s.truncate(((last - first) as f64 * f64::from(to_hz) / rate_in).round().max(1.0) as usize);
+        velocity_m_per_s.iter_mut().for_each(|v| *v *= scale);
+        let samples = if spec.duration_s > 0.0 {
+            (spec.duration_s * f64::from(to_hz)).round().max(1.0) as u64
+        } else {
+            velocity_m_per_s.len() as u64
+        };
+        let dt_s = 1.0 / f64::from(to_hz);
+        let total_s = samples as f64 * dt_s;
+        if 2.0 * spec.ramp_s > total_s {
+            return Err(out_of_range("ramp_duration", spec.ramp_s, format!("<= half the playback ({total_s} s)")));
+        }
+        let gate = Gate { duration_s: total_s, onset_s: spec.ramp_s, offset_s: spec.ramp_s };
+        Ok(Self { velocity_m_per_s, samples, looped: spec.looped, gate, dt_s })
+    }
+
+    /// Samples in the whole playback (at the model rate).
+    pub fn samples(&self) -> u64 {
+        self.samples
+    }
+
+    /// The clip after cutting and resampling: stapes velocity, m/s.
+    pub fn clip_velocity_m_per_s(&self) -> &[f32] {
+        &self.velocity_m_per_s
+    }
+
+    /// Writes stapes velocity (m/s) for samples `start .. start + out.len()`; zero past the end.
+    pub fn render_velocity_into(&self, start: u64, out: &mut [f64]) {
+        let len = self.velocity_m_per_s.len() as u64;
+        for (i, o) in out.iter_mut().enumerate() {
+            let n = start + i as u64;
+            let k = if self.looped { n % len } else { n };
+            *o = if n >= self.samples || k >= len {
+                0.0
+            } else {
+                let (w, _) = self.gate.at(n as f64 * self.dt_s);
+                w * f64::from(self.velocity_m_per_s[k as usize])
+            };
+        }
+    }
+}

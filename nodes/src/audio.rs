@@ -1,0 +1,168 @@
+//! Sound files in: WAV (PCM 8, 16, 24, 32 bit and float 32, any channel count) read with
+//! `hound` into one channel of pressure (Pa) for [`corti_model::sound`].
+//!
+//! Scale: integer samples are read as a fraction of full scale, and full scale is 1 Pa
+//! (94 dB SPL peak); float samples are pascals. `gain_db` in the playback sets any other
+//! calibration.
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+use corti_model::sound::{Sound, SoundError};
+
+/// Why a sound file cannot be played.
+#[derive(Debug, thiserror::Error)]
+pub enum AudioError {
+    /// The file cannot be opened.
+    #[error("cannot open {path}: {source}")]
+    Open {
+        /// The file.
+        path: PathBuf,
+        /// The reason.
+        source: std::io::Error,
+    },
+    /// Another format than WAV.
+    #[error("{path} is {format}, which is not supported: only WAV (PCM 8–32 bit or float 32) is read; convert it first, e.g. `ffmpeg -i {path} out.wav`")]
+    NotWav {
+        /// The file.
+        path: PathBuf,
+        /// What it looks like.
+        format: &'static str,
+    },
+    /// A malformed or unsupported WAV file.
+    #[error("{path} is not a readable WAV file: {why}")]
+    Malformed {
+        /// The file.
+        path: PathBuf,
+        /// hound's words.
+        why: String,
+    },
+    /// The data ends before the header says.
+    #[error("{path} is truncated: the header promises {promised} frames, the data ends after {found}")]
+    Truncated {
+        /// The file.
+        path: PathBuf,
+        /// Frames in the header.
+        promised: u64,
+        /// Frames read.
+        found: u64,
+    },
+    /// A channel the file does not have.
+    #[error("audio_channel = {channel} is out of range: {path} has {channels} channel(s), so it must be 0..={last}")]
+    Channel {
+        /// The file.
+        path: PathBuf,
+        /// Asked for.
+        channel: usize,
+        /// In the file.
+        channels: u16,
+        /// Highest index.
+        last: u16,
+    },
+    /// The samples or the rate are unusable for the model.
+    #[error("{path}: {source}")]
+    Sound {
+        /// The file.
+        path: PathBuf,
+        /// The reason.
+        source: SoundError,
+    },
+}
+
+/// What the first bytes of a file say it is, when it is a known non-WAV audio format.
+fn sniff(head: &[u8]) -> Option<&'static str> {
+    match head {
+        [b'I', b'D', b'3', ..] => Some("an MP3 file (ID3 tag)"),
+        [0xFF, b, ..] if b & 0xE0 == 0xE0 => Some("an MP3/AAC stream"),
+        [b'f', b'L', b'a', b'C', ..] => Some("a FLAC file"),
+        [b'O', b'g', b'g', b'S', ..] => Some("an Ogg (Vorbis/Opus) file"),
+        [_, _, _, _, b'f', b't', b'y', b'p', ..] => Some("an MP4/M4A file"),
+        [b'F', b'O', b'R', b'M', ..] => Some("an AIFF file"),
+        _ => None,
+    }
+}
+
+/// Reads channel `channel` of the WAV file at `path`, from `start_offset_s` for `duration_s`
+/// (0: to the end), as pressure in Pa. Only that part is decoded.
+pub fn read_wav(path: &Path, channel: usize, start_offset_s: f64, duration_s: f64) -> Result<Sound, AudioError> {
+    let open = |e| AudioError::Open { path: path.to_path_buf(), source: e };
+    let mut head = [0u8; 12];
+    let mut f = std::fs::File::open(path).map_err(open)?;
+    let got = f.read(&mut head).map_err(open)?;
+    if let Some(format) = sniff(&head[..got]) {
+        return Err(AudioError::NotWav { path: path.to_path_buf(), format });
+    }
+    drop(f);
+    let malformed = |e: hound::Error| AudioError::Malformed { path: path.to_path_buf(), why: e.to_string() };
+    let mut reader = hound::WavReader::open(path).map_err(malformed)?;
+    let spec = reader.spec();
+    let channels = spec.channels.max(1);
+    if channel >= channels as usize {
+        return Err(AudioError::Channel { path: path.to_path_buf(), channel, channels, last: channels - 1 });
+    }
+    let rate = spec.sample_rate;
+    let frames = u64::from(reader.duration());
+    let sound_err = |source| AudioError::Sound { path: path.to_path_buf(), source };
+    if !(start_offset_s.is_finite() && start_offset_s >= 0.0) {
+        return Err(sound_err(SoundError::OutOfRange {
+            field: "start_offset",
+            value: start_offset_s,
+            bound: ">= 0 s".into(),
+        }));
+    }
+    let first = (start_offset_s * f64::from(rate)).round() as u64;
+    if first >= frames {
+        return Err(sound_err(SoundError::Empty { start_offset_s, length_s: frames as f64 / f64::from(rate.max(1)) }));
+    }
+    let wanted = if duration_s > 0.0 { (duration_s * f64::from(rate)).ceil() as u64 } else { u64::MAX };
+    let take = wanted.min(frames - first);
+    let limit = corti_model::sound::MAX_CLIP_S * f64::from(rate);
+    if take as f64 > limit {
+        return Err(sound_err(SoundError::OutOfRange {
+            field: "duration",
+            value: take as f64 / f64::from(rate),
+            bound: format!("at most {} s of a file at a time", corti_model::sound::MAX_CLIP_S),
+        }));
+    }
+    // `first` fits in u32: it is below `frames`, which came from a u32.
+    reader.seek(first as u32).map_err(|e| AudioError::Malformed { path: path.to_path_buf(), why: e.to_string() })?;
+    let mut out = Vec::with_capacity(take as usize);
+    let values = (take as usize) * channels as usize;
+    let truncated = |read: usize| AudioError::Truncated {
+        path: path.to_path_buf(),
+        promised: frames,
+        found: first + (read / channels as usize) as u64,
+    };
+    let mut keep = |i: usize, v: f32| {
+        if i % channels as usize == channel {
+            out.push(v);
+        }
+    };
+    match (spec.sample_format, spec.bits_per_sample) {
+        (hound::SampleFormat::Float, 32) => {
+            for (i, s) in reader.samples::<f32>().take(values).enumerate() {
+                keep(i, s.map_err(|_| truncated(i))?);
+            }
+        }
+        (hound::SampleFormat::Int, bits @ 8..=32) => {
+            let full_scale = 2f32.powi(i32::from(bits) - 1);
+            for (i, s) in reader.samples::<i32>().take(values).enumerate() {
+                keep(i, s.map_err(|_| truncated(i))? as f32 / full_scale);
+            }
+        }
+        (format, bits) => {
+            return Err(AudioError::Malformed {
+                path: path.to_path_buf(),
+                why: format!("{bits}-bit {format:?} samples are not supported"),
+            })
+        }
+    }
+    if (out.len() as u64) < take {
+        return Err(AudioError::Truncated {
+            path: path.to_path_buf(),
+            promised: frames,
+            found: first + out.len() as u64,
+        });
+    }
+    Sound::new(rate, out).map_err(sound_err)
+}
