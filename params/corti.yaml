@@ -28,3 +28,7 @@ readout:
   ros__parameters:
     window_s: 0.01           # s per characteristic-place estimate
     peak_threshold_db: -20.0 # secondary peaks within this of the largest
+    neural_source: auto      # auto | frames (iceoryx2) | profile (cochlea/profile)
+    neural_channels: 100     # channels evenly spaced in place
+    frame_rate_hz: 1000.0    # neural_drive frames per simulated second
+    use_frames: true         # read the cochlea's iceoryx2 frames when local

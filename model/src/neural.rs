@@ -256,6 +256,115 @@ impl NeuralDrive {
     }
 }
 
+/// The neural drive rebuilt from decimated peak profiles, for a readout that gets only
+/// `cochlea/profile` (the cochlea on another host).
+///
+/// Each channel `k` (segment `i_k` at `x_k`) is driven by a tone whose RL-velocity amplitude
+/// follows the profile's peak displacement: `u_k(t) = 2π f_k A_k(t) sin(φ_k(t))`, `φ_k' = 2π f_k`,
+/// with `A_k` interpolated linearly from one profile's `max |ξ_r,i_k|` to the next over the
+/// `steps` model steps between them. The carrier is the local response frequency of a tone,
+/// `f_k = min(CF_k, f_peak)`: places basal of the envelope's peak follow the frequency that
+/// peaks there (Greenwood's at the peak, [`crate::place::locate`]), places apical of it their
+/// own CF.
+///
+/// What this keeps: rates, the rate–place pattern and adaptation, to the profile's resolution
+/// (10 ms at 100 Hz, one profile of latency). What it loses: phase locking is to `f_k`, not to
+/// the stimulus waveform; with two tones or broadband input, channels basal of the largest
+/// peak are driven at its frequency rather than their own, so their rates are too low.
+#[derive(Debug, Clone)]
+pub struct EnvelopeDrive {
+    drive: NeuralDrive,
+    x_m: Vec<f64>,
+    greenwood: crate::greenwood::Greenwood,
+    omega: Vec<f64>,
+    phase: Vec<f64>,
+    previous_m: Vec<f64>,
+    velocity: Vec<f64>,
+}
+
+impl EnvelopeDrive {
+    /// Channels at `channels` (segment indices into `x_m`, the segment positions in m),
+    /// stepped at `dt_s`.
+    pub fn new(
+        p: NeuralParams,
+        channels: Vec<usize>,
+        x_m: &[f64],
+        greenwood: crate::greenwood::Greenwood,
+        dt_s: f64,
+    ) -> Result<Self, NeuralError> {
+        for &c in &channels {
+            check("channels", c as f64, c < x_m.len(), "below the segment count")?;
+        }
+        let n = channels.len();
+        let omega = channels.iter().map(|&c| 2.0 * std::f64::consts::PI * greenwood.frequency_hz(x_m[c])).collect();
+        Ok(Self {
+            drive: NeuralDrive::new(p, channels, dt_s)?,
+            x_m: x_m.to_vec(),
+            greenwood,
+            omega,
+            phase: vec![0.0; n],
+            previous_m: vec![0.0; n],
+            velocity: vec![0.0; x_m.len()],
+        })
+    }
+
+    /// The channels' segments.
+    pub fn channels(&self) -> &[usize] {
+        self.drive.channels()
+    }
+
+    /// Segments of the profiles it takes.
+    pub fn segments(&self) -> usize {
+        self.x_m.len()
+    }
+
+    /// Steps through one profile: `peak_m[i]` is `max |ξ_r|` of segment `i` (m) over the
+    /// `steps` steps since the previous profile; `each` gets every step's rates (spikes/s).
+    /// Non-finite values, or a profile of another length, hold the previous envelope.
+    pub fn push_profile(&mut self, peak_m: &[f32], steps: usize, mut each: impl FnMut(&[f64])) {
+        use std::f64::consts::PI;
+        let fits = peak_m.len() == self.x_m.len();
+        let target: Vec<f64> = self
+            .drive
+            .channels
+            .iter()
+            .zip(&self.previous_m)
+            .map(|(&i, &prev)| match peak_m.get(i) {
+                Some(&v) if fits && v.is_finite() => f64::from(v).abs(),
+                _ => prev,
+            })
+            .collect();
+        if fits {
+            let e: Vec<f64> = peak_m.iter().map(|v| if v.is_finite() { f64::from(v.abs()) } else { 0.0 }).collect();
+            if let Some(found) = crate::place::locate(&e, &self.x_m, &self.greenwood, -20.0) {
+                let f_peak = found.peak.characteristic_frequency_hz;
+                for (k, &seg) in self.drive.channels.iter().enumerate() {
+                    let cf = self.greenwood.frequency_hz(self.x_m[seg]);
+                    self.omega[k] = 2.0 * PI * cf.min(f_peak);
+                }
+            }
+        }
+        let dt = self.drive.dt;
+        for s in 0..steps {
+            let w = (s + 1) as f64 / steps as f64;
+            for (k, &seg) in self.drive.channels.iter().enumerate() {
+                let a = self.previous_m[k] + (target[k] - self.previous_m[k]) * w;
+                self.phase[k] = (self.phase[k] + self.omega[k] * dt) % (2.0 * PI);
+                self.velocity[seg] = self.omega[k] * a * self.phase[k].sin();
+            }
+            each(self.drive.step(&self.velocity));
+        }
+        self.previous_m = target;
+    }
+
+    /// Back to rest (a new stream).
+    pub fn reset(&mut self) {
+        self.drive.reset();
+        self.phase.iter_mut().for_each(|p| *p = 0.0);
+        self.previous_m.iter_mut().for_each(|a| *a = 0.0);
+    }
+}
+
 /// Averages rates over frames of `steps` steps (the anti-aliasing average before `frame_rate`).
 #[derive(Debug, Clone)]
 pub struct FrameAverage {

@@ -21,6 +21,10 @@ pub const PLAY: &str = "stimulus/play";
 pub const STOP: &str = "stimulus/stop";
 /// `cochlea/reset` (`std_srvs/srv/Trigger`).
 pub const RESET: &str = "cochlea/reset";
+/// `NeuralDrive.header.frame_id` when the drive ran on the full-rate iceoryx2 frames.
+pub const NEURAL_FROM_FRAMES: &str = "iceoryx2";
+/// `NeuralDrive.header.frame_id` when the drive was rebuilt from `cochlea/profile`.
+pub const NEURAL_FROM_PROFILE: &str = "cochlea/profile";
 
 /// A ROS 2 interface type: its package, kind (`msg` or `srv`) and name.
 pub trait RosType {

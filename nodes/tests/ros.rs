@@ -139,7 +139,7 @@ fn bad_parameters_name_the_key() {
 
 /// An independent peer: a Cyclone DDS participant (PyPI `cyclonedds`) publishes
 /// `stapes_motion` with ROS 2 names, types and default QoS (first a block with a NaN), and reads
-/// `characteristic_place`, `cochlea/status` and `/rosout`. The cochlea rejects the bad block,
+/// `characteristic_place`, `neural_drive`, `cochlea/status` and `/rosout`. The cochlea rejects the bad block,
 /// counts it, says why on `/rosout`, and goes on to give the right place.
 #[test]
 fn a_cyclone_dds_peer_drives_the_cochlea() {
@@ -162,6 +162,12 @@ fn a_cyclone_dds_peer_drives_the_cochlea() {
     assert!(v["samples_rejected"].as_u64().unwrap_or(0) >= 1, "{v}");
     assert!(v["windows"].as_u64().unwrap_or(0) >= 5, "{v}");
     assert_eq!(v["rosout_nan"], true, "the rejection did not reach /rosout: {v}");
+    // The neural drive (full-rate frames: the cochlea runs on this host) peaks within one
+    // channel spacing (0.35 mm) of the place.
+    assert_eq!(v["neural_source"], "iceoryx2", "{v}");
+    assert!(v["neural_frames"].as_u64().unwrap_or(0) >= 30, "{v}");
+    let best = corti_model::greenwood::Greenwood::HUMAN.place_m(v["best_channel_cf_hz"].as_f64().unwrap_or(f64::NAN));
+    assert!((best - place).abs() <= 0.35e-3, "best channel at {best} m, place {place} m: {v}");
 }
 
 /// `ros2 param get/set` as rmw_fastrtps does it, from Cyclone DDS: the rcl_interfaces
@@ -198,6 +204,7 @@ struct NeuralRow {
     best_channel_position_m: Option<f64>,
     best_channel_rate: Option<f64>,
     neural_source: Option<String>,
+    place_channel_rate: Option<f64>,
 }
 
 /// Full-rate frames cross from the cochlea process's iceoryx2 publisher to the readout, which
@@ -206,16 +213,29 @@ struct NeuralRow {
 /// Here the nodes are separate processes, so the frames cross a process boundary.
 #[test]
 fn neural_drive_from_iceoryx2_frames_peaks_at_the_place() {
-    let script = r#"
-        export ROS_DOMAIN_ID=28
-        $B/corti_cochlea --ros-args -r __ns:=/nd 2>/dev/null & C=$!
-        $B/corti_stimulus --ros-args -r __ns:=/nd -p pace:=as_fast_as_possible 2>/dev/null & S=$!
-        $B/corti_readout --ros-args -r __ns:=/nd 2>/dev/null & R=$!
-        $B/corti launch --external --ears nd --freqs 1000,2000 --level-db-spl 60 --json; rc=$?
+    neural_drive_peaks_at_the_place(28, "auto", "iceoryx2");
+}
+
+/// The readout told to use `cochlea/profile` (as it does when the cochlea is on another host)
+/// rebuilds the drive from the 10 ms peak profiles: at 60 dB a high-spont fibre saturates
+/// over a stretch around the place, so the channel at the place must be driven within 5 % of
+/// the hardest-driven one, and the drive says it came from the profile.
+#[test]
+fn neural_drive_from_profiles_when_frames_are_not_used() {
+    neural_drive_peaks_at_the_place(30, "profile", "cochlea/profile");
+}
+
+fn neural_drive_peaks_at_the_place(domain: u32, source: &str, frame_id: &str) {
+    let script = format!(
+        "export ROS_DOMAIN_ID={domain}
+        $B/corti_cochlea --ros-args -r __ns:=/nd{domain} 2>/dev/null & C=$!
+        $B/corti_stimulus --ros-args -r __ns:=/nd{domain} -p pace:=as_fast_as_possible 2>/dev/null & S=$!
+        $B/corti_readout --ros-args -r __ns:=/nd{domain} -p neural_source:={source} 2>/dev/null & R=$!
+        $B/corti launch --external --ears nd{domain} --freqs 1000,2000 --level-db-spl 60 --json; rc=$?
         kill -INT $C $S $R; wait
-        exit $rc
-    "#;
-    let out = in_private_netns(script);
+        exit $rc"
+    );
+    let out = in_private_netns(&script);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let rows: Vec<NeuralRow> = String::from_utf8_lossy(&out.stdout)
         .lines()
@@ -224,15 +244,20 @@ fn neural_drive_from_iceoryx2_frames_peaks_at_the_place() {
         .collect();
     assert_eq!(rows.len(), 2, "{rows:?}");
     for r in &rows {
-        assert_eq!(r.neural_source.as_deref(), Some("iceoryx2"), "{r:?}");
+        assert_eq!(r.neural_source.as_deref(), Some(frame_id), "{r:?}");
         let best = r.best_channel_position_m.unwrap();
-        assert!(
-            (best - r.peak_position_m).abs() <= 0.35e-3,
-            "{} Hz: best channel at {best}, place {}",
-            r.frequency_hz,
-            r.peak_position_m
-        );
         let rate = r.best_channel_rate.unwrap();
+        if source == "profile" {
+            let at_place = r.place_channel_rate.unwrap();
+            assert!(at_place >= 0.95 * rate, "{} Hz: {at_place} at the place, best {rate}: {r:?}", r.frequency_hz);
+        } else {
+            assert!(
+                (best - r.peak_position_m).abs() <= 0.35e-3,
+                "{} Hz: best channel at {best}, place {}",
+                r.frequency_hz,
+                r.peak_position_m
+            );
+        }
         assert!(rate > 200.0 && rate < 600.0, "{r:?}");
     }
 }

@@ -17,14 +17,20 @@ struct Run {
     envelope: Vec<f64>,
 }
 
-fn run(stimulus: Option<Stimulus>, duration_s: f64) -> Run {
+/// The default (Boltzmann) cochlea and the stimulus as stapes acceleration (zeros: silence).
+fn cochlea_and_input(stimulus: Option<&Stimulus>, duration_s: f64) -> (Cochlea, Vec<f64>) {
     let config = CochleaConfig { input: StapesInput::Acceleration, ..Default::default() };
-    let mut c = Cochlea::new(config).unwrap();
     let n = (duration_s / DT).round() as usize;
-    let x = match &stimulus {
+    let x = match stimulus {
         Some(s) => s.render(StapesInput::Acceleration, DT, n).unwrap(),
         None => vec![0.0; n],
     };
+    (Cochlea::new(config).unwrap(), x)
+}
+
+fn run(stimulus: Option<Stimulus>, duration_s: f64) -> Run {
+    let (mut c, x) = cochlea_and_input(stimulus.as_ref(), duration_s);
+    let n = x.len();
     let channels = NeuralDrive::evenly_spaced(c.segments(), CHANNELS);
     let mut drive = NeuralDrive::new(NeuralParams::default(), channels.clone(), DT).unwrap();
     let mut frames = Frames::new(c.segments(), 100);
@@ -133,5 +139,83 @@ fn phase_locking_fades_with_frequency() {
         }
         let si = (re * re + im * im).sqrt() / total;
         assert!(si > lo && si < hi, "{f} Hz: synchronisation index {si}");
+    }
+}
+
+/// Peak |xi_r| profiles per 10 ms (as `cochlea/profile` carries them) of a stimulus.
+fn profiles(stimulus: Option<Stimulus>, duration_s: f64) -> (Vec<Vec<f32>>, usize) {
+    let (mut c, x) = cochlea_and_input(stimulus.as_ref(), duration_s);
+    let mut frames = Frames::new(c.segments(), 1000);
+    let mut out = Vec::new();
+    for chunk in x.chunks(1000) {
+        c.step_block(chunk, &mut frames).unwrap();
+        let mut peak = vec![0.0f32; c.segments()];
+        for s in 0..chunk.len() {
+            for (p, v) in peak.iter_mut().zip(frames.rl_displacement(s)) {
+                *p = p.max(v.abs() as f32);
+            }
+        }
+        out.push(peak);
+    }
+    (out, c.segments())
+}
+
+/// The drive rebuilt from 10 ms peak profiles (the readout's fallback when the full-rate frames
+/// are on another host): spontaneous in silence, and at 60 dB the best channel within one
+/// channel spacing of the profile's peak, at a sustained rate of a driven high-spont fibre.
+#[test]
+fn the_drive_from_profiles_keeps_the_rate_place_pattern() {
+    use corti_model::greenwood::Greenwood;
+    use corti_model::neural::EnvelopeDrive;
+    let gw = Greenwood::HUMAN;
+    for (stimulus, f) in [
+        (None, 0.0),
+        (Some(Stimulus::tone(1000.0, 60.0, 0.08)), 1000.0),
+        (Some(Stimulus::tone(2000.0, 60.0, 0.08)), 2000.0),
+        (Some(Stimulus::tone(4000.0, 60.0, 0.08)), 4000.0),
+    ] {
+        let (profiles, segments) = profiles(stimulus, 0.08);
+        let channels = NeuralDrive::evenly_spaced(segments, CHANNELS);
+        let x: Vec<f64> = (0..segments).map(|i| (i as f64 + 0.5) * gw.length_m / segments as f64).collect();
+        let mut d = EnvelopeDrive::new(NeuralParams::default(), channels.clone(), &x, gw, DT).unwrap();
+        let mut sums = vec![0.0; CHANNELS];
+        for (k, p) in profiles.iter().enumerate() {
+            d.push_profile(p, 1000, |r| {
+                if k >= 3 {
+                    sums.iter_mut().zip(r).for_each(|(s, r)| *s += r);
+                }
+            });
+        }
+        let steps = ((profiles.len() - 3) * 1000) as f64;
+        let mean: Vec<f64> = sums.iter().map(|s| s / steps).collect();
+        if f == 0.0 {
+            assert!(mean.iter().all(|m| (m / 50.0 - 1.0).abs() <= 0.01), "silence: {mean:?}");
+            continue;
+        }
+        // At 60 dB a high-spont fibre saturates over a stretch around the place, so the test
+        // asks that the channel at the place be driven within 5 % of the hardest-driven one,
+        // and that channels 3 mm either side be clearly weaker (the rate-place pattern peaks
+        // there).
+        let best = (0..CHANNELS).fold(0, |b, k| if mean[k] > mean[b] { k } else { b });
+        let last = profiles.last().unwrap();
+        let peak = (0..segments).fold(0, |b, i| if last[i] > last[b] { i } else { b });
+        let at = |seg: usize| (0..CHANNELS).min_by_key(|&k| (channels[k] as i64 - seg as i64).abs()).unwrap();
+        let k_place = at(peak);
+        assert!(
+            mean[k_place] >= 0.95 * mean[best],
+            "{f} Hz: {} at the place, {} at best channel {best}",
+            mean[k_place],
+            mean[best]
+        );
+        let away = (3e-3 / gw.length_m * segments as f64) as usize;
+        for seg in [peak.saturating_sub(away), (peak + away).min(segments - 1)] {
+            assert!(
+                mean[at(seg)] < 0.8 * mean[best],
+                "{f} Hz: {} 3 mm from the place, {} at best",
+                mean[at(seg)],
+                mean[best]
+            );
+        }
+        assert!(mean[best] > 200.0 && mean[best] < 600.0, "{f} Hz: best rate {}", mean[best]);
     }
 }

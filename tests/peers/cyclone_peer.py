@@ -4,9 +4,10 @@ Usage: cyclone_peer.py NAMESPACE FREQUENCY_HZ
 
 Publishes `stapes_motion` under NAMESPACE with ROS 2 names, types and default QoS: first one
 malformed block (a NaN sample), then a 60 ms tone at 10 dB SPL as stapes velocity in 1 ms
-blocks. Subscribes to `characteristic_place`, `cochlea/status` and `/rosout`. Prints one JSON
-object: the last place of the tone's stream, the cochlea's rejection count, and whether the
-rejection reached `/rosout`. Run it only inside a
+blocks. Subscribes to `characteristic_place`, `neural_drive`, `cochlea/status` and `/rosout`.
+Prints one JSON object: the last place of the tone's stream, the channel with the highest
+mean rate after 20 ms (its CF and rate, and the drive's source), the cochlea's rejection
+count, and whether the rejection reached `/rosout`. Run it only inside a
 private network namespace.
 """
 
@@ -20,7 +21,7 @@ from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 
-from ros_idl import ROS_DEFAULT, CharacteristicPlace, CochleaStatus, Header, Log, StapesMotion, Time
+from ros_idl import ROS_DEFAULT, ROS_DEFAULT_DEEP, CharacteristicPlace, CochleaStatus, Header, Log, NeuralDrive, StapesMotion, Time
 
 
 RATE = 100_000.0
@@ -32,6 +33,7 @@ def main():
     dp = DomainParticipant(int(__import__("os").environ.get("ROS_DOMAIN_ID", "0")))
     motion = DataWriter(dp, Topic(dp, f"rt/{ns}/stapes_motion", StapesMotion, qos=ROS_DEFAULT), qos=ROS_DEFAULT)
     places = DataReader(dp, Topic(dp, f"rt/{ns}/characteristic_place", CharacteristicPlace, qos=ROS_DEFAULT), qos=ROS_DEFAULT)
+    drives = DataReader(dp, Topic(dp, f"rt/{ns}/neural_drive", NeuralDrive, qos=ROS_DEFAULT), qos=ROS_DEFAULT_DEEP)
     status = DataReader(dp, Topic(dp, f"rt/{ns}/cochlea/status", CochleaStatus, qos=ROS_DEFAULT), qos=ROS_DEFAULT)
     rosout = DataReader(dp, Topic(dp, "rt/rosout", Log, qos=ROS_DEFAULT), qos=ROS_DEFAULT)
     # Wait for the cochlea to match.
@@ -55,12 +57,35 @@ def main():
         motion.write(msg)
         time.sleep(0.001)
     last, rejected, windows = None, None, 0
+    neural = {"sums": None, "cfs": None, "frames": 0, "source": None}
+
+    def take_drives():
+        for d in drives.take(N=500):
+            t = d.header.stamp.sec + d.header.stamp.nanosec * 1e-9
+            if d.stream_id != stream or t < 0.02:
+                continue
+            if neural["sums"] is None:
+                neural["sums"], neural["cfs"] = [0.0] * len(d.rate), list(d.characteristic_frequency)
+            neural["sums"] = [a + r for a, r in zip(neural["sums"], d.rate)]
+            neural["frames"] += 1
+            neural["source"] = d.header.frame_id
+
     deadline = time.time() + 20
     while time.time() < deadline and windows < 5:
         for p in places.take(N=50):
             if p.stream_id == stream:
                 last, windows = p, windows + 1
+        take_drives()
         time.sleep(0.02)
+    # The drive runs behind the places: drain until nothing new for 0.5 s (at most 10 s).
+    quiet_since, deadline = time.time(), time.time() + 10
+    while time.time() - quiet_since < 0.5 and time.time() < deadline:
+        before = neural["frames"]
+        take_drives()
+        if neural["frames"] != before:
+            quiet_since = time.time()
+        time.sleep(0.02)
+    sums, cfs, frames, source = neural["sums"], neural["cfs"], neural["frames"], neural["source"]
     deadline = time.time() + 5
     while time.time() < deadline and rejected is None:
         for s in status.take(N=50):
@@ -69,6 +94,10 @@ def main():
     logged = [entry.msg for entry in rosout.take(N=200)]
     out = {"windows": windows, "samples_rejected": rejected,
            "rosout_nan": any("NaN" in m for m in logged)}
+    if sums:
+        best = max(range(len(sums)), key=lambda k: sums[k])
+        out.update(best_channel_cf_hz=float(cfs[best]), best_channel_rate=sums[best] / frames,
+                   neural_frames=frames, neural_source=source)
     if last is not None:
         out.update(peak_position_m=float(last.peak_position), characteristic_frequency_hz=float(last.characteristic_frequency))
     print(json.dumps(out))

@@ -14,6 +14,14 @@ ROS_DEFAULT = Qos(
     Policy.History.KeepLast(10),
 )
 
+# What an rclpy subscriber of a 1 kHz topic asks for: the default QoS with a deeper history
+# (`qos_profile = 1000`), so that bursts are not overwritten before they are read.
+ROS_DEFAULT_DEEP = Qos(
+    Policy.Reliability.Reliable(duration(milliseconds=100)),
+    Policy.Durability.Volatile,
+    Policy.History.KeepLast(1000),
+)
+
 
 @dataclass
 class Time(IdlStruct, typename="builtin_interfaces::msg::dds_::Time_"):
@@ -49,6 +57,15 @@ class CharacteristicPlace(IdlStruct, typename="corti_msgs::msg::dds_::Characteri
     characteristic_frequency: float32
     stimulus_frequency: float32
     place_error: float32
+
+
+@dataclass
+class NeuralDrive(IdlStruct, typename="corti_msgs::msg::dds_::NeuralDrive_"):
+    header: Header
+    stream_id: uint32
+    frame_period: float64
+    characteristic_frequency: sequence[float32]
+    rate: sequence[float32]
 
 
 @dataclass

@@ -1,6 +1,7 @@
 //! Full-rate frames over iceoryx2 shared memory, between processes on one host.
 //!
-//! Service `corti/<ns>/frames` (`corti/frames` in the root namespace), publish–subscribe of
+//! Service `corti/<ns>/frames` (`corti/frames` in the root namespace; see [`service_name`] for
+//! domains other than 0), publish–subscribe of
 //! `[f32]` with a `[u64; 5]` user header:
 //!
 //! ```text
@@ -47,13 +48,19 @@ pub struct Frame {
     pub data: Vec<f32>,
 }
 
-/// The service name of a namespace.
+/// The service name of a namespace: `corti/<ns>/frames` in ROS domain 0, and
+/// `corti/domain<id>/<ns>/frames` in any other, because shared memory is per host, not per
+/// domain or network namespace (two domains with the same namespace would share frames).
 pub fn service_name(namespace: &str) -> String {
     let ns = namespace.trim_matches('/');
+    let domain = match super::domain_id() {
+        Ok(0) | Err(_) => String::new(),
+        Ok(d) => format!("domain{d}/"),
+    };
     if ns.is_empty() {
-        "corti/frames".into()
+        format!("corti/{domain}frames")
     } else {
-        format!("corti/{ns}/frames")
+        format!("corti/{domain}{ns}/frames")
     }
 }
 

@@ -71,6 +71,8 @@ pub struct Row {
     pub best_channel_position_m: Option<f64>,
     /// Its mean rate, spikes/s.
     pub best_channel_rate: Option<f64>,
+    /// Mean rate of the channel nearest the characteristic place, spikes/s.
+    pub place_channel_rate: Option<f64>,
     /// Where the neural drive came from (`iceoryx2`), if any.
     pub neural_source: Option<String>,
 }
@@ -258,7 +260,12 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
             let best =
                 (!sums.is_empty()).then(|| (0..sums.len()).fold(0, |b, k| if sums[k] > sums[b] { k } else { b }));
             let x = f64::from(p.peak_position);
+            let at_place = (!sums.is_empty()).then(|| {
+                let d = |k: usize| cfs.get(k).map(|&cf| (gw.place_m(f64::from(cf)) - x).abs()).unwrap_or(f64::MAX);
+                (0..sums.len()).fold(0, |b, k| if d(k) < d(b) { k } else { b })
+            });
             let row = Row {
+                place_channel_rate: at_place.map(|k| sums[k] / frames.max(1) as f64),
                 best_channel_position_m: best.and_then(|k| cfs.get(k)).map(|&cf| gw.place_m(f64::from(cf))),
                 best_channel_rate: best.map(|k| sums[k] / frames.max(1) as f64),
                 neural_source: source,

@@ -6,13 +6,19 @@
 //! the place. Positions come from `cochlea/geometry` (latched) when it has arrived, else from
 //! the segment count over 35 mm. The stimulus frequency is not known to the readout yet, so
 //! `stimulus_frequency` and `place_error` are NaN.
+//!
+//! Neural drive (`neural_source`): from the cochlea's full-rate iceoryx2 frames when they are
+//! on this host (`frame_id` = `iceoryx2`), else rebuilt from the profiles
+//! ([`corti_model::neural::EnvelopeDrive`], `frame_id` = `cochlea/profile`). With `auto` a
+//! stream uses the frames if any of its frames arrives before its third profile, otherwise the
+//! profiles for the rest of the stream; `frames` and `profile` force one source.
 
 use anyhow::{anyhow, Result};
 use futures::StreamExt;
 use serde::Deserialize;
 
 use corti_model::greenwood::Greenwood;
-use corti_model::neural::{FrameAverage, NeuralDrive as Drive, NeuralParams};
+use corti_model::neural::{EnvelopeDrive, FrameAverage, NeuralDrive as Drive, NeuralParams};
 use corti_model::place;
 use corti_wire::msg::{CharacteristicPlace, CochleaGeometry, CochleaProfile, Header, NeuralDrive, Time};
 use corti_wire::{names, qos as wire_qos};
@@ -37,6 +43,9 @@ pub struct ReadoutParams {
     pub frame_rate_hz: f64,
     /// Read the cochlea's full-rate iceoryx2 frames when they are on this host (default true).
     pub use_frames: bool,
+    /// Where the neural drive comes from: `auto` (frames if they arrive, else profiles),
+    /// `frames` or `profile`.
+    pub neural_source: String,
 }
 
 impl Default for ReadoutParams {
@@ -48,6 +57,7 @@ impl Default for ReadoutParams {
             neural_channels: 100,
             frame_rate_hz: 1000.0,
             use_frames: true,
+            neural_source: "auto".into(),
         }
     }
 }
@@ -61,6 +71,19 @@ impl ReadoutParams {
             self.peak_threshold_db,
             (-120.0..=0.0).contains(&self.peak_threshold_db),
             "in -120..=0 dB",
+        )?;
+        check(
+            "neural_source",
+            &self.neural_source,
+            matches!(self.neural_source.as_str(), "auto" | "frames" | "profile"),
+            "auto, frames or profile",
+        )?;
+        check("neural_channels", self.neural_channels, (1..=1000).contains(&self.neural_channels), "in 1..=1000")?;
+        check(
+            "frame_rate_hz",
+            self.frame_rate_hz,
+            self.frame_rate_hz >= 1.0 && self.frame_rate_hz <= 10_000.0,
+            "in 1..=10000 Hz",
         )?;
         Ok(())
     }
@@ -83,7 +106,7 @@ pub async fn run(
     let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
     tokio::spawn(spinner.spin());
     // Full-rate frames, if the cochlea publishes them on this host.
-    let mut frames = if params.use_frames {
+    let mut frames = if params.use_frames && params.neural_source != "profile" {
         match super::frames::FrameSubscriber::start(&id.namespace) {
             Ok(f) => Some(f),
             Err(e) => {
@@ -95,6 +118,10 @@ pub async fn run(
         None
     };
     let mut neural: Option<Neural> = None;
+    let mut fallback = Fallback::new(
+        params.neural_source == "profile" || (params.neural_source == "auto" && frames.is_none()),
+        params.neural_source != "frames",
+    );
 
     let mut positions: Option<Vec<f64>> = None;
     let mut greenwood = Greenwood::HUMAN;
@@ -113,6 +140,10 @@ pub async fn run(
                 }
             }, if frames.is_some() => {
                 let Some(frame) = frame else { frames = None; continue };
+                fallback.frames_seen(frame.stream_id);
+                if fallback.owns(frame.stream_id) {
+                    continue;
+                }
                 let x: Vec<f64> = match &positions {
                     Some(x) if x.len() == frame.segments => x.clone(),
                     _ => (0..frame.segments).map(|i| (i as f64 + 0.5) * greenwood.length_m / frame.segments as f64).collect(),
@@ -143,6 +174,15 @@ pub async fn run(
                     acc = vec![0.0; n];
                     covered = 0.0;
                 }
+                let x: Vec<f64> = match &positions {
+                    Some(x) if x.len() == n => x.clone(),
+                    _ => (0..n).map(|i| (i as f64 + 0.5) * greenwood.length_m / n as f64).collect(),
+                };
+                for msg in fallback.profile(&p, &params, &x, &greenwood) {
+                    if let Err(e) = drive_pub.async_publish(msg).await {
+                        eprintln!("readout: publishing neural drive failed: {e:?}");
+                    }
+                }
                 for (a, &v) in acc.iter_mut().zip(&p.rl_displacement) {
                     *a = a.max(f64::from(v).abs());
                 }
@@ -152,10 +192,6 @@ pub async fn run(
                 if covered + 1e-12 < window_s {
                     continue;
                 }
-                let x: Vec<f64> = match &positions {
-                    Some(x) if x.len() == n => x.clone(),
-                    _ => (0..n).map(|i| (i as f64 + 0.5) * greenwood.length_m / n as f64).collect(),
-                };
                 let threshold = live(&node, "peak_threshold_db", params.peak_threshold_db);
                 if let Some(found) = place::locate(&acc, &x, &greenwood, threshold) {
                     let msg = CharacteristicPlace {
@@ -247,7 +283,7 @@ impl Neural {
                 out.push(NeuralDrive {
                     header: Header {
                         stamp: Time::from_seconds((self.step + 1) as f64 * dt),
-                        frame_id: "iceoryx2".into(),
+                        frame_id: names::NEURAL_FROM_FRAMES.into(),
                     },
                     stream_id: f.stream_id as u32,
                     frame_period: self.frame_steps as f64 * dt,
@@ -256,6 +292,133 @@ impl Neural {
                 });
             }
         }
+        out
+    }
+}
+
+/// How many profiles of a stream `auto` waits for frames before it uses the profiles.
+const PROFILES_BEFORE_FALLBACK: usize = 3;
+
+/// The neural drive from `cochlea/profile`, for streams whose frames do not arrive.
+struct Fallback {
+    /// Use profiles for every stream (`profile`, or `auto` without a frame subscriber).
+    always: bool,
+    /// Profiles may be used at all (not `frames`).
+    allowed: bool,
+    /// The stream the profiles drive, once decided.
+    owned: Option<u32>,
+    /// The last stream that frames arrived for.
+    frames_stream: Option<u64>,
+    /// Profiles of an undecided stream.
+    pending: Vec<CochleaProfile>,
+    /// Stream and step index of the last profile.
+    last: Option<(u32, u64)>,
+    drive: Option<(EnvelopeDrive, f64)>,
+    average: FrameAverage,
+    frame_steps: usize,
+}
+
+impl Fallback {
+    fn new(always: bool, allowed: bool) -> Self {
+        Self {
+            always,
+            allowed,
+            owned: None,
+            frames_stream: None,
+            pending: Vec::new(),
+            last: None,
+            drive: None,
+            average: FrameAverage::new(0, 1),
+            frame_steps: 1,
+        }
+    }
+
+    fn frames_seen(&mut self, stream: u64) {
+        self.frames_stream = Some(stream);
+    }
+
+    /// Whether the profiles drive `stream` (so its frames are ignored).
+    fn owns(&self, stream: u64) -> bool {
+        self.owned.map(u64::from) == Some(stream)
+    }
+
+    /// Takes one profile; returns the completed `NeuralDrive` frames.
+    fn profile(&mut self, p: &CochleaProfile, params: &ReadoutParams, x: &[f64], gw: &Greenwood) -> Vec<NeuralDrive> {
+        if !self.allowed {
+            return Vec::new();
+        }
+        if self.owned != Some(p.stream_id) {
+            let has_frames = self.frames_stream == Some(u64::from(p.stream_id));
+            if !self.always && has_frames {
+                self.pending.clear();
+                return Vec::new();
+            }
+            if self.pending.first().is_some_and(|q| q.stream_id != p.stream_id) {
+                self.pending.clear();
+            }
+            self.pending.push(p.clone());
+            if !self.always && self.pending.len() < PROFILES_BEFORE_FALLBACK {
+                return Vec::new();
+            }
+            self.owned = Some(p.stream_id);
+            self.last = None;
+            if let Some((d, _)) = self.drive.as_mut() {
+                d.reset();
+            }
+            let pending = std::mem::take(&mut self.pending);
+            return pending.iter().flat_map(|q| self.step(q, params, x, gw)).collect();
+        }
+        self.step(p, params, x, gw)
+    }
+
+    fn step(&mut self, p: &CochleaProfile, params: &ReadoutParams, x: &[f64], gw: &Greenwood) -> Vec<NeuralDrive> {
+        // Steps since the previous profile of the stream (from its start for the first one).
+        let steps = match self.last {
+            Some((s, i)) if s == p.stream_id && p.step_index > i => p.step_index - i,
+            _ => p.step_index,
+        };
+        self.last = Some((p.stream_id, p.step_index));
+        let dt = p.window / steps as f64;
+        if steps == 0 || !(1e-7..=1e-4).contains(&dt) || x.len() != p.rl_displacement.len() {
+            return Vec::new();
+        }
+        let rebuild = match &self.drive {
+            Some((d, old_dt)) => (old_dt / dt - 1.0).abs() > 1e-6 || d.segments() != x.len(),
+            None => true,
+        };
+        if rebuild {
+            let channels = Drive::evenly_spaced(x.len(), params.neural_channels);
+            match EnvelopeDrive::new(NeuralParams::default(), channels, x, *gw, dt) {
+                Ok(d) => self.drive = Some((d, dt)),
+                Err(e) => {
+                    eprintln!("readout: no neural drive from profiles: {e}");
+                    return Vec::new();
+                }
+            }
+            self.frame_steps = ((1.0 / (params.frame_rate_hz * dt)).round() as usize).max(1);
+            self.average = FrameAverage::new(params.neural_channels.min(x.len()), self.frame_steps);
+        }
+        let Some((drive, _)) = self.drive.as_mut() else { return Vec::new() };
+        let cf: Vec<f32> = drive.channels().iter().map(|&c| gw.frequency_hz(x[c]) as f32).collect();
+        let first = p.step_index - steps;
+        let mut out = Vec::new();
+        let (average, frame_steps) = (&mut self.average, self.frame_steps);
+        let mut k = 0u64;
+        drive.push_profile(&p.rl_displacement, steps as usize, |rates| {
+            k += 1;
+            if let Some(mean) = average.push(rates) {
+                out.push(NeuralDrive {
+                    header: Header {
+                        stamp: Time::from_seconds((first + k) as f64 * dt),
+                        frame_id: names::NEURAL_FROM_PROFILE.into(),
+                    },
+                    stream_id: p.stream_id,
+                    frame_period: frame_steps as f64 * dt,
+                    characteristic_frequency: cf.clone(),
+                    rate: mean.iter().map(|&r| r as f32).collect(),
+                });
+            }
+        });
         out
     }
 }
