@@ -15,6 +15,7 @@
 //! Units are SI (REP 103) except `StimulusSpec::level_db_spl`, in dB re 20 µPa.
 
 pub mod cdr;
+pub mod diagnostics;
 pub mod example;
 pub mod msg;
 pub mod names;

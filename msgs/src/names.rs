@@ -21,6 +21,8 @@ pub const PLAY: &str = "stimulus/play";
 pub const STOP: &str = "stimulus/stop";
 /// `cochlea/reset` (`std_srvs/srv/Trigger`).
 pub const RESET: &str = "cochlea/reset";
+/// The standard diagnostics topic (absolute).
+pub const DIAGNOSTICS: &str = "/diagnostics";
 /// `NeuralDrive.header.frame_id` when the drive ran on the full-rate iceoryx2 frames.
 pub const NEURAL_FROM_FRAMES: &str = "iceoryx2";
 /// `NeuralDrive.header.frame_id` when the drive was rebuilt from `cochlea/profile`.
@@ -58,8 +60,13 @@ macro_rules! ros_type {
     };
 }
 
+use crate::diagnostics::*;
 use crate::msg::*;
 use crate::srv::*;
+
+ros_type!(DiagnosticArray, "diagnostic_msgs", "msg", "DiagnosticArray");
+ros_type!(DiagnosticStatus, "diagnostic_msgs", "msg", "DiagnosticStatus");
+ros_type!(KeyValue, "diagnostic_msgs", "msg", "KeyValue");
 
 ros_type!(Time, "builtin_interfaces", "msg", "Time");
 ros_type!(Header, "std_msgs", "msg", "Header");

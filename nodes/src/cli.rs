@@ -137,6 +137,42 @@ pub enum BenchCommand {
     /// The FE box model: assembly, ordering, factorisation and solve at three mesh sizes, and a
     /// 64-frequency sweep on all cores.
     Fe(BenchFeArgs),
+    /// The node suite over DDS (run it in a private network namespace: `scripts/bench.sh`):
+    /// end-to-end real-time factor, stapes → characteristic-place latency p50/p99.
+    Pipeline(BenchPipelineArgs),
+    /// iceoryx2 full-rate frames: delivered frames and bytes per second, drops.
+    Frames(BenchFramesArgs),
+}
+
+/// `corti bench pipeline`.
+#[derive(Debug, Clone, Args)]
+pub struct BenchPipelineArgs {
+    /// Tone duration, s (each of the two runs).
+    #[arg(long, default_value_t = 2.0)]
+    pub duration: f64,
+    /// Tone frequency, Hz.
+    #[arg(long, default_value_t = 1000.0)]
+    pub frequency: f64,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `corti bench frames`.
+#[derive(Debug, Clone, Args)]
+pub struct BenchFramesArgs {
+    /// Frames to offer.
+    #[arg(long, default_value_t = 5000)]
+    pub frames: u64,
+    /// Segments per frame.
+    #[arg(long, default_value_t = 700)]
+    pub segments: usize,
+    /// Steps per frame.
+    #[arg(long, default_value_t = 100)]
+    pub steps: usize,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `corti bench fe`.

@@ -139,7 +139,7 @@ fn bad_parameters_name_the_key() {
 
 /// An independent peer: a Cyclone DDS participant (PyPI `cyclonedds`) publishes
 /// `stapes_motion` with ROS 2 names, types and default QoS (first a block with a NaN), and reads
-/// `characteristic_place`, `neural_drive`, `cochlea/status` and `/rosout`. The cochlea rejects the bad block,
+/// `characteristic_place`, `neural_drive`, `cochlea/status`, `/rosout` and `/diagnostics`. The cochlea rejects the bad block,
 /// counts it, says why on `/rosout`, and goes on to give the right place.
 #[test]
 fn a_cyclone_dds_peer_drives_the_cochlea() {
@@ -162,6 +162,9 @@ fn a_cyclone_dds_peer_drives_the_cochlea() {
     assert!(v["samples_rejected"].as_u64().unwrap_or(0) >= 1, "{v}");
     assert!(v["windows"].as_u64().unwrap_or(0) >= 5, "{v}");
     assert_eq!(v["rosout_nan"], true, "the rejection did not reach /rosout: {v}");
+    // `/diagnostics`: the cochlea warned about the rejected block and counts it.
+    assert_eq!(v["diagnostics_level_max"], 1, "{v}");
+    assert!(v["diagnostics_samples_rejected"].as_u64().unwrap_or(0) >= 1, "{v}");
     // The neural drive (full-rate frames: the cochlea runs on this host) peaks within one
     // channel spacing (0.35 mm) of the place.
     assert_eq!(v["neural_source"], "iceoryx2", "{v}");

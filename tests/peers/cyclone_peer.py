@@ -5,7 +5,7 @@ Usage: cyclone_peer.py NAMESPACE FREQUENCY_HZ
 Publishes `stapes_motion` under NAMESPACE with ROS 2 names, types and default QoS: first one
 malformed block (a NaN sample), then a 60 ms tone at 10 dB SPL as stapes velocity in 1 ms
 blocks. Subscribes to `characteristic_place`, `neural_drive`, `cochlea/status` and `/rosout`.
-Prints one JSON object: the last place of the tone's stream, the channel with the highest
+Also reads `/diagnostics`. Prints one JSON object: the last place of the tone's stream, the channel with the highest
 mean rate after 20 ms (its CF and rate, and the drive's source), the cochlea's rejection
 count, and whether the rejection reached `/rosout`. Run it only inside a
 private network namespace.
@@ -21,7 +21,7 @@ from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 
-from ros_idl import ROS_DEFAULT, ROS_DEFAULT_DEEP, CharacteristicPlace, CochleaStatus, Header, Log, NeuralDrive, StapesMotion, Time
+from ros_idl import ROS_DEFAULT, ROS_DEFAULT_DEEP, DiagnosticArray, CharacteristicPlace, CochleaStatus, Header, Log, NeuralDrive, StapesMotion, Time
 
 
 RATE = 100_000.0
@@ -35,6 +35,7 @@ def main():
     places = DataReader(dp, Topic(dp, f"rt/{ns}/characteristic_place", CharacteristicPlace, qos=ROS_DEFAULT), qos=ROS_DEFAULT)
     drives = DataReader(dp, Topic(dp, f"rt/{ns}/neural_drive", NeuralDrive, qos=ROS_DEFAULT), qos=ROS_DEFAULT_DEEP)
     status = DataReader(dp, Topic(dp, f"rt/{ns}/cochlea/status", CochleaStatus, qos=ROS_DEFAULT), qos=ROS_DEFAULT)
+    diagnostics = DataReader(dp, Topic(dp, "rt/diagnostics", DiagnosticArray, qos=ROS_DEFAULT), qos=ROS_DEFAULT_DEEP)
     rosout = DataReader(dp, Topic(dp, "rt/rosout", Log, qos=ROS_DEFAULT), qos=ROS_DEFAULT)
     # Wait for the cochlea to match.
     deadline = time.time() + 20
@@ -92,8 +93,17 @@ def main():
             rejected = s.samples_rejected
         time.sleep(0.05)
     logged = [entry.msg for entry in rosout.take(N=200)]
+    # The cochlea's /diagnostics entry: the highest level seen and its last rejection count.
+    time.sleep(1.2)
+    entries = [st for arr in diagnostics.take(N=100) for st in arr.status if st.name == f"/{ns}/cochlea: model"]
+    if entries:
+        values = {kv.key: kv.value for kv in entries[-1].values}
+        out_diag = {"diagnostics_level_max": max(st.level for st in entries),
+                    "diagnostics_samples_rejected": int(values.get("samples_rejected", "-1"))}
+    else:
+        out_diag = {"diagnostics_level_max": None}
     out = {"windows": windows, "samples_rejected": rejected,
-           "rosout_nan": any("NaN" in m for m in logged)}
+           "rosout_nan": any("NaN" in m for m in logged), **out_diag}
     if sums:
         best = max(range(len(sums)), key=lambda k: sums[k])
         out.update(best_channel_cf_hz=float(cfs[best]), best_channel_rate=sums[best] / frames,

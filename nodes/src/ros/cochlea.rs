@@ -16,6 +16,7 @@ use serde::Deserialize;
 
 use corti_model::active::{Cochlea, CochleaConfig, Frames, Integrator, Met, StapesInput};
 use corti_model::greenwood::Greenwood;
+use corti_wire::diagnostics::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use corti_wire::msg::{CochleaGeometry, CochleaProfile, CochleaStatus, Header, StapesMotion, Time};
 use corti_wire::srv::{TriggerRequest, TriggerResponse};
 use corti_wire::{names, qos as wire_qos};
@@ -226,6 +227,9 @@ pub async fn run(
     let counters = Arc::new(Mutex::new(Counters { state: "idle".into(), ..Default::default() }));
     let geometry_pub = super::publisher::<CochleaGeometry>(&mut node, &id, names::COCHLEA_GEOMETRY, wire_qos::LATCHED)?;
     let status_pub = super::publisher::<CochleaStatus>(&mut node, &id, names::COCHLEA_STATUS, wire_qos::ROS_DEFAULT)?;
+    let diagnostics_pub =
+        super::publisher::<DiagnosticArray>(&mut node, &id, names::DIAGNOSTICS, wire_qos::ROS_DEFAULT)?;
+    let diagnostics_name = format!("{}/{}: model", id.namespace.trim_end_matches('/'), id.name);
     let profile_pub =
         super::publisher::<CochleaProfile>(&mut node, &id, names::COCHLEA_PROFILE, wire_qos::ROS_DEFAULT)?;
     let motion_sub =
@@ -258,8 +262,11 @@ pub async fn run(
         let dt = params.dt_s;
         let period = std::time::Duration::from_secs_f64(1.0 / params.status_rate_hz);
         let mut shutdown = shutdown.clone();
+        // `/diagnostics` once a second (every `per_report` status ticks).
+        let per_report = params.status_rate_hz.round().max(1.0) as u64;
         tokio::spawn(async move {
             let mut tick = tokio::time::interval(period);
+            let (mut ticks, mut reported) = (0u64, (0u64, 0u64));
             loop {
                 tokio::select! {
                     _ = tick.tick() => {}
@@ -283,6 +290,15 @@ pub async fn run(
                     }
                     Err(_) => break,
                 };
+                ticks += 1;
+                if ticks % per_report == 1 || per_report == 1 {
+                    let fresh = (
+                        status.samples_rejected - reported.0.min(status.samples_rejected),
+                        status.gaps_detected - reported.1.min(status.gaps_detected),
+                    );
+                    reported = (status.samples_rejected, status.gaps_detected);
+                    let _ = diagnostics_pub.async_publish(diagnostics(&diagnostics_name, &status, fresh)).await;
+                }
                 let _ = status_pub.async_publish(status).await;
             }
         })
@@ -461,9 +477,50 @@ fn step_block(
     out
 }
 
+/// The cochlea's `/diagnostics` entry: WARN while blocks are being rejected or gaps found
+/// (`fresh` = new since the last report), else OK; the status figures as key–value pairs.
+pub fn diagnostics(name: &str, st: &CochleaStatus, fresh: (u64, u64)) -> DiagnosticArray {
+    let (level, message) = match fresh {
+        (0, 0) => (DiagnosticStatus::OK, format!("{} at {:.3} s simulated", st.state, st.sim_time)),
+        (r, g) => (DiagnosticStatus::WARN, format!("{r} StapesMotion blocks rejected and {g} gaps in the last second")),
+    };
+    let kv = |key: &str, value: String| KeyValue { key: key.into(), value };
+    DiagnosticArray {
+        header: st.header.clone(),
+        status: vec![DiagnosticStatus {
+            level,
+            name: name.into(),
+            message,
+            hardware_id: "corti_cochlea".into(),
+            values: vec![
+                kv("stream_id", st.stream_id.to_string()),
+                kv("step_index", st.step_index.to_string()),
+                kv("sim_time_s", format!("{:.6}", st.sim_time)),
+                kv("real_time_factor", format!("{:.3}", st.real_time_factor)),
+                kv("samples_rejected", st.samples_rejected.to_string()),
+                kv("gaps_detected", st.gaps_detected.to_string()),
+                kv("state", st.state.clone()),
+            ],
+        }],
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn diagnostics_warn_only_while_input_is_rejected() {
+        let st = CochleaStatus { samples_rejected: 3, gaps_detected: 1, state: "running".into(), ..Default::default() };
+        let quiet = diagnostics("/ear/cochlea: model", &st, (0, 0));
+        assert_eq!(quiet.status[0].level, DiagnosticStatus::OK);
+        let busy = diagnostics("/ear/cochlea: model", &st, (2, 1));
+        assert_eq!(busy.status[0].level, DiagnosticStatus::WARN);
+        assert!(busy.status[0].message.contains("2 StapesMotion blocks rejected"));
+        let v = &busy.status[0].values;
+        assert!(v.iter().any(|kv| kv.key == "samples_rejected" && kv.value == "3"));
+        assert!(v.iter().any(|kv| kv.key == "gaps_detected" && kv.value == "1"));
+    }
 
     fn block(stream_id: u32, first: u64, n: usize) -> StapesMotion {
         StapesMotion {

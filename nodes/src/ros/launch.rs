@@ -75,6 +75,12 @@ pub struct Row {
     pub place_channel_rate: Option<f64>,
     /// Where the neural drive came from (`iceoryx2`), if any.
     pub neural_source: Option<String>,
+    /// Wall time from the play reply to the last window of the tone, s.
+    pub wall_s: f64,
+    /// Each window's arrival after the play reply minus the simulated time at the window's end,
+    /// s: with `pace: realtime` the latency from the stapes sample to its characteristic place.
+    #[serde(skip)]
+    pub latencies_s: Vec<f64>,
 }
 
 /// Runs the nodes and the demo; returns one row per ear and tone.
@@ -219,7 +225,9 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
                 break;
             }
             // Windows of this stream until the tone's duration is covered (or 30 s pass).
-            let deadline = Instant::now() + Duration::from_secs(30);
+            let played = Instant::now();
+            let mut latencies_s = Vec::new();
+            let deadline = Instant::now() + Duration::from_secs(30 + spec.duration as u64);
             let mut last: Option<CharacteristicPlace> = None;
             let mut windows = 0usize;
             let mut covered = 0.0;
@@ -231,8 +239,10 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
                 }
                 covered += p.window;
                 windows += 1;
+                latencies_s.push(played.elapsed().as_secs_f64() - p.header.stamp.seconds());
                 last = Some(p);
             }
+            let wall_s = played.elapsed().as_secs_f64();
             let Some(p) = last else {
                 result = Err(anyhow!("{ns}: no characteristic place arrived for stream {}", reply.stream_id));
                 break;
@@ -278,6 +288,8 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
                 place_error_m: x - gw.place_m(f),
                 characteristic_frequency_hz: f64::from(p.characteristic_frequency),
                 windows,
+                wall_s,
+                latencies_s,
             };
             if opts.json {
                 println!("{}", serde_json::to_string(&row)?);

@@ -7,6 +7,7 @@
 //! - [`launch`]: all three in one process (per ear), with a demo sequence.
 
 pub mod args;
+pub mod bench;
 pub mod cochlea;
 pub mod frames;
 pub mod launch;

@@ -1,0 +1,49 @@
+//! `diagnostic_msgs`, the standard `/diagnostics` messages (serde mirrors, field for field).
+
+use serde::{Deserialize, Serialize};
+
+use crate::msg::Header;
+
+/// `diagnostic_msgs/msg/KeyValue`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct KeyValue {
+    /// What is measured.
+    pub key: String,
+    /// Its value, as text.
+    pub value: String,
+}
+
+/// `diagnostic_msgs/msg/DiagnosticStatus`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct DiagnosticStatus {
+    /// OK, WARN, ERROR or STALE.
+    pub level: u8,
+    /// `node_name: component`.
+    pub name: String,
+    /// One line for humans.
+    pub message: String,
+    /// The hardware or process it runs on.
+    pub hardware_id: String,
+    /// Counters and figures.
+    pub values: Vec<KeyValue>,
+}
+
+impl DiagnosticStatus {
+    /// All well.
+    pub const OK: u8 = 0;
+    /// Something to look at (e.g. rejected input, gaps).
+    pub const WARN: u8 = 1;
+    /// Not working.
+    pub const ERROR: u8 = 2;
+    /// No recent information.
+    pub const STALE: u8 = 3;
+}
+
+/// `diagnostic_msgs/msg/DiagnosticArray`, published on `/diagnostics`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct DiagnosticArray {
+    /// Stamp of the report.
+    pub header: Header,
+    /// One status per component.
+    pub status: Vec<DiagnosticStatus>,
+}
