@@ -116,6 +116,7 @@ fn rosbags_and_rust_read_each_others_cdr() {
         case::<CharacteristicPlace>("characteristic_place"),
         case::<NeuralDrive>("neural_drive"),
         case::<OtoacousticEmission>("otoacoustic_emission"),
+        case::<StimulusStream>("stimulus_stream"),
         case::<PlayStimulusRequest>("play_request"),
         case::<PlayStimulusResponse>("play_response"),
         case::<Header>("header"),

@@ -116,6 +116,21 @@ impl Example for CharacteristicPlace {
             characteristic_frequency: 1043.5,
             stimulus_frequency: 1000.0,
             place_error: -2.02e-4,
+            secondary_position: vec![0.0155, 0.0121],
+            secondary_value: vec![8.1e-10, 2.5e-10],
+            secondary_frequency: vec![2310.5, 3904.0],
+        }
+    }
+}
+
+impl Example for StimulusStream {
+    fn example() -> Self {
+        StimulusStream {
+            header: header(),
+            stream_id: 8,
+            sample_rate: 100_000.0,
+            samples: 6_250,
+            stimulus: StimulusSpec::example(),
         }
     }
 }

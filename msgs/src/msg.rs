@@ -204,6 +204,27 @@ pub struct CharacteristicPlace {
     pub stimulus_frequency: f32,
     /// m, NaN if unknown.
     pub place_error: f32,
+    /// Secondary peaks, largest first: m from the base.
+    pub secondary_position: Vec<f32>,
+    /// Their values, m.
+    pub secondary_value: Vec<f32>,
+    /// Greenwood's frequency at each, Hz.
+    pub secondary_frequency: Vec<f32>,
+}
+
+/// `corti_msgs/msg/StimulusStream`: the StimulusSpec of a stream.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct StimulusStream {
+    /// Stamp (the stream's start, simulated time 0).
+    pub header: Header,
+    /// Stream.
+    pub stream_id: u32,
+    /// Hz.
+    pub sample_rate: f64,
+    /// Samples in the stream, delay included.
+    pub samples: u64,
+    /// What it plays.
+    pub stimulus: StimulusSpec,
 }
 
 /// `corti_msgs/msg/NeuralDrive`.

@@ -21,6 +21,8 @@ pub const PLAY: &str = "stimulus/play";
 pub const STOP: &str = "stimulus/stop";
 /// `cochlea/reset` (`std_srvs/srv/Trigger`).
 pub const RESET: &str = "cochlea/reset";
+/// `StimulusStream`, latched, from the stimulus node at each new stream.
+pub const STIMULUS_STREAM: &str = "stimulus/stream";
 /// The standard diagnostics topic (absolute).
 pub const DIAGNOSTICS: &str = "/diagnostics";
 /// `NeuralDrive.header.frame_id` when the drive ran on the full-rate iceoryx2 frames.
@@ -76,6 +78,7 @@ ros_type!(CochleaGeometry, "corti_msgs", "msg", "CochleaGeometry");
 ros_type!(CochleaProfile, "corti_msgs", "msg", "CochleaProfile");
 ros_type!(CochleaStatus, "corti_msgs", "msg", "CochleaStatus");
 ros_type!(CharacteristicPlace, "corti_msgs", "msg", "CharacteristicPlace");
+ros_type!(StimulusStream, "corti_msgs", "msg", "StimulusStream");
 ros_type!(NeuralDrive, "corti_msgs", "msg", "NeuralDrive");
 ros_type!(OtoacousticEmission, "corti_msgs", "msg", "OtoacousticEmission");
 ros_type!(PlayStimulusRequest, "corti_msgs", "srv", "PlayStimulus_Request");

@@ -216,6 +216,7 @@ fn every_message_matches_its_msg_file() {
     check::<CharacteristicPlace>("CharacteristicPlace", &msg("CharacteristicPlace").0);
     check::<NeuralDrive>("NeuralDrive", &msg("NeuralDrive").0);
     check::<OtoacousticEmission>("OtoacousticEmission", &msg("OtoacousticEmission").0);
+    check::<StimulusStream>("StimulusStream", &msg("StimulusStream").0);
     // The standard types as ROS 2 defines them.
     let header =
         vec![("stamp".to_string(), "builtin_interfaces/Time".to_string()), ("frame_id".into(), "string".into())];
@@ -287,7 +288,7 @@ fn the_package_lists_every_interface() {
         })
         .collect();
     files.sort();
-    assert_eq!(files.len(), 9);
+    assert_eq!(files.len(), 10);
     for f in &files {
         assert!(cmake.contains(&format!("\"{f}\"")), "CMakeLists.txt does not list {f}");
     }

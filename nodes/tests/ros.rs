@@ -39,7 +39,10 @@ struct Row {
     frequency_hz: f64,
     peak_position_m: f64,
     greenwood_place_m: f64,
+    place_error_m: f64,
     windows: usize,
+    reported_stimulus_frequency_hz: Option<f64>,
+    reported_place_error_m: Option<f64>,
 }
 
 fn rows(out: &Output) -> Vec<Row> {
@@ -72,6 +75,10 @@ fn check_places(rows: &[Row], ears: &[&str], freqs: &[f64]) {
             gw * 1e3
         );
         assert!(r.windows >= 5, "{r:?}");
+        // The readout knew the stream's tone (from `stimulus/stream`) and its place error.
+        assert_eq!(r.reported_stimulus_frequency_hz, Some(r.frequency_hz), "{r:?}");
+        let reported = r.reported_place_error_m.unwrap();
+        assert!((reported - r.place_error_m).abs() < 1e-7, "{r:?}");
     }
 }
 

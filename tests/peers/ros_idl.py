@@ -57,6 +57,9 @@ class CharacteristicPlace(IdlStruct, typename="corti_msgs::msg::dds_::Characteri
     characteristic_frequency: float32
     stimulus_frequency: float32
     place_error: float32
+    secondary_position: sequence[float32]
+    secondary_value: sequence[float32]
+    secondary_frequency: sequence[float32]
 
 
 @dataclass

@@ -15,6 +15,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/CharacteristicPlace.msg"
   "msg/NeuralDrive.msg"
   "msg/OtoacousticEmission.msg"
+  "msg/StimulusStream.msg"
   "srv/PlayStimulus.srv"
   DEPENDENCIES builtin_interfaces std_msgs
 )

@@ -64,6 +64,10 @@ pub struct Row {
     pub place_error_m: f64,
     /// Greenwood's frequency at the peak, Hz.
     pub characteristic_frequency_hz: f64,
+    /// The stimulus frequency the readout reported (null if it did not know it), Hz.
+    pub reported_stimulus_frequency_hz: Option<f64>,
+    /// The place error the readout reported, m.
+    pub reported_place_error_m: Option<f64>,
     /// Windows received for the tone.
     pub windows: usize,
     /// Place of the neural channel with the highest mean rate after 20 ms (m), if neural
@@ -287,6 +291,8 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
                 greenwood_place_m: gw.place_m(f),
                 place_error_m: x - gw.place_m(f),
                 characteristic_frequency_hz: f64::from(p.characteristic_frequency),
+                reported_stimulus_frequency_hz: Some(f64::from(p.stimulus_frequency)).filter(|v| v.is_finite()),
+                reported_place_error_m: Some(f64::from(p.place_error)).filter(|v| v.is_finite()),
                 windows,
                 wall_s,
                 latencies_s,

@@ -4,8 +4,14 @@
 //! combines `window_s` worth of them (largest value per segment) and locates the peak with
 //! [`corti_model::place::locate`]: argmax, log-parabola refinement, Greenwood's frequency at
 //! the place. Positions come from `cochlea/geometry` (latched) when it has arrived, else from
-//! the segment count over 35 mm. The stimulus frequency is not known to the readout yet, so
-//! `stimulus_frequency` and `place_error` are NaN.
+//! the segment count over 35 mm. Secondary peaks within `peak_threshold_db` of the largest go
+//! in the message's `secondary_*` lists, largest first.
+//!
+//! The stimulus of each stream comes from `stimulus/stream` (latched): for a tone,
+//! `stimulus_frequency` is its frequency; for two tones, the one whose Greenwood place is
+//! nearest the peak; for a chirp, its instantaneous frequency at the window's centre; and
+//! `place_error` is the peak minus Greenwood's place of it. Otherwise (noise, clicks, sound
+//! files, streams from other publishers) both are NaN.
 //!
 //! Neural drive (`neural_source`): from the cochlea's full-rate iceoryx2 frames when they are
 //! on this host (`frame_id` = `iceoryx2`), else rebuilt from the profiles
@@ -20,7 +26,9 @@ use serde::Deserialize;
 use corti_model::greenwood::Greenwood;
 use corti_model::neural::{EnvelopeDrive, FrameAverage, NeuralDrive as Drive, NeuralParams};
 use corti_model::place;
-use corti_wire::msg::{CharacteristicPlace, CochleaGeometry, CochleaProfile, Header, NeuralDrive, Time};
+use corti_wire::msg::{
+    CharacteristicPlace, CochleaGeometry, CochleaProfile, Header, NeuralDrive, StimulusSpec, StimulusStream, Time,
+};
 use corti_wire::{names, qos as wire_qos};
 use ros2_client::Node;
 
@@ -100,6 +108,7 @@ pub async fn run(
     let profiles =
         super::subscription::<CochleaProfile>(&mut node, &id, names::COCHLEA_PROFILE, wire_qos::ROS_DEFAULT)?;
     let geometry = super::subscription::<CochleaGeometry>(&mut node, &id, names::COCHLEA_GEOMETRY, wire_qos::LATCHED)?;
+    let streams = super::subscription::<StimulusStream>(&mut node, &id, names::STIMULUS_STREAM, wire_qos::LATCHED)?;
     let place_pub =
         super::publisher::<CharacteristicPlace>(&mut node, &id, names::CHARACTERISTIC_PLACE, wire_qos::ROS_DEFAULT)?;
     let drive_pub = super::publisher::<NeuralDrive>(&mut node, &id, names::NEURAL_DRIVE, wire_qos::ROS_DEFAULT)?;
@@ -130,6 +139,9 @@ pub async fn run(
     let mut stream_id = 0u32;
     let mut profile_stream = Box::pin(profiles.async_stream());
     let mut geometry_stream = Box::pin(geometry.async_stream());
+    let mut stream_specs = Box::pin(streams.async_stream());
+    // The StimulusSpec of the last few streams.
+    let mut specs: std::collections::VecDeque<(u32, StimulusSpec)> = std::collections::VecDeque::new();
     loop {
         tokio::select! {
             _ = shutdown.changed() => break,
@@ -152,6 +164,15 @@ pub async fn run(
                 for msg in n.process(&frame, &params, &x, &greenwood) {
                     if let Err(e) = drive_pub.async_publish(msg).await {
                         eprintln!("readout: publishing neural drive failed: {e:?}");
+                    }
+                }
+            }
+            s = stream_specs.next() => {
+                if let Some(Ok((s, _))) = s {
+                    specs.retain(|(id, _)| *id != s.stream_id);
+                    specs.push_back((s.stream_id, s.stimulus));
+                    if specs.len() > 16 {
+                        specs.pop_front();
                     }
                 }
             }
@@ -194,6 +215,15 @@ pub async fn run(
                 }
                 let threshold = live(&node, "peak_threshold_db", params.peak_threshold_db);
                 if let Some(found) = place::locate(&acc, &x, &greenwood, threshold) {
+                    let centre_s = p.header.stamp.seconds() - 0.5 * covered;
+                    let stim_f = specs
+                        .iter()
+                        .find(|(id, _)| *id == stream_id)
+                        .and_then(|(_, spec)| stimulus_frequency(spec, centre_s, found.peak.position_m, &greenwood));
+                    let (stimulus_frequency, place_error) = match stim_f {
+                        Some(f) => (f as f32, (found.peak.position_m - greenwood.place_m(f)) as f32),
+                        None => (f32::NAN, f32::NAN),
+                    };
                     let msg = CharacteristicPlace {
                         header: p.header.clone(),
                         stream_id,
@@ -202,8 +232,11 @@ pub async fn run(
                         peak_position: found.peak.position_m as f32,
                         peak_value: found.peak.value as f32,
                         characteristic_frequency: found.peak.characteristic_frequency_hz as f32,
-                        stimulus_frequency: f32::NAN,
-                        place_error: f32::NAN,
+                        stimulus_frequency,
+                        place_error,
+                        secondary_position: found.secondary.iter().map(|s| s.position_m as f32).collect(),
+                        secondary_value: found.secondary.iter().map(|s| s.value as f32).collect(),
+                        secondary_frequency: found.secondary.iter().map(|s| s.characteristic_frequency_hz as f32).collect(),
                     };
                     if let Err(e) = place_pub.async_publish(msg).await {
                         eprintln!("readout: publishing failed: {e:?}");
@@ -420,5 +453,56 @@ impl Fallback {
             }
         });
         out
+    }
+}
+
+/// The frequency a stimulus puts at its place in the window centred at `t_s` (simulated time
+/// of the stream): a tone's frequency; of two tones the one whose Greenwood place is nearest
+/// the peak at `peak_m`; a chirp's instantaneous frequency
+/// `f(τ) = f0 (f1/f0)^(τ/T)` at `τ = t - delay`; None for anything else or outside a chirp.
+pub fn stimulus_frequency(spec: &StimulusSpec, t_s: f64, peak_m: f64, gw: &Greenwood) -> Option<f64> {
+    let ok = |f: f64| (f.is_finite() && f > 0.0).then_some(f);
+    match spec.kind {
+        StimulusSpec::TONE => ok(spec.frequency),
+        StimulusSpec::TWO_TONE => {
+            let (a, b) = (ok(spec.frequency)?, ok(spec.frequency2)?);
+            Some(if (gw.place_m(a) - peak_m).abs() <= (gw.place_m(b) - peak_m).abs() { a } else { b })
+        }
+        StimulusSpec::CHIRP => {
+            let (f0, f1) = (ok(spec.frequency)?, ok(spec.frequency2)?);
+            let tau = t_s - spec.delay;
+            (spec.duration > 0.0 && (0.0..=spec.duration).contains(&tau))
+                .then(|| f0 * (f1 / f0).powf(tau / spec.duration))
+        }
+        _ => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_stimulus_frequency_of_each_kind() {
+        let gw = Greenwood::HUMAN;
+        let tone = StimulusSpec { kind: StimulusSpec::TONE, frequency: 1000.0, duration: 0.1, ..Default::default() };
+        assert_eq!(stimulus_frequency(&tone, 0.05, 0.02, &gw), Some(1000.0));
+        let two = StimulusSpec { kind: StimulusSpec::TWO_TONE, frequency2: 4000.0, ..tone.clone() };
+        assert_eq!(stimulus_frequency(&two, 0.05, gw.place_m(1100.0), &gw), Some(1000.0));
+        assert_eq!(stimulus_frequency(&two, 0.05, gw.place_m(3500.0), &gw), Some(4000.0));
+        let chirp = StimulusSpec {
+            kind: StimulusSpec::CHIRP,
+            frequency: 500.0,
+            frequency2: 8000.0,
+            delay: 0.01,
+            ..tone.clone()
+        };
+        // Half-way through a 500 Hz → 8 kHz log sweep: sqrt(500 · 8000) = 2 kHz.
+        let mid = stimulus_frequency(&chirp, 0.06, 0.0, &gw).unwrap();
+        assert!((mid - 2000.0).abs() < 1e-9, "{mid}");
+        assert_eq!(stimulus_frequency(&chirp, 0.005, 0.0, &gw), None);
+        for kind in [StimulusSpec::NOISE, StimulusSpec::CLICK, StimulusSpec::WAV_FILE, StimulusSpec::SILENCE] {
+            assert_eq!(stimulus_frequency(&StimulusSpec { kind, ..tone.clone() }, 0.05, 0.02, &gw), None);
+        }
     }
 }

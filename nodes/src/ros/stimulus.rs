@@ -22,7 +22,7 @@ use serde::Deserialize;
 use corti_model::active::StapesInput;
 use corti_model::sound::{Playback, PlaybackSpec};
 use corti_model::stimulus::{Gate, Stimulus};
-use corti_wire::msg::{CochleaStatus, Header, StapesMotion, StimulusSpec, Time};
+use corti_wire::msg::{CochleaStatus, Header, StapesMotion, StimulusSpec, StimulusStream, Time};
 use corti_wire::srv::{PlayStimulusRequest, PlayStimulusResponse, TriggerRequest, TriggerResponse};
 use corti_wire::{names, qos as wire_qos};
 use ros2_client::Node;
@@ -248,6 +248,7 @@ pub async fn run(
     params.validate()?;
     let motion_pub =
         Arc::new(super::publisher::<StapesMotion>(&mut node, &id, names::STAPES_MOTION, wire_qos::STAPES_MOTION)?);
+    let stream_pub = super::publisher::<StimulusStream>(&mut node, &id, names::STIMULUS_STREAM, wire_qos::LATCHED)?;
     let status_sub =
         super::subscription::<CochleaStatus>(&mut node, &id, names::COCHLEA_STATUS, wire_qos::ROS_DEFAULT)?;
     let play = super::server::<PlayStimulusRequest, PlayStimulusResponse>(
@@ -307,6 +308,16 @@ pub async fn run(
                             h.abort();
                         }
                         let stream_id = next_stream.fetch_add(1, Ordering::Relaxed);
+                        let announce = StimulusStream {
+                            header: Header { stamp: Time::from_seconds(0.0), frame_id: String::new() },
+                            stream_id,
+                            sample_rate: params.sample_rate_hz,
+                            samples: plan.delay_samples + plan.samples,
+                            stimulus: req.stimulus.clone(),
+                        };
+                        if let Err(e) = stream_pub.async_publish(announce).await {
+                            eprintln!("stimulus: announcing stream {stream_id} failed: {e:?}");
+                        }
                         let message = format!("playing stream {stream_id}: {} samples", plan.delay_samples + plan.samples);
                         playing = Some(tokio::spawn(stream(motion_pub.clone(), plan, stream_id, params.clone(), consumed.clone())));
                         PlayStimulusResponse { accepted: true, message, stream_id }

@@ -15,3 +15,8 @@ float32 characteristic_frequency
 float32 stimulus_frequency
 # m, peak minus the Greenwood place of the stimulus, NaN if unknown.
 float32 place_error
+# Secondary peaks within peak_threshold_db of the largest, largest first:
+# m from the base, m, and Hz (Greenwood's map at each).
+float32[] secondary_position
+float32[] secondary_value
+float32[] secondary_frequency
