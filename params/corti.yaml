@@ -14,6 +14,8 @@ cochlea:
     status_rate_hz: 10.0     # cochlea/status rate, Hz
     max_block_samples: 100000
     fe_params: ""            # an FE-derived set, e.g. params/fe_human_700.json
+    frames: true             # full-rate frames on iceoryx2
+    publish_clock: false     # /clock from solver time (with every profile)
 
 stimulus:
   ros__parameters:

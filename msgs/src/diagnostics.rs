@@ -1,8 +1,9 @@
-//! `diagnostic_msgs`, the standard `/diagnostics` messages (serde mirrors, field for field).
+//! Standard messages the nodes publish: `diagnostic_msgs` for `/diagnostics` and
+//! `rosgraph_msgs/Clock` for `/clock` (serde mirrors, field for field).
 
 use serde::{Deserialize, Serialize};
 
-use crate::msg::Header;
+use crate::msg::{Header, Time};
 
 /// `diagnostic_msgs/msg/KeyValue`.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -46,4 +47,11 @@ pub struct DiagnosticArray {
     pub header: Header,
     /// One status per component.
     pub status: Vec<DiagnosticStatus>,
+}
+
+/// `rosgraph_msgs/msg/Clock`, published on `/clock`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Clock {
+    /// The simulated time.
+    pub clock: Time,
 }

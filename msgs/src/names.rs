@@ -23,6 +23,8 @@ pub const STOP: &str = "stimulus/stop";
 pub const RESET: &str = "cochlea/reset";
 /// `StimulusStream`, latched, from the stimulus node at each new stream.
 pub const STIMULUS_STREAM: &str = "stimulus/stream";
+/// Simulated time (absolute), from the cochlea when `publish_clock` is set.
+pub const CLOCK: &str = "/clock";
 /// The standard diagnostics topic (absolute).
 pub const DIAGNOSTICS: &str = "/diagnostics";
 /// `NeuralDrive.header.frame_id` when the drive ran on the full-rate iceoryx2 frames.
@@ -69,6 +71,7 @@ use crate::srv::*;
 ros_type!(DiagnosticArray, "diagnostic_msgs", "msg", "DiagnosticArray");
 ros_type!(DiagnosticStatus, "diagnostic_msgs", "msg", "DiagnosticStatus");
 ros_type!(KeyValue, "diagnostic_msgs", "msg", "KeyValue");
+ros_type!(Clock, "rosgraph_msgs", "msg", "Clock");
 
 ros_type!(Time, "builtin_interfaces", "msg", "Time");
 ros_type!(Header, "std_msgs", "msg", "Header");

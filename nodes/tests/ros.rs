@@ -172,6 +172,7 @@ fn a_cyclone_dds_peer_drives_the_cochlea() {
     // `/diagnostics`: the cochlea warned about the rejected block and counts it.
     assert_eq!(v["diagnostics_level_max"], 1, "{v}");
     assert!(v["diagnostics_samples_rejected"].as_u64().unwrap_or(0) >= 1, "{v}");
+    assert!(v["readout_places_published"].as_u64().unwrap_or(0) >= 5, "the readout's /diagnostics: {v}");
     // The neural drive (full-rate frames: the cochlea runs on this host) peaks within one
     // channel spacing (0.35 mm) of the place.
     assert_eq!(v["neural_source"], "iceoryx2", "{v}");
@@ -312,4 +313,22 @@ fn a_wav_file_through_the_play_service_lands_on_greenwood() {
         "{stderr}"
     );
     std::fs::remove_dir_all(dir).ok();
+}
+
+/// `/clock`: the cochlea publishes solver time (`publish_clock`), and a stimulus with
+/// `use_sim_time` paces `realtime` by that clock instead of the wall clock. Without the clock
+/// the stimulus would wait and no place would arrive.
+#[test]
+fn the_stimulus_paces_by_the_cochleas_clock_under_sim_time() {
+    let script = r#"
+        export ROS_DOMAIN_ID=31
+        $B/corti_cochlea --ros-args -r __ns:=/clk -p publish_clock:=true 2>/dev/null & C=$!
+        $B/corti_stimulus --ros-args -r __ns:=/clk -p use_sim_time:=true -p pace:=realtime 2>/dev/null & S=$!
+        $B/corti_readout --ros-args -r __ns:=/clk 2>/dev/null & R=$!
+        $B/corti launch --external --ears clk --freqs 1000 --json; rc=$?
+        kill -INT $C $S $R; wait
+        exit $rc
+    "#;
+    let out = in_private_netns(script);
+    check_places(&rows(&out), &["/clk"], &[1000.0]);
 }

@@ -95,13 +95,18 @@ def main():
     logged = [entry.msg for entry in rosout.take(N=200)]
     # The cochlea's /diagnostics entry: the highest level seen and its last rejection count.
     time.sleep(1.2)
-    entries = [st for arr in diagnostics.take(N=100) for st in arr.status if st.name == f"/{ns}/cochlea: model"]
+    statuses = [st for arr in diagnostics.take(N=200) for st in arr.status]
+    entries = [st for st in statuses if st.name == f"/{ns}/cochlea: model"]
     if entries:
         values = {kv.key: kv.value for kv in entries[-1].values}
         out_diag = {"diagnostics_level_max": max(st.level for st in entries),
                     "diagnostics_samples_rejected": int(values.get("samples_rejected", "-1"))}
     else:
         out_diag = {"diagnostics_level_max": None}
+    readout = [st for st in statuses if st.name == f"/{ns}/readout: readout"]
+    if readout:
+        values = {kv.key: kv.value for kv in readout[-1].values}
+        out_diag["readout_places_published"] = int(values.get("places_published", "-1"))
     out = {"windows": windows, "samples_rejected": rejected,
            "rosout_nan": any("NaN" in m for m in logged), **out_diag}
     if sums:

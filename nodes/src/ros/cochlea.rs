@@ -16,7 +16,7 @@ use serde::Deserialize;
 
 use corti_model::active::{Cochlea, CochleaConfig, Frames, Integrator, Met, StapesInput};
 use corti_model::greenwood::Greenwood;
-use corti_wire::diagnostics::{DiagnosticArray, DiagnosticStatus, KeyValue};
+use corti_wire::diagnostics::{Clock, DiagnosticArray, DiagnosticStatus, KeyValue};
 use corti_wire::msg::{CochleaGeometry, CochleaProfile, CochleaStatus, Header, StapesMotion, Time};
 use corti_wire::srv::{TriggerRequest, TriggerResponse};
 use corti_wire::{names, qos as wire_qos};
@@ -49,6 +49,9 @@ pub struct CochleaParams {
     pub fe_params: String,
     /// Publish full-rate frames on iceoryx2 (`corti/<ns>/frames`).
     pub frames: bool,
+    /// Publish `/clock` (`rosgraph_msgs/Clock`) from solver time with every profile: the
+    /// simulated seconds stepped since the node started, monotonic across streams.
+    pub publish_clock: bool,
 }
 
 impl Default for CochleaParams {
@@ -64,6 +67,7 @@ impl Default for CochleaParams {
             max_block_samples: 100_000,
             fe_params: String::new(),
             frames: true,
+            publish_clock: false,
         }
     }
 }
@@ -328,6 +332,12 @@ pub async fn run(
         })
     };
 
+    let clock_pub = if params.publish_clock {
+        Some(super::publisher::<Clock>(&mut node, &id, names::CLOCK, wire_qos::ROS_DEFAULT)?)
+    } else {
+        None
+    };
+    let mut clock_s = 0.0;
     let mut stream = Box::pin(motion_sub.async_stream());
     loop {
         let msg = tokio::select! {
@@ -342,6 +352,10 @@ pub async fn run(
             ros2_client::rosout!(node, ros2_client::ros2::LogLevel::Warn, "{line}");
         }
         for p in profiles {
+            if let Some(c) = &clock_pub {
+                clock_s += p.window;
+                let _ = c.async_publish(Clock { clock: Time::from_seconds(clock_s) }).await;
+            }
             if let Err(e) = profile_pub.async_publish(p).await {
                 eprintln!("cochlea: publishing a profile failed: {e:?}");
             }

@@ -349,3 +349,77 @@ impl Identity {
         ctx.new_node(nn, opts).map_err(|e| anyhow!("creating node {}: {e:?}", self.name))
     }
 }
+
+/// Counters a node reports on `/diagnostics` once a second: each `(key, counter)` pair, and
+/// WARN while any of the `warn_on` counters grew in the last second.
+#[derive(Debug, Clone, Default)]
+pub struct Counters(std::sync::Arc<std::sync::Mutex<Vec<(String, u64)>>>);
+
+impl Counters {
+    /// Adds `by` to `key`.
+    pub fn add(&self, key: &str, by: u64) {
+        if let Ok(mut v) = self.0.lock() {
+            match v.iter_mut().find(|(k, _)| k == key) {
+                Some((_, c)) => *c += by,
+                None => v.push((key.to_string(), by)),
+            }
+        }
+    }
+
+    /// Sets `key` to `value`.
+    pub fn set(&self, key: &str, value: u64) {
+        if let Ok(mut v) = self.0.lock() {
+            match v.iter_mut().find(|(k, _)| k == key) {
+                Some((_, c)) => *c = value,
+                None => v.push((key.to_string(), value)),
+            }
+        }
+    }
+
+    fn snapshot(&self) -> Vec<(String, u64)> {
+        self.0.lock().map(|v| v.clone()).unwrap_or_default()
+    }
+}
+
+/// Publishes `counters` on `/diagnostics` as `<ns>/<node>: <component>` every second until
+/// `shutdown`.
+pub fn spawn_diagnostics(
+    node: &mut Node,
+    id: &Identity,
+    component: &str,
+    counters: Counters,
+    warn_on: &'static [&'static str],
+    mut shutdown: tokio::sync::watch::Receiver<bool>,
+) -> Result<tokio::task::JoinHandle<()>> {
+    use corti_wire::diagnostics::{DiagnosticArray, DiagnosticStatus, KeyValue};
+    let publisher =
+        publisher::<DiagnosticArray>(node, id, corti_wire::names::DIAGNOSTICS, corti_wire::qos::ROS_DEFAULT)?;
+    let name = format!("{}/{}: {component}", id.namespace.trim_end_matches('/'), id.name);
+    let hardware_id = format!("corti_{}", id.name);
+    Ok(tokio::spawn(async move {
+        let mut tick = tokio::time::interval(std::time::Duration::from_secs(1));
+        let mut before: Vec<(String, u64)> = Vec::new();
+        loop {
+            tokio::select! {
+                _ = tick.tick() => {}
+                _ = shutdown.changed() => break,
+            }
+            let now = counters.snapshot();
+            let grew: Vec<String> = now
+                .iter()
+                .filter(|(k, v)| warn_on.contains(&k.as_str()) && before.iter().all(|(b, old)| b != k || old < v))
+                .map(|(k, _)| k.clone())
+                .collect();
+            let (level, message) = if grew.is_empty() {
+                (DiagnosticStatus::OK, "ok".to_string())
+            } else {
+                (DiagnosticStatus::WARN, format!("in the last second: more {}", grew.join(", ")))
+            };
+            let values = now.iter().map(|(k, v)| KeyValue { key: k.clone(), value: v.to_string() }).collect();
+            let status =
+                DiagnosticStatus { level, name: name.clone(), message, hardware_id: hardware_id.clone(), values };
+            let _ = publisher.async_publish(DiagnosticArray { header: Default::default(), status: vec![status] }).await;
+            before = now;
+        }
+    }))
+}

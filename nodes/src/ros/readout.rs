@@ -127,6 +127,12 @@ pub async fn run(
         None
     };
     let mut neural: Option<Neural> = None;
+    let counters = super::Counters::default();
+    for key in ["places_published", "neural_frames_published", "frames_lost"] {
+        counters.set(key, 0);
+    }
+    let diagnostics =
+        super::spawn_diagnostics(&mut node, &id, "readout", counters.clone(), &["frames_lost"], shutdown.clone())?;
     let mut fallback = Fallback::new(
         params.neural_source == "profile" || (params.neural_source == "auto" && frames.is_none()),
         params.neural_source != "frames",
@@ -152,6 +158,9 @@ pub async fn run(
                 }
             }, if frames.is_some() => {
                 let Some(frame) = frame else { frames = None; continue };
+                if let Some(f) = frames.as_ref() {
+                    counters.set("frames_lost", f.lost.load(std::sync::atomic::Ordering::Relaxed));
+                }
                 fallback.frames_seen(frame.stream_id);
                 if fallback.owns(frame.stream_id) {
                     continue;
@@ -162,6 +171,7 @@ pub async fn run(
                 };
                 let n = neural.get_or_insert_with(|| Neural::new(&params, frame.segments, frame.dt_ns, &x, &greenwood));
                 for msg in n.process(&frame, &params, &x, &greenwood) {
+                    counters.add("neural_frames_published", 1);
                     if let Err(e) = drive_pub.async_publish(msg).await {
                         eprintln!("readout: publishing neural drive failed: {e:?}");
                     }
@@ -200,6 +210,7 @@ pub async fn run(
                     _ => (0..n).map(|i| (i as f64 + 0.5) * greenwood.length_m / n as f64).collect(),
                 };
                 for msg in fallback.profile(&p, &params, &x, &greenwood) {
+                    counters.add("neural_frames_published", 1);
                     if let Err(e) = drive_pub.async_publish(msg).await {
                         eprintln!("readout: publishing neural drive failed: {e:?}");
                     }
@@ -238,6 +249,7 @@ pub async fn run(
                         secondary_value: found.secondary.iter().map(|s| s.value as f32).collect(),
                         secondary_frequency: found.secondary.iter().map(|s| s.characteristic_frequency_hz as f32).collect(),
                     };
+                    counters.add("places_published", 1);
                     if let Err(e) = place_pub.async_publish(msg).await {
                         eprintln!("readout: publishing failed: {e:?}");
                     }
@@ -247,6 +259,7 @@ pub async fn run(
             }
         }
     }
+    diagnostics.abort();
     Ok(())
 }
 

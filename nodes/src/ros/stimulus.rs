@@ -22,6 +22,7 @@ use serde::Deserialize;
 use corti_model::active::StapesInput;
 use corti_model::sound::{Playback, PlaybackSpec};
 use corti_model::stimulus::{Gate, Stimulus};
+use corti_wire::diagnostics::Clock;
 use corti_wire::msg::{CochleaStatus, Header, StapesMotion, StimulusSpec, StimulusStream, Time};
 use corti_wire::srv::{PlayStimulusRequest, PlayStimulusResponse, TriggerRequest, TriggerResponse};
 use corti_wire::{names, qos as wire_qos};
@@ -34,7 +35,9 @@ use super::Identity;
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct StimulusParams {
-    /// ROS sim time (accepted).
+    /// Pace `realtime` by `/clock` (ROS sim time, e.g. `ros2 bag play --clock`) instead of the
+    /// wall clock: a stream's samples go out up to `credit_s` ahead of the clock's advance
+    /// since the stream started.
     pub use_sim_time: bool,
     /// `realtime` or `as_fast_as_possible`.
     pub pace: String,
@@ -248,6 +251,23 @@ pub async fn run(
     params.validate()?;
     let motion_pub =
         Arc::new(super::publisher::<StapesMotion>(&mut node, &id, names::STAPES_MOTION, wire_qos::STAPES_MOTION)?);
+    // `/clock` in ns since an arbitrary origin, 0 until one arrives (only with use_sim_time).
+    let sim_clock = Arc::new(AtomicU64::new(0));
+    let clock_task = if params.use_sim_time {
+        let clock_sub = super::subscription::<Clock>(&mut node, &id, names::CLOCK, wire_qos::ROS_DEFAULT)?;
+        let sim_clock = sim_clock.clone();
+        Some(tokio::spawn(async move {
+            let mut s = Box::pin(clock_sub.async_stream());
+            while let Some(r) = s.next().await {
+                if let Ok((c, _)) = r {
+                    let ns = (c.clock.seconds() * 1e9).max(1.0) as u64;
+                    sim_clock.store(ns, Ordering::Relaxed);
+                }
+            }
+        }))
+    } else {
+        None
+    };
     let stream_pub = super::publisher::<StimulusStream>(&mut node, &id, names::STIMULUS_STREAM, wire_qos::LATCHED)?;
     let status_sub =
         super::subscription::<CochleaStatus>(&mut node, &id, names::COCHLEA_STATUS, wire_qos::ROS_DEFAULT)?;
@@ -274,6 +294,17 @@ pub async fn run(
             }
         })
     };
+    let counters = super::Counters::default();
+    counters.set("streams_started", 0);
+    counters.set("requests_rejected", 0);
+    let diagnostics = super::spawn_diagnostics(
+        &mut node,
+        &id,
+        "stimulus",
+        counters.clone(),
+        &["requests_rejected"],
+        shutdown.clone(),
+    )?;
     let next_stream = AtomicU32::new(1);
     let mut playing: Option<tokio::task::JoinHandle<()>> = None;
     let mut plays = Box::pin(play.receive_request_stream());
@@ -301,6 +332,7 @@ pub async fn run(
                 let reply = match planned {
                     Err(why) => {
                         eprintln!("stimulus: rejected play request: {why}");
+                        counters.add("requests_rejected", 1);
                         PlayStimulusResponse { accepted: false, message: why, stream_id: 0 }
                     }
                     Ok(plan) => {
@@ -308,6 +340,8 @@ pub async fn run(
                             h.abort();
                         }
                         let stream_id = next_stream.fetch_add(1, Ordering::Relaxed);
+                        counters.add("streams_started", 1);
+                        counters.set("stream_id", u64::from(stream_id));
                         let announce = StimulusStream {
                             header: Header { stamp: Time::from_seconds(0.0), frame_id: String::new() },
                             stream_id,
@@ -319,7 +353,8 @@ pub async fn run(
                             eprintln!("stimulus: announcing stream {stream_id} failed: {e:?}");
                         }
                         let message = format!("playing stream {stream_id}: {} samples", plan.delay_samples + plan.samples);
-                        playing = Some(tokio::spawn(stream(motion_pub.clone(), plan, stream_id, params.clone(), consumed.clone())));
+                        let clock = params.use_sim_time.then(|| sim_clock.clone());
+                        playing = Some(tokio::spawn(stream(motion_pub.clone(), plan, stream_id, params.clone(), consumed.clone(), clock)));
                         PlayStimulusResponse { accepted: true, message, stream_id }
                     }
                 };
@@ -331,6 +366,10 @@ pub async fn run(
         h.abort();
     }
     status_task.abort();
+    diagnostics.abort();
+    if let Some(t) = clock_task {
+        t.abort();
+    }
     Ok(())
 }
 
@@ -341,6 +380,7 @@ async fn stream(
     stream_id: u32,
     params: StimulusParams,
     consumed: Arc<(AtomicU32, AtomicU64)>,
+    sim_clock: Option<Arc<AtomicU64>>,
 ) {
     let rate = params.sample_rate_hz;
     let dt = 1.0 / rate;
@@ -352,9 +392,25 @@ async fn stream(
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Burst);
     let mut buf = vec![0.0; params.block_samples];
     let mut start = 0u64;
+    // Sim time: the clock's value when the stream started (0: no clock yet; then the first one).
+    let mut clock_origin = sim_clock.as_ref().map_or(0, |c| c.load(Ordering::Relaxed));
     while start < total {
         let n = block.min(total - start) as usize;
-        if realtime {
+        if let (true, Some(clock)) = (realtime, &sim_clock) {
+            // Up to `credit` ahead of the clock's advance since the stream started (before any
+            // clock arrives, `credit` ahead of zero: the cochlea's clock starts when it steps).
+            loop {
+                let now = clock.load(Ordering::Relaxed);
+                if clock_origin == 0 {
+                    clock_origin = now;
+                }
+                let advanced = now.saturating_sub(clock_origin) as f64 * 1e-9;
+                if (start as f64) * dt <= advanced + params.credit_s {
+                    break;
+                }
+                tokio::time::sleep(std::time::Duration::from_millis(1)).await;
+            }
+        } else if realtime {
             tick.tick().await;
         } else {
             // Stay within `credit` samples of what the cochlea has stepped in this stream.
