@@ -332,6 +332,7 @@ pub async fn run(
                 let reply = match planned {
                     Err(why) => {
                         eprintln!("stimulus: rejected play request: {why}");
+                        ros2_client::rosout!(node, ros2_client::ros2::LogLevel::Warn, "rejected play request: {why}");
                         counters.add("requests_rejected", 1);
                         PlayStimulusResponse { accepted: false, message: why, stream_id: 0 }
                     }
