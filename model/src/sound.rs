@@ -272,3 +272,41 @@ impl Playback {
         }
     }
 }
+
+/// The frequency (Hz) that carries the most power in `x` sampled at `rate_hz`: the largest bin
+/// of the Hann-windowed power spectrum (zero-padded to at least 4× the length, a power of two),
+/// refined by a parabola through the log power of it and its neighbours. None for silence or
+/// fewer than 16 samples.
+pub fn dominant_frequency_hz(x: &[f32], rate_hz: f64) -> Option<f64> {
+    use realfft::RealFftPlanner;
+    let n = x.len();
+    if n < 16 || rate_hz.is_nan() || rate_hz <= 0.0 {
+        return None;
+    }
+    let len = (4 * n).next_power_of_two();
+    let mut input = vec![0.0f64; len];
+    for (i, (o, &v)) in input.iter_mut().zip(x).enumerate() {
+        let w = 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / (n - 1) as f64).cos();
+        *o = w * f64::from(v);
+    }
+    let fft = RealFftPlanner::<f64>::new().plan_fft_forward(len);
+    let mut spectrum = fft.make_output_vec();
+    fft.process(&mut input, &mut spectrum).ok()?;
+    let power: Vec<f64> = spectrum.iter().map(|c| c.norm_sqr()).collect();
+    let k = (1..power.len()).fold(1, |b, k| if power[k] > power[b] { k } else { b });
+    if power[k] <= 0.0 {
+        return None;
+    }
+    let shift = if k + 1 < power.len() && power[k - 1] > 0.0 && power[k + 1] > 0.0 {
+        let (a, b, c) = (power[k - 1].ln(), power[k].ln(), power[k + 1].ln());
+        let d = a - 2.0 * b + c;
+        if d < 0.0 {
+            0.5 * (a - c) / d
+        } else {
+            0.0
+        }
+    } else {
+        0.0
+    };
+    Some((k as f64 + shift) * rate_hz / len as f64)
+}

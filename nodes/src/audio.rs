@@ -14,12 +14,12 @@ use corti_model::sound::{Sound, SoundError};
 #[derive(Debug, thiserror::Error)]
 pub enum AudioError {
     /// The file cannot be opened.
-    #[error("cannot open {path}: {source}")]
+    #[error("cannot open {path}: {why}")]
     Open {
         /// The file.
         path: PathBuf,
         /// The reason.
-        source: std::io::Error,
+        why: std::io::Error,
     },
     /// Another format than WAV.
     #[error("{path} is {format}, which is not supported: only WAV (PCM 8–32 bit or float 32) is read; convert it first, e.g. `ffmpeg -i {path} out.wav`")]
@@ -60,12 +60,12 @@ pub enum AudioError {
         last: u16,
     },
     /// The samples or the rate are unusable for the model.
-    #[error("{path}: {source}")]
+    #[error("{path}: {why}")]
     Sound {
         /// The file.
         path: PathBuf,
         /// The reason.
-        source: SoundError,
+        why: SoundError,
     },
 }
 
@@ -85,7 +85,7 @@ fn sniff(head: &[u8]) -> Option<&'static str> {
 /// Reads channel `channel` of the WAV file at `path`, from `start_offset_s` for `duration_s`
 /// (0: to the end), as pressure in Pa. Only that part is decoded.
 pub fn read_wav(path: &Path, channel: usize, start_offset_s: f64, duration_s: f64) -> Result<Sound, AudioError> {
-    let open = |e| AudioError::Open { path: path.to_path_buf(), source: e };
+    let open = |e| AudioError::Open { path: path.to_path_buf(), why: e };
     let mut head = [0u8; 12];
     let mut f = std::fs::File::open(path).map_err(open)?;
     let got = f.read(&mut head).map_err(open)?;
@@ -102,7 +102,7 @@ pub fn read_wav(path: &Path, channel: usize, start_offset_s: f64, duration_s: f6
     }
     let rate = spec.sample_rate;
     let frames = u64::from(reader.duration());
-    let sound_err = |source| AudioError::Sound { path: path.to_path_buf(), source };
+    let sound_err = |why| AudioError::Sound { path: path.to_path_buf(), why };
     if !(start_offset_s.is_finite() && start_offset_s >= 0.0) {
         return Err(sound_err(SoundError::OutOfRange {
             field: "start_offset",

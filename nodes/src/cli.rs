@@ -240,14 +240,28 @@ pub struct ModelArgs {
 #[derive(Debug, Clone, Args)]
 pub struct SimulateArgs {
     /// Tone frequency in hertz.
-    #[arg(long, value_name = "HZ", required_unless_present = "figure", allow_negative_numbers = true)]
+    #[arg(long, value_name = "HZ", required_unless_present_any = ["figure", "wav"], allow_negative_numbers = true)]
     pub tone: Option<f64>,
+    /// Play a WAV file instead (full scale = 1 Pa; see `--gain-db`, `--channel`,
+    /// `--start-offset`; `--duration` 0 or absent: the whole file).
+    #[arg(long, value_name = "FILE.wav", conflicts_with_all = ["tone", "figure"])]
+    pub wav: Option<PathBuf>,
+    /// Gain of `--wav`, dB.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub gain_db: f64,
+    /// Channel of `--wav` (0 = first).
+    #[arg(long, default_value_t = 0)]
+    pub channel: usize,
+    /// Where to start in `--wav`, s.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub start_offset: f64,
     /// Tone level in dB SPL (amplitude; stapes velocity 2 nm/s at 0 dB).
     #[arg(long, value_name = "DB", default_value_t = 0.0, allow_negative_numbers = true)]
     pub level_db_spl: f64,
-    /// Tone duration in seconds (2.5 ms raised-cosine onset; amplitude over the last ~5 ms).
-    #[arg(long, value_name = "S", default_value_t = 0.025, allow_negative_numbers = true)]
-    pub duration: f64,
+    /// Tone duration in seconds (default 0.025; 2.5 ms raised-cosine onset; amplitude over the
+    /// last ~5 ms). With `--wav`: how much of the file (default: all of it).
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    pub duration: Option<f64>,
     /// Model options.
     #[command(flatten)]
     pub model: ModelArgs,

@@ -112,22 +112,23 @@ pub struct Summary {
 
 /// Runs the tone of `args`; returns the summary and the response.
 pub fn run_tone(args: &SimulateArgs) -> Result<(Summary, ToneResponse, Cochlea)> {
-    let Some(f) = args.tone else { bail!("--tone is required (or --figure 5)") };
+    let Some(f) = args.tone else { bail!("--tone is required (or --wav FILE, or --figure 5)") };
+    let duration = args.duration.unwrap_or(0.025);
     let cfg = model_config(&args.model)?;
     let nyquist = 0.5 / cfg.params.dt_s;
     if !(f.is_finite() && f > 0.0 && f < nyquist) {
         bail!("--tone {f} is out of range: it must be > 0 and < {nyquist} Hz (half the sampling rate 1/dt)");
     }
-    if !(args.duration.is_finite() && args.duration > 0.0 && args.duration <= 60.0) {
-        bail!("--duration {} is out of range: it must be > 0 and <= 60 s", args.duration);
+    if !(duration.is_finite() && duration > 0.0 && duration <= 60.0) {
+        bail!("--duration {} is out of range: it must be > 0 and <= 60 s", duration);
     }
     if !(args.level_db_spl.is_finite() && args.level_db_spl <= 160.0) {
         bail!("--level-db-spl {} is out of range: it must be finite and <= 160 dB SPL", args.level_db_spl);
     }
     let mut cochlea = Cochlea::new(cfg.clone()).context("building the model")?;
-    let stimulus = Stimulus::tone(f, args.level_db_spl, args.duration);
+    let stimulus = Stimulus::tone(f, args.level_db_spl, duration);
     let timer = CpuTimer::start();
-    let r = tone_response(&mut cochlea, &stimulus, f, args.duration, WINDOW_S).context("simulating the tone")?;
+    let r = tone_response(&mut cochlea, &stimulus, f, duration, WINDOW_S).context("simulating the tone")?;
     let (compute_s, _) = timer.elapsed_s();
     let Some(peak) = r.peak else { bail!("the response has no peak (all zero?)") };
     let gw = cfg.params.greenwood.place_m(f);
@@ -145,12 +146,83 @@ pub fn run_tone(args: &SimulateArgs) -> Result<(Summary, ToneResponse, Cochlea)>
         dt_s: cochlea.dt_s(),
         integrator: integrator_name(cfg.integrator),
         met: met_name(cfg.met),
-        duration_s: args.duration,
+        duration_s: duration,
         window_s: r.window_steps as f64 * cochlea.dt_s(),
-        steps: (args.duration / cochlea.dt_s()).round() as usize,
+        steps: (duration / cochlea.dt_s()).round() as usize,
         compute_s,
     };
     Ok((summary, r, cochlea))
+}
+
+/// Largest |xi_r| window of a sound: the readout's window (10 ms, the default `window_s`).
+const SOUND_WINDOW_S: f64 = 0.01;
+
+/// A sound file through the active cochlea, summarised with the keys of the tone run:
+/// `frequency_hz` is the sound's dominant frequency (power spectrum of what was played),
+/// `level_db_spl` the level of its peak pressure, and the place is that of the largest |xi_r|
+/// over the last 10 ms window, located as the readout does ([`corti_model::place::locate`]).
+pub fn run_sound(args: &SimulateArgs, path: &Path) -> Result<Summary> {
+    use corti_model::place::{locate, Envelope, WindowEnvelope};
+    use corti_model::sound::{dominant_frequency_hz, Playback, PlaybackSpec};
+    let mut cfg = model_config(&args.model)?;
+    cfg.input = StapesInput::Velocity;
+    let duration = args.duration.unwrap_or(0.0);
+    let sound = crate::audio::read_wav(path, args.channel, args.start_offset, duration)?;
+    let spec = PlaybackSpec { duration_s: duration, gain_db: args.gain_db, ..Default::default() };
+    let rate = 1.0 / cfg.params.dt_s;
+    let playback = Playback::new(&sound, rate, &spec).with_context(|| format!("--wav {}", path.display()))?;
+    let n = playback.samples() as usize;
+    if n as f64 / rate > 600.0 {
+        bail!("--wav {}: {} s is out of range: at most 600 s", path.display(), n as f64 / rate);
+    }
+    let mut cochlea = Cochlea::new(cfg.clone()).context("building the model")?;
+    let segments = cochlea.segments();
+    let mut frames = corti_model::active::Frames::new(segments, 1000);
+    let window_steps = ((SOUND_WINDOW_S * rate).round() as usize).min(n).max(1);
+    let mut rl = WindowEnvelope::new(segments, Envelope::PeakAbs);
+    let mut bm = WindowEnvelope::new(segments, Envelope::PeakAbs);
+    let mut block = vec![0.0; 1000];
+    let timer = CpuTimer::start();
+    let mut start = 0usize;
+    while start < n {
+        let len = 1000.min(n - start);
+        playback.render_velocity_into(start as u64, &mut block[..len]);
+        cochlea.step_block(&block[..len], &mut frames).context("simulating the sound")?;
+        for j in 0..len {
+            if start + j >= n - window_steps {
+                rl.push(frames.rl_displacement(j));
+                bm.push(frames.bm_displacement(j));
+            }
+        }
+        start += len;
+    }
+    let (compute_s, _) = timer.elapsed_s();
+    let gw = cfg.params.greenwood;
+    let x = cochlea.segment_table().x_m.clone();
+    let envelope = rl.take();
+    let Some(found) = locate(&envelope, &x, &gw, -20.0) else { bail!("the response has no peak (silence?)") };
+    let clip = playback.clip_velocity_m_per_s();
+    let f = dominant_frequency_hz(clip, rate).unwrap_or(f64::NAN);
+    let peak_v = clip.iter().fold(0.0f64, |m, v| m.max(f64::from(v.abs())));
+    let greenwood_place_m = gw.place_m(f);
+    Ok(Summary {
+        frequency_hz: f,
+        level_db_spl: corti_model::stimulus::stapes_velocity_to_db_spl(peak_v),
+        stapes_velocity_m_per_s: peak_v,
+        peak_place_m: found.peak.position_m,
+        greenwood_place_m,
+        place_error_m: found.peak.position_m - greenwood_place_m,
+        peak_amplitude_m: found.peak.value,
+        bm_peak_amplitude_m: bm.take().into_iter().fold(0.0, f64::max),
+        segments,
+        dt_s: cochlea.dt_s(),
+        integrator: integrator_name(cfg.integrator),
+        met: met_name(cfg.met),
+        duration_s: n as f64 / rate,
+        window_s: window_steps as f64 / rate,
+        steps: n,
+        compute_s,
+    })
 }
 
 /// `corti simulate`.
@@ -160,6 +232,24 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
             bail!("--figure {n} is not available: only 5 (Liu & Neely 2010, Fig. 5)");
         }
         return figure5(&args.model, &args.out);
+    }
+    if let Some(path) = &args.wav {
+        let s = run_sound(args, path)?;
+        if args.json {
+            println!("{}", serde_json::to_string(&s)?);
+        } else {
+            println!(
+                "{}: dominant frequency {:.1} Hz, peak {:.3} dB SPL; place {:.3} mm (Greenwood {:.3} mm, error {:+.3} mm) over the last {:.0} ms",
+                path.display(),
+                s.frequency_hz,
+                s.level_db_spl,
+                s.peak_place_m * 1e3,
+                s.greenwood_place_m * 1e3,
+                s.place_error_m * 1e3,
+                s.window_s * 1e3
+            );
+        }
+        return Ok(());
     }
     let (s, r, cochlea) = run_tone(args)?;
     if let Some(path) = &args.csv {

@@ -227,3 +227,34 @@ fn fe_bad_input_is_named() {
     let err = String::from_utf8_lossy(&out.stderr).to_string();
     assert!(!out.status.success() && err.contains("chamber_height_m"), "{err}");
 }
+
+/// `corti simulate --wav`: a WAV of a tone (written by Python, 44.1 and 48 kHz, 16 bit) gives the
+/// keys of `--tone`, its frequency and level back, and lands where the same tone does (the
+/// tone run's phase-locked amplitude and the WAV run's last 10 ms window agree to 0.1 mm) and
+/// within 0.5 mm of Greenwood.
+#[test]
+fn simulate_a_wav_file_like_a_tone() {
+    let dir = scratch("wav");
+    for (rate, f) in [("44100", 1000.0), ("48000", 2500.0)] {
+        let wav = dir.join(format!("{rate}.wav"));
+        let make = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/make_wav.py");
+        let st = Command::new("python3")
+            .args([make, wav.to_str().unwrap(), "--rate", rate, "--freqs", &f.to_string(), "--seconds", "0.06"])
+            .status()
+            .unwrap();
+        assert!(st.success());
+        // 0.5 of full scale (88 dB SPL peak) at -78 dB: 10 dB SPL.
+        let v = json(&["simulate", "--wav", wav.to_str().unwrap(), "--gain-db", "-78", "--json"]);
+        let t = json(&["simulate", "--tone", &f.to_string(), "--level-db-spl", "10", "--duration", "0.06", "--json"]);
+        let keys = |v: &serde_json::Value| v.as_object().unwrap().keys().cloned().collect::<Vec<_>>();
+        assert_eq!(keys(&v), keys(&t));
+        assert!((v["frequency_hz"].as_f64().unwrap() - f).abs() < 1.0, "{v}");
+        assert!((v["level_db_spl"].as_f64().unwrap() - 10.0).abs() < 0.1, "{v}");
+        let (pw, pt) = (v["peak_place_m"].as_f64().unwrap(), t["peak_place_m"].as_f64().unwrap());
+        assert!((pw - pt).abs() < 0.1e-3, "{f} Hz: WAV {pw}, tone {pt}");
+        assert!(v["place_error_m"].as_f64().unwrap().abs() < 0.5e-3, "{v}");
+    }
+    let out = corti(&["simulate", "--wav", dir.join("missing.wav").to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("missing.wav") && err.contains("cannot open"), "{err}");
+}

@@ -129,3 +129,23 @@ fn bad_sounds_and_settings_are_named() {
     let past = PlaybackSpec { start_offset_s: 0.02, ..Default::default() };
     assert!(matches!(Playback::new(&s, MODEL_HZ, &past), Err(SoundError::Empty { .. })));
 }
+
+#[test]
+fn the_dominant_frequency_of_tones_and_mixtures() {
+    use corti_model::sound::dominant_frequency_hz;
+    for (rate, f) in [(100_000.0, 1000.0), (100_000.0, 3333.3), (44_100.0, 440.0), (48_000.0, 12_345.0)] {
+        let x: Vec<f32> = (0..4000).map(|i| (2.0 * PI * f * i as f64 / rate).sin() as f32).collect();
+        let got = dominant_frequency_hz(&x, rate).unwrap();
+        // Within a tenth of the unpadded bin width.
+        assert!((got - f).abs() < 0.1 * rate / 4000.0, "{f} Hz at {rate}: {got}");
+    }
+    // The louder of two tones wins.
+    let x: Vec<f32> = (0..8000)
+        .map(|i| {
+            let t = i as f64 / 100_000.0;
+            (0.3 * (2.0 * PI * 800.0 * t).sin() + (2.0 * PI * 2500.0 * t).sin()) as f32
+        })
+        .collect();
+    assert!((dominant_frequency_hz(&x, 100_000.0).unwrap() - 2500.0).abs() < 2.0);
+    assert_eq!(dominant_frequency_hz(&[0.0; 100], 100_000.0), None);
+}
