@@ -16,6 +16,7 @@
 
 pub mod cdr;
 pub mod diagnostics;
+pub mod dynamic;
 pub mod example;
 pub mod msg;
 pub mod names;

@@ -52,7 +52,13 @@ pub struct LaunchArgs {
     /// Play this WAV file through the service instead of the tones (full scale = 1 Pa).
     #[arg(long, value_name = "FILE.wav")]
     pub wav: Option<PathBuf>,
-    /// Gain of `--wav`, dB.
+    /// Play the sound of this rosbag2 bag through the service instead (folder or .mcap/.db3).
+    #[arg(long, value_name = "PATH", conflicts_with = "wav")]
+    pub bag: Option<PathBuf>,
+    /// Topic of `--bag` (default: the first audio topic).
+    #[arg(long, value_name = "TOPIC", requires = "bag")]
+    pub bag_topic: Option<String>,
+    /// Gain of `--wav` or `--bag`, dB.
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub gain_db: f64,
     /// Stimulus pacing: `as_fast_as_possible` (the cochlea's speed) or `realtime`.
@@ -240,12 +246,19 @@ pub struct ModelArgs {
 #[derive(Debug, Clone, Args)]
 pub struct SimulateArgs {
     /// Tone frequency in hertz.
-    #[arg(long, value_name = "HZ", required_unless_present_any = ["figure", "wav"], allow_negative_numbers = true)]
+    #[arg(long, value_name = "HZ", required_unless_present_any = ["figure", "wav", "bag"], allow_negative_numbers = true)]
     pub tone: Option<f64>,
     /// Play a WAV file instead (full scale = 1 Pa; see `--gain-db`, `--channel`,
     /// `--start-offset`; `--duration` 0 or absent: the whole file).
-    #[arg(long, value_name = "FILE.wav", conflicts_with_all = ["tone", "figure"])]
+    #[arg(long, value_name = "FILE.wav", conflicts_with_all = ["tone", "figure", "bag"])]
     pub wav: Option<PathBuf>,
+    /// Play the sound of a rosbag2 bag instead (a folder with metadata.yaml, or a .mcap or
+    /// .db3 file; audio_common_msgs audio or corti_msgs StapesMotion).
+    #[arg(long, value_name = "PATH", conflicts_with_all = ["tone", "figure"])]
+    pub bag: Option<PathBuf>,
+    /// Topic of `--bag` (default: the first audio topic).
+    #[arg(long, value_name = "TOPIC", requires = "bag")]
+    pub bag_topic: Option<String>,
     /// Gain of `--wav`, dB.
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub gain_db: f64,

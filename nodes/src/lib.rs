@@ -4,6 +4,7 @@
 //! nodes around the numerics of [`corti_model`]; the model crate stays free of I/O.
 //!
 //! - [`audio`]: WAV files in, as pressure for [`corti_model::sound`].
+//! - [`bag`]: rosbag2 bags (MCAP, sqlite3) in: audio and stapes-motion topics as pressure.
 //! - [`simulate`]: `corti simulate`, one tone through the active cochlea, or the paper's
 //!   Fig. 5.
 //! - [`bench`]: `corti bench active`, section-samples per second of the integrators.
@@ -13,6 +14,7 @@
 //!   `corti launch`.
 
 pub mod audio;
+pub mod bag;
 pub mod bench;
 pub mod cli;
 pub mod cpu_time;

@@ -157,7 +157,7 @@ pub fn run_tone(args: &SimulateArgs) -> Result<(Summary, ToneResponse, Cochlea)>
 /// Largest |xi_r| window of a sound: the readout's window (10 ms, the default `window_s`).
 const SOUND_WINDOW_S: f64 = 0.01;
 
-/// A sound file through the active cochlea, summarised with the keys of the tone run:
+/// A sound file (WAV or bag) through the active cochlea, summarised with the keys of the tone run:
 /// `frequency_hz` is the sound's dominant frequency (power spectrum of what was played),
 /// `level_db_spl` the level of its peak pressure, and the place is that of the largest |xi_r|
 /// over the last 10 ms window, located as the readout does ([`corti_model::place::locate`]).
@@ -167,8 +167,21 @@ pub fn run_sound(args: &SimulateArgs, path: &Path) -> Result<Summary> {
     let mut cfg = model_config(&args.model)?;
     cfg.input = StapesInput::Velocity;
     let duration = args.duration.unwrap_or(0.0);
-    let sound = crate::audio::read_wav(path, args.channel, args.start_offset, duration)?;
-    let spec = PlaybackSpec { duration_s: duration, gain_db: args.gain_db, ..Default::default() };
+    let (sound, spec) = if args.bag.is_some() {
+        let sound = crate::bag::read_sound(path, args.bag_topic.as_deref(), args.channel)?;
+        (
+            sound,
+            PlaybackSpec {
+                start_offset_s: args.start_offset,
+                duration_s: duration,
+                gain_db: args.gain_db,
+                ..Default::default()
+            },
+        )
+    } else {
+        let sound = crate::audio::read_wav(path, args.channel, args.start_offset, duration)?;
+        (sound, PlaybackSpec { duration_s: duration, gain_db: args.gain_db, ..Default::default() })
+    };
     let rate = 1.0 / cfg.params.dt_s;
     let playback = Playback::new(&sound, rate, &spec).with_context(|| format!("--wav {}", path.display()))?;
     let n = playback.samples() as usize;
@@ -233,7 +246,8 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
         }
         return figure5(&args.model, &args.out);
     }
-    if let Some(path) = &args.wav {
+    let sound_file = args.wav.as_ref().or(args.bag.as_ref());
+    if let Some(path) = sound_file {
         let s = run_sound(args, path)?;
         if args.json {
             println!("{}", serde_json::to_string(&s)?);

@@ -332,3 +332,57 @@ fn the_stimulus_paces_by_the_cochleas_clock_under_sim_time() {
     let out = in_private_netns(script);
     check_places(&rows(&out), &["/clk"], &[1000.0]);
 }
+
+/// WAV → bag → replay: a WAV file recorded into a bag (by `rosbags`, from the WAV's own
+/// samples) and played through `stimulus/play` as `kind = BAG` gives the characteristic place
+/// of the WAV played directly, in both storages.
+#[test]
+fn a_bag_made_from_a_wav_replays_to_the_same_place() {
+    let dir = std::env::temp_dir().join(format!("corti-ros-bag-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let peers = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers");
+    let wav = dir.join("tone.wav");
+    let py = |args: &[&str]| {
+        assert!(std::process::Command::new("python3").args(args).status().unwrap().success(), "{args:?}")
+    };
+    py(&[
+        &format!("{peers}/make_wav.py"),
+        wav.to_str().unwrap(),
+        "--rate",
+        "44100",
+        "--freqs",
+        "2000",
+        "--seconds",
+        "0.08",
+    ]);
+    let (mcap, db3) = (dir.join("mcap"), dir.join("db3"));
+    for (bag, storage) in [(&mcap, "mcap"), (&db3, "sqlite3")] {
+        py(&[
+            &format!("{peers}/make_bag.py"),
+            bag.to_str().unwrap(),
+            "--storage",
+            storage,
+            "--from-wav",
+            wav.to_str().unwrap(),
+        ]);
+    }
+    let script = format!(
+        "export ROS_DOMAIN_ID=32; $B/corti launch --wav {w} --gain-db -78 --json && \
+         $B/corti launch --bag {m} --gain-db -78 --json && $B/corti launch --bag {d} --gain-db -78 --json",
+        w = wav.display(),
+        m = mcap.display(),
+        d = db3.display()
+    );
+    let out = in_private_netns(&script);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let rows: Vec<WavRow> =
+        stdout.lines().filter(|l| l.starts_with('{')).map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(rows.len(), 3, "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    let gw = corti_model::greenwood::Greenwood::HUMAN.place_m(2000.0);
+    assert!((rows[0].peak_position_m - gw).abs() <= 0.5e-3, "{rows:?}");
+    for r in &rows[1..] {
+        assert!((r.peak_position_m - rows[0].peak_position_m).abs() < 1e-6, "{rows:?}");
+    }
+    std::fs::remove_dir_all(dir).ok();
+}

@@ -59,6 +59,8 @@ pub fn pipeline(duration_s: f64, frequency_hz: f64) -> Result<PipelineReport> {
             json: true,
             external: false,
             wav: None,
+            bag: None,
+            bag_topic: String::new(),
             gain_db: 0.0,
         };
         rt.block_on(launch::run(opts))

@@ -41,6 +41,10 @@ pub struct Launch {
     pub external: bool,
     /// Play this WAV file instead of the tones.
     pub wav: Option<std::path::PathBuf>,
+    /// Play this rosbag2 bag's sound instead of the tones.
+    pub bag: Option<std::path::PathBuf>,
+    /// Its topic ("" = the first audio topic).
+    pub bag_topic: String,
     /// Gain of the WAV file, dB (its full scale is 1 Pa).
     pub gain_db: f64,
 }
@@ -191,9 +195,10 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
         tokio::time::sleep(Duration::from_millis(1000)).await;
         let mut place_stream = Box::pin(places.async_stream());
         let mut drive_stream = Box::pin(drives.async_stream());
-        let items: Vec<(f64, StimulusSpec)> = match &opts.wav {
-            Some(path) => vec![(f64::NAN, wav_spec(path, opts.duration_s, opts.gain_db)?)],
-            None => opts
+        let items: Vec<(f64, StimulusSpec)> = match (&opts.wav, &opts.bag) {
+            (Some(path), _) => vec![(f64::NAN, wav_spec(path, opts.duration_s, opts.gain_db)?)],
+            (None, Some(path)) => vec![(f64::NAN, bag_spec(path, &opts.bag_topic, opts.duration_s, opts.gain_db)?)],
+            (None, None) => opts
                 .freqs
                 .iter()
                 .map(|&f| {
@@ -210,7 +215,7 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
                 .collect(),
         };
         for (f, spec) in items {
-            let uri = (spec.kind == StimulusSpec::WAV_FILE).then(|| spec.uri.clone());
+            let uri = matches!(spec.kind, StimulusSpec::WAV_FILE | StimulusSpec::BAG).then(|| spec.uri.clone());
             let mut reply = None;
             for _ in 0..15 {
                 let call = client.async_call_service(PlayStimulusRequest { stimulus: spec.clone() });
@@ -359,6 +364,26 @@ fn wav_spec(path: &std::path::Path, duration_s: f64, gain_db: f64) -> Result<Sti
     })
 }
 
+/// The request for a bag's sound: `duration_s` of it (0: all of it, read here so that the
+/// launcher knows how long to listen).
+fn bag_spec(path: &std::path::Path, topic: &str, duration_s: f64, gain_db: f64) -> Result<StimulusSpec> {
+    let duration = if duration_s > 0.0 {
+        duration_s
+    } else {
+        crate::bag::read_sound(path, Some(topic), 0).with_context(|| format!("--bag {}", path.display()))?.duration_s()
+    };
+    let uri = std::path::absolute(path).with_context(|| format!("--bag {}", path.display()))?;
+    Ok(StimulusSpec {
+        kind: StimulusSpec::BAG,
+        uri: uri.display().to_string(),
+        bag_topic: topic.to_string(),
+        duration,
+        gain_db,
+        ramp_duration: 2.5e-3_f64.min(duration / 2.0),
+        ..Default::default()
+    })
+}
+
 /// `corti launch` from its command-line arguments.
 pub fn from_cli(a: &crate::cli::LaunchArgs) -> Result<()> {
     let ros = RosArgs { params_files: a.params_files.clone(), ..Default::default() };
@@ -372,6 +397,8 @@ pub fn from_cli(a: &crate::cli::LaunchArgs) -> Result<()> {
         json: a.json,
         external: a.external,
         wav: a.wav.clone(),
+        bag: a.bag.clone(),
+        bag_topic: a.bag_topic.clone().unwrap_or_default(),
         gain_db: a.gain_db,
     };
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().context("starting tokio")?;

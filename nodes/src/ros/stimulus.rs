@@ -106,6 +106,15 @@ pub enum Source {
         /// Cut, gain, loop and ramps.
         spec: PlaybackSpec,
     },
+    /// A bag still to read ([`load`] turns it into [`Source::Sound`]).
+    Bag {
+        /// The bag (folder or file).
+        path: PathBuf,
+        /// Its topic ("" = the first audio topic).
+        topic: String,
+        /// Cut, gain, loop and ramps.
+        spec: PlaybackSpec,
+    },
     /// Recorded sound at the model rate.
     Sound(Arc<Playback>),
 }
@@ -134,7 +143,7 @@ pub fn plan(spec: &StimulusSpec, sample_rate_hz: f64, seed: u64) -> Result<Plan,
     let nyquist = 0.5 * sample_rate_hz;
     field("delay", spec.delay, spec.delay >= 0.0 && spec.delay <= MAX_DURATION_S, ">= 0 and <= 3600 s")?;
     let delay_samples = (spec.delay * sample_rate_hz).round() as u64;
-    if spec.kind == StimulusSpec::WAV_FILE {
+    if spec.kind == StimulusSpec::WAV_FILE || spec.kind == StimulusSpec::BAG {
         return plan_wav(spec, sample_rate_hz, delay_samples);
     }
     field("duration", spec.duration, spec.duration > 0.0 && spec.duration <= MAX_DURATION_S, "> 0 and <= 3600 s")?;
@@ -189,12 +198,6 @@ pub fn plan(spec: &StimulusSpec, sample_rate_hz: f64, seed: u64) -> Result<Plan,
                 _ => Stimulus::Click { level_db_spl: spec.level_db_spl, width_s: 100e-6, delay_s: 0.0 },
             })
         }
-        StimulusSpec::BAG => {
-            return Err(format!(
-                "kind = {}: bag replay is not implemented yet (play WAV files with kind = 6)",
-                spec.kind
-            ));
-        }
         other => return Err(format!("kind = {other} is out of range: it must be 0..=7")),
     };
     if let Source::Synth(s) = &source {
@@ -203,11 +206,11 @@ pub fn plan(spec: &StimulusSpec, sample_rate_hz: f64, seed: u64) -> Result<Plan,
     Ok(Plan { source, delay_samples, samples: (spec.duration * sample_rate_hz).round().max(1.0) as u64 })
 }
 
-/// The checks of a WAV request that need no file.
+/// The checks of a WAV or bag request that need no file.
 fn plan_wav(spec: &StimulusSpec, sample_rate_hz: f64, delay_samples: u64) -> Result<Plan, String> {
     let path = spec.uri.strip_prefix("file://").unwrap_or(&spec.uri);
     if path.is_empty() {
-        return Err("uri is empty: it must name a WAV file (a path or file:// URI)".into());
+        return Err("uri is empty: it must name a WAV file or a bag (a path or file:// URI)".into());
     }
     let playback = PlaybackSpec {
         start_offset_s: spec.start_offset,
@@ -224,15 +227,29 @@ fn plan_wav(spec: &StimulusSpec, sample_rate_hz: f64, delay_samples: u64) -> Res
         return Err("duration = 0 with loop = true: a looped file needs a duration > 0 s".into());
     }
     let samples = (spec.duration * sample_rate_hz).round() as u64;
-    Ok(Plan { source: Source::Wav { path: PathBuf::from(path), spec: playback }, delay_samples, samples })
+    let path = PathBuf::from(path);
+    let source = if spec.kind == StimulusSpec::BAG {
+        Source::Bag { path, topic: spec.bag_topic.clone(), spec: playback }
+    } else {
+        Source::Wav { path, spec: playback }
+    };
+    Ok(Plan { source, delay_samples, samples })
 }
 
 /// Reads the file of a WAV plan (blocking I/O); other plans pass through.
 pub fn load(plan: Plan, sample_rate_hz: f64, channel: usize) -> Result<Plan, String> {
-    let Source::Wav { path, spec } = &plan.source else { return Ok(plan) };
-    let sound =
-        crate::audio::read_wav(path, channel, spec.start_offset_s, spec.duration_s).map_err(|e| e.to_string())?;
-    let rest = PlaybackSpec { start_offset_s: 0.0, ..*spec };
+    let (sound, rest, path) = match &plan.source {
+        Source::Wav { path, spec } => {
+            let sound = crate::audio::read_wav(path, channel, spec.start_offset_s, spec.duration_s)
+                .map_err(|e| e.to_string())?;
+            (sound, PlaybackSpec { start_offset_s: 0.0, ..*spec }, path)
+        }
+        Source::Bag { path, topic, spec } => {
+            let sound = crate::bag::read_sound(path, Some(topic.as_str()), channel).map_err(|e| e.to_string())?;
+            (sound, *spec, path)
+        }
+        _ => return Ok(plan),
+    };
     let playback = Playback::new(&sound, sample_rate_hz, &rest).map_err(|e| format!("{}: {e}", path.display()))?;
     Ok(Plan {
         samples: playback.samples(),
@@ -321,7 +338,7 @@ pub async fn run(
             r = plays.next() => {
                 let Some(Ok((req_id, req))) = r else { continue };
                 let planned = match plan(&req.stimulus, params.sample_rate_hz, params.seed) {
-                    Ok(p @ Plan { source: Source::Wav { .. }, .. }) => {
+                    Ok(p @ Plan { source: Source::Wav { .. } | Source::Bag { .. }, .. }) => {
                         let (rate, channel) = (params.sample_rate_hz, params.audio_channel);
                         tokio::task::spawn_blocking(move || load(p, rate, channel))
                             .await
@@ -438,7 +455,7 @@ async fn stream(
                     let _ = stim.render_into(StapesInput::Velocity, dt, from, &mut out[k..]);
                 }
                 Source::Sound(sound) => sound.render_velocity_into(from, &mut out[k..]),
-                Source::Silence | Source::Wav { .. } => {}
+                Source::Silence | Source::Wav { .. } | Source::Bag { .. } => {}
             }
         }
         let msg = StapesMotion {
@@ -487,7 +504,7 @@ mod tests {
             (StimulusSpec { ramp_duration: 0.08, ..tone() }, "ramp_duration"),
             (StimulusSpec { kind: StimulusSpec::TWO_TONE, frequency2: -5.0, ..tone() }, "frequency2"),
             (StimulusSpec { kind: 42, ..tone() }, "kind"),
-            (StimulusSpec { kind: StimulusSpec::BAG, ..tone() }, "kind"),
+            (StimulusSpec { kind: StimulusSpec::BAG, ..tone() }, "uri"),
             (StimulusSpec { kind: StimulusSpec::WAV_FILE, ..tone() }, "uri"),
             (StimulusSpec { kind: StimulusSpec::WAV_FILE, uri: "a.wav".into(), gain_db: 1e9, ..tone() }, "`gain_db`"),
             (
