@@ -94,6 +94,41 @@ pub fn dds_topic(fully_qualified: &str) -> String {
     format!("rt{fully_qualified}")
 }
 
+/// The `.msg` text of `T` as rosbag2 and MCAP embed it (`ros2msg`): its own definition, then
+/// each type it uses after a line of `=` and `MSG: pkg/Type`. None for types outside
+/// `corti_msgs`.
+pub fn ros2msg_definition<T: RosType>() -> Option<String> {
+    const RULE: &str = "================================================================================";
+    let own = match T::NAME {
+        "StapesMotion" => include_str!("../ros/corti_msgs/msg/StapesMotion.msg"),
+        "StimulusSpec" => include_str!("../ros/corti_msgs/msg/StimulusSpec.msg"),
+        "StimulusStream" => include_str!("../ros/corti_msgs/msg/StimulusStream.msg"),
+        "CochleaGeometry" => include_str!("../ros/corti_msgs/msg/CochleaGeometry.msg"),
+        "CochleaProfile" => include_str!("../ros/corti_msgs/msg/CochleaProfile.msg"),
+        "CochleaStatus" => include_str!("../ros/corti_msgs/msg/CochleaStatus.msg"),
+        "CharacteristicPlace" => include_str!("../ros/corti_msgs/msg/CharacteristicPlace.msg"),
+        "NeuralDrive" => include_str!("../ros/corti_msgs/msg/NeuralDrive.msg"),
+        "OtoacousticEmission" => include_str!("../ros/corti_msgs/msg/OtoacousticEmission.msg"),
+        _ => return None,
+    };
+    if T::PACKAGE != "corti_msgs" {
+        return None;
+    }
+    let mut text = own.trim_end().to_string();
+    if T::NAME == "StimulusStream" {
+        text.push_str(&format!(
+            "\n{RULE}\nMSG: corti_msgs/StimulusSpec\n{}",
+            include_str!("../ros/corti_msgs/msg/StimulusSpec.msg").trim_end()
+        ));
+    }
+    if own.contains("std_msgs/Header") {
+        text.push_str(&format!("\n{RULE}\nMSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id"));
+        text.push_str(&format!("\n{RULE}\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec"));
+    }
+    text.push('\n');
+    Some(text)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -105,5 +140,26 @@ mod tests {
         assert_eq!(Header::dds_name(), "std_msgs::msg::dds_::Header_");
         assert_eq!(PlayStimulusRequest::dds_name(), "corti_msgs::srv::dds_::PlayStimulus_Request_");
         assert_eq!(dds_topic("/left/stapes_motion"), "rt/left/stapes_motion");
+    }
+
+    #[test]
+    fn embedded_definitions_decode_the_bytes_we_write() {
+        use crate::dynamic::{Schema, Value};
+        use crate::example::Example;
+        fn check<T: RosType + Example + serde::Serialize>() {
+            let text = ros2msg_definition::<T>().unwrap();
+            let schema = Schema::parse(&T::ros_name(), &text).unwrap();
+            let v = schema.decode(&crate::cdr::encode(&T::example()).unwrap()).unwrap();
+            assert!(matches!(v, Value::Struct(ref f) if !f.is_empty()), "{}", T::ros_name());
+        }
+        check::<StapesMotion>();
+        check::<StimulusStream>();
+        check::<CochleaGeometry>();
+        check::<CochleaProfile>();
+        check::<CochleaStatus>();
+        check::<CharacteristicPlace>();
+        check::<NeuralDrive>();
+        check::<OtoacousticEmission>();
+        assert!(ros2msg_definition::<Header>().is_none());
     }
 }

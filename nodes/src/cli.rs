@@ -32,6 +32,23 @@ pub enum Command {
     /// Start the stimulus, cochlea and readout nodes (ROS 2, DDS) and play a demo sequence of
     /// tones, printing each characteristic place against Greenwood's.
     Launch(LaunchArgs),
+    /// Record the outputs of running nodes (places, neural drive, profiles, status, streams)
+    /// into a new rosbag2 MCAP bag that `ros2 bag play`, Foxglove and rosbags open.
+    Record(RecordArgs),
+}
+
+/// `corti record`.
+#[derive(Debug, Clone, Args)]
+pub struct RecordArgs {
+    /// The new bag folder.
+    #[arg(long, short = 'o', value_name = "DIR")]
+    pub output: PathBuf,
+    /// Namespace of the nodes (e.g. `/left`).
+    #[arg(long, default_value = "/")]
+    pub ns: String,
+    /// Seconds to record (0: until Ctrl-C).
+    #[arg(long, default_value_t = 0.0)]
+    pub duration: f64,
 }
 
 /// `corti launch`.

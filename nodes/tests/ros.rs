@@ -386,3 +386,57 @@ fn a_bag_made_from_a_wav_replays_to_the_same_place() {
     }
     std::fs::remove_dir_all(dir).ok();
 }
+
+/// `corti record` writes what the nodes publish into an MCAP bag that the independent
+/// `rosbags` reads with the definitions the bag carries: every topic has messages, and the
+/// places in the bag are the ones the launcher received. A folder that exists, or one that
+/// cannot be created, is refused by name before anything is recorded.
+#[test]
+fn corti_record_writes_a_bag_that_rosbags_reads() {
+    let dir = std::env::temp_dir().join(format!("corti-ros-rec-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let bag = dir.join("run1");
+    let script = format!(
+        "export ROS_DOMAIN_ID=33
+        $B/corti_cochlea --ros-args -r __ns:=/rec 2>/dev/null & C=$!
+        $B/corti_stimulus --ros-args -r __ns:=/rec -p pace:=as_fast_as_possible 2>/dev/null & S=$!
+        $B/corti_readout --ros-args -r __ns:=/rec 2>/dev/null & R=$!
+        $B/corti record --output {bag} --ns /rec --duration 8 2>{dir}/record.err & P=$!
+        sleep 1
+        $B/corti launch --external --ears rec --freqs 1000 --json; rc=$?
+        wait $P; r=$?
+        $B/corti record --output {bag} --duration 1 2>>{dir}/refused.err; echo \"again=$?\" >&2
+        $B/corti record --output /proc/corti-no/bag --duration 1 2>>{dir}/refused.err; echo \"proc=$?\" >&2
+        kill -INT $C $S $R; wait
+        echo \"exit=$rc,$r\" >&2
+        exit $rc",
+        bag = bag.display(),
+        dir = dir.display()
+    );
+    let out = in_private_netns(&script);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("exit=0,0") && stderr.contains("again=1") && stderr.contains("proc=1"), "{stderr}");
+    let refused = std::fs::read_to_string(dir.join("refused.err")).unwrap();
+    assert!(refused.contains("exists already") && refused.contains("/proc/corti-no/bag"), "{refused}");
+    let launched: serde_json::Value =
+        serde_json::from_str(String::from_utf8_lossy(&out.stdout).lines().find(|l| l.starts_with('{')).unwrap())
+            .unwrap();
+    let read = std::process::Command::new("python3")
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/read_bag.py"))
+        .arg(&bag)
+        .output()
+        .unwrap();
+    assert!(read.status.success(), "{}", String::from_utf8_lossy(&read.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&read.stdout).unwrap();
+    for topic in ["characteristic_place", "neural_drive", "cochlea/profile", "cochlea/status", "stimulus/stream"] {
+        let n = v["topics"][format!("/rec/{topic}")]["count"].as_u64().unwrap_or(0);
+        assert!(n >= 1, "{topic}: {v}");
+    }
+    let places = v["places"].as_array().unwrap();
+    let last = places.last().unwrap();
+    assert!((last["peak_position"].as_f64().unwrap() - launched["peak_position_m"].as_f64().unwrap()).abs() < 1e-9);
+    assert_eq!(last["stimulus_frequency"], 1000.0);
+    assert!(v["neural_frames"].as_u64().unwrap() >= 40 && v["neural_channels"] == 100, "{v}");
+    std::fs::remove_dir_all(dir).ok();
+}

@@ -12,6 +12,7 @@ fn run(cli: &Cli) -> Result<()> {
         Command::Stability(args) => corti_nodes::simulate::stability(args),
         Command::Fe(args) => corti_nodes::fe::run(args),
         Command::Launch(args) => corti_nodes::ros::launch::from_cli(args),
+        Command::Record(args) => corti_nodes::ros::record::from_cli(args),
         Command::Bench { what: BenchCommand::Fe(args) } => corti_nodes::fe::bench(args),
         Command::Bench { what: BenchCommand::Pipeline(args) } => corti_nodes::ros::bench::from_cli_pipeline(args),
         Command::Bench { what: BenchCommand::Frames(args) } => corti_nodes::ros::bench::from_cli_frames(args),

@@ -13,6 +13,7 @@ pub mod frames;
 pub mod launch;
 pub mod params;
 pub mod readout;
+pub mod record;
 pub mod stimulus;
 
 use anyhow::{anyhow, Context as _, Result};
