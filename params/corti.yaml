@@ -24,7 +24,11 @@ stimulus:
     block_samples: 100       # 1 ms blocks
     credit_s: 0.05           # as_fast_as_possible: how far ahead of the cochlea, s
     seed: 1
-    audio_channel: 0         # channel of multi-channel WAV files
+    audio_channel: 0         # channel of multi-channel sound (WAV, bags, audio_in)
+    audio_in_sample_rate_hz: 16000  # stimulus/audio_in (ros-drivers AudioDataStamped)
+    audio_in_format: S16LE   # S16LE | S32LE | F32LE
+    audio_in_channels: 1
+    audio_in_gain_db: 0.0
 
 readout:
   ros__parameters:

@@ -16,7 +16,7 @@
 //! pascals; `gain_db` sets any other calibration.
 
 use rubato::audioadapter_buffers::direct::InterleavedSlice;
-use rubato::{Fft, FixedSync, Resampler};
+use rubato::{Fft, FixedSync, Resampler, WindowFunction};
 
 use crate::stimulus::{Gate, STAPES_VELOCITY_PER_PA};
 
@@ -309,4 +309,72 @@ pub fn dominant_frequency_hz(x: &[f32], rate_hz: f64) -> Option<f64> {
         0.0
     };
     Some((k as f64 + shift) * rate_hz / len as f64)
+}
+
+/// Live sound resampled as it arrives: pressure chunks (Pa) at `from_hz` in, samples at `to_hz`
+/// out, in order, with the resampler's start-up delay dropped so that output sample `k` is the
+/// input at time `k / to_hz`. Band-limited like [`Sound::resampled`] (rubato's FFT resampler,
+/// fixed input blocks); output lags the input by up to one block.
+pub struct StreamResampler {
+    fft: Option<Fft<f32>>,
+    pending: Vec<f32>,
+    block: Vec<f32>,
+    out: Vec<f32>,
+    skip: usize,
+}
+
+impl std::fmt::Debug for StreamResampler {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("StreamResampler").field("pending", &self.pending.len()).field("skip", &self.skip).finish()
+    }
+}
+
+impl StreamResampler {
+    /// `from_hz` in [`MIN_SAMPLE_RATE_HZ`]..=[`MAX_SAMPLE_RATE_HZ`] to `to_hz`.
+    pub fn new(from_hz: u32, to_hz: u32) -> Result<Self, SoundError> {
+        Sound::new(from_hz, Vec::new())?;
+        if from_hz == to_hz {
+            return Ok(Self { fft: None, pending: Vec::new(), block: Vec::new(), out: Vec::new(), skip: 0 });
+        }
+        let fail = |why: String| SoundError::Resampler { from_hz, to_hz, why };
+        let (from, to) = (from_hz as usize, to_hz as usize);
+        let min_in = from / gcd(from, to);
+        // Even FFT sizes (see `Sound::resampled`), blocks of about 10 ms.
+        let chunk = 2 * (from / 100).max(1).div_ceil(2 * min_in) * min_in;
+        // One sub-chunk, so the FFT block is `chunk` itself (an even number of minimal blocks).
+        let fft = Fft::<f32>::new_custom(from, to, chunk, 1, 1, WindowFunction::BlackmanHarris2, FixedSync::Input)
+            .map_err(|e| fail(e.to_string()))?;
+        let skip = fft.output_delay();
+        let block = vec![0.0; fft.output_frames_max()];
+        Ok(Self { fft: Some(fft), pending: Vec::new(), block, out: Vec::new(), skip })
+    }
+
+    /// Takes `pressure_pa`; returns what is ready at the output rate.
+    pub fn push(&mut self, pressure_pa: &[f32]) -> &[f32] {
+        self.out.clear();
+        let Some(fft) = self.fft.as_mut() else {
+            self.out.extend_from_slice(pressure_pa);
+            return &self.out;
+        };
+        self.pending.extend(pressure_pa.iter().map(|v| if v.is_finite() { *v } else { 0.0 }));
+        loop {
+            let need = fft.input_frames_next();
+            if self.pending.len() < need {
+                break;
+            }
+            let capacity = self.block.len();
+            let (Ok(input), Ok(mut output)) = (
+                InterleavedSlice::new(&self.pending[..need], 1, need),
+                InterleavedSlice::new_mut(&mut self.block, 1, capacity),
+            ) else {
+                break;
+            };
+            let Ok((_, written)) = fft.process_into_buffer(&input, &mut output, None) else { break };
+            let drop = self.skip.min(written);
+            self.skip -= drop;
+            self.out.extend_from_slice(&self.block[drop..written]);
+            self.pending.drain(..need);
+        }
+        &self.out
+    }
 }

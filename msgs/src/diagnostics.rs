@@ -1,5 +1,6 @@
-//! Standard messages the nodes publish: `diagnostic_msgs` for `/diagnostics` and
-//! `rosgraph_msgs/Clock` for `/clock` (serde mirrors, field for field).
+//! Standard and foreign messages the nodes use: `diagnostic_msgs` for `/diagnostics`,
+//! `rosgraph_msgs/Clock` for `/clock`, and ros-drivers' `audio_common_msgs` audio for
+//! `stimulus/audio_in` (serde mirrors, field for field).
 
 use serde::{Deserialize, Serialize};
 
@@ -54,4 +55,20 @@ pub struct DiagnosticArray {
 pub struct Clock {
     /// The simulated time.
     pub clock: Time,
+}
+
+/// `audio_common_msgs/msg/AudioData` of ros-drivers: raw interleaved samples.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct AudioData {
+    /// Bytes in the stream's sample format.
+    pub data: Vec<u8>,
+}
+
+/// `audio_common_msgs/msg/AudioDataStamped` of ros-drivers (what `audio_capture` publishes).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct AudioDataStamped {
+    /// Stamp of the first sample.
+    pub header: Header,
+    /// The samples.
+    pub audio: AudioData,
 }

@@ -72,6 +72,8 @@ ros_type!(DiagnosticArray, "diagnostic_msgs", "msg", "DiagnosticArray");
 ros_type!(DiagnosticStatus, "diagnostic_msgs", "msg", "DiagnosticStatus");
 ros_type!(KeyValue, "diagnostic_msgs", "msg", "KeyValue");
 ros_type!(Clock, "rosgraph_msgs", "msg", "Clock");
+ros_type!(AudioData, "audio_common_msgs", "msg", "AudioData");
+ros_type!(AudioDataStamped, "audio_common_msgs", "msg", "AudioDataStamped");
 
 ros_type!(Time, "builtin_interfaces", "msg", "Time");
 ros_type!(Header, "std_msgs", "msg", "Header");

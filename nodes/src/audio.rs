@@ -166,3 +166,28 @@ pub fn read_wav(path: &Path, channel: usize, start_offset_s: f64, duration_s: f6
     }
     Sound::new(rate, out).map_err(sound_err)
 }
+
+/// Bytes per sample of a raw PCM format (`S16LE`, `S32LE`, `F32LE`), None for others.
+pub fn pcm_width(format: &str) -> Option<usize> {
+    match format {
+        "S16LE" => Some(2),
+        "S32LE" | "F32LE" => Some(4),
+        _ => None,
+    }
+}
+
+/// Channel `channel` of interleaved raw PCM `data` (`channels` per frame) as pressure, Pa
+/// (integers as fractions of full scale = 1 Pa, floats as they are), appended to `out`.
+/// Trailing bytes of an incomplete frame are ignored.
+pub fn push_pcm(data: &[u8], format: &str, channels: usize, channel: usize, out: &mut Vec<f32>) {
+    let Some(width) = pcm_width(format) else { return };
+    let frame = width * channels.max(1);
+    for f in data.chunks_exact(frame) {
+        let Some(s) = f.get(channel * width..channel * width + width) else { return };
+        out.push(match format {
+            "S16LE" => f32::from(i16::from_le_bytes([s[0], s[1]])) / 32768.0,
+            "S32LE" => (f64::from(i32::from_le_bytes([s[0], s[1], s[2], s[3]])) / 2_147_483_648.0) as f32,
+            _ => f32::from_le_bytes([s[0], s[1], s[2], s[3]]),
+        });
+    }
+}

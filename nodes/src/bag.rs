@@ -403,29 +403,16 @@ pub fn read_sound(path: &Path, topic: Option<&str>, channel: usize) -> Result<So
             return Err(unsupported(format!("channel {channel} is out of range: the audio has {channels} channel(s)")));
         }
         rate = info.field("sample_rate").and_then(Value::as_f64).unwrap_or(0.0);
-        let width = match format.as_str() {
-            "S16LE" => 2,
-            "S32LE" | "F32LE" => 4,
-            other => {
-                return Err(unsupported(format!("sample_format = {other:?} is not supported: S16LE, S32LE or F32LE")))
-            }
-        };
+        if crate::audio::pcm_width(&format).is_none() {
+            return Err(unsupported(format!("sample_format = {format:?} is not supported: S16LE, S32LE or F32LE")));
+        }
         for (_, bytes) in &messages {
             let v = decode(bytes)?;
             let data = match v.path("audio.data").or_else(|| v.field("data")) {
                 Some(Value::Bytes(b)) => b,
                 _ => return Err(unsupported("no `data` bytes in the message".into())),
             };
-            for (i, s) in data.chunks_exact(width).enumerate() {
-                if i % channels != channel {
-                    continue;
-                }
-                out.push(match format.as_str() {
-                    "S16LE" => f32::from(i16::from_le_bytes([s[0], s[1]])) / 32768.0,
-                    "S32LE" => (f64::from(i32::from_le_bytes([s[0], s[1], s[2], s[3]])) / 2_147_483_648.0) as f32,
-                    _ => f32::from_le_bytes([s[0], s[1], s[2], s[3]]),
-                });
-            }
+            crate::audio::push_pcm(data, &format, channels, channel, &mut out);
         }
     }
     let whole = rate.round();

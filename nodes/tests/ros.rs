@@ -440,3 +440,32 @@ fn corti_record_writes_a_bag_that_rosbags_reads() {
     assert!(v["neural_frames"].as_u64().unwrap() >= 40 && v["neural_channels"] == 100, "{v}");
     std::fs::remove_dir_all(dir).ok();
 }
+
+/// Live audio: a microphone driver (a Cyclone DDS peer) publishes ros-drivers AudioDataStamped
+/// on `stimulus/audio_in`, best effort, in real time at 16 kHz. The stimulus node re-times it
+/// by sample count from the first chunk's stamp, resamples it to the model rate and drives the
+/// cochlea: the place lands within 0.5 mm of Greenwood's, and the first StapesMotion block
+/// carries the first chunk's stamp.
+#[test]
+fn live_audio_in_drives_the_cochlea() {
+    let peer = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/cyclone_audio.py");
+    let script = format!(
+        "export ROS_DOMAIN_ID=34
+         $B/corti_cochlea --ros-args -r __ns:=/mic 2>/dev/null & C=$!
+         $B/corti_stimulus --ros-args -r __ns:=/mic -p audio_in_gain_db:=-78 2>/dev/null & S=$!
+         $B/corti_readout --ros-args -r __ns:=/mic 2>/dev/null & R=$!
+         python3 {peer} /mic 1200; rc=$?
+         kill -INT $C $S $R; wait
+         exit $rc"
+    );
+    let out = in_private_netns(&script);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let line = String::from_utf8_lossy(&out.stdout);
+    let v: serde_json::Value = serde_json::from_str(line.lines().last().unwrap_or("{}")).unwrap();
+    let gw = corti_model::greenwood::Greenwood::HUMAN.place_m(1200.0);
+    let place = v["peak_position_m"].as_f64().unwrap_or(f64::NAN);
+    assert!((place - gw).abs() <= 0.5e-3, "{v}: Greenwood {gw}");
+    assert!(v["windows"].as_u64().unwrap_or(0) >= 20, "{v}");
+    assert_eq!(v["first_index"], 0, "{v}");
+    assert!((v["first_stamp_s"].as_f64().unwrap() - 1234.5).abs() < 1e-6, "{v}");
+}

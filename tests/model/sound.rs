@@ -149,3 +149,25 @@ fn the_dominant_frequency_of_tones_and_mixtures() {
     assert!((dominant_frequency_hz(&x, 100_000.0).unwrap() - 2500.0).abs() < 2.0);
     assert_eq!(dominant_frequency_hz(&[0.0; 100], 100_000.0), None);
 }
+
+#[test]
+fn streamed_resampling_matches_the_analytic_waveform() {
+    use corti_model::sound::StreamResampler;
+    for (rate, f) in [(16_000u32, 1000.0), (44_100, 2500.0), (48_000, 440.0)] {
+        let mut r = StreamResampler::new(rate, 100_000).unwrap();
+        let x: Vec<f32> =
+            (0..rate as usize / 5).map(|i| (2.0 * PI * f * i as f64 / f64::from(rate)).sin() as f32).collect();
+        let mut y = Vec::new();
+        // Odd chunk sizes, as a microphone driver would send them.
+        for chunk in x.chunks(333) {
+            y.extend_from_slice(r.push(chunk));
+        }
+        assert!(y.len() > 15_000, "{rate}: {} samples out", y.len());
+        let e = y[500..y.len() - 500]
+            .iter()
+            .enumerate()
+            .map(|(k, v)| (f64::from(*v) - (2.0 * PI * f * (k + 500) as f64 / 100_000.0).sin()).abs())
+            .fold(0.0, f64::max);
+        assert!(e < 2e-3, "{rate} Hz: max error {e:.2e}");
+    }
+}

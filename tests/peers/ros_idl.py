@@ -14,6 +14,13 @@ ROS_DEFAULT = Qos(
     Policy.History.KeepLast(10),
 )
 
+# What audio drivers publish with (sensor data): best effort, keep last 10.
+BEST_EFFORT = Qos(
+    Policy.Reliability.BestEffort,
+    Policy.Durability.Volatile,
+    Policy.History.KeepLast(10),
+)
+
 # What an rclpy subscriber of a 1 kHz topic asks for: the default QoS with a deeper history
 # (`qos_profile = 1000`), so that bursts are not overwritten before they are read.
 ROS_DEFAULT_DEEP = Qos(
@@ -60,6 +67,17 @@ class CharacteristicPlace(IdlStruct, typename="corti_msgs::msg::dds_::Characteri
     secondary_position: sequence[float32]
     secondary_value: sequence[float32]
     secondary_frequency: sequence[float32]
+
+
+@dataclass
+class AudioData(IdlStruct, typename="audio_common_msgs::msg::dds_::AudioData_"):
+    data: sequence[uint8]
+
+
+@dataclass
+class AudioDataStamped(IdlStruct, typename="audio_common_msgs::msg::dds_::AudioDataStamped_"):
+    header: Header
+    audio: AudioData
 
 
 @dataclass

@@ -22,7 +22,7 @@ use serde::Deserialize;
 use corti_model::active::StapesInput;
 use corti_model::sound::{Playback, PlaybackSpec};
 use corti_model::stimulus::{Gate, Stimulus};
-use corti_wire::diagnostics::Clock;
+use corti_wire::diagnostics::{AudioDataStamped, Clock};
 use corti_wire::msg::{CochleaStatus, Header, StapesMotion, StimulusSpec, StimulusStream, Time};
 use corti_wire::srv::{PlayStimulusRequest, PlayStimulusResponse, TriggerRequest, TriggerResponse};
 use corti_wire::{names, qos as wire_qos};
@@ -51,6 +51,14 @@ pub struct StimulusParams {
     pub seed: u64,
     /// Channel of multi-channel sound files to play (0 = first).
     pub audio_channel: usize,
+    /// `stimulus/audio_in` (ros-drivers AudioDataStamped): sample rate, Hz.
+    pub audio_in_sample_rate_hz: u32,
+    /// Its sample format: `S16LE`, `S32LE` or `F32LE` (full scale 1 Pa; floats in Pa).
+    pub audio_in_format: String,
+    /// Its interleaved channels (`audio_channel` picks one).
+    pub audio_in_channels: usize,
+    /// Its gain, dB.
+    pub audio_in_gain_db: f64,
 }
 
 impl Default for StimulusParams {
@@ -63,6 +71,10 @@ impl Default for StimulusParams {
             credit_s: 0.05,
             seed: 1,
             audio_channel: 0,
+            audio_in_sample_rate_hz: 16_000,
+            audio_in_format: "S16LE".into(),
+            audio_in_channels: 1,
+            audio_in_gain_db: 0.0,
         }
     }
 }
@@ -85,6 +97,26 @@ impl StimulusParams {
         check("block_samples", self.block_samples, (1..=10_000).contains(&self.block_samples), "in 1..=10000")?;
         check("credit_s", self.credit_s, self.credit_s > 0.0 && self.credit_s <= 1.0, "> 0 and <= 1 s")?;
         check("audio_channel", self.audio_channel, self.audio_channel <= 255, "in 0..=255")?;
+        check(
+            "audio_in_sample_rate_hz",
+            self.audio_in_sample_rate_hz,
+            (corti_model::sound::MIN_SAMPLE_RATE_HZ..=corti_model::sound::MAX_SAMPLE_RATE_HZ)
+                .contains(&self.audio_in_sample_rate_hz),
+            "in 1000..=768000 Hz",
+        )?;
+        check(
+            "audio_in_format",
+            &self.audio_in_format,
+            matches!(self.audio_in_format.as_str(), "S16LE" | "S32LE" | "F32LE"),
+            "S16LE, S32LE or F32LE",
+        )?;
+        check("audio_in_channels", self.audio_in_channels, (1..=32).contains(&self.audio_in_channels), "in 1..=32")?;
+        check(
+            "audio_in_gain_db",
+            self.audio_in_gain_db,
+            (-120.0..=120.0).contains(&self.audio_in_gain_db),
+            "in -120..=120 dB",
+        )?;
         Ok(())
     }
 }
@@ -285,6 +317,9 @@ pub async fn run(
     } else {
         None
     };
+    let audio_sub = super::subscription::<AudioDataStamped>(&mut node, &id, names::AUDIO_IN, wire_qos::FOREIGN_DATA)?;
+    let mut audio_stream = Box::pin(audio_sub.async_stream());
+    let mut live: Option<Live> = None;
     let stream_pub = super::publisher::<StimulusStream>(&mut node, &id, names::STIMULUS_STREAM, wire_qos::LATCHED)?;
     let status_sub =
         super::subscription::<CochleaStatus>(&mut node, &id, names::COCHLEA_STATUS, wire_qos::ROS_DEFAULT)?;
@@ -334,6 +369,41 @@ pub async fn run(
                 let was = playing.take().map(|h| { h.abort(); true }).unwrap_or(false);
                 let message = if was { "stopped" } else { "nothing was playing" };
                 let _ = stop.async_send_response(req_id, TriggerResponse { success: true, message: message.into() }).await;
+            }
+            a = audio_stream.next() => {
+                let Some(Ok((a, _))) = a else { continue };
+                let fresh = live.as_ref().is_none_or(|l| l.last.elapsed() > std::time::Duration::from_millis(500));
+                if fresh {
+                    if let Some(h) = playing.take() {
+                        h.abort();
+                    }
+                    let stream_id = next_stream.fetch_add(1, Ordering::Relaxed);
+                    counters.add("streams_started", 1);
+                    counters.set("stream_id", u64::from(stream_id));
+                    match Live::new(&params, stream_id, &a.header.stamp) {
+                        Ok(l) => live = Some(l),
+                        Err(why) => {
+                            counters.add("audio_in_rejected", 1);
+                            eprintln!("stimulus: stimulus/audio_in: {why}");
+                            continue;
+                        }
+                    }
+                }
+                let Some(l) = live.as_mut() else { continue };
+                match l.push(&a.audio.data, &params) {
+                    Ok(blocks) => {
+                        for msg in blocks {
+                            if let Err(e) = motion_pub.async_publish(msg).await {
+                                eprintln!("stimulus: publishing live audio failed: {e:?}");
+                            }
+                        }
+                    }
+                    Err(why) => {
+                        counters.add("audio_in_rejected", 1);
+                        eprintln!("stimulus: stimulus/audio_in: {why}");
+                        ros2_client::rosout!(node, ros2_client::ros2::LogLevel::Warn, "stimulus/audio_in: {why}");
+                    }
+                }
             }
             r = plays.next() => {
                 let Some(Ok((req_id, req))) = r else { continue };
@@ -472,6 +542,80 @@ async fn stream(
             return;
         }
         start += n as u64;
+    }
+}
+
+/// Live sound from `stimulus/audio_in`: re-timed by sample count (the stamp of the first
+/// message is the stream's origin), resampled as it arrives, sent as 1-block `StapesMotion`.
+struct Live {
+    stream_id: u32,
+    origin_s: f64,
+    resampler: corti_model::sound::StreamResampler,
+    pending: Vec<f64>,
+    next_index: u64,
+    rate: f64,
+    scale: f32,
+    last: std::time::Instant,
+}
+
+impl Live {
+    fn new(p: &StimulusParams, stream_id: u32, stamp: &Time) -> Result<Self, String> {
+        if p.audio_channel >= p.audio_in_channels {
+            return Err(format!(
+                "audio_channel = {} is out of range: audio_in_channels = {}, so it must be below that",
+                p.audio_channel, p.audio_in_channels
+            ));
+        }
+        let to = p.sample_rate_hz.round() as u32;
+        let resampler =
+            corti_model::sound::StreamResampler::new(p.audio_in_sample_rate_hz, to).map_err(|e| e.to_string())?;
+        Ok(Self {
+            stream_id,
+            origin_s: stamp.seconds(),
+            resampler,
+            pending: Vec::new(),
+            next_index: 0,
+            rate: p.sample_rate_hz,
+            scale: (10f64.powf(p.audio_in_gain_db / 20.0) * corti_model::stimulus::STAPES_VELOCITY_PER_PA) as f32,
+            last: std::time::Instant::now(),
+        })
+    }
+
+    /// Decodes one message's bytes; returns the complete blocks.
+    fn push(&mut self, data: &[u8], p: &StimulusParams) -> Result<Vec<StapesMotion>, String> {
+        self.last = std::time::Instant::now();
+        let frame = crate::audio::pcm_width(&p.audio_in_format).unwrap_or(2) * p.audio_in_channels;
+        if data.len() % frame != 0 {
+            return Err(format!(
+                "{} bytes is not a whole number of {}-channel {} frames ({frame} bytes each)",
+                data.len(),
+                p.audio_in_channels,
+                p.audio_in_format
+            ));
+        }
+        let mut pa = Vec::with_capacity(data.len() / frame);
+        crate::audio::push_pcm(data, &p.audio_in_format, p.audio_in_channels, p.audio_channel, &mut pa);
+        let out = self.resampler.push(&pa);
+        self.pending.extend(out.iter().map(|v| f64::from(v * self.scale)));
+        let block = p.block_samples;
+        let mut msgs = Vec::new();
+        while self.pending.len() >= block {
+            let samples: Vec<f64> = self.pending.drain(..block).collect();
+            msgs.push(StapesMotion {
+                header: Header {
+                    stamp: Time::from_seconds(self.origin_s + self.next_index as f64 / self.rate),
+                    frame_id: String::new(),
+                },
+                stream_id: self.stream_id,
+                first_sample_index: self.next_index,
+                sample_rate: self.rate,
+                quantity: StapesMotion::VELOCITY,
+                end_of_stream: false,
+                samples,
+            });
+            self.next_index += block as u64;
+        }
+        Ok(msgs)
     }
 }
 
