@@ -11,7 +11,7 @@ cochlea:
     met: boltzmann           # boltzmann | linear | passive
     integrator: trapezoidal  # trapezoidal | rk4
     profile_rate_hz: 100.0   # cochlea/profile rate, Hz
-    status_rate_hz: 10.0     # cochlea/status rate, Hz
+    status_rate_hz: 100.0    # cochlea/status rate, Hz (the stimulus paces on it)
     max_block_samples: 100000
     fe_params: ""            # an FE-derived set, e.g. params/fe_human_700.json
     frames: true             # full-rate frames on iceoryx2

@@ -63,7 +63,7 @@ impl Default for CochleaParams {
             met: "boltzmann".into(),
             integrator: "trapezoidal".into(),
             profile_rate_hz: 100.0,
-            status_rate_hz: 10.0,
+            status_rate_hz: 100.0,
             max_block_samples: 100_000,
             fe_params: String::new(),
             frames: true,
