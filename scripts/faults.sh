@@ -23,7 +23,7 @@ echo "== 1. the readout killed and restarted mid-stream (4 s tone, realtime)"
 $B/corti_cochlea --ros-args -r __ns:=/f1 2>"$LOG/c1" & C=$!
 $B/corti_stimulus --ros-args -r __ns:=/f1 2>"$LOG/s1" & S=$!
 $B/corti_readout --ros-args -r __ns:=/f1 2>"$LOG/r1" & R=$!
-( sleep 2.5; kill -9 $R; echo "   readout killed at 2.5 s"; sleep 1; $B/corti_readout --ros-args -r __ns:=/f1 2>"$LOG/r1b" & echo "   readout restarted at 3.5 s"; sleep 6; kill -INT %1 2>/dev/null ) &
+( sleep 2.5; kill -9 $R; echo "   readout killed at 2.5 s"; sleep 1; $B/corti_readout --ros-args -r __ns:=/f1 2>"$LOG/r1b" & echo "   readout restarted at 3.5 s" ) &
 $B/corti launch --external --ears f1 --freqs 1000 --duration 4 --pace realtime --json | sed 's/^/   /'
 echo "   cochlea log: $(grep -c . "$LOG/c1") lines; gaps logged: $(grep -c gap "$LOG/c1")"
 kill -INT $C $S 2>/dev/null; pkill -INT -f "corti_readout --ros-args -r __ns:=/f1"; wait 2>/dev/null
