@@ -344,19 +344,24 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
     Ok(rows)
 }
 
-/// The request for a WAV file: `duration_s` of it (0: all of it, read off the file's header
-/// here so that the launcher knows how long to listen).
-fn wav_spec(path: &std::path::Path, duration_s: f64, gain_db: f64) -> Result<StimulusSpec> {
-    let duration = if duration_s > 0.0 {
-        duration_s
-    } else {
-        let r = hound::WavReader::open(path).with_context(|| format!("--wav {}", path.display()))?;
-        f64::from(r.duration()) / f64::from(r.spec().sample_rate.max(1))
-    };
-    let uri = std::path::absolute(path).with_context(|| format!("--wav {}", path.display()))?;
+/// The request for a sound file (`kind` WAV_FILE, or BAG with `bag_topic`): `duration_s` of it
+/// (0: all of it, measured here by `length_s` so that the launcher knows how long to listen).
+fn sound_spec(
+    kind: u8,
+    path: &std::path::Path,
+    bag_topic: &str,
+    duration_s: f64,
+    gain_db: f64,
+    length_s: impl FnOnce() -> Result<f64>,
+) -> Result<StimulusSpec> {
+    let flag = if kind == StimulusSpec::BAG { "--bag" } else { "--wav" };
+    let duration =
+        if duration_s > 0.0 { duration_s } else { length_s().with_context(|| format!("{flag} {}", path.display()))? };
+    let uri = std::path::absolute(path).with_context(|| format!("{flag} {}", path.display()))?;
     Ok(StimulusSpec {
-        kind: StimulusSpec::WAV_FILE,
+        kind,
         uri: uri.display().to_string(),
+        bag_topic: bag_topic.to_string(),
         duration,
         gain_db,
         ramp_duration: 2.5e-3_f64.min(duration / 2.0),
@@ -364,23 +369,16 @@ fn wav_spec(path: &std::path::Path, duration_s: f64, gain_db: f64) -> Result<Sti
     })
 }
 
-/// The request for a bag's sound: `duration_s` of it (0: all of it, read here so that the
-/// launcher knows how long to listen).
+fn wav_spec(path: &std::path::Path, duration_s: f64, gain_db: f64) -> Result<StimulusSpec> {
+    sound_spec(StimulusSpec::WAV_FILE, path, "", duration_s, gain_db, || {
+        let r = hound::WavReader::open(path)?;
+        Ok(f64::from(r.duration()) / f64::from(r.spec().sample_rate.max(1)))
+    })
+}
+
 fn bag_spec(path: &std::path::Path, topic: &str, duration_s: f64, gain_db: f64) -> Result<StimulusSpec> {
-    let duration = if duration_s > 0.0 {
-        duration_s
-    } else {
-        crate::bag::read_sound(path, Some(topic), 0).with_context(|| format!("--bag {}", path.display()))?.duration_s()
-    };
-    let uri = std::path::absolute(path).with_context(|| format!("--bag {}", path.display()))?;
-    Ok(StimulusSpec {
-        kind: StimulusSpec::BAG,
-        uri: uri.display().to_string(),
-        bag_topic: topic.to_string(),
-        duration,
-        gain_db,
-        ramp_duration: 2.5e-3_f64.min(duration / 2.0),
-        ..Default::default()
+    sound_spec(StimulusSpec::BAG, path, topic, duration_s, gain_db, || {
+        Ok(crate::bag::read_sound(path, Some(topic), 0)?.duration_s())
     })
 }
 
