@@ -16,6 +16,7 @@ cochlea:
     fe_params: ""            # an FE-derived set, e.g. params/fe_human_700.json
     frames: true             # full-rate frames on iceoryx2
     publish_clock: false     # /clock from solver time (with every profile)
+    stream_timeout_s: 1.0    # s without StapesMotion that end a running stream (0 = never)
 
 stimulus:
   ros__parameters:

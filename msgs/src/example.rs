@@ -131,6 +131,8 @@ impl Example for StimulusStream {
             sample_rate: 100_000.0,
             samples: 6_250,
             stimulus: StimulusSpec::example(),
+            continues_stream_id: 7,
+            continues_from_sample: 12_345,
         }
     }
 }

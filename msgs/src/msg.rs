@@ -215,7 +215,8 @@ pub struct CharacteristicPlace {
 /// `corti_msgs/msg/StimulusStream`: the StimulusSpec of a stream.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct StimulusStream {
-    /// Stamp (the stream's start, simulated time 0).
+    /// Stamp: the time of the stream's first sample, s (0 for a new stream; for a
+    /// continuation, its place in the timeline of the stream it continues).
     pub header: Header,
     /// Stream.
     pub stream_id: u32,
@@ -225,6 +226,11 @@ pub struct StimulusStream {
     pub samples: u64,
     /// What it plays.
     pub stimulus: StimulusSpec,
+    /// 0, or the stream this one continues (after a cochlea restart or reset mid-stream: the
+    /// same sound goes on under this id, indices from 0, the cochlea from rest).
+    pub continues_stream_id: u32,
+    /// Samples of the continued stream played before this one took over.
+    pub continues_from_sample: u64,
 }
 
 /// `corti_msgs/msg/NeuralDrive`.

@@ -469,3 +469,159 @@ fn live_audio_in_drives_the_cochlea() {
     assert_eq!(v["first_index"], 0, "{v}");
     assert!((v["first_stamp_s"].as_f64().unwrap() - 1234.5).abs() < 1e-6, "{v}");
 }
+
+/// The launcher's JSON line (the last line of stdout that is an object).
+fn last_json(out: &Output) -> serde_json::Value {
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text.lines().rev().find(|l| l.starts_with('{')).unwrap_or("{}");
+    serde_json::from_str(line).unwrap()
+}
+
+/// A folder for the nodes' logs of one test.
+fn log_dir(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("corti-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// sh: waits (up to 30 s) until the stimulus node's log in `$L/s` says it plays stream 1.
+const WAIT_FOR_PLAY: &str = "for _ in $(seq 300); do grep -q 'playing stream 1' $L/s && break; sleep 0.1; done";
+
+/// sh: the three nodes in namespace `/n<domain>` (stimulus `as_fast_as_possible`, so that a
+/// loaded machine costs time, not samples), a 4 s tone at 1 kHz played by the launcher, and
+/// the node `victim` killed with SIGKILL a second into the tone and started again 0.5 s
+/// later. Logs in `dir`: `s`, `cochlea1`, `readout1`, and the victim's second life in
+/// `<victim>2`.
+fn restart_mid_tone(domain: u32, victim: &str, dir: &std::path::Path) -> String {
+    format!(
+        "export ROS_DOMAIN_ID={domain}; L={d}; NS=/n{domain}
+         $B/corti_cochlea --ros-args -r __ns:=$NS 2>$L/cochlea1 & cochlea=$!
+         $B/corti_stimulus --ros-args -r __ns:=$NS -p pace:=as_fast_as_possible 2>$L/s & S=$!
+         $B/corti_readout --ros-args -r __ns:=$NS 2>$L/readout1 & readout=$!
+         $B/corti launch --external --ears n{domain} --freqs 1000 --duration 4 --json & LA=$!
+         {WAIT_FOR_PLAY}; sleep 1; kill -9 ${victim}; sleep 0.5
+         $B/corti_{victim} --ros-args -r __ns:=$NS 2>$L/{victim}2 & {victim}=$!
+         wait $LA; rc=$?
+         kill -INT $cochlea $S $readout; wait
+         exit $rc",
+        d = dir.display()
+    )
+}
+
+/// Faults: the cochlea is killed (`kill -9`) mid-tone and started again. The stimulus node
+/// notices the new cochlea on `cochlea/status`, goes on with the same tone as a new stream
+/// that says which stream it continues (`stimulus/stream`), and the new cochlea steps it from
+/// rest; the readout, which stayed, gets the new cochlea's iceoryx2 frames. (That the dead
+/// cochlea's iceoryx2 resources are removed is tested in `frames_cross.rs`: here other tests'
+/// nodes may remove them first.) Paced `as_fast_as_possible`, so that a loaded machine costs
+/// time, not samples. The launcher follows the continuation: the tone's end is
+/// reached and its place is Greenwood's.
+#[test]
+fn a_restarted_cochlea_gets_a_new_stream_and_the_tone_goes_on() {
+    let dir = log_dir("cochlea-restart");
+    let out = in_private_netns(&restart_mid_tone(35, "cochlea", &dir));
+    let log = |f: &str| std::fs::read_to_string(dir.join(f)).unwrap_or_default();
+    let v = last_json(&out);
+    let ids: Vec<u64> =
+        v["stream_ids"].as_array().map(|a| a.iter().filter_map(|x| x.as_u64()).collect()).unwrap_or_default();
+    assert_eq!(ids, [1, 2], "{v}\nstimulus: {}\nstderr: {}", log("s"), String::from_utf8_lossy(&out.stderr));
+    assert!(log("s").contains("stream 1 goes on as stream 2"), "{}", log("s"));
+    let gw = corti_model::greenwood::Greenwood::HUMAN.place_m(1000.0);
+    let place = v["peak_position_m"].as_f64().unwrap();
+    assert!((place - gw).abs() <= 0.5e-3, "{v}: Greenwood {gw}");
+    assert!(v["end_s"].as_f64().unwrap() >= 4.0 - 0.0101, "the tone's end was not reached: {v}");
+    // Neural drive of the continued stream, from the new cochlea's shared-memory frames.
+    assert_eq!((v["neural_stream_id"].as_u64(), v["neural_source"].as_str()), (Some(2), Some("iceoryx2")), "{v}");
+    std::fs::remove_dir_all(dir).ok();
+}
+
+/// Faults: the stimulus node is killed mid-tone. The cochlea ends the stream after
+/// `stream_timeout_s` (here 0.5 s) and says so on its log (and `/rosout`); nothing else
+/// crashes: the cochlea and the readout still stop cleanly on Ctrl-C.
+#[test]
+fn a_vanished_stimulus_ends_the_stream_after_the_timeout() {
+    let dir = log_dir("stimulus-gone");
+    let script = format!(
+        "export ROS_DOMAIN_ID=36; L={d}
+         $B/corti_cochlea --ros-args -r __ns:=/sg -p stream_timeout_s:=0.5 2>$L/c & C=$!
+         $B/corti_stimulus --ros-args -r __ns:=/sg -p pace:=as_fast_as_possible 2>$L/s & S=$!
+         $B/corti_readout --ros-args -r __ns:=/sg 2>$L/r & R=$!
+         $B/corti launch --external --ears sg --freqs 1000 --duration 10 --json >/dev/null 2>&1 & LA=$!
+         {WAIT_FOR_PLAY}; sleep 1; kill -9 $S; sleep 2
+         kill $LA; kill -INT $C $R; wait $C; c=$?; wait $R; r=$?
+         echo \"exit $c $r\"",
+        d = dir.display()
+    );
+    let out = in_private_netns(&script);
+    let log = std::fs::read_to_string(dir.join("c")).unwrap_or_default();
+    let ended: Vec<&str> = log.lines().filter(|l| l.contains("ended: no StapesMotion for 0.5 s")).collect();
+    assert_eq!(ended.len(), 1, "{log}");
+    assert!(ended[0].contains("stream 1 ended"), "{log}");
+    // It was running when the stimulus went (a second of wall time in; at least 0.1 s
+    // simulated, since a loaded machine steps slower than real time).
+    let steps: u64 =
+        ended[0].split("after ").nth(1).and_then(|t| t.split(' ').next()).and_then(|n| n.parse().ok()).unwrap_or(0);
+    assert!(steps >= 10_000, "{log}");
+    assert!(String::from_utf8_lossy(&out.stdout).contains("exit 0 0"), "{}", String::from_utf8_lossy(&out.stdout));
+    std::fs::remove_dir_all(dir).ok();
+}
+
+/// Faults: the readout is killed mid-tone and started again. It rejoins: the launcher gets the
+/// tone's last windows from the new readout, with neural drive from the iceoryx2 frames; the
+/// cochlea never waited for it (no gap, no rejected block).
+#[test]
+fn a_restarted_readout_rejoins_and_the_cochlea_never_waits() {
+    let dir = log_dir("readout-restart");
+    let out = in_private_netns(&restart_mid_tone(37, "readout", &dir));
+    let v = last_json(&out);
+    assert!(v["end_s"].as_f64().unwrap_or(0.0) >= 4.0 - 0.0101, "the tone's end was not reached: {v}");
+    let gw = corti_model::greenwood::Greenwood::HUMAN.place_m(1000.0);
+    assert!((v["peak_position_m"].as_f64().unwrap() - gw).abs() <= 0.5e-3, "{v}: Greenwood {gw}");
+    // The outage cost windows, not the stream.
+    let windows = v["windows"].as_u64().unwrap();
+    assert!((150..400).contains(&windows), "{v}");
+    assert_eq!((v["neural_stream_id"].as_u64(), v["neural_source"].as_str()), (Some(1), Some("iceoryx2")), "{v}");
+    let c = std::fs::read_to_string(dir.join("cochlea1")).unwrap_or_default();
+    assert!(!c.contains("gap") && !c.contains("rejected"), "{c}");
+    std::fs::remove_dir_all(dir).ok();
+}
+
+/// Two hosts: the cochlea and the stimulus in one network namespace, the readout in another
+/// with a `/dev/shm` of its own (its own "host"), joined by a veth pair. The readout cannot
+/// reach the cochlea's shared-memory frames, so it takes the neural drive from the
+/// `cochlea/profile` topic, and the place it reports over the link is Greenwood's.
+#[test]
+fn two_hosts_over_a_veth_pair() {
+    let dir = log_dir("two-hosts");
+    // Host a gets a network namespace of its own even when the suite shares one, so that the
+    // veth pair and its multicast route touch no other test.
+    let host_a = format!(
+        "{NETNS_SETUP}
+         export ROS_DOMAIN_ID=38; B=$1; L={d}
+         unshare -n -m sh -c 'mount -t tmpfs -o size=128m tmpfs /dev/shm && exec sleep 120' & HOLD=$!
+         sleep 0.3
+         ip link add cva type veth peer name cvb || exit 98
+         ip link set cvb netns $HOLD || exit 98
+         ip addr add 10.23.0.1/24 dev cva; ip link set cva up; ip link set cva multicast on
+         ip route replace 224.0.0.0/4 dev cva
+         nsenter -t $HOLD -n sh -c 'ip link set lo up; ip link set lo multicast on; ip addr add 10.23.0.2/24 dev cvb; \
+             ip link set cvb up; ip link set cvb multicast on; ip route add 224.0.0.0/4 dev cvb' || exit 98
+         $B/corti_cochlea --ros-args -r __ns:=/th 2>$L/c & C=$!
+         $B/corti_stimulus --ros-args -r __ns:=/th -p pace:=as_fast_as_possible 2>$L/s & S=$!
+         nsenter -t $HOLD -n -m $B/corti_readout --ros-args -r __ns:=/th 2>$L/r & R=$!
+         $B/corti launch --external --ears th --freqs 1500 --duration 1 --json; rc=$?
+         kill -INT $C $S $R; wait $C $S $R; kill $HOLD
+         exit $rc",
+        d = dir.display()
+    );
+    std::fs::write(dir.join("host_a.sh"), host_a).unwrap();
+    let script = format!("unshare -n sh {}/host_a.sh $B", dir.display());
+    let out = in_private_netns(&script);
+    assert_ne!(out.status.code(), Some(98), "no veth pair or namespace: {}", String::from_utf8_lossy(&out.stderr));
+    let v = last_json(&out);
+    let gw = corti_model::greenwood::Greenwood::HUMAN.place_m(1500.0);
+    assert!((v["peak_position_m"].as_f64().unwrap_or(f64::NAN) - gw).abs() <= 0.5e-3, "{v}: Greenwood {gw}");
+    assert!(v["windows"].as_u64().unwrap_or(0) >= 90, "{v}");
+    assert_eq!(v["neural_source"].as_str(), Some("cochlea/profile"), "{v}");
+    std::fs::remove_dir_all(dir).ok();
+}

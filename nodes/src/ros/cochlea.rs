@@ -6,7 +6,8 @@
 //! model's `1/dt`, its samples finite and between 1 and `max_block_samples`, its quantity one of
 //! the three. A new `stream_id` starts a new stream from rest; within a stream,
 //! `first_sample_index` must continue where the last block ended (a gap is counted and
-//! stepped over, an overlap rejected). Rejections are counted in `CochleaStatus` and logged.
+//! stepped over, an overlap rejected), except that index 0 starts the stream again from rest.
+//! A running stream without blocks for `stream_timeout_s` is ended. Rejections are counted in `CochleaStatus` and logged.
 
 use std::sync::{Arc, Mutex};
 
@@ -52,6 +53,10 @@ pub struct CochleaParams {
     /// Publish `/clock` (`rosgraph_msgs/Clock`) from solver time with every profile: the
     /// simulated seconds stepped since the node started, monotonic across streams.
     pub publish_clock: bool,
+    /// A running stream that gets no `StapesMotion` for this long, s, is ended (state
+    /// `ended`, said on `/rosout` and `/diagnostics`): its stimulus has gone. 0 = never
+    /// (0 or 0.01 to 3600).
+    pub stream_timeout_s: f64,
 }
 
 impl Default for CochleaParams {
@@ -68,6 +73,7 @@ impl Default for CochleaParams {
             fe_params: String::new(),
             frames: true,
             publish_clock: false,
+            stream_timeout_s: 1.0,
         }
     }
 }
@@ -99,6 +105,12 @@ impl CochleaParams {
             self.max_block_samples,
             (1..=1_000_000).contains(&self.max_block_samples),
             "in 1..=1000000",
+        )?;
+        check(
+            "stream_timeout_s",
+            self.stream_timeout_s,
+            self.stream_timeout_s == 0.0 || (0.01..=3600.0).contains(&self.stream_timeout_s),
+            "0 (never) or in 0.01..=3600 s",
         )?;
         Ok(())
     }
@@ -135,6 +147,8 @@ struct Counters {
     state: String,
     started: Option<std::time::Instant>,
     sim_at_start: f64,
+    /// Streams ended by `stream_timeout_s`.
+    timeouts: u64,
 }
 
 struct Model {
@@ -216,6 +230,12 @@ pub async fn run(
     let bulk_service = if params.frames {
         match super::frames::FramePublisher::start(&id.namespace, first.cochlea.segments(), CHUNK_STEPS) {
             Ok(p) => {
+                if p.cleaned_dead_nodes > 0 {
+                    eprintln!(
+                        "cochlea: removed the stale iceoryx2 resources of {} dead node(s) (a process killed earlier)",
+                        p.cleaned_dead_nodes
+                    );
+                }
                 first.frames_out = Some(p);
                 super::frames::service_name(&id.namespace)
             }
@@ -270,18 +290,18 @@ pub async fn run(
         let per_report = params.status_rate_hz.round().max(1.0) as u64;
         tokio::spawn(async move {
             let mut tick = tokio::time::interval(period);
-            let (mut ticks, mut reported) = (0u64, (0u64, 0u64));
+            let (mut ticks, mut reported) = (0u64, (0u64, 0u64, 0u64));
             loop {
                 tokio::select! {
                     _ = tick.tick() => {}
                     _ = shutdown.changed() => break,
                 }
-                let status = match counters.lock() {
+                let (status, timeouts) = match counters.lock() {
                     Ok(c) => {
                         let sim = c.step_index as f64 * dt;
                         let rtf =
                             c.started.map_or(0.0, |t| (sim - c.sim_at_start) / t.elapsed().as_secs_f64().max(1e-9));
-                        CochleaStatus {
+                        let status = CochleaStatus {
                             header: Header { stamp: Time::from_seconds(sim), frame_id: String::new() },
                             stream_id: c.stream_id,
                             step_index: c.step_index,
@@ -290,18 +310,21 @@ pub async fn run(
                             samples_rejected: c.samples_rejected,
                             gaps_detected: c.gaps_detected,
                             state: c.state.clone(),
-                        }
+                        };
+                        (status, c.timeouts)
                     }
                     Err(_) => break,
                 };
                 ticks += 1;
                 if ticks % per_report == 1 || per_report == 1 {
-                    let fresh = (
-                        status.samples_rejected - reported.0.min(status.samples_rejected),
-                        status.gaps_detected - reported.1.min(status.gaps_detected),
-                    );
-                    reported = (status.samples_rejected, status.gaps_detected);
-                    let _ = diagnostics_pub.async_publish(diagnostics(&diagnostics_name, &status, fresh)).await;
+                    let fresh = Fresh {
+                        rejected: status.samples_rejected - reported.0.min(status.samples_rejected),
+                        gaps: status.gaps_detected - reported.1.min(status.gaps_detected),
+                        timeouts: timeouts - reported.2.min(timeouts),
+                    };
+                    reported = (status.samples_rejected, status.gaps_detected, timeouts);
+                    let report = diagnostics(&diagnostics_name, &status, fresh, timeouts);
+                    let _ = diagnostics_pub.async_publish(report).await;
                 }
                 let _ = status_pub.async_publish(status).await;
             }
@@ -339,11 +362,22 @@ pub async fn run(
     };
     let mut clock_s = 0.0;
     let mut stream = Box::pin(motion_sub.async_stream());
+    let timeout = std::time::Duration::from_secs_f64(params.stream_timeout_s);
+    let mut last_block = tokio::time::Instant::now();
     loop {
+        let running = params.stream_timeout_s > 0.0 && counters.lock().is_ok_and(|c| c.state == "running");
         let msg = tokio::select! {
             m = stream.next() => m,
+            _ = tokio::time::sleep_until(last_block + timeout), if running => {
+                if let Some(line) = time_out(&model, &counters, params.stream_timeout_s) {
+                    eprintln!("cochlea: {line}");
+                    ros2_client::rosout!(node, ros2_client::ros2::LogLevel::Warn, "{line}");
+                }
+                continue;
+            }
             _ = shutdown.changed() => None,
         };
+        last_block = tokio::time::Instant::now();
         let Some(msg) = msg else { break };
         let Ok((m, _info)) = msg else { continue };
         let (profiles, log) = handle(&model, &counters, &m);
@@ -388,8 +422,14 @@ fn step_block(
         return Vec::new();
     }
     let Some(input) = input_of(m.quantity) else { return Vec::new() };
-    // A new stream starts from rest, with the input quantity it brings.
-    if m.stream_id != c.stream_id || md.expected_index.is_none() {
+    // A new stream starts from rest, with the input quantity it brings; so does a block at
+    // index 0 of the running stream (a restarted stimulus node numbers its streams from 1
+    // again).
+    let restarted = m.first_sample_index == 0 && md.expected_index.is_some_and(|e| e > 0);
+    if m.stream_id != c.stream_id || md.expected_index.is_none() || restarted {
+        if restarted && m.stream_id == c.stream_id {
+            log.push(format!("stream {} started again at sample 0: stepping it from rest", m.stream_id));
+        }
         if input != md.input {
             match Model::new(md.params.clone(), input) {
                 Ok(mut new) => {
@@ -491,12 +531,51 @@ fn step_block(
     out
 }
 
-/// The cochlea's `/diagnostics` entry: WARN while blocks are being rejected or gaps found
-/// (`fresh` = new since the last report), else OK; the status figures as key–value pairs.
-pub fn diagnostics(name: &str, st: &CochleaStatus, fresh: (u64, u64)) -> DiagnosticArray {
+/// Ends the running stream because no `StapesMotion` came for `timeout_s` (its stimulus has
+/// gone): the state becomes `ended` and the next block starts from rest. Returns what to log,
+/// or `None` if no stream was running.
+fn time_out(model: &Mutex<Model>, counters: &Mutex<Counters>, timeout_s: f64) -> Option<String> {
+    let (Ok(mut md), Ok(mut c)) = (model.lock(), counters.lock()) else { return None };
+    if c.state != "running" {
+        return None;
+    }
+    md.expected_index = None;
+    c.state = "ended".into();
+    c.timeouts += 1;
+    Some(format!(
+        "stream {} ended: no StapesMotion for {timeout_s} s (stream_timeout_s), after {} steps ({:.3} s simulated)",
+        c.stream_id,
+        c.step_index,
+        c.step_index as f64 * md.params.dt_s
+    ))
+}
+
+/// What happened since the last `/diagnostics` report.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Fresh {
+    /// Blocks rejected.
+    pub rejected: u64,
+    /// Gaps or overlaps.
+    pub gaps: u64,
+    /// Streams ended by `stream_timeout_s`.
+    pub timeouts: u64,
+}
+
+/// The cochlea's `/diagnostics` entry: WARN while blocks are being rejected, gaps found or
+/// streams timed out (`fresh`: since the last report), else OK; the status figures and
+/// `streams_timed_out` (all so far) as key–value pairs.
+pub fn diagnostics(name: &str, st: &CochleaStatus, fresh: Fresh, timeouts: u64) -> DiagnosticArray {
     let (level, message) = match fresh {
-        (0, 0) => (DiagnosticStatus::OK, format!("{} at {:.3} s simulated", st.state, st.sim_time)),
-        (r, g) => (DiagnosticStatus::WARN, format!("{r} StapesMotion blocks rejected and {g} gaps in the last second")),
+        Fresh { rejected: 0, gaps: 0, timeouts: 0 } => {
+            (DiagnosticStatus::OK, format!("{} at {:.3} s simulated", st.state, st.sim_time))
+        }
+        Fresh { rejected: 0, gaps: 0, .. } => {
+            (DiagnosticStatus::WARN, format!("stream {} ended: no StapesMotion within stream_timeout_s", st.stream_id))
+        }
+        Fresh { rejected, gaps, .. } => (
+            DiagnosticStatus::WARN,
+            format!("{rejected} StapesMotion blocks rejected and {gaps} gaps in the last second"),
+        ),
     };
     let kv = |key: &str, value: String| KeyValue { key: key.into(), value };
     DiagnosticArray {
@@ -513,6 +592,7 @@ pub fn diagnostics(name: &str, st: &CochleaStatus, fresh: (u64, u64)) -> Diagnos
                 kv("real_time_factor", format!("{:.3}", st.real_time_factor)),
                 kv("samples_rejected", st.samples_rejected.to_string()),
                 kv("gaps_detected", st.gaps_detected.to_string()),
+                kv("streams_timed_out", timeouts.to_string()),
                 kv("state", st.state.clone()),
             ],
         }],
@@ -526,14 +606,37 @@ mod tests {
     #[test]
     fn diagnostics_warn_only_while_input_is_rejected() {
         let st = CochleaStatus { samples_rejected: 3, gaps_detected: 1, state: "running".into(), ..Default::default() };
-        let quiet = diagnostics("/ear/cochlea: model", &st, (0, 0));
+        let quiet = diagnostics("/ear/cochlea: model", &st, Fresh::default(), 0);
         assert_eq!(quiet.status[0].level, DiagnosticStatus::OK);
-        let busy = diagnostics("/ear/cochlea: model", &st, (2, 1));
+        let busy = diagnostics("/ear/cochlea: model", &st, Fresh { rejected: 2, gaps: 1, timeouts: 0 }, 0);
         assert_eq!(busy.status[0].level, DiagnosticStatus::WARN);
         assert!(busy.status[0].message.contains("2 StapesMotion blocks rejected"));
         let v = &busy.status[0].values;
         assert!(v.iter().any(|kv| kv.key == "samples_rejected" && kv.value == "3"));
         assert!(v.iter().any(|kv| kv.key == "gaps_detected" && kv.value == "1"));
+        let ended = diagnostics("/ear/cochlea: model", &st, Fresh { timeouts: 1, ..Fresh::default() }, 4);
+        assert_eq!(ended.status[0].level, DiagnosticStatus::WARN);
+        assert!(ended.status[0].message.contains("stream_timeout_s"), "{}", ended.status[0].message);
+        assert!(ended.status[0].values.iter().any(|kv| kv.key == "streams_timed_out" && kv.value == "4"));
+    }
+
+    /// A running stream whose stimulus is gone is ended, once; the next block of the same
+    /// stream starts again from rest (step 0), a new stream as usual.
+    #[test]
+    fn a_stream_without_blocks_times_out_once() {
+        let params = CochleaParams { frames: false, segments: 100, ..Default::default() };
+        let model = Mutex::new(Model::new(params, StapesInput::Velocity).unwrap());
+        let counters = Mutex::new(Counters::default());
+        assert_eq!(time_out(&model, &counters, 1.0), None, "nothing running");
+        let _ = handle(&model, &counters, &block(4, 0, 300));
+        let line = time_out(&model, &counters, 1.0).unwrap();
+        assert!(line.contains("stream 4 ended") && line.contains("300 steps"), "{line}");
+        assert_eq!(counters.lock().unwrap().state, "ended");
+        assert_eq!(time_out(&model, &counters, 1.0), None, "ended once");
+        assert_eq!(counters.lock().unwrap().timeouts, 1);
+        let _ = handle(&model, &counters, &block(4, 300, 100));
+        let c = counters.lock().unwrap();
+        assert_eq!((c.state.as_str(), c.step_index, c.gaps_detected), ("running", 100, 0));
     }
 
     fn block(stream_id: u32, first: u64, n: usize) -> StapesMotion {
@@ -579,6 +682,11 @@ mod tests {
         let _ = handle(&model, &counters, &block(1, 120, 50));
         assert_eq!(counters.lock().unwrap().gaps_detected, 2);
         assert_eq!(rejected(&counters), 6);
+        // Index 0 again (a restarted stimulus reuses stream 1): from rest, not an overlap.
+        let (_, log) = handle(&model, &counters, &block(1, 0, 30));
+        assert!(log[0].contains("started again"), "{log:?}");
+        assert_eq!(counters.lock().unwrap().step_index, 30);
+        assert_eq!((rejected(&counters), counters.lock().unwrap().gaps_detected), (6, 2));
         // A profile every 10 ms (1000 steps): none yet; a new stream starts from rest.
         let (profiles, _) = handle(&model, &counters, &block(2, 0, 1000));
         assert_eq!(profiles.len(), 1);

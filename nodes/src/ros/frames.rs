@@ -2,7 +2,7 @@
 //!
 //! Service `corti/<ns>/frames` (`corti/frames` in the root namespace; see [`service_name`] for
 //! domains other than 0), publish–subscribe of
-//! `[f32]` with a `[u64; 5]` user header:
+//! `[f32]` with a `[u64; 6]` user header:
 //!
 //! ```text
 //! header  = [sequence, stream_id, first_step_index, n_segments, n_steps, dt_ns]
@@ -14,6 +14,11 @@
 //! oldest frame (iceoryx2's safe overflow), and the cochlea hands frames to the publishing
 //! thread through a bounded queue that drops, and counts, when full. The iceoryx2 nodes leave
 //! signals alone (`SignalHandlingMode::Disabled`), so Ctrl-C reaches the ROS node.
+//!
+//! A cochlea killed without cleaning up leaves its iceoryx2 node and publisher behind in shared
+//! memory; the next publisher removes them before it opens the service ([`remove_dead_nodes`]),
+//! and a subscriber that stayed (the readout) receives from the new publisher, whose sequence
+//! starts again at 0.
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
@@ -70,6 +75,9 @@ pub struct FramePublisher {
     tx: SyncSender<Frame>,
     /// Frames dropped because the publishing thread fell behind.
     pub dropped: Arc<AtomicU64>,
+    /// Dead iceoryx2 nodes (of processes killed without cleaning up, e.g. a cochlea before a
+    /// restart) whose stale shared-memory resources this publisher removed when it started.
+    pub cleaned_dead_nodes: u64,
     next: u64,
 }
 
@@ -78,14 +86,16 @@ impl FramePublisher {
     pub fn start(namespace: &str, segments: usize, steps: usize) -> Result<Self> {
         let (tx, rx) = sync_channel::<Frame>(8);
         let name = service_name(namespace);
-        let (ready_tx, ready_rx) = sync_channel::<Result<(), String>>(1);
+        let (ready_tx, ready_rx) = sync_channel::<Result<u64, String>>(1);
         let max_len = segments * steps * OUTPUTS;
         std::thread::Builder::new()
             .name("corti-frames-pub".into())
             .spawn(move || publish_loop(&name, max_len, rx, ready_tx))
             .map_err(|e| anyhow!("starting the frame thread: {e}"))?;
         match ready_rx.recv_timeout(Duration::from_secs(10)) {
-            Ok(Ok(())) => Ok(Self { tx, dropped: Arc::new(AtomicU64::new(0)), next: 0 }),
+            Ok(Ok(cleaned)) => {
+                Ok(Self { tx, dropped: Arc::new(AtomicU64::new(0)), cleaned_dead_nodes: cleaned, next: 0 })
+            }
             Ok(Err(e)) => Err(anyhow!("iceoryx2 frames: {e}")),
             Err(_) => Err(anyhow!("iceoryx2 frames: the publisher did not start")),
         }
@@ -110,9 +120,28 @@ fn quiet() {
     set_log_level_from_env_or(LogLevel::Error);
 }
 
-fn publish_loop(name: &str, max_len: usize, rx: Receiver<Frame>, ready: SyncSender<Result<(), String>>) {
+/// Removes the stale resources of dead iceoryx2 nodes (processes that died without cleaning
+/// up) and returns how many were removed. A node that another process is cleaning, or that this
+/// one may not touch, is skipped.
+pub fn remove_dead_nodes() -> u64 {
+    let mut removed = 0;
+    let _ = Node::<ipc::Service>::list(Config::global_config(), |state| {
+        if let NodeState::Dead(view) = state {
+            if view.try_remove_stale_resources().is_ok() {
+                removed += 1;
+            }
+        }
+        CallbackProgression::Continue
+    });
+    removed
+}
+
+fn publish_loop(name: &str, max_len: usize, rx: Receiver<Frame>, ready: SyncSender<Result<u64, String>>) {
     quiet();
     let setup = || -> Result<_, String> {
+        // Before opening the service: a publisher of a killed cochlea would otherwise stay
+        // registered in it until iceoryx2 notices.
+        let cleaned = remove_dead_nodes();
         let node = NodeBuilder::new()
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<ipc::Service>()
@@ -130,12 +159,12 @@ fn publish_loop(name: &str, max_len: usize, rx: Receiver<Frame>, ready: SyncSend
             .map_err(|e| format!("{name}: {e:?}"))?;
         let publisher =
             service.publisher_builder().initial_max_slice_len(max_len).create().map_err(|e| format!("{e:?}"))?;
-        Ok((node, service, publisher))
+        Ok((node, service, publisher, cleaned))
     };
     let (_node, _service, publisher) = match setup() {
-        Ok(x) => {
-            let _ = ready.send(Ok(()));
-            x
+        Ok((node, service, publisher, cleaned)) => {
+            let _ = ready.send(Ok(cleaned));
+            (node, service, publisher)
         }
         Err(e) => {
             let _ = ready.send(Err(e));

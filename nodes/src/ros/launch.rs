@@ -12,7 +12,7 @@ use futures::StreamExt;
 use serde::Serialize;
 
 use corti_model::greenwood::Greenwood;
-use corti_wire::msg::{CharacteristicPlace, NeuralDrive, StimulusSpec};
+use corti_wire::msg::{CharacteristicPlace, NeuralDrive, StimulusSpec, StimulusStream};
 use corti_wire::srv::{PlayStimulusRequest, PlayStimulusResponse};
 use corti_wire::{names, qos as wire_qos};
 use ros2_client::{ServiceMapping, ServiceTypeName};
@@ -56,6 +56,8 @@ pub struct Row {
     pub ear: String,
     /// Stream of the tone.
     pub stream_id: u32,
+    /// It and the streams that continued it after cochlea restarts.
+    pub stream_ids: Vec<u32>,
     /// Tone frequency, Hz (null for a sound file).
     pub frequency_hz: f64,
     /// The sound file played, if any.
@@ -83,6 +85,11 @@ pub struct Row {
     pub place_channel_rate: Option<f64>,
     /// Where the neural drive came from (`iceoryx2`), if any.
     pub neural_source: Option<String>,
+    /// The stream of the last neural drive frame received.
+    pub neural_stream_id: Option<u32>,
+    /// Where the last window ended in the tone's timeline, s (its duration when every stream
+    /// of it played to the end).
+    pub end_s: f64,
     /// Wall time from the play reply to the last window of the tone, s.
     pub wall_s: f64,
     /// Each window's arrival after the play reply minus the simulated time at the window's end,
@@ -185,9 +192,11 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
         let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
         tokio::spawn(spinner.spin());
         let drives = super::subscription::<NeuralDrive>(&mut node, &lid, names::NEURAL_DRIVE, wire_qos::ROS_DEFAULT)?;
-        drivers.push((ns, node, client, places, drives));
+        let streams =
+            super::subscription::<StimulusStream>(&mut node, &lid, names::STIMULUS_STREAM, wire_qos::LATCHED)?;
+        drivers.push((ns, node, client, places, drives, streams));
     }
-    for (ns, node, client, places, drives) in drivers {
+    for (ns, node, client, places, drives, streams) in drivers {
         // Matching events can come before anyone waits for them: wait a little, then rely on
         // retried calls (a request sent before the match is simply not answered).
         let _ = tokio::time::timeout(Duration::from_secs(5), client.wait_for_service(&node)).await;
@@ -195,6 +204,7 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
         tokio::time::sleep(Duration::from_millis(1000)).await;
         let mut place_stream = Box::pin(places.async_stream());
         let mut drive_stream = Box::pin(drives.async_stream());
+        let mut announced = Box::pin(streams.async_stream());
         let items: Vec<(f64, StimulusSpec)> = match (&opts.wav, &opts.bag) {
             (Some(path), _) => vec![(f64::NAN, wav_spec(path, opts.duration_s, opts.gain_db)?)],
             (None, Some(path)) => vec![(f64::NAN, bag_spec(path, &opts.bag_topic, opts.duration_s, opts.gain_db)?)],
@@ -233,22 +243,41 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
                 result = Err(anyhow!("{ns}: {what} rejected: {}", reply.message));
                 break;
             }
-            // Windows of this stream until the tone's duration is covered (or 30 s pass).
+            // Windows of this stream, and of the streams that continue it after a cochlea
+            // restart (`stimulus/stream`), until the tone's duration is covered or its end
+            // reached, to within a window (a continuation need not end on a window's edge; or
+            // 30 s pass). `chain`: (stream, time of its first sample, s).
             let played = Instant::now();
             let mut latencies_s = Vec::new();
             let deadline = Instant::now() + Duration::from_secs(30 + spec.duration as u64);
             let mut last: Option<CharacteristicPlace> = None;
             let mut windows = 0usize;
-            let mut covered = 0.0;
-            while covered + 1e-9 < spec.duration {
+            let (mut covered, mut reached, mut window) = (0.0, 0.0, 0.0);
+            let mut chain: Vec<(u32, f64)> = vec![(reply.stream_id, 0.0)];
+            while covered + 1e-9 < spec.duration && reached + window + 1e-9 < spec.duration {
                 let left = deadline.saturating_duration_since(Instant::now());
-                let Ok(Some(Ok((p, _)))) = tokio::time::timeout(left, place_stream.next()).await else { break };
-                if p.stream_id != reply.stream_id {
-                    continue;
-                }
+                let p = tokio::select! {
+                    _ = tokio::time::sleep(left) => break,
+                    a = announced.next() => {
+                        if let Some(Ok((a, _))) = a {
+                            if a.continues_stream_id != 0 && chain.iter().any(|c| c.0 == a.continues_stream_id) {
+                                chain.push((a.stream_id, a.header.stamp.seconds()));
+                            }
+                        }
+                        continue;
+                    }
+                    p = place_stream.next() => match p {
+                        Some(Ok((p, _))) => p,
+                        Some(Err(_)) => continue,
+                        None => break,
+                    },
+                };
+                let Some(&(_, origin)) = chain.iter().find(|c| c.0 == p.stream_id) else { continue };
+                let end = origin + p.header.stamp.seconds();
                 covered += p.window;
+                (reached, window) = (end, p.window);
                 windows += 1;
-                latencies_s.push(played.elapsed().as_secs_f64() - p.header.stamp.seconds());
+                latencies_s.push(played.elapsed().as_secs_f64() - end);
                 last = Some(p);
             }
             let wall_s = played.elapsed().as_secs_f64();
@@ -261,9 +290,10 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
             let mut cfs: Vec<f32> = Vec::new();
             let mut source = None;
             let mut frames = 0usize;
+            let mut last_drive_stream = None;
             while let Ok(Some(Ok((d, _)))) = tokio::time::timeout(Duration::from_millis(300), drive_stream.next()).await
             {
-                if d.stream_id != reply.stream_id || d.header.stamp.seconds() < 0.02 {
+                if !chain.iter().any(|c| c.0 == d.stream_id) || d.header.stamp.seconds() < 0.02 {
                     continue;
                 }
                 if sums.len() != d.rate.len() {
@@ -273,6 +303,7 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
                     *a += f64::from(r);
                 }
                 cfs = d.characteristic_frequency.clone();
+                last_drive_stream = Some(d.stream_id);
                 source = Some(d.header.frame_id.clone());
                 frames += 1;
             }
@@ -288,8 +319,11 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
                 best_channel_position_m: best.and_then(|k| cfs.get(k)).map(|&cf| gw.place_m(f64::from(cf))),
                 best_channel_rate: best.map(|k| sums[k] / frames.max(1) as f64),
                 neural_source: source,
+                neural_stream_id: last_drive_stream,
+                end_s: reached,
                 ear: ns.clone(),
                 stream_id: reply.stream_id,
+                stream_ids: chain.iter().map(|c| c.0).collect(),
                 frequency_hz: f,
                 uri,
                 peak_position_m: x,

@@ -160,6 +160,43 @@ pub struct Plan {
     pub delay_samples: u64,
     /// Samples of the stimulus after the delay (0 for a file until [`load`] reads it).
     pub samples: u64,
+    /// Samples (delay included) played by earlier streams: a continuation after a cochlea
+    /// restart starts here.
+    pub skip: u64,
+}
+
+impl Plan {
+    /// Samples a stream of this plan sends: delay and stimulus, less those skipped.
+    pub fn stream_samples(&self) -> u64 {
+        (self.delay_samples + self.samples).saturating_sub(self.skip)
+    }
+
+    /// The rest of this plan once a stream of it has sent `played` samples.
+    pub fn after(&self, played: u64) -> Plan {
+        Plan { skip: self.skip + played, ..self.clone() }
+    }
+
+    /// Renders the stream's samples from index `start` into `out` (stapes velocity, m/s;
+    /// zeros in the delay and after the end).
+    pub fn render(&self, start: u64, dt_s: f64, out: &mut [f64]) {
+        out.iter_mut().for_each(|v| *v = 0.0);
+        // Position in the whole plan, and the first sample after the delay.
+        let at = start + self.skip;
+        let first = at.max(self.delay_samples);
+        let end = (at + out.len() as u64).min(self.delay_samples + self.samples);
+        if first >= end {
+            return;
+        }
+        let (k, from) = ((first - at) as usize, first - self.delay_samples);
+        let out = &mut out[k..k + (end - first) as usize];
+        match &self.source {
+            Source::Synth(stim) => {
+                let _ = stim.render_into(StapesInput::Velocity, dt_s, from, out);
+            }
+            Source::Sound(sound) => sound.render_velocity_into(from, out),
+            Source::Silence | Source::Wav { .. } | Source::Bag { .. } => {}
+        }
+    }
 }
 
 fn field(name: &str, value: f64, ok: bool, bound: &str) -> Result<(), String> {
@@ -235,7 +272,7 @@ pub fn plan(spec: &StimulusSpec, sample_rate_hz: f64, seed: u64) -> Result<Plan,
     if let Source::Synth(s) = &source {
         s.validate().map_err(|e| e.to_string())?;
     }
-    Ok(Plan { source, delay_samples, samples: (spec.duration * sample_rate_hz).round().max(1.0) as u64 })
+    Ok(Plan { source, delay_samples, samples: (spec.duration * sample_rate_hz).round().max(1.0) as u64, skip: 0 })
 }
 
 /// The checks of a WAV or bag request that need no file.
@@ -265,7 +302,7 @@ fn plan_wav(spec: &StimulusSpec, sample_rate_hz: f64, delay_samples: u64) -> Res
     } else {
         Source::Wav { path, spec: playback }
     };
-    Ok(Plan { source, delay_samples, samples })
+    Ok(Plan { source, delay_samples, samples, skip: 0 })
 }
 
 /// Reads the file of a WAV plan (blocking I/O); other plans pass through.
@@ -287,6 +324,7 @@ pub fn load(plan: Plan, sample_rate_hz: f64, channel: usize) -> Result<Plan, Str
         samples: playback.samples(),
         source: Source::Sound(Arc::new(playback)),
         delay_samples: plan.delay_samples,
+        skip: plan.skip,
     })
 }
 
@@ -334,15 +372,21 @@ pub async fn run(
     let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
     tokio::spawn(spinner.spin());
 
-    // The cochlea's progress: (stream, steps).
+    // The cochlea's progress: (stream, steps); and word when it restarted.
     let consumed = Arc::new((AtomicU32::new(0), AtomicU64::new(0)));
+    let (restart_tx, mut restarts) = tokio::sync::mpsc::channel::<String>(16);
     let status_task = {
         let consumed = consumed.clone();
         tokio::spawn(async move {
             let mut s = Box::pin(status_sub.async_stream());
-            while let Some(Ok((st, _))) = s.next().await {
+            let mut watch = CochleaWatch::default();
+            while let Some(r) = s.next().await {
+                let Ok((st, info)) = r else { continue };
                 consumed.0.store(st.stream_id, Ordering::Relaxed);
                 consumed.1.store(st.step_index, Ordering::Relaxed);
+                if let Some(why) = watch.see(info.publisher_gid(), &st) {
+                    let _ = restart_tx.try_send(why);
+                }
             }
         })
     };
@@ -357,16 +401,54 @@ pub async fn run(
         &["requests_rejected"],
         shutdown.clone(),
     )?;
+    counters.set("cochlea_restarts", 0);
     let next_stream = AtomicU32::new(1);
-    let mut playing: Option<tokio::task::JoinHandle<()>> = None;
+    let mut playing: Option<Playing> = None;
     let mut plays = Box::pin(play.receive_request_stream());
     let mut stops = Box::pin(stop.receive_request_stream());
     loop {
         tokio::select! {
             _ = shutdown.changed() => break,
+            why = restarts.recv() => {
+                let Some(why) = why else { continue };
+                counters.add("cochlea_restarts", 1);
+                // Live sound: the next chunk starts a new stream.
+                let live_was = live.take().map(|l| l.stream_id);
+                let going = playing.take().filter(|p| !p.handle.is_finished());
+                let line = match (going, live_was) {
+                    (Some(p), _) => {
+                        p.handle.abort();
+                        let played = p.progress.load(Ordering::Relaxed);
+                        let plan = p.plan.after(played);
+                        if plan.stream_samples() == 0 {
+                            format!("{why}; stream {} had ended", p.stream_id)
+                        } else {
+                            let stream_id = next_stream.fetch_add(1, Ordering::Relaxed);
+                            counters.add("streams_started", 1);
+                            counters.set("stream_id", u64::from(stream_id));
+                            let announce = announcement(stream_id, &plan, &p.spec, Some((p.stream_id, played)), params.sample_rate_hz);
+                            if let Err(e) = stream_pub.async_publish(announce).await {
+                                eprintln!("stimulus: announcing stream {stream_id} failed: {e:?}");
+                            }
+                            let clock = params.use_sim_time.then(|| sim_clock.clone());
+                            let line = format!(
+                                "{why}: stream {} goes on as stream {stream_id} from its sample {played} ({:.3} s), the cochlea from rest",
+                                p.stream_id,
+                                played as f64 / params.sample_rate_hz
+                            );
+                            playing = Some(Playing::start(&motion_pub, plan, p.spec, stream_id, &params, &consumed, clock));
+                            line
+                        }
+                    }
+                    (None, Some(old)) => format!("{why}: live stream {old} ends; the next audio_in chunk starts a new one"),
+                    (None, None) => format!("{why}; nothing was playing"),
+                };
+                eprintln!("stimulus: {line}");
+                ros2_client::rosout!(node, ros2_client::ros2::LogLevel::Warn, "{line}");
+            }
             r = stops.next() => {
                 let Some(Ok((req_id, _))) = r else { continue };
-                let was = playing.take().map(|h| { h.abort(); true }).unwrap_or(false);
+                let was = playing.take().map(|p| { p.handle.abort(); true }).unwrap_or(false);
                 let message = if was { "stopped" } else { "nothing was playing" };
                 let _ = stop.async_send_response(req_id, TriggerResponse { success: true, message: message.into() }).await;
             }
@@ -374,8 +456,8 @@ pub async fn run(
                 let Some(Ok((a, _))) = a else { continue };
                 let fresh = live.as_ref().is_none_or(|l| l.last.elapsed() > std::time::Duration::from_millis(500));
                 if fresh {
-                    if let Some(h) = playing.take() {
-                        h.abort();
+                    if let Some(p) = playing.take() {
+                        p.handle.abort();
                     }
                     let stream_id = next_stream.fetch_add(1, Ordering::Relaxed);
                     counters.add("streams_started", 1);
@@ -424,25 +506,21 @@ pub async fn run(
                         PlayStimulusResponse { accepted: false, message: why, stream_id: 0 }
                     }
                     Ok(plan) => {
-                        if let Some(h) = playing.take() {
-                            h.abort();
+                        if let Some(p) = playing.take() {
+                            p.handle.abort();
                         }
                         let stream_id = next_stream.fetch_add(1, Ordering::Relaxed);
                         counters.add("streams_started", 1);
                         counters.set("stream_id", u64::from(stream_id));
-                        let announce = StimulusStream {
-                            header: Header { stamp: Time::from_seconds(0.0), frame_id: String::new() },
-                            stream_id,
-                            sample_rate: params.sample_rate_hz,
-                            samples: plan.delay_samples + plan.samples,
-                            stimulus: req.stimulus.clone(),
-                        };
+                        let message = format!("playing stream {stream_id}: {} samples", plan.stream_samples());
+                        eprintln!("stimulus: {message}");
+                        ros2_client::rosout!(node, ros2_client::ros2::LogLevel::Info, "{message}");
+                        let announce = announcement(stream_id, &plan, &req.stimulus, None, params.sample_rate_hz);
                         if let Err(e) = stream_pub.async_publish(announce).await {
                             eprintln!("stimulus: announcing stream {stream_id} failed: {e:?}");
                         }
-                        let message = format!("playing stream {stream_id}: {} samples", plan.delay_samples + plan.samples);
                         let clock = params.use_sim_time.then(|| sim_clock.clone());
-                        playing = Some(tokio::spawn(stream(motion_pub.clone(), plan, stream_id, params.clone(), consumed.clone(), clock)));
+                        playing = Some(Playing::start(&motion_pub, plan, req.stimulus.clone(), stream_id, &params, &consumed, clock));
                         PlayStimulusResponse { accepted: true, message, stream_id }
                     }
                 };
@@ -450,8 +528,8 @@ pub async fn run(
             }
         }
     }
-    if let Some(h) = playing {
-        h.abort();
+    if let Some(p) = playing {
+        p.handle.abort();
     }
     status_task.abort();
     diagnostics.abort();
@@ -461,7 +539,91 @@ pub async fn run(
     Ok(())
 }
 
-/// Publishes one stream, paced.
+/// The `stimulus/stream` announcement of a stream (`continues`: the stream it continues and
+/// the samples of it already played).
+fn announcement(
+    stream_id: u32,
+    plan: &Plan,
+    spec: &StimulusSpec,
+    continues: Option<(u32, u64)>,
+    sample_rate_hz: f64,
+) -> StimulusStream {
+    let (continues_stream_id, continues_from_sample) = continues.unwrap_or((0, 0));
+    StimulusStream {
+        header: Header { stamp: Time::from_seconds(plan.skip as f64 / sample_rate_hz), frame_id: String::new() },
+        stream_id,
+        sample_rate: sample_rate_hz,
+        samples: plan.stream_samples(),
+        stimulus: spec.clone(),
+        continues_stream_id,
+        continues_from_sample,
+    }
+}
+
+/// The stream being played.
+struct Playing {
+    handle: tokio::task::JoinHandle<()>,
+    plan: Plan,
+    spec: StimulusSpec,
+    stream_id: u32,
+    /// Samples sent so far.
+    progress: Arc<AtomicU64>,
+}
+
+impl Playing {
+    fn start(
+        publisher: &Arc<ros2_client::Publisher<StapesMotion>>,
+        plan: Plan,
+        spec: StimulusSpec,
+        stream_id: u32,
+        params: &StimulusParams,
+        consumed: &Arc<(AtomicU32, AtomicU64)>,
+        clock: Option<Arc<AtomicU64>>,
+    ) -> Self {
+        let progress = Arc::new(AtomicU64::new(0));
+        let task = stream(
+            publisher.clone(),
+            plan.clone(),
+            stream_id,
+            params.clone(),
+            consumed.clone(),
+            clock,
+            progress.clone(),
+        );
+        Self { handle: tokio::spawn(task), plan, spec, stream_id, progress }
+    }
+}
+
+/// Tells from `cochlea/status` when the cochlea restarted: a publisher never seen before takes
+/// over (a new cochlea process), or the running stream's step count falls (a reset, or the
+/// stream ended by the cochlea's timeout and started again).
+#[derive(Debug, Default)]
+struct CochleaWatch {
+    publishers: Vec<ros2_client::Gid>,
+    last: Option<(u32, u64)>,
+}
+
+impl CochleaWatch {
+    fn see(&mut self, publisher: ros2_client::Gid, st: &CochleaStatus) -> Option<String> {
+        let new_publisher = !self.publishers.contains(&publisher);
+        if new_publisher {
+            self.publishers.push(publisher);
+        }
+        let why = match self.last {
+            Some(_) if new_publisher => {
+                Some("a new cochlea took over cochlea/status (the cochlea restarted)".to_string())
+            }
+            Some((s, steps)) if s == st.stream_id && st.step_index < steps => {
+                Some(format!("the cochlea stepped stream {s} again from rest (a reset, or its stream timeout)"))
+            }
+            _ => None,
+        };
+        self.last = Some((st.stream_id, st.step_index));
+        why
+    }
+}
+
+/// Publishes one stream, paced; `progress` counts the samples sent.
 async fn stream(
     publisher: Arc<ros2_client::Publisher<StapesMotion>>,
     plan: Plan,
@@ -469,10 +631,11 @@ async fn stream(
     params: StimulusParams,
     consumed: Arc<(AtomicU32, AtomicU64)>,
     sim_clock: Option<Arc<AtomicU64>>,
+    progress: Arc<AtomicU64>,
 ) {
     let rate = params.sample_rate_hz;
     let dt = 1.0 / rate;
-    let total = plan.delay_samples + plan.samples;
+    let total = plan.stream_samples();
     let block = params.block_samples as u64;
     let credit = (params.credit_s * rate) as u64;
     let realtime = params.pace == "realtime";
@@ -515,21 +678,10 @@ async fn stream(
             tokio::task::yield_now().await;
         }
         let out = &mut buf[..n];
-        out.iter_mut().for_each(|v| *v = 0.0);
-        // Samples before the stimulus stay zero.
-        let first = start.max(plan.delay_samples);
-        if first < start + n as u64 {
-            let (k, from) = ((first - start) as usize, first - plan.delay_samples);
-            match &plan.source {
-                Source::Synth(stim) => {
-                    let _ = stim.render_into(StapesInput::Velocity, dt, from, &mut out[k..]);
-                }
-                Source::Sound(sound) => sound.render_velocity_into(from, &mut out[k..]),
-                Source::Silence | Source::Wav { .. } | Source::Bag { .. } => {}
-            }
-        }
+        plan.render(start, dt, out);
         let msg = StapesMotion {
-            header: Header { stamp: Time::from_seconds(start as f64 * dt), frame_id: String::new() },
+            // The stamp keeps the timeline of the first stream of a continuation.
+            header: Header { stamp: Time::from_seconds((start + plan.skip) as f64 * dt), frame_id: String::new() },
             stream_id,
             first_sample_index: start,
             sample_rate: rate,
@@ -542,6 +694,7 @@ async fn stream(
             return;
         }
         start += n as u64;
+        progress.store(start, Ordering::Relaxed);
     }
 }
 
@@ -674,5 +827,49 @@ mod tests {
         }
         let chirp = StimulusSpec { kind: StimulusSpec::CHIRP, frequency2: 4000.0, ..tone() };
         assert!(plan(&chirp, 100_000.0, 1).is_ok());
+    }
+
+    /// A continuation renders what the whole plan would have from where it took over, delay
+    /// included, and stamps nothing itself (the caller does).
+    #[test]
+    fn a_continued_plan_renders_the_rest_of_the_sound() {
+        let dt = 1e-5;
+        let whole = plan(&StimulusSpec { delay: 0.002, ..tone() }, 1.0 / dt, 1).unwrap();
+        let total = whole.stream_samples();
+        let mut all = vec![0.0; total as usize];
+        whole.render(0, dt, &mut all);
+        assert!(all[..200].iter().all(|&v| v == 0.0) && all[300..].iter().any(|&v| v != 0.0));
+        for played in [0, 150, 200, 5_000, total - 1, total] {
+            let rest = whole.after(played);
+            assert_eq!(rest.stream_samples(), total - played);
+            let mut out = vec![1.0; 700];
+            rest.render(0, dt, &mut out);
+            for (i, v) in out.iter().enumerate() {
+                let want = all.get(played as usize + i).copied().unwrap_or(0.0);
+                assert!((v - want).abs() <= 1e-12 * want.abs().max(1e-9), "played {played}, sample {i}");
+            }
+        }
+        // Twice continued adds up.
+        assert_eq!(whole.after(100).after(50).skip, 150);
+    }
+
+    /// A new status publisher (a restarted cochlea) or a step count that falls within the same
+    /// stream is a restart; the first publisher, a new stream and steady progress are not.
+    #[test]
+    fn the_watch_tells_a_cochlea_restart() {
+        let st = |stream_id: u32, step_index: u64| CochleaStatus { stream_id, step_index, ..Default::default() };
+        let (a, b) = (ros2_client::Gid::from([1; 16]), ros2_client::Gid::from([2; 16]));
+        let mut w = CochleaWatch::default();
+        assert_eq!(w.see(a, &st(0, 0)), None);
+        assert_eq!(w.see(a, &st(1, 500)), None);
+        assert_eq!(w.see(a, &st(1, 900)), None);
+        assert_eq!(w.see(a, &st(2, 10)), None, "a new stream");
+        let why = w.see(a, &st(2, 0)).unwrap();
+        assert!(why.contains("from rest"), "{why}");
+        let why = w.see(b, &st(0, 0)).unwrap();
+        assert!(why.contains("restarted"), "{why}");
+        // Two cochleas in one namespace: each new publisher once, not every alternation.
+        assert_eq!(w.see(a, &st(0, 10)), None);
+        assert_eq!(w.see(b, &st(0, 20)), None);
     }
 }
