@@ -6,13 +6,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release -q -p corti_nodes --bin corti
 B=target/release/corti
-"$B" bench frames
-NETNS='ip link set lo up; ip link set lo multicast on; ip route add 224.0.0.0/4 dev lo'
-if unshare -n true 2>/dev/null; then
-  unshare -n sh -c "$NETNS; ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-42} $B bench pipeline $*"
-elif unshare -rn true 2>/dev/null; then
-  unshare -rn sh -c "$NETNS; ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-42} $B bench pipeline $*"
-else
-  echo "bench.sh: cannot create a private network namespace (unshare -n); not starting DDS here" >&2
-  exit 1
-fi
+# Shared memory only: in this namespace, before the script enters a private one for DDS.
+[ "${CORTI_PRIVATE_NETNS:-}" = 1 ] || "$B" bench frames
+. scripts/private_netns.sh
+ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-42} "$B" bench pipeline "$@"

@@ -5,16 +5,7 @@
 set -uo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release -q -p corti_nodes --bins
-if [ "${CORTI_PRIVATE_NETNS:-}" != 1 ]; then
-  NETNS='ip link set lo up; ip link set lo multicast on; ip route add 224.0.0.0/4 dev lo'
-  for flags in -n -rn; do
-    if unshare $flags true 2>/dev/null; then
-      exec unshare $flags sh -c "$NETNS; CORTI_PRIVATE_NETNS=1 bash $0"
-    fi
-  done
-  echo "faults.sh: cannot create a private network namespace; not starting DDS here" >&2
-  exit 1
-fi
+. scripts/private_netns.sh
 B=target/release
 export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-60}
 LOG=$(mktemp -d)

@@ -64,6 +64,21 @@ pub struct AudioData {
     pub data: Vec<u8>,
 }
 
+/// `audio_common_msgs/msg/AudioInfo` of ros-drivers: the format of an audio topic.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct AudioInfo {
+    /// Interleaved channels.
+    pub channels: u8,
+    /// Hz.
+    pub sample_rate: u32,
+    /// `S16LE`, `S32LE`, `F32LE`, ...
+    pub sample_format: String,
+    /// bit/s (of compressed codings).
+    pub bitrate: u32,
+    /// `wave` (raw PCM), `mp3`, ...
+    pub coding_format: String,
+}
+
 /// `audio_common_msgs/msg/AudioDataStamped` of ros-drivers (what `audio_capture` publishes).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct AudioDataStamped {

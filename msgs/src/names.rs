@@ -5,12 +5,18 @@
 pub const STAPES_MOTION: &str = "stapes_motion";
 /// `stimulus/audio_in`: live audio into the stimulus node.
 pub const AUDIO_IN: &str = "stimulus/audio_in";
+/// Topic name: the format of `stimulus/audio_in` (ros-drivers AudioInfo), when the driver
+/// publishes one; it overrides the `audio_in_*` parameters.
+pub const AUDIO_INFO: &str = "stimulus/audio_info";
 /// `cochlea/geometry` (latched).
 pub const COCHLEA_GEOMETRY: &str = "cochlea/geometry";
 /// `cochlea/status`.
 pub const COCHLEA_STATUS: &str = "cochlea/status";
 /// `cochlea/profile`.
 pub const COCHLEA_PROFILE: &str = "cochlea/profile";
+/// Topic name, in recordings only (`corti record --frames-every N`): iceoryx2 frames
+/// decimated to every N-th step, as `CochleaProfile` SNAPSHOTs of the RL displacement.
+pub const COCHLEA_FRAMES_DECIMATED: &str = "cochlea/frames_decimated";
 /// `characteristic_place`.
 pub const CHARACTERISTIC_PLACE: &str = "characteristic_place";
 /// `neural_drive`.
@@ -74,6 +80,7 @@ ros_type!(KeyValue, "diagnostic_msgs", "msg", "KeyValue");
 ros_type!(Clock, "rosgraph_msgs", "msg", "Clock");
 ros_type!(AudioData, "audio_common_msgs", "msg", "AudioData");
 ros_type!(AudioDataStamped, "audio_common_msgs", "msg", "AudioDataStamped");
+ros_type!(AudioInfo, "audio_common_msgs", "msg", "AudioInfo");
 
 ros_type!(Time, "builtin_interfaces", "msg", "Time");
 ros_type!(Header, "std_msgs", "msg", "Header");

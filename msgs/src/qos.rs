@@ -44,6 +44,10 @@ pub struct Qos {
 /// The ROS 2 default: reliable, volatile, keep last 10.
 pub const ROS_DEFAULT: Qos =
     Qos { reliability: Reliability::Reliable, durability: Durability::Volatile, history: History::KeepLast(10) };
+/// `neural_drive` (1 kHz) and the subscribers that must not lose its frames: reliable, keep
+/// last 1000 (one second). With the default depth of 10, a reader that stalls for 10 ms
+/// loses frames.
+pub const DEEP: Qos = Qos { history: History::KeepLast(1000), ..ROS_DEFAULT };
 /// `stapes_motion`: reliable, keep last 200 (200 ms of 1 ms blocks).
 pub const STAPES_MOTION: Qos = Qos { history: History::KeepLast(200), ..ROS_DEFAULT };
 /// Latched topics (`cochlea/geometry`): reliable, transient local, depth 1.

@@ -170,18 +170,39 @@ fn read_all(file: &Path) -> Result<Vec<u8>, BagError> {
     std::fs::read(file).map_err(|e| BagError::Io { path: file.to_path_buf(), why: e })
 }
 
+/// The MCAP magic, at both ends of a complete file.
+const MCAP_MAGIC: &[u8] = b"\x89MCAP0\r\n";
+
+/// Messages of an MCAP file in file order, also of one cut short (no end magic): the stream
+/// ends with an error at the damage.
+fn mcap_stream(bytes: &[u8]) -> mcap::McapResult<mcap::MessageStream<'_>> {
+    mcap::MessageStream::new_with_options(bytes, mcap::read::Options::IgnoreEndMagic.into())
+}
+
 fn mcap_topics(file: &Path) -> Result<Vec<Topic>, BagError> {
     let bytes = read_all(file)?;
     let bad = |e: mcap::McapError| BagError::Malformed { path: file.to_path_buf(), why: e.to_string() };
-    let summary = mcap::Summary::read(&bytes).map_err(bad)?;
+    // A file that starts as MCAP but lacks the end (a recorder that died, a copy cut short)
+    // has no summary: its complete records are read in order.
+    let cut_short = bytes.starts_with(MCAP_MAGIC) && !bytes.ends_with(MCAP_MAGIC);
+    let summary = match mcap::Summary::read(&bytes) {
+        Ok(s) => s,
+        Err(_) if cut_short => None,
+        Err(e) => return Err(bad(e)),
+    };
     let mut topics = Vec::new();
     let channels: Vec<_> = match &summary {
         Some(s) => s.channels.values().cloned().collect(),
         None => {
             // No summary section (a bag cut short): scan the messages.
             let mut seen: Vec<std::sync::Arc<mcap::Channel>> = Vec::new();
-            for m in mcap::MessageStream::new(&bytes).map_err(bad)? {
-                let Ok(m) = m else { break };
+            for (k, m) in mcap_stream(&bytes).map_err(bad)?.enumerate() {
+                let m = match m {
+                    Ok(m) => m,
+                    // Damage before the first message: not a bag at all.
+                    Err(e) if k == 0 => return Err(bad(e)),
+                    Err(_) => break,
+                };
                 if !seen.iter().any(|c| c.id == m.channel.id) {
                     seen.push(m.channel.clone());
                 }
@@ -204,7 +225,7 @@ fn mcap_topics(file: &Path) -> Result<Vec<Topic>, BagError> {
 fn mcap_messages(file: &Path, topic: &str, out: &mut Vec<(u64, Vec<u8>)>) -> Result<(), BagError> {
     let bytes = read_all(file)?;
     let bad = |e: mcap::McapError| BagError::Malformed { path: file.to_path_buf(), why: e.to_string() };
-    for m in mcap::MessageStream::new(&bytes).map_err(bad)? {
+    for m in mcap_stream(&bytes).map_err(bad)? {
         // A truncated file ends the stream with an error: keep what came before it.
         let Ok(m) = m else { break };
         if m.channel.topic == topic {

@@ -49,6 +49,15 @@ pub struct RecordArgs {
     /// Seconds to record (0: until Ctrl-C).
     #[arg(long, default_value_t = 0.0)]
     pub duration: f64,
+    /// Stop, and finish the bag, when less than this much space is left on its device, MB
+    /// (10^6 bytes); 0 = write until the disk refuses.
+    #[arg(long, default_value_t = 16.0)]
+    pub keep_free_mb: f64,
+    /// Also record the cochlea's iceoryx2 frames (same host only), every N-th step, as
+    /// `CochleaProfile` SNAPSHOTs of the RL displacement on `cochlea/frames_decimated`
+    /// (0 = no frames; 100 = 1 kHz at the default 10 µs step).
+    #[arg(long, default_value_t = 0)]
+    pub frames_every: u64,
 }
 
 /// `corti launch`.
@@ -165,6 +174,30 @@ pub enum BenchCommand {
     Pipeline(BenchPipelineArgs),
     /// iceoryx2 full-rate frames: delivered frames and bytes per second, drops.
     Frames(BenchFramesArgs),
+    /// A soak of running nodes (`scripts/soak.sh` starts them in a private network namespace):
+    /// noise through the three nodes for `--minutes`, a line a minute with each node's memory,
+    /// the windows, gaps and latency.
+    Soak(BenchSoakArgs),
+}
+
+/// `corti bench soak`.
+#[derive(Debug, Clone, Args)]
+pub struct BenchSoakArgs {
+    /// Namespace of the running nodes.
+    #[arg(long, default_value = "/soak")]
+    pub ns: String,
+    /// Minutes of noise.
+    #[arg(long, default_value_t = 10.0)]
+    pub minutes: f64,
+    /// Noise level, dB SPL.
+    #[arg(long, default_value_t = 50.0)]
+    pub level_db_spl: f64,
+    /// The node processes whose memory to follow: `name=pid,...`.
+    #[arg(long, default_value = "")]
+    pub pids: String,
+    /// Print JSON lines.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `corti bench pipeline`.

@@ -129,3 +129,38 @@ fn bad_bags_say_what_is_wrong() {
     expect(&other, &[], &["a bag is a folder with metadata.yaml"]);
     std::fs::remove_dir_all(d).ok();
 }
+
+/// A truncated MCAP bag (a recorder that died, a copy cut short) plays what came before the
+/// damage: every complete chunk, sample for sample the start of the whole bag's sound. A
+/// truncated sqlite3 bag either plays a prefix in the same way or is refused, naming the file.
+#[test]
+fn a_truncated_bag_plays_what_came_before_the_cut() {
+    let d = dir("truncated");
+    for storage in ["mcap", "sqlite3"] {
+        let bag = d.join(storage);
+        // 24 s of 48 kHz S16 mono: rosbags writes MCAP chunks of 1 MiB, so this is three.
+        make_bag(&bag, &["--storage", storage, "--seconds", "24"]);
+        let full = corti_nodes::bag::read_sound(&bag, None, 0).unwrap();
+        let ext = if storage == "mcap" { "mcap" } else { "db3" };
+        let file = std::fs::read_dir(&bag)
+            .unwrap()
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .find(|p| p.extension().is_some_and(|x| x == ext))
+            .unwrap();
+        let bytes = std::fs::read(&file).unwrap();
+        std::fs::write(&file, &bytes[..bytes.len() * 3 / 4]).unwrap();
+        match corti_nodes::bag::read_sound(&bag, None, 0) {
+            Ok(part) => {
+                let (n, m) = (part.pressure_pa().len(), full.pressure_pa().len());
+                assert!(n >= m / 3 && n < m, "{storage}: {n} of {m} samples");
+                assert_eq!(part.pressure_pa(), &full.pressure_pa()[..n], "{storage}: not the start of the sound");
+                assert_eq!(part.sample_rate_hz(), full.sample_rate_hz());
+            }
+            Err(e) => {
+                assert_eq!(storage, "sqlite3", "a truncated MCAP bag must play its complete chunks: {e}");
+                assert!(e.to_string().contains(&file.display().to_string()), "{e}");
+            }
+        }
+    }
+    std::fs::remove_dir_all(d).ok();
+}

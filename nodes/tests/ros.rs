@@ -402,7 +402,7 @@ fn corti_record_writes_a_bag_that_rosbags_reads() {
         $B/corti_cochlea --ros-args -r __ns:=/rec 2>/dev/null & C=$!
         $B/corti_stimulus --ros-args -r __ns:=/rec -p pace:=as_fast_as_possible 2>/dev/null & S=$!
         $B/corti_readout --ros-args -r __ns:=/rec 2>/dev/null & R=$!
-        $B/corti record --output {bag} --ns /rec --duration 8 2>{dir}/record.err & P=$!
+        $B/corti record --output {bag} --ns /rec --duration 8 --frames-every 100 2>{dir}/record.err & P=$!
         sleep 1
         $B/corti launch --external --ears rec --freqs 1000 --json; rc=$?
         wait $P; r=$?
@@ -435,9 +435,20 @@ fn corti_record_writes_a_bag_that_rosbags_reads() {
     }
     let places = v["places"].as_array().unwrap();
     let last = places.last().unwrap();
-    assert!((last["peak_position"].as_f64().unwrap() - launched["peak_position_m"].as_f64().unwrap()).abs() < 1e-9);
+    assert!(
+        (last["peak_position"].as_f64().unwrap() - launched["peak_position_m"].as_f64().unwrap()).abs() < 1e-9,
+        "bag {last}, launcher {launched}, {} places in the bag",
+        places.len()
+    );
     assert_eq!(last["stimulus_frequency"], 1000.0);
     assert!(v["neural_frames"].as_u64().unwrap() >= 40 && v["neural_channels"] == 100, "{v}");
+    // Decimated frames (the 60 ms tone: 60 of them): a 1 kHz snapshot of the 700 RL displacements, never above the peak the
+    // cochlea's own profile (another path: DDS, not shared memory) gives for its window.
+    let snapshots = v["snapshots"].as_u64().unwrap_or(0);
+    assert!(snapshots >= 50 && v["snapshot_segments"] == 700, "{v}");
+    assert!(v["snapshots_checked"].as_u64().unwrap_or(0) >= snapshots * 9 / 10, "{v}");
+    assert!(v["snapshot_excess"].as_f64().unwrap_or(1.0) <= 0.0, "{v}");
+    assert!(v["snapshot_max"].as_f64().unwrap_or(0.0) > 0.0, "{v}");
     std::fs::remove_dir_all(dir).ok();
 }
 
@@ -448,13 +459,25 @@ fn corti_record_writes_a_bag_that_rosbags_reads() {
 /// carries the first chunk's stamp.
 #[test]
 fn live_audio_in_drives_the_cochlea() {
+    live_audio(34, "");
+}
+
+/// Live audio in the format an AudioInfo on `stimulus/audio_info` gives (48 kHz, two channels,
+/// the tone in channel 0 and a tone 2.83 times higher in channel 1), not the parameters'
+/// (16 kHz mono): the place is that of channel 0's tone.
+#[test]
+fn live_audio_follows_the_audio_info_topic() {
+    live_audio(40, "--info 48000 2");
+}
+
+fn live_audio(domain: u32, peer_args: &str) {
     let peer = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/cyclone_audio.py");
     let script = format!(
-        "export ROS_DOMAIN_ID=34
+        "export ROS_DOMAIN_ID={domain}
          $B/corti_cochlea --ros-args -r __ns:=/mic 2>/dev/null & C=$!
-         $B/corti_stimulus --ros-args -r __ns:=/mic -p audio_in_gain_db:=-78 2>/dev/null & S=$!
+         $B/corti_stimulus --ros-args -r __ns:=/mic -p audio_in_gain_db:=-78 & S=$!
          $B/corti_readout --ros-args -r __ns:=/mic 2>/dev/null & R=$!
-         python3 {peer} /mic 1200; rc=$?
+         python3 {peer} /mic 1200 {peer_args}; rc=$?
          kill -INT $C $S $R; wait
          exit $rc"
     );
@@ -468,6 +491,10 @@ fn live_audio_in_drives_the_cochlea() {
     assert!(v["windows"].as_u64().unwrap_or(0) >= 20, "{v}");
     assert_eq!(v["first_index"], 0, "{v}");
     assert!((v["first_stamp_s"].as_f64().unwrap() - 1234.5).abs() < 1e-6, "{v}");
+    if !peer_args.is_empty() {
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("audio_in is 2 channel(s) of S16LE at 48000 Hz"), "{err}");
+    }
 }
 
 /// The launcher's JSON line (the last line of stdout that is an object).
@@ -489,17 +516,17 @@ const WAIT_FOR_PLAY: &str = "for _ in $(seq 300); do grep -q 'playing stream 1' 
 
 /// sh: the three nodes in namespace `/n<domain>` (stimulus `as_fast_as_possible`, so that a
 /// loaded machine costs time, not samples), a 4 s tone at 1 kHz played by the launcher, and
-/// the node `victim` killed with SIGKILL a second into the tone and started again 0.5 s
+/// the node `victim` killed with SIGKILL a second into the tone and started again `outage_s`
 /// later. Logs in `dir`: `s`, `cochlea1`, `readout1`, and the victim's second life in
 /// `<victim>2`.
-fn restart_mid_tone(domain: u32, victim: &str, dir: &std::path::Path) -> String {
+fn restart_mid_tone(domain: u32, victim: &str, outage_s: f64, dir: &std::path::Path) -> String {
     format!(
         "export ROS_DOMAIN_ID={domain}; L={d}; NS=/n{domain}
          $B/corti_cochlea --ros-args -r __ns:=$NS 2>$L/cochlea1 & cochlea=$!
          $B/corti_stimulus --ros-args -r __ns:=$NS -p pace:=as_fast_as_possible 2>$L/s & S=$!
          $B/corti_readout --ros-args -r __ns:=$NS 2>$L/readout1 & readout=$!
          $B/corti launch --external --ears n{domain} --freqs 1000 --duration 4 --json & LA=$!
-         {WAIT_FOR_PLAY}; sleep 1; kill -9 ${victim}; sleep 0.5
+         {WAIT_FOR_PLAY}; sleep 1; kill -9 ${victim}; sleep {outage_s}
          $B/corti_{victim} --ros-args -r __ns:=$NS 2>$L/{victim}2 & {victim}=$!
          wait $LA; rc=$?
          kill -INT $cochlea $S $readout; wait
@@ -508,8 +535,8 @@ fn restart_mid_tone(domain: u32, victim: &str, dir: &std::path::Path) -> String 
     )
 }
 
-/// Faults: the cochlea is killed (`kill -9`) mid-tone and started again. The stimulus node
-/// notices the new cochlea on `cochlea/status`, goes on with the same tone as a new stream
+/// Faults: the cochlea is killed (`kill -9`) mid-tone and started again 2 s later. The
+/// stimulus node says that the cochlea went silent, notices the new cochlea on `cochlea/status`, goes on with the same tone as a new stream
 /// that says which stream it continues (`stimulus/stream`), and the new cochlea steps it from
 /// rest; the readout, which stayed, gets the new cochlea's iceoryx2 frames. (That the dead
 /// cochlea's iceoryx2 resources are removed is tested in `frames_cross.rs`: here other tests'
@@ -519,13 +546,15 @@ fn restart_mid_tone(domain: u32, victim: &str, dir: &std::path::Path) -> String 
 #[test]
 fn a_restarted_cochlea_gets_a_new_stream_and_the_tone_goes_on() {
     let dir = log_dir("cochlea-restart");
-    let out = in_private_netns(&restart_mid_tone(35, "cochlea", &dir));
+    let out = in_private_netns(&restart_mid_tone(35, "cochlea", 2.0, &dir));
     let log = |f: &str| std::fs::read_to_string(dir.join(f)).unwrap_or_default();
     let v = last_json(&out);
     let ids: Vec<u64> =
         v["stream_ids"].as_array().map(|a| a.iter().filter_map(|x| x.as_u64()).collect()).unwrap_or_default();
     assert_eq!(ids, [1, 2], "{v}\nstimulus: {}\nstderr: {}", log("s"), String::from_utf8_lossy(&out.stderr));
     assert!(log("s").contains("stream 1 goes on as stream 2"), "{}", log("s"));
+    // The 2 s without a cochlea were noticed while they lasted.
+    assert!(log("s").contains("no cochlea/status for over 1 s"), "{}", log("s"));
     let gw = corti_model::greenwood::Greenwood::HUMAN.place_m(1000.0);
     let place = v["peak_position_m"].as_f64().unwrap();
     assert!((place - gw).abs() <= 0.5e-3, "{v}: Greenwood {gw}");
@@ -572,7 +601,7 @@ fn a_vanished_stimulus_ends_the_stream_after_the_timeout() {
 #[test]
 fn a_restarted_readout_rejoins_and_the_cochlea_never_waits() {
     let dir = log_dir("readout-restart");
-    let out = in_private_netns(&restart_mid_tone(37, "readout", &dir));
+    let out = in_private_netns(&restart_mid_tone(37, "readout", 0.5, &dir));
     let v = last_json(&out);
     assert!(v["end_s"].as_f64().unwrap_or(0.0) >= 4.0 - 0.0101, "the tone's end was not reached: {v}");
     let gw = corti_model::greenwood::Greenwood::HUMAN.place_m(1000.0);
@@ -623,5 +652,59 @@ fn two_hosts_over_a_veth_pair() {
     assert!((v["peak_position_m"].as_f64().unwrap_or(f64::NAN) - gw).abs() <= 0.5e-3, "{v}: Greenwood {gw}");
     assert!(v["windows"].as_u64().unwrap_or(0) >= 90, "{v}");
     assert_eq!(v["neural_source"].as_str(), Some("cochlea/profile"), "{v}");
+    std::fs::remove_dir_all(dir).ok();
+}
+
+/// A full disk during `corti record`: two recorders on small tmpfs mounts of their own. The
+/// first keeps 16 MB free (the default): it stops when the device gets that full, says so,
+/// and leaves a complete bag that `rosbags` reads to the last message its `metadata.yaml`
+/// counts. The second (`--keep-free-mb 0`) writes until the device refuses: it names the file
+/// and the error and exits with an error, not a panic.
+#[test]
+fn a_full_disk_stops_the_recording_with_a_readable_bag() {
+    let dir = log_dir("full-disk");
+    let script = format!(
+        "export ROS_DOMAIN_ID=39; L={d}; mkdir -p $L/disk1 $L/disk2
+         $B/corti_cochlea --ros-args -r __ns:=/fd 2>/dev/null & C=$!
+         $B/corti_stimulus --ros-args -r __ns:=/fd -p pace:=as_fast_as_possible 2>/dev/null & S=$!
+         $B/corti_readout --ros-args -r __ns:=/fd 2>/dev/null & R=$!
+         unshare -m sh -c \"mount -t tmpfs -o size=22m tmpfs $L/disk1 || exit 98; \
+             $B/corti record --output $L/disk1/bag --ns /fd --duration 30 2>$L/rec1.err; echo \\$? >$L/rec1.rc; \
+             cp -r $L/disk1/bag $L/bag1\" & P1=$!
+         unshare -m sh -c \"mount -t tmpfs -o size=3m tmpfs $L/disk2 || exit 98; \
+             $B/corti record --output $L/disk2/bag --ns /fd --duration 30 --keep-free-mb 0 2>$L/rec2.err; \
+             echo \\$? >$L/rec2.rc; cp -r $L/disk2/bag $L/bag2\" & P2=$!
+         sleep 1
+         $B/corti launch --external --ears fd --freqs 1000 --duration 12 --json >/dev/null; rc=$?
+         wait $P1; p1=$?; wait $P2; p2=$?
+         kill -INT $C $S $R; wait
+         echo \"exit $rc $p1 $p2\"",
+        d = dir.display()
+    );
+    let out = in_private_netns(&script);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("exit 0 0 0"), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    let file = |f: &str| std::fs::read_to_string(dir.join(f)).unwrap_or_default();
+    // Stopped by the free-space check: a clear message and exit 1.
+    assert_eq!(file("rec1.rc").trim(), "1", "{}", file("rec1.err"));
+    assert!(
+        file("rec1.err").contains("the disk is full") && file("rec1.err").contains("disk1"),
+        "{}",
+        file("rec1.err")
+    );
+    let read = std::process::Command::new("python3")
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/read_bag.py"))
+        .arg(dir.join("bag1"))
+        .output()
+        .unwrap();
+    assert!(read.status.success(), "rosbags: {}", String::from_utf8_lossy(&read.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&read.stdout).unwrap();
+    let counted: u64 = v["topics"].as_object().unwrap().values().map(|t| t["count"].as_u64().unwrap_or(0)).sum();
+    assert!(counted > 1000 && v["read"].as_u64() == Some(counted), "{v}");
+    // Written until the device refused: the file and the reason are named.
+    assert_eq!(file("rec2.rc").trim(), "1", "{}", file("rec2.err"));
+    let err2 = file("rec2.err");
+    assert!(err2.contains("No space left on device") && err2.contains("bag_0.mcap"), "{err2}");
+    assert!(!err2.contains("panicked"), "{err2}");
     std::fs::remove_dir_all(dir).ok();
 }

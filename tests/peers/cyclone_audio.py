@@ -5,7 +5,11 @@ NAMESPACE/stimulus/audio_in in real time, a tone of FREQUENCY_HZ at half full sc
 Prints one JSON object: the last place, the number of windows, and the stamp and index of the
 first StapesMotion block of the live stream. Run it only inside a private network namespace.
 
-Usage: cyclone_audio.py NAMESPACE FREQUENCY_HZ
+With `--info RATE CHANNELS` it first publishes an AudioInfo (S16LE, wave) on
+NAMESPACE/stimulus/audio_info and then sends that format: RATE Hz, CHANNELS interleaved, the
+tone in channel 0 and a tone an octave and a half higher in the others.
+
+Usage: cyclone_audio.py NAMESPACE FREQUENCY_HZ [--info RATE CHANNELS]
 """
 
 import json
@@ -20,14 +24,17 @@ from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 
-from ros_idl import (BEST_EFFORT, ROS_DEFAULT, ROS_DEFAULT_DEEP, AudioData, AudioDataStamped, CharacteristicPlace,
-                     Header, StapesMotion, Time)
-
-RATE, CHUNK = 16_000, 320
+from ros_idl import (BEST_EFFORT, ROS_DEFAULT, ROS_DEFAULT_DEEP, AudioData, AudioDataStamped, AudioInfo,
+                     CharacteristicPlace, Header, StapesMotion, Time)
 
 
 def main():
     ns, freq = sys.argv[1].strip("/"), float(sys.argv[2])
+    rate, channels, info = 16_000, 1, None
+    if len(sys.argv) >= 6 and sys.argv[3] == "--info":
+        rate, channels = int(sys.argv[4]), int(sys.argv[5])
+        info = AudioInfo(channels, rate, "S16LE", 0, "wave")
+    chunk = rate // 50
     dp = DomainParticipant(int(os.environ.get("ROS_DOMAIN_ID", "0")))
     audio = DataWriter(dp, Topic(dp, f"rt/{ns}/stimulus/audio_in", AudioDataStamped, qos=BEST_EFFORT), qos=BEST_EFFORT)
     places = DataReader(dp, Topic(dp, f"rt/{ns}/characteristic_place", CharacteristicPlace, qos=ROS_DEFAULT),
@@ -36,16 +43,27 @@ def main():
     deadline = time.time() + 20
     while audio.get_matched_subscriptions() == [] and time.time() < deadline:
         time.sleep(0.05)
+    if info is not None:
+        infos = DataWriter(dp, Topic(dp, f"rt/{ns}/stimulus/audio_info", AudioInfo, qos=ROS_DEFAULT), qos=ROS_DEFAULT)
+        while infos.get_matched_subscriptions() == [] and time.time() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.3)
+        infos.write(info)
     time.sleep(1.0)
-    n = int(0.3 * RATE)
-    x = np.round(0.5 * 32767 * np.sin(2 * math.pi * freq * np.arange(n) / RATE)).astype("<i2")
+    n = int(0.3 * rate)
+    t = np.arange(n) / rate
+    x = np.zeros((n, channels))
+    x[:, 0] = np.sin(2 * math.pi * freq * t)
+    x[:, 1:] = np.sin(2 * math.pi * 2.83 * freq * t)[:, None]
+    x = np.round(0.5 * 32767 * x).astype("<i2").reshape(-1)
     start = time.time()
-    for k in range(0, n, CHUNK):
-        t = 1234.5 + k / RATE
+    for k in range(0, n, chunk):
+        t = 1234.5 + k / rate
         stamp = Time(int(t), int(round((t - int(t)) * 1e9)))
-        audio.write(AudioDataStamped(Header(stamp, "mic"), AudioData(list(x[k:k + CHUNK].tobytes()))))
+        frames = x[k * channels:(k + chunk) * channels]
+        audio.write(AudioDataStamped(Header(stamp, "mic"), AudioData(list(frames.tobytes()))))
         # Real time, as a driver delivers it.
-        time.sleep(max(0.0, start + (k + CHUNK) / RATE - time.time()))
+        time.sleep(max(0.0, start + (k + chunk) / rate - time.time()))
     first, last, windows = None, None, 0
     deadline = time.time() + 10
     while time.time() < deadline:

@@ -14,7 +14,8 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 def main():
     store = get_typestore(Stores.ROS2_HUMBLE)
-    out = {"topics": {}, "places": [], "neural_frames": 0}
+    out = {"topics": {}, "places": [], "neural_frames": 0, "read": 0}
+    snapshots, peaks = [], []
     with Reader(sys.argv[1]) as reader:
         types = {}
         for c in reader.connections:
@@ -23,14 +24,35 @@ def main():
                 types.update(get_types_from_msg(c.msgdef.data, c.msgtype))
         store.register(types)
         for c, _t, raw in reader.messages():
+            out["read"] += 1
             if c.msgtype == "corti_msgs/msg/CharacteristicPlace":
                 m = store.deserialize_cdr(raw, c.msgtype)
                 out["places"].append({"stream_id": int(m.stream_id), "peak_position": float(m.peak_position),
                                       "stimulus_frequency": float(m.stimulus_frequency)})
+            elif c.msgtype == "corti_msgs/msg/CochleaProfile":
+                m = store.deserialize_cdr(raw, c.msgtype)
+                stamp = m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+                entry = (int(m.stream_id), int(m.step_index), stamp, float(m.window), [abs(float(v)) for v in m.rl_displacement])
+                (snapshots if m.reduction == 0 else peaks).append(entry)
             elif c.msgtype == "corti_msgs/msg/NeuralDrive":
                 m = store.deserialize_cdr(raw, c.msgtype)
                 out["neural_frames"] += 1
                 out["neural_channels"] = len(m.rate)
+    # Decimated frames (SNAPSHOT) against the PEAK_ABS profile of the window that holds them:
+    # no snapshot may exceed its window's peak, segment by segment.
+    out["snapshots"] = len(snapshots)
+    out["snapshot_segments"] = len(snapshots[0][4]) if snapshots else 0
+    out["snapshot_max"] = max((max(s[4]) for s in snapshots if s[4]), default=0.0)
+    checked, excess = 0, -float("inf")
+    for stream, step, _stamp, _w, rl in snapshots:
+        for pstream, pstep, pstamp, pwindow, prl in peaks:
+            steps = round(pwindow * pstep / pstamp) if pstamp > 0 else 0
+            if pstream == stream and pstep - steps < step <= pstep and len(prl) == len(rl):
+                checked += 1
+                excess = max(excess, max(a - b for a, b in zip(rl, prl)))
+                break
+    out["snapshots_checked"] = checked
+    out["snapshot_excess"] = excess if checked else None
     print(json.dumps(out))
 
 

@@ -75,6 +75,15 @@ class AudioData(IdlStruct, typename="audio_common_msgs::msg::dds_::AudioData_"):
 
 
 @dataclass
+class AudioInfo(IdlStruct, typename="audio_common_msgs::msg::dds_::AudioInfo_"):
+    channels: uint8
+    sample_rate: uint32
+    sample_format: str
+    bitrate: uint32
+    coding_format: str
+
+
+@dataclass
 class AudioDataStamped(IdlStruct, typename="audio_common_msgs::msg::dds_::AudioDataStamped_"):
     header: Header
     audio: AudioData

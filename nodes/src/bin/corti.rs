@@ -16,6 +16,7 @@ fn run(cli: &Cli) -> Result<()> {
         Command::Bench { what: BenchCommand::Fe(args) } => corti_nodes::fe::bench(args),
         Command::Bench { what: BenchCommand::Pipeline(args) } => corti_nodes::ros::bench::from_cli_pipeline(args),
         Command::Bench { what: BenchCommand::Frames(args) } => corti_nodes::ros::bench::from_cli_frames(args),
+        Command::Bench { what: BenchCommand::Soak(args) } => corti_nodes::ros::soak::from_cli(args),
     }
 }
 

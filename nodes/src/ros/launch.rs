@@ -173,16 +173,7 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
         let ctx = super::context()?;
         let mut node = lid.node(&ctx)?;
         launcher_contexts.push(ctx);
-        let q = super::qos(wire_qos::ROS_DEFAULT);
-        let client = node
-            .create_client::<PlayStimulusRequest, PlayStimulusResponse>(
-                ServiceMapping::Enhanced,
-                &lid.resolve(names::PLAY)?,
-                &ServiceTypeName::new("corti_msgs", "PlayStimulus"),
-                q.clone(),
-                q,
-            )
-            .map_err(|e| anyhow!("{e:?}"))?;
+        let client = play_client(&mut node, &lid)?;
         let places = super::subscription::<CharacteristicPlace>(
             &mut node,
             &lid,
@@ -191,7 +182,7 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
         )?;
         let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
         tokio::spawn(spinner.spin());
-        let drives = super::subscription::<NeuralDrive>(&mut node, &lid, names::NEURAL_DRIVE, wire_qos::ROS_DEFAULT)?;
+        let drives = super::subscription::<NeuralDrive>(&mut node, &lid, names::NEURAL_DRIVE, wire_qos::DEEP)?;
         let streams =
             super::subscription::<StimulusStream>(&mut node, &lid, names::STIMULUS_STREAM, wire_qos::LATCHED)?;
         drivers.push((ns, node, client, places, drives, streams));
@@ -226,17 +217,12 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
         };
         for (f, spec) in items {
             let uri = matches!(spec.kind, StimulusSpec::WAV_FILE | StimulusSpec::BAG).then(|| spec.uri.clone());
-            let mut reply = None;
-            for _ in 0..15 {
-                let call = client.async_call_service(PlayStimulusRequest { stimulus: spec.clone() });
-                if let Ok(r) = tokio::time::timeout(Duration::from_secs(2), call).await {
-                    reply = Some(r.map_err(|e| anyhow!("{ns}: calling stimulus/play: {e:?}"))?);
+            let reply = match play(&client, &spec, &ns).await {
+                Ok(r) => r,
+                Err(e) => {
+                    result = Err(e);
                     break;
                 }
-            }
-            let Some(reply) = reply else {
-                result = Err(anyhow!("{ns}: stimulus/play did not answer within 30 s"));
-                break;
             };
             if !reply.accepted {
                 let what = uri.clone().unwrap_or_else(|| format!("{f} Hz"));
@@ -254,7 +240,7 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
             let mut windows = 0usize;
             let (mut covered, mut reached, mut window) = (0.0, 0.0, 0.0);
             let mut chain: Vec<(u32, f64)> = vec![(reply.stream_id, 0.0)];
-            while covered + 1e-9 < spec.duration && reached + window + 1e-9 < spec.duration {
+            while covered + 1e-9 < spec.duration && reached + window <= spec.duration + 1e-9 {
                 let left = deadline.saturating_duration_since(Instant::now());
                 let p = tokio::select! {
                     _ = tokio::time::sleep(left) => break,
@@ -380,6 +366,38 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
 
 /// The request for a sound file (`kind` WAV_FILE, or BAG with `bag_topic`): `duration_s` of it
 /// (0: all of it, measured here by `length_s` so that the launcher knows how long to listen).
+/// A client of the stimulus node's `stimulus/play` in the namespace of `lid`.
+pub fn play_client(
+    node: &mut ros2_client::Node,
+    lid: &Identity,
+) -> Result<ros2_client::Client<PlayStimulusRequest, PlayStimulusResponse>> {
+    let q = super::qos(wire_qos::ROS_DEFAULT);
+    node.create_client::<PlayStimulusRequest, PlayStimulusResponse>(
+        ServiceMapping::Enhanced,
+        &lid.resolve(names::PLAY)?,
+        &ServiceTypeName::new("corti_msgs", "PlayStimulus"),
+        q.clone(),
+        q,
+    )
+    .map_err(|e| anyhow!("{e:?}"))
+}
+
+/// Calls `stimulus/play` with `spec`, retrying every 2 s for 30 s (a request sent before the
+/// service matched is not answered).
+pub async fn play(
+    client: &ros2_client::Client<PlayStimulusRequest, PlayStimulusResponse>,
+    spec: &StimulusSpec,
+    ns: &str,
+) -> Result<PlayStimulusResponse> {
+    for _ in 0..15 {
+        let call = client.async_call_service(PlayStimulusRequest { stimulus: spec.clone() });
+        if let Ok(r) = tokio::time::timeout(Duration::from_secs(2), call).await {
+            return r.map_err(|e| anyhow!("{ns}: calling stimulus/play: {e:?}"));
+        }
+    }
+    Err(anyhow!("{ns}: stimulus/play did not answer within 30 s"))
+}
+
 fn sound_spec(
     kind: u8,
     path: &std::path::Path,

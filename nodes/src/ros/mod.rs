@@ -14,6 +14,7 @@ pub mod launch;
 pub mod params;
 pub mod readout;
 pub mod record;
+pub mod soak;
 pub mod stimulus;
 
 use anyhow::{anyhow, Context as _, Result};

@@ -111,7 +111,7 @@ pub async fn run(
     let streams = super::subscription::<StimulusStream>(&mut node, &id, names::STIMULUS_STREAM, wire_qos::LATCHED)?;
     let place_pub =
         super::publisher::<CharacteristicPlace>(&mut node, &id, names::CHARACTERISTIC_PLACE, wire_qos::ROS_DEFAULT)?;
-    let drive_pub = super::publisher::<NeuralDrive>(&mut node, &id, names::NEURAL_DRIVE, wire_qos::ROS_DEFAULT)?;
+    let drive_pub = super::publisher::<NeuralDrive>(&mut node, &id, names::NEURAL_DRIVE, wire_qos::DEEP)?;
     let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
     tokio::spawn(spinner.spin());
     // Full-rate frames, if the cochlea publishes them on this host.

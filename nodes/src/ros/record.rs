@@ -6,9 +6,21 @@
 //! bytes (re-encoded from the serde mirror, identical to what DDS carried) into
 //! `<out>/<name>_0.mcap`: profile `ros2`, schemas `ros2msg` with the `.msg` text embedded,
 //! message encoding `cdr`, log time = receive time. Chunks are small (64 KiB, uncompressed)
-//! so a crash loses little; on Ctrl-C, the end of `--duration`, or a write error (a full
-//! disk) the file is finished properly and `metadata.yaml` is written, so the bag is readable
-//! up to the last message written.
+//! so a crash loses little; on Ctrl-C, the end of `--duration`, or a write error the file is
+//! finished properly and `metadata.yaml` is written, so the bag is readable up to the last
+//! message written.
+//!
+//! With `frames_every` = N > 0 the cochlea's iceoryx2 frames (same host) are recorded too,
+//! decimated to every N-th step, on `<ns>/cochlea/frames_decimated` as `CochleaProfile`
+//! SNAPSHOTs: `step_index` the step after the snapshot (as for profiles), `window` = N dt,
+//! `rl_displacement` (m) filled, `bm_displacement` and `ohc_potential` empty (the frames
+//! carry RL displacement and velocity only).
+//!
+//! A full disk: the recorder checks the free space of the bag's device every 64 KiB of
+//! messages and stops while at least `keep_free` bytes remain, so that the last chunk, the
+//! summary and `metadata.yaml` still fit (the bag is complete up to that moment). With
+//! `keep_free` = 0 it writes until the device refuses; the bag is then finished as far as the
+//! device allows.
 
 use std::collections::BTreeMap;
 use std::io::{BufWriter, Write as _};
@@ -41,6 +53,12 @@ struct Recorder {
     first_ns: Option<u64>,
     last_ns: u64,
     error: Option<String>,
+    /// The bag folder (its device's free space is checked).
+    dir: PathBuf,
+    /// Bytes to keep free on it; 0 = no check.
+    keep_free: u64,
+    /// Message bytes written since the last check.
+    since_check: u64,
 }
 
 fn now_ns() -> u64 {
@@ -48,7 +66,7 @@ fn now_ns() -> u64 {
 }
 
 impl Recorder {
-    fn create(dir: &Path) -> Result<Self> {
+    fn create(dir: &Path, keep_free: u64) -> Result<Self> {
         if dir.exists() {
             bail!("--output {}: it exists already (a bag is a new folder)", dir.display());
         }
@@ -64,7 +82,44 @@ impl Recorder {
             .chunk_size(Some(64 * 1024))
             .create(BufWriter::new(file))
             .map_err(|e| anyhow!("{}: {e}", path.display()))?;
-        Ok(Self { writer: Some(writer), channels: Vec::new(), file_name, first_ns: None, last_ns: 0, error: None })
+        let mut rec = Self {
+            writer: Some(writer),
+            channels: Vec::new(),
+            file_name,
+            first_ns: None,
+            last_ns: 0,
+            error: None,
+            dir: dir.to_path_buf(),
+            keep_free,
+            since_check: 0,
+        };
+        rec.check_space();
+        if let Some(e) = rec.error.take() {
+            let _ = std::fs::remove_dir_all(dir);
+            bail!("--output {}: {e}", dir.display());
+        }
+        Ok(rec)
+    }
+
+    /// Sets `error` when the bag's device has less than `keep_free` bytes free.
+    fn check_space(&mut self) {
+        self.since_check = 0;
+        if self.keep_free == 0 {
+            return;
+        }
+        match rustix::fs::statvfs(&self.dir) {
+            Ok(st) => {
+                let free = st.f_bavail.saturating_mul(st.f_frsize);
+                if free < self.keep_free {
+                    self.error = Some(format!(
+                        "the disk is full: {free} bytes free on the device of {}, less than the {} kept free to finish the bag (--keep-free-mb)",
+                        self.dir.display(),
+                        self.keep_free
+                    ));
+                }
+            }
+            Err(e) => self.error = Some(format!("cannot tell the free space of {}: {e}", self.dir.display())),
+        }
     }
 
     fn add<T: RosType>(&mut self, topic: &str) -> Result<usize> {
@@ -93,8 +148,12 @@ impl Recorder {
                 c.count += 1;
                 self.first_ns.get_or_insert(t);
                 self.last_ns = t;
+                self.since_check += bytes.len() as u64;
+                if self.since_check >= 64 * 1024 {
+                    self.check_space();
+                }
             }
-            Err(e) => self.error = Some(e.to_string()),
+            Err(e) => self.error = Some(format!("{}: {e}", self.dir.join(&self.file_name).display())),
         }
     }
 
@@ -127,32 +186,41 @@ impl Recorder {
         ));
         y.push_str("  custom_data: ~\n  ros_distro: jazzy\n");
         let path = dir.join("metadata.yaml");
-        std::fs::File::create(&path)
-            .and_then(|mut f| f.write_all(y.as_bytes()))
-            .with_context(|| format!("writing {}", path.display()))?;
-        match &self.error {
-            Some(e) => {
-                bail!("recording stopped early ({e}); the bag in {} holds what was written before", dir.display())
-            }
-            None => Ok(()),
+        let written = std::fs::File::create(&path).and_then(|mut f| f.write_all(y.as_bytes()));
+        match (&self.error, written) {
+            (None, Ok(())) => Ok(()),
+            (None, Err(e)) => bail!("writing {}: {e}", path.display()),
+            (Some(e), Ok(())) => bail!(
+                "recording stopped early: {e}; the bag in {} holds the {total} messages written before",
+                dir.display()
+            ),
+            (Some(e), Err(m)) => bail!(
+                "recording stopped early: {e}; and writing {} failed too ({m}): the .mcap file holds what was written before",
+                path.display()
+            ),
         }
     }
 }
 
 /// Records the outputs of the nodes under `namespace` into the new bag folder `out`, for
 /// `duration_s` (0: until Ctrl-C).
-pub async fn record(out: &Path, namespace: &str, duration_s: f64) -> Result<Vec<(String, u64)>> {
+pub async fn record(
+    out: &Path,
+    namespace: &str,
+    duration_s: f64,
+    keep_free: u64,
+    frames_every: u64,
+) -> Result<Vec<(String, u64)>> {
     let ns = super::args::normalise_namespace(namespace)?;
     let id = Identity::new(&RosArgs { namespace: Some(ns.clone()), ..Default::default() }, "corti_record", &ns)?;
-    let mut rec = Recorder::create(out)?;
+    let mut rec = Recorder::create(out, keep_free)?;
     let ctx = super::context()?;
     let mut node = id.node(&ctx)?;
     let places =
-        super::subscription::<CharacteristicPlace>(&mut node, &id, names::CHARACTERISTIC_PLACE, wire_qos::ROS_DEFAULT)?;
-    let drives = super::subscription::<NeuralDrive>(&mut node, &id, names::NEURAL_DRIVE, wire_qos::ROS_DEFAULT)?;
-    let profiles =
-        super::subscription::<CochleaProfile>(&mut node, &id, names::COCHLEA_PROFILE, wire_qos::ROS_DEFAULT)?;
-    let status = super::subscription::<CochleaStatus>(&mut node, &id, names::COCHLEA_STATUS, wire_qos::ROS_DEFAULT)?;
+        super::subscription::<CharacteristicPlace>(&mut node, &id, names::CHARACTERISTIC_PLACE, wire_qos::DEEP)?;
+    let drives = super::subscription::<NeuralDrive>(&mut node, &id, names::NEURAL_DRIVE, wire_qos::DEEP)?;
+    let profiles = super::subscription::<CochleaProfile>(&mut node, &id, names::COCHLEA_PROFILE, wire_qos::DEEP)?;
+    let status = super::subscription::<CochleaStatus>(&mut node, &id, names::COCHLEA_STATUS, wire_qos::DEEP)?;
     let streams = super::subscription::<StimulusStream>(&mut node, &id, names::STIMULUS_STREAM, wire_qos::LATCHED)?;
     let resolved = |t: &str| id.resolve(t).map(|n| n.to_string());
     let c_place = rec.add::<CharacteristicPlace>(&resolved(names::CHARACTERISTIC_PLACE)?)?;
@@ -160,6 +228,12 @@ pub async fn record(out: &Path, namespace: &str, duration_s: f64) -> Result<Vec<
     let c_profile = rec.add::<CochleaProfile>(&resolved(names::COCHLEA_PROFILE)?)?;
     let c_status = rec.add::<CochleaStatus>(&resolved(names::COCHLEA_STATUS)?)?;
     let c_stream = rec.add::<StimulusStream>(&resolved(names::STIMULUS_STREAM)?)?;
+    let mut frames = if frames_every > 0 {
+        let c = rec.add::<CochleaProfile>(&resolved(names::COCHLEA_FRAMES_DECIMATED)?)?;
+        Some((super::frames::FrameSubscriber::start(&ns)?, c))
+    } else {
+        None
+    };
     let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
     tokio::spawn(spinner.spin());
     let (mut p, mut d, mut f, mut s, mut k) = (
@@ -186,6 +260,13 @@ pub async fn record(out: &Path, namespace: &str, duration_s: f64) -> Result<Vec<
             m = f.next() => if let Some(Ok((m, _))) = m { rec.write(c_profile, &m) },
             m = s.next() => if let Some(Ok((m, _))) = m { rec.write(c_status, &m) },
             m = k.next() => if let Some(Ok((m, _))) = m { rec.write(c_stream, &m) },
+            f = async { match frames.as_mut() { Some((sub, _)) => sub.rx.recv().await, None => std::future::pending().await } } => {
+                if let (Some(frame), Some((_, c))) = (f, frames.as_ref()) {
+                    for snapshot in decimate(&frame, frames_every) {
+                        rec.write(*c, &snapshot);
+                    }
+                }
+            }
         }
         if rec.error.is_some() {
             break;
@@ -197,11 +278,42 @@ pub async fn record(out: &Path, namespace: &str, duration_s: f64) -> Result<Vec<
     Ok(counts)
 }
 
+/// The snapshots of one frame at every `every`-th step of its stream (steps `k` with
+/// `(k + 1) % every == 0`).
+pub fn decimate(frame: &super::frames::Frame, every: u64) -> Vec<CochleaProfile> {
+    let n = frame.segments;
+    let dt = frame.dt_ns as f64 * 1e-9;
+    (0..frame.steps)
+        .filter(|s| every > 0 && (frame.first_step + *s as u64 + 1) % every == 0)
+        .filter_map(|s| {
+            let at = s * super::frames::OUTPUTS * n;
+            let rl = frame.data.get(at..at + n)?;
+            let step_index = frame.first_step + s as u64 + 1;
+            Some(CochleaProfile {
+                header: corti_wire::msg::Header {
+                    stamp: corti_wire::msg::Time::from_seconds(step_index as f64 * dt),
+                    frame_id: String::new(),
+                },
+                stream_id: frame.stream_id as u32,
+                step_index,
+                reduction: CochleaProfile::SNAPSHOT,
+                window: every as f64 * dt,
+                bm_displacement: Vec::new(),
+                rl_displacement: rl.to_vec(),
+                ohc_potential: Vec::new(),
+            })
+        })
+        .collect()
+}
+
 /// `corti record` from its command-line arguments.
 pub fn from_cli(a: &crate::cli::RecordArgs) -> Result<()> {
     let out: PathBuf = a.output.clone();
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().context("starting tokio")?;
-    let counts = rt.block_on(record(&out, &a.ns, a.duration))?;
+    if !(a.keep_free_mb.is_finite() && a.keep_free_mb >= 0.0) {
+        bail!("--keep-free-mb {} is out of range: it must be >= 0", a.keep_free_mb);
+    }
+    let counts = rt.block_on(record(&out, &a.ns, a.duration, (a.keep_free_mb * 1e6) as u64, a.frames_every))?;
     for (topic, n) in counts {
         eprintln!("{topic}: {n} messages");
     }

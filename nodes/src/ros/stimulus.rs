@@ -22,7 +22,7 @@ use serde::Deserialize;
 use corti_model::active::StapesInput;
 use corti_model::sound::{Playback, PlaybackSpec};
 use corti_model::stimulus::{Gate, Stimulus};
-use corti_wire::diagnostics::{AudioDataStamped, Clock};
+use corti_wire::diagnostics::{AudioDataStamped, AudioInfo, Clock};
 use corti_wire::msg::{CochleaStatus, Header, StapesMotion, StimulusSpec, StimulusStream, Time};
 use corti_wire::srv::{PlayStimulusRequest, PlayStimulusResponse, TriggerRequest, TriggerResponse};
 use corti_wire::{names, qos as wire_qos};
@@ -357,7 +357,11 @@ pub async fn run(
     };
     let audio_sub = super::subscription::<AudioDataStamped>(&mut node, &id, names::AUDIO_IN, wire_qos::FOREIGN_DATA)?;
     let mut audio_stream = Box::pin(audio_sub.async_stream());
+    let info_sub = super::subscription::<AudioInfo>(&mut node, &id, names::AUDIO_INFO, wire_qos::ROS_DEFAULT)?;
+    let mut info_stream = Box::pin(info_sub.async_stream());
     let mut live: Option<Live> = None;
+    // The parameters of live sound: `params`, with the format of the last good AudioInfo.
+    let mut live_params = params.clone();
     let stream_pub = super::publisher::<StimulusStream>(&mut node, &id, names::STIMULUS_STREAM, wire_qos::LATCHED)?;
     let status_sub =
         super::subscription::<CochleaStatus>(&mut node, &id, names::COCHLEA_STATUS, wire_qos::ROS_DEFAULT)?;
@@ -375,8 +379,12 @@ pub async fn run(
     // The cochlea's progress: (stream, steps); and word when it restarted.
     let consumed = Arc::new((AtomicU32::new(0), AtomicU64::new(0)));
     let (restart_tx, mut restarts) = tokio::sync::mpsc::channel::<String>(16);
+    // When the last status came, ms since `t0` (0: none yet).
+    let t0 = std::time::Instant::now();
+    let last_status_ms = Arc::new(AtomicU64::new(0));
     let status_task = {
         let consumed = consumed.clone();
+        let last_status_ms = last_status_ms.clone();
         tokio::spawn(async move {
             let mut s = Box::pin(status_sub.async_stream());
             let mut watch = CochleaWatch::default();
@@ -384,6 +392,7 @@ pub async fn run(
                 let Ok((st, info)) = r else { continue };
                 consumed.0.store(st.stream_id, Ordering::Relaxed);
                 consumed.1.store(st.step_index, Ordering::Relaxed);
+                last_status_ms.store(t0.elapsed().as_millis().max(1) as u64, Ordering::Relaxed);
                 if let Some(why) = watch.see(info.publisher_gid(), &st) {
                     let _ = restart_tx.try_send(why);
                 }
@@ -405,10 +414,26 @@ pub async fn run(
     let next_stream = AtomicU32::new(1);
     let mut playing: Option<Playing> = None;
     let mut plays = Box::pin(play.receive_request_stream());
+    let mut watchdog = tokio::time::interval(std::time::Duration::from_millis(250));
+    let mut silent_said = false;
     let mut stops = Box::pin(stop.receive_request_stream());
     loop {
         tokio::select! {
             _ = shutdown.changed() => break,
+            _ = watchdog.tick() => {
+                // A stream playing while the cochlea has said nothing for a second.
+                let last = last_status_ms.load(Ordering::Relaxed);
+                let silent = last > 0 && t0.elapsed().as_millis() as u64 > last + 1000;
+                let busy = playing.as_ref().is_some_and(|p| !p.handle.is_finished()) || live.is_some();
+                if silent && busy && !silent_said {
+                    let line = "no cochlea/status for over 1 s while a stream plays: the cochlea may have stopped (a new one is taken up when it appears)";
+                    eprintln!("stimulus: {line}");
+                    ros2_client::rosout!(node, ros2_client::ros2::LogLevel::Warn, "{line}");
+                    counters.add("cochlea_silences", 1);
+                    silent_said = true;
+                }
+                silent_said &= silent;
+            }
             why = restarts.recv() => {
                 let Some(why) = why else { continue };
                 counters.add("cochlea_restarts", 1);
@@ -462,7 +487,7 @@ pub async fn run(
                     let stream_id = next_stream.fetch_add(1, Ordering::Relaxed);
                     counters.add("streams_started", 1);
                     counters.set("stream_id", u64::from(stream_id));
-                    match Live::new(&params, stream_id, &a.header.stamp) {
+                    match Live::new(&live_params, stream_id, &a.header.stamp) {
                         Ok(l) => live = Some(l),
                         Err(why) => {
                             counters.add("audio_in_rejected", 1);
@@ -472,7 +497,7 @@ pub async fn run(
                     }
                 }
                 let Some(l) = live.as_mut() else { continue };
-                match l.push(&a.audio.data, &params) {
+                match l.push(&a.audio.data, &live_params) {
                     Ok(blocks) => {
                         for msg in blocks {
                             if let Err(e) = motion_pub.async_publish(msg).await {
@@ -484,6 +509,28 @@ pub async fn run(
                         counters.add("audio_in_rejected", 1);
                         eprintln!("stimulus: stimulus/audio_in: {why}");
                         ros2_client::rosout!(node, ros2_client::ros2::LogLevel::Warn, "stimulus/audio_in: {why}");
+                    }
+                }
+            }
+            i = info_stream.next() => {
+                let Some(Ok((info, _))) = i else { continue };
+                match with_audio_info(&params, &info) {
+                    Ok(p) if p == live_params => {}
+                    Ok(p) => {
+                        // A new format: the next chunk starts a new stream in it.
+                        live = None;
+                        live_params = p;
+                        let line = format!(
+                            "stimulus/audio_info: audio_in is {} channel(s) of {} at {} Hz",
+                            live_params.audio_in_channels, live_params.audio_in_format, live_params.audio_in_sample_rate_hz
+                        );
+                        eprintln!("stimulus: {line}");
+                        ros2_client::rosout!(node, ros2_client::ros2::LogLevel::Info, "{line}");
+                    }
+                    Err(why) => {
+                        counters.add("audio_info_rejected", 1);
+                        eprintln!("stimulus: stimulus/audio_info: {why}");
+                        ros2_client::rosout!(node, ros2_client::ros2::LogLevel::Warn, "stimulus/audio_info: {why} (the format stays as it was)");
                     }
                 }
             }
@@ -698,6 +745,30 @@ async fn stream(
     }
 }
 
+/// `params` with the format an AudioInfo gives for `stimulus/audio_in`, checked: raw PCM only
+/// (`coding_format` wave, pcm, raw or empty), S16LE/S32LE/F32LE, the rate and the channels in
+/// the parameters' bounds, and `audio_channel` among the channels.
+fn with_audio_info(params: &StimulusParams, info: &AudioInfo) -> Result<StimulusParams, String> {
+    let coding = info.coding_format.to_ascii_lowercase();
+    if !matches!(coding.as_str(), "" | "wave" | "pcm" | "raw") {
+        return Err(format!("coding_format = {coding:?} is not supported (only raw wave PCM; decode {coding} first)"));
+    }
+    let p = StimulusParams {
+        audio_in_sample_rate_hz: info.sample_rate,
+        audio_in_format: info.sample_format.to_ascii_uppercase(),
+        audio_in_channels: usize::from(info.channels),
+        ..params.clone()
+    };
+    p.validate().map_err(|e| e.to_string().replacen("audio_in_", "AudioInfo: audio_in_", 1))?;
+    if p.audio_channel >= p.audio_in_channels {
+        return Err(format!(
+            "channels = {}: audio_channel = {} is out of range (it must be below the channel count)",
+            info.channels, p.audio_channel
+        ));
+    }
+    Ok(p)
+}
+
 /// Live sound from `stimulus/audio_in`: re-timed by sample count (the stamp of the first
 /// message is the stream's origin), resampled as it arrives, sent as 1-block `StapesMotion`.
 struct Live {
@@ -871,5 +942,30 @@ mod tests {
         // Two cochleas in one namespace: each new publisher once, not every alternation.
         assert_eq!(w.see(a, &st(0, 10)), None);
         assert_eq!(w.see(b, &st(0, 20)), None);
+    }
+
+    /// An AudioInfo sets the live format; codings other than PCM, unknown formats, rates out
+    /// of bounds and a channel count below `audio_channel` are refused by name.
+    #[test]
+    fn audio_info_sets_the_live_format_or_says_why_not() {
+        let p = StimulusParams { audio_channel: 1, ..Default::default() };
+        let info = AudioInfo {
+            channels: 2,
+            sample_rate: 48_000,
+            sample_format: "s32le".into(),
+            bitrate: 0,
+            coding_format: "wave".into(),
+        };
+        let q = with_audio_info(&p, &info).unwrap();
+        assert_eq!((q.audio_in_channels, q.audio_in_sample_rate_hz, q.audio_in_format.as_str()), (2, 48_000, "S32LE"));
+        for (bad, words) in [
+            (AudioInfo { coding_format: "mp3".into(), ..info.clone() }, "mp3"),
+            (AudioInfo { sample_format: "U8".into(), ..info.clone() }, "audio_in_format"),
+            (AudioInfo { sample_rate: 10, ..info.clone() }, "audio_in_sample_rate_hz"),
+            (AudioInfo { channels: 1, ..info.clone() }, "audio_channel = 1 is out of range"),
+        ] {
+            let why = with_audio_info(&p, &bad).unwrap_err();
+            assert!(why.contains(words), "{words}: {why}");
+        }
     }
 }
