@@ -124,6 +124,10 @@ fn bad_bags_say_what_is_wrong() {
     let junk = d.join("junk.mcap");
     std::fs::write(&junk, b"\x89MCAP0\r\nnot really").unwrap();
     expect(&junk, &[], &["junk.mcap", "not a readable rosbag2 bag"]);
+    // A rate the resampler cannot take (below 1 kHz).
+    let slow = d.join("slow");
+    make_bag(&slow, &["--rate", "800", "--freqs", "100"]);
+    expect(&slow, &[], &["slow", "sample_rate", "800"]);
     let other = d.join("notes.txt");
     std::fs::write(&other, b"hello").unwrap();
     expect(&other, &[], &["a bag is a folder with metadata.yaml"]);

@@ -10,7 +10,9 @@
 //! ```
 //!
 //! `sequence` counts frames from 0 for each publisher; a subscriber detects lost frames from
-//! it. The publisher never blocks the solver: a subscriber's buffer overflows by dropping its
+//! it. Up to 8 subscribers, each buffering 16 frames (16 ms of a real-time cochlea; with 8
+//! frames the readout lost a few frames a minute to scheduling stalls on a 2-core machine).
+//! The publisher never blocks the solver: a subscriber's buffer overflows by dropping its
 //! oldest frame (iceoryx2's safe overflow), and the cochlea hands frames to the publishing
 //! thread through a bounded queue that drops, and counts, when full. The iceoryx2 nodes leave
 //! signals alone (`SignalHandlingMode::Disabled`), so Ctrl-C reaches the ROS node.
@@ -152,9 +154,9 @@ fn publish_loop(name: &str, max_len: usize, rx: Receiver<Frame>, ready: SyncSend
             .publish_subscribe::<[f32]>()
             .user_header::<[u64; HEADER]>()
             .enable_safe_overflow(true)
-            .subscriber_max_buffer_size(8)
+            .subscriber_max_buffer_size(16)
             .history_size(0)
-            .max_subscribers(16)
+            .max_subscribers(8)
             .open_or_create()
             .map_err(|e| format!("{name}: {e:?}"))?;
         let publisher =

@@ -14,6 +14,7 @@ use anyhow::{anyhow, bail, Context, Result};
 use futures::StreamExt;
 use serde::Serialize;
 
+use corti_wire::diagnostics::DiagnosticArray;
 use corti_wire::msg::{CharacteristicPlace, CochleaStatus, NeuralDrive, StimulusSpec};
 use corti_wire::{names, qos as wire_qos};
 
@@ -40,6 +41,9 @@ pub struct Minute {
     pub cochlea_gaps: u64,
     /// Rejected blocks so far.
     pub cochlea_rejected: u64,
+    /// iceoryx2 frames the readout lost so far (its `/diagnostics` `frames_lost`): neural
+    /// gaps from there, not from DDS.
+    pub readout_frames_lost: u64,
     /// Latency, s: median over the minute's windows.
     pub latency_p50_s: f64,
     /// 99th percentile.
@@ -91,6 +95,8 @@ pub async fn soak(a: &crate::cli::BenchSoakArgs, mut each: impl FnMut(&Minute)) 
         super::subscription::<CharacteristicPlace>(&mut node, &lid, names::CHARACTERISTIC_PLACE, wire_qos::DEEP)?;
     let drives = super::subscription::<NeuralDrive>(&mut node, &lid, names::NEURAL_DRIVE, wire_qos::DEEP)?;
     let status = super::subscription::<CochleaStatus>(&mut node, &lid, names::COCHLEA_STATUS, wire_qos::ROS_DEFAULT)?;
+    let diagnostics =
+        super::subscription::<DiagnosticArray>(&mut node, &lid, names::DIAGNOSTICS, wire_qos::ROS_DEFAULT)?;
     let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
     tokio::spawn(spinner.spin());
     let _ = tokio::time::timeout(Duration::from_secs(5), client.wait_for_service(&node)).await;
@@ -107,8 +113,14 @@ pub async fn soak(a: &crate::cli::BenchSoakArgs, mut each: impl FnMut(&Minute)) 
         bail!("{ns}: the noise was rejected: {}", reply.message);
     }
     let played = Instant::now();
-    let (mut places, mut drives, mut status) =
-        (Box::pin(places.async_stream()), Box::pin(drives.async_stream()), Box::pin(status.async_stream()));
+    let (mut places, mut drives, mut status, mut diagnostics) = (
+        Box::pin(places.async_stream()),
+        Box::pin(drives.async_stream()),
+        Box::pin(status.async_stream()),
+        Box::pin(diagnostics.async_stream()),
+    );
+    let readout_name = format!("{}/readout: readout", ns.trim_end_matches('/'));
+    let mut frames_lost = 0u64;
     let minutes = a.minutes.ceil() as u32;
     let mut out = Vec::new();
     let (mut last_place, mut last_drive): (Option<f64>, Option<f64>) = (None, None);
@@ -142,6 +154,14 @@ pub async fn soak(a: &crate::cli::BenchSoakArgs, mut each: impl FnMut(&Minute)) 
                     last_drive = Some(t);
                     m.neural_frames += 1;
                 }
+                r = diagnostics.next() => {
+                    let Some(Ok((r, _))) = r else { continue };
+                    for st in r.status.iter().filter(|st| st.name == readout_name) {
+                        if let Some(kv) = st.values.iter().find(|kv| kv.key == "frames_lost") {
+                            frames_lost = kv.value.parse().unwrap_or(frames_lost);
+                        }
+                    }
+                }
                 s = status.next() => {
                     let Some(Ok((s, _))) = s else { continue };
                     if s.stream_id == reply.stream_id {
@@ -153,7 +173,7 @@ pub async fn soak(a: &crate::cli::BenchSoakArgs, mut each: impl FnMut(&Minute)) 
         latencies.sort_by(f64::total_cmp);
         m.latency_p50_s = percentile(&latencies, 0.5);
         m.latency_p99_s = percentile(&latencies, 0.99);
-        (m.cochlea_gaps, m.cochlea_rejected) = (cochlea.0, cochlea.1);
+        (m.cochlea_gaps, m.cochlea_rejected, m.readout_frames_lost) = (cochlea.0, cochlea.1, frames_lost);
         m.real_time_factor = (cochlea.2 - sim_before) / began.elapsed().as_secs_f64().max(1e-9);
         m.rss_bytes = pids.iter().map(|(n, p)| (n.clone(), rss_bytes(*p))).collect();
         each(&m);
@@ -168,7 +188,9 @@ pub fn from_cli(a: &crate::cli::BenchSoakArgs) -> Result<()> {
     let json = a.json;
     if !json {
         println!("soak: {} min of noise at {} dB SPL through {}", a.minutes, a.level_db_spl, a.ns);
-        println!(" min  windows gaps  neural   gaps  cochlea gaps/rejected  RTF   latency p50/p99 ms   RSS MB");
+        println!(
+            " min  windows gaps  neural   gaps (iceoryx2 lost)  cochlea gaps/rejected  RTF   latency p50/p99 ms   RSS MB"
+        );
     }
     let minutes = rt.block_on(soak(a, |m| {
         if json {
@@ -176,12 +198,13 @@ pub fn from_cli(a: &crate::cli::BenchSoakArgs) -> Result<()> {
         } else {
             let rss: Vec<String> = m.rss_bytes.iter().map(|(n, b)| format!("{n} {:.1}", *b as f64 / 1e6)).collect();
             println!(
-                "{:>4} {:>8} {:>4} {:>7} {:>6} {:>10}/{:<10} {:>5.2} {:>8.1} {:>8.1}   {}",
+                "{:>4} {:>8} {:>4} {:>7} {:>6} {:>9}       {:>10}/{:<10} {:>5.2} {:>8.1} {:>8.1}   {}",
                 m.minute,
                 m.windows,
                 m.window_gaps,
                 m.neural_frames,
                 m.neural_gaps,
+                format!("({})", m.readout_frames_lost),
                 m.cochlea_gaps,
                 m.cochlea_rejected,
                 m.real_time_factor,
