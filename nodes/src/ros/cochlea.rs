@@ -370,8 +370,7 @@ pub async fn run(
             m = stream.next() => m,
             _ = tokio::time::sleep_until(last_block + timeout), if running => {
                 if let Some(line) = time_out(&model, &counters, params.stream_timeout_s) {
-                    eprintln!("cochlea: {line}");
-                    ros2_client::rosout!(node, ros2_client::ros2::LogLevel::Warn, "{line}");
+                    say!(node, Warn, "cochlea", "{line}");
                 }
                 continue;
             }
@@ -382,8 +381,7 @@ pub async fn run(
         let Ok((m, _info)) = msg else { continue };
         let (profiles, log) = handle(&model, &counters, &m);
         for line in log {
-            eprintln!("cochlea: {line}");
-            ros2_client::rosout!(node, ros2_client::ros2::LogLevel::Warn, "{line}");
+            say!(node, Warn, "cochlea", "{line}");
         }
         for p in profiles {
             if let Some(c) = &clock_pub {

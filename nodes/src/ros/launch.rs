@@ -230,17 +230,17 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
                 break;
             }
             // Windows of this stream, and of the streams that continue it after a cochlea
-            // restart (`stimulus/stream`), until the tone's duration is covered or its end
-            // reached, to within a window (a continuation need not end on a window's edge; or
-            // 30 s pass). `chain`: (stream, time of its first sample, s).
+            // restart (`stimulus/stream`), until the tone's end is reached to within a window
+            // (a continuation need not end on a window's edge; or 30 s pass). `chain`:
+            // (stream, time of its first sample, s).
             let played = Instant::now();
             let mut latencies_s = Vec::new();
             let deadline = Instant::now() + Duration::from_secs(30 + spec.duration as u64);
             let mut last: Option<CharacteristicPlace> = None;
             let mut windows = 0usize;
-            let (mut covered, mut reached, mut window) = (0.0, 0.0, 0.0);
+            let (mut reached, mut window) = (0.0, 0.0);
             let mut chain: Vec<(u32, f64)> = vec![(reply.stream_id, 0.0)];
-            while covered + 1e-9 < spec.duration && reached + window <= spec.duration + 1e-9 {
+            while reached + window <= spec.duration + 1e-9 {
                 let left = deadline.saturating_duration_since(Instant::now());
                 let p = tokio::select! {
                     _ = tokio::time::sleep(left) => break,
@@ -260,7 +260,6 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
                 };
                 let Some(&(_, origin)) = chain.iter().find(|c| c.0 == p.stream_id) else { continue };
                 let end = origin + p.header.stamp.seconds();
-                covered += p.window;
                 (reached, window) = (end, p.window);
                 windows += 1;
                 latencies_s.push(played.elapsed().as_secs_f64() - end);

@@ -6,6 +6,16 @@
 //! - [`cochlea`], [`stimulus`], [`readout`]: the nodes, each an async task on tokio.
 //! - [`launch`]: all three in one process (per ear), with a demo sequence.
 
+/// Tells the operator: `line` on stderr as `<who>: <line>`, and on `/rosout` at `level`
+/// (`Info`, `Warn`, ...), from `node`.
+macro_rules! say {
+    ($node:expr, $level:ident, $who:expr, $($arg:tt)*) => {{
+        let line = format!($($arg)*);
+        eprintln!("{}: {line}", $who);
+        ros2_client::rosout!($node, ros2_client::ros2::LogLevel::$level, "{line}");
+    }};
+}
+
 pub mod args;
 pub mod bench;
 pub mod cochlea;

@@ -68,6 +68,14 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
     sorted[((q * (sorted.len() - 1) as f64).round() as usize).min(sorted.len() - 1)]
 }
 
+/// Items missing between the last stamp and `t` (s) of a series with period `period_s`: 0
+/// unless `t` comes more than 1.5 periods after the last. Remembers `t`.
+fn missing(last: &mut Option<f64>, t: f64, period_s: f64) -> u64 {
+    let gap = last.filter(|&l| t - l > 1.5 * period_s).map_or(0, |l| ((t - l) / period_s).round() as u64 - 1);
+    *last = Some(t);
+    gap
+}
+
 /// Parses `name=pid,name=pid`.
 fn parse_pids(text: &str) -> Result<Vec<(String, u32)>> {
     text.split(',')
@@ -137,21 +145,14 @@ pub async fn soak(a: &crate::cli::BenchSoakArgs, mut each: impl FnMut(&Minute)) 
                     let Some(Ok((p, _))) = p else { continue };
                     if p.stream_id != reply.stream_id { continue }
                     let t = p.header.stamp.seconds();
-                    if last_place.is_some_and(|l| t - l > 1.5 * p.window) {
-                        m.window_gaps += ((t - last_place.unwrap_or(t)) / p.window).round() as u64 - 1;
-                    }
-                    last_place = Some(t);
+                    m.window_gaps += missing(&mut last_place, t, p.window);
                     m.windows += 1;
                     latencies.push(played.elapsed().as_secs_f64() - t);
                 }
                 d = drives.next() => {
                     let Some(Ok((d, _))) = d else { continue };
                     if d.stream_id != reply.stream_id { continue }
-                    let t = d.header.stamp.seconds();
-                    if last_drive.is_some_and(|l| t - l > 1.5 * d.frame_period) {
-                        m.neural_gaps += ((t - last_drive.unwrap_or(t)) / d.frame_period).round() as u64 - 1;
-                    }
-                    last_drive = Some(t);
+                    m.neural_gaps += missing(&mut last_drive, d.header.stamp.seconds(), d.frame_period);
                     m.neural_frames += 1;
                 }
                 r = diagnostics.next() => {

@@ -412,6 +412,13 @@ pub async fn run(
     )?;
     counters.set("cochlea_restarts", 0);
     let next_stream = AtomicU32::new(1);
+    // A new stream's id, counted in the diagnostics.
+    let new_stream = || {
+        let stream_id = next_stream.fetch_add(1, Ordering::Relaxed);
+        counters.add("streams_started", 1);
+        counters.set("stream_id", u64::from(stream_id));
+        stream_id
+    };
     let mut playing: Option<Playing> = None;
     let mut plays = Box::pin(play.receive_request_stream());
     let mut watchdog = tokio::time::interval(std::time::Duration::from_millis(250));
@@ -426,9 +433,7 @@ pub async fn run(
                 let silent = last > 0 && t0.elapsed().as_millis() as u64 > last + 1000;
                 let busy = playing.as_ref().is_some_and(|p| !p.handle.is_finished()) || live.is_some();
                 if silent && busy && !silent_said {
-                    let line = "no cochlea/status for over 1 s while a stream plays: the cochlea may have stopped (a new one is taken up when it appears)";
-                    eprintln!("stimulus: {line}");
-                    ros2_client::rosout!(node, ros2_client::ros2::LogLevel::Warn, "{line}");
+                    say!(node, Warn, "stimulus", "no cochlea/status for over 1 s while a stream plays: the cochlea may have stopped (a new one is taken up when it appears)");
                     counters.add("cochlea_silences", 1);
                     silent_said = true;
                 }
@@ -448,9 +453,7 @@ pub async fn run(
                         if plan.stream_samples() == 0 {
                             format!("{why}; stream {} had ended", p.stream_id)
                         } else {
-                            let stream_id = next_stream.fetch_add(1, Ordering::Relaxed);
-                            counters.add("streams_started", 1);
-                            counters.set("stream_id", u64::from(stream_id));
+                            let stream_id = new_stream();
                             let announce = announcement(stream_id, &plan, &p.spec, Some((p.stream_id, played)), params.sample_rate_hz);
                             if let Err(e) = stream_pub.async_publish(announce).await {
                                 eprintln!("stimulus: announcing stream {stream_id} failed: {e:?}");
@@ -468,8 +471,7 @@ pub async fn run(
                     (None, Some(old)) => format!("{why}: live stream {old} ends; the next audio_in chunk starts a new one"),
                     (None, None) => format!("{why}; nothing was playing"),
                 };
-                eprintln!("stimulus: {line}");
-                ros2_client::rosout!(node, ros2_client::ros2::LogLevel::Warn, "{line}");
+                say!(node, Warn, "stimulus", "{line}");
             }
             r = stops.next() => {
                 let Some(Ok((req_id, _))) = r else { continue };
@@ -484,9 +486,7 @@ pub async fn run(
                     if let Some(p) = playing.take() {
                         p.handle.abort();
                     }
-                    let stream_id = next_stream.fetch_add(1, Ordering::Relaxed);
-                    counters.add("streams_started", 1);
-                    counters.set("stream_id", u64::from(stream_id));
+                    let stream_id = new_stream();
                     match Live::new(&live_params, stream_id, &a.header.stamp) {
                         Ok(l) => live = Some(l),
                         Err(why) => {
@@ -507,8 +507,7 @@ pub async fn run(
                     }
                     Err(why) => {
                         counters.add("audio_in_rejected", 1);
-                        eprintln!("stimulus: stimulus/audio_in: {why}");
-                        ros2_client::rosout!(node, ros2_client::ros2::LogLevel::Warn, "stimulus/audio_in: {why}");
+                        say!(node, Warn, "stimulus", "stimulus/audio_in: {why}");
                     }
                 }
             }
@@ -520,17 +519,15 @@ pub async fn run(
                         // A new format: the next chunk starts a new stream in it.
                         live = None;
                         live_params = p;
-                        let line = format!(
+                        say!(
+                            node, Info, "stimulus",
                             "stimulus/audio_info: audio_in is {} channel(s) of {} at {} Hz",
                             live_params.audio_in_channels, live_params.audio_in_format, live_params.audio_in_sample_rate_hz
                         );
-                        eprintln!("stimulus: {line}");
-                        ros2_client::rosout!(node, ros2_client::ros2::LogLevel::Info, "{line}");
                     }
                     Err(why) => {
                         counters.add("audio_info_rejected", 1);
-                        eprintln!("stimulus: stimulus/audio_info: {why}");
-                        ros2_client::rosout!(node, ros2_client::ros2::LogLevel::Warn, "stimulus/audio_info: {why} (the format stays as it was)");
+                        say!(node, Warn, "stimulus", "stimulus/audio_info: {why} (the format stays as it was)");
                     }
                 }
             }
@@ -547,8 +544,7 @@ pub async fn run(
                 };
                 let reply = match planned {
                     Err(why) => {
-                        eprintln!("stimulus: rejected play request: {why}");
-                        ros2_client::rosout!(node, ros2_client::ros2::LogLevel::Warn, "rejected play request: {why}");
+                        say!(node, Warn, "stimulus", "rejected play request: {why}");
                         counters.add("requests_rejected", 1);
                         PlayStimulusResponse { accepted: false, message: why, stream_id: 0 }
                     }
@@ -556,12 +552,9 @@ pub async fn run(
                         if let Some(p) = playing.take() {
                             p.handle.abort();
                         }
-                        let stream_id = next_stream.fetch_add(1, Ordering::Relaxed);
-                        counters.add("streams_started", 1);
-                        counters.set("stream_id", u64::from(stream_id));
+                        let stream_id = new_stream();
                         let message = format!("playing stream {stream_id}: {} samples", plan.stream_samples());
-                        eprintln!("stimulus: {message}");
-                        ros2_client::rosout!(node, ros2_client::ros2::LogLevel::Info, "{message}");
+                        say!(node, Info, "stimulus", "{message}");
                         let announce = announcement(stream_id, &plan, &req.stimulus, None, params.sample_rate_hz);
                         if let Err(e) = stream_pub.async_publish(announce).await {
                             eprintln!("stimulus: announcing stream {stream_id} failed: {e:?}");
