@@ -165,7 +165,8 @@ pub struct FeArgs {
     /// Write Figs. 1–3 of the paper as PNG files into this folder.
     #[arg(long, value_name = "DIR")]
     pub plots: Option<PathBuf>,
-    /// Write the FE-derived parameter set of the active model to this JSON file.
+    /// Write the FE-derived parameter set of the active model to this JSON file, with the
+    /// active model's calibration on it (stapes load, MET scales; refused if unstable).
     #[arg(long, value_name = "FILE.json")]
     pub export: Option<PathBuf>,
     /// Segments of the exported set.
@@ -316,7 +317,8 @@ pub struct ModelArgs {
     #[arg(long, default_value_t = 1e-5, allow_negative_numbers = true)]
     pub dt: f64,
     /// An FE-derived BM parameter set (`corti fe --export`): the BM mechanics and fluid of the
-    /// box replace the default maps; its segment count replaces `--segments`.
+    /// box replace the default maps (and, with a calibrated set, the OHC maps follow them);
+    /// its segment count replaces `--segments`.
     #[arg(long, value_name = "FILE.json")]
     pub fe_params: Option<PathBuf>,
 }

@@ -112,6 +112,9 @@ pub fn run(args: &FeArgs) -> Result<()> {
             let generator = format!("corti {} (corti fe --nx {} --ny {})", env!("CARGO_PKG_VERSION"), args.nx, args.ny);
             let set = reduce::export(&model, args.segments, &sweep, n_threads, &generator).context("exporting")?;
             set.validate().context("checking the export")?;
+            // The active model's calibration on this set (stapes load, MET scales; checked stable).
+            let set = corti_model::active::fe_maps::calibrate(&set, &corti_model::active::ActiveParams::default())
+                .context("calibrating the active model on the export")?;
             let text = serde_json::to_string_pretty(&set)?;
             std::fs::write(path, text + "\n").with_context(|| format!("writing {}", path.display()))?;
             Some(path.display().to_string())

@@ -4,15 +4,20 @@
 
 use std::sync::OnceLock;
 
-use corti_model::active::{Cochlea, CochleaConfig, Met};
+use corti_model::active::{fe_maps, ActiveParams, Cochlea, CochleaConfig, Met};
+use corti_model::fe::parabolic_peak;
 use corti_model::fe::reduce::{self, FeSegments, SegmentsError, SCHEMA};
 use corti_model::fe::{FeModel, FeParams};
+use corti_model::greenwood::Greenwood;
+use faer::c64;
 
 use super::common::{model, MESH_40K};
 
 struct Fixture {
     model: FeModel,
     set: FeSegments,
+    /// The set with the active model's calibration (`corti fe --export` writes this).
+    calibrated: FeSegments,
 }
 
 /// One FE model and its 700-segment export, shared by the tests of this file.
@@ -22,7 +27,8 @@ fn fixture() -> &'static Fixture {
         let model = model(FeParams::default(), MESH_40K);
         let sweep = reduce::log_sweep(100.0, 16_000.0, 24);
         let set = reduce::export(&model, 700, &sweep, 2, "corti tests").unwrap();
-        Fixture { model, set }
+        let calibrated = fe_maps::calibrate(&set, &ActiveParams::default()).unwrap();
+        Fixture { model, set, calibrated }
     })
 }
 
@@ -126,4 +132,85 @@ fn the_active_model_loads_the_set_and_its_passive_places_follow_the_fe() {
     p.segments = 600;
     let e = Cochlea::new(CochleaConfig { params: p, ..Default::default() }).unwrap_err();
     assert!(e.to_string().contains("segments"), "{e}");
+}
+
+/// Peak place (m) and peak `|xi_r|` (m) of the linearised model at `hz`.
+fn linear_peak(c: &Cochlea, hz: f64) -> (f64, f64) {
+    let r = c.frequency_response(hz, c64::new(1.0, 0.0)).unwrap();
+    let amp: Vec<f64> = r.rl_displacement_m.iter().map(|z| z.norm()).collect();
+    parabolic_peak(&c.segment_table().x_m, &amp)
+}
+
+fn calibrated_model(met: Met, gain_scale: f64) -> Cochlea {
+    let mut params = ActiveParams::default().with_fe_segments(fixture().calibrated.clone());
+    params.gain_scale = gain_scale;
+    Cochlea::new(CochleaConfig { params, met, ..Default::default() }).unwrap()
+}
+
+/// The calibrated FE-derived model (deliverable 3 of the model-fidelity issue, linear part):
+/// stable at gain 1 and under any uniform loss of OHC gain, at least 40 dB of active gain at
+/// 1 kHz (measured here, not read from the file) and 30 dB from 500 Hz to 4 kHz, and active
+/// peaks within 0.5 mm of the FE's own peaks and of Greenwood's place from 250 Hz to 2 kHz.
+#[test]
+fn the_calibrated_active_model_is_stable_with_40_db_of_gain() {
+    let f = fixture();
+    let cal = f.calibrated.active.expect("calibrated");
+    assert_eq!(f.calibrated.segments, f.set.segments, "calibration must not touch the FE mechanics");
+    for g in [1.0, 0.5] {
+        let (s, _) = calibrated_model(Met::Linear, g).stability().unwrap();
+        assert_eq!(s.unstable_modes, 0, "gain {g}: {s:?}");
+        assert!(s.max_real_part_per_s < -5.0, "gain {g}: {s:?}");
+    }
+    let (act, pas) = (calibrated_model(Met::Linear, 1.0), calibrated_model(Met::Off, 1.0));
+    for hz in [500.0, 1000.0, 2000.0, 4000.0] {
+        let gain = 20.0 * (linear_peak(&act, hz).1 / linear_peak(&pas, hz).1).log10();
+        let floor = if hz == 1000.0 { 40.0 } else { 30.0 };
+        assert!(gain >= floor, "{hz} Hz: gain {gain:.1} dB (calibrated {:.1} dB at 1 kHz)", cal.gain_1khz_db);
+    }
+    let gw = Greenwood::HUMAN;
+    for hz in [250.0, 500.0, 1000.0, 1500.0, 2000.0] {
+        let (x, _) = linear_peak(&act, hz);
+        let fe = f.model.solve(hz).unwrap().peak_place_m;
+        let g = gw.place_m(hz);
+        assert!(
+            (x - fe).abs() <= 0.5e-3 && (x - g).abs() <= 0.5e-3,
+            "{hz} Hz: active {:.3} mm, FE {:.3} mm, Greenwood {:.3} mm",
+            x * 1e3,
+            fe * 1e3,
+            g * 1e3
+        );
+    }
+}
+
+/// The same places at 3–6 kHz. Open: the calibrated model peaks 0.6–0.75 mm apical of the FE
+/// there (docs/active-model.md, "The FE-derived model").
+#[test]
+#[ignore = "open: the FE-derived active peaks lie 0.6-0.75 mm apical of the FE at 3-6 kHz"]
+fn the_calibrated_active_model_peaks_on_the_fe_at_3_to_6_khz() {
+    let f = fixture();
+    let act = calibrated_model(Met::Linear, 1.0);
+    let mut bad = Vec::new();
+    for hz in [3000.0, 4000.0, 6000.0] {
+        let (x, _) = linear_peak(&act, hz);
+        let fe = f.model.solve(hz).unwrap().peak_place_m;
+        if (x - fe).abs() > 0.5e-3 {
+            bad.push(format!("{hz} Hz: {:+.2} mm", (x - fe) * 1e3));
+        }
+    }
+    assert!(bad.is_empty(), "{}", bad.join("; "));
+}
+
+/// `params/fe_human_700.json` is this mesh's calibrated export (regenerate it with
+/// `corti fe --nx 500 --ny 40 --export params/fe_human_700.json`).
+#[test]
+fn the_repository_set_is_the_calibrated_export() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/params/fe_human_700.json");
+    let file: FeSegments = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let fresh = &fixture().calibrated;
+    assert_eq!(file.segments, fresh.segments);
+    let (a, b) = (file.active.expect("the file is calibrated"), fresh.active.unwrap());
+    let close = |x: f64, y: f64| (x - y).abs() <= 1e-6 * y.abs().max(1.0);
+    assert!(close(a.met_sensitivity_scale, b.met_sensitivity_scale), "{a:?} vs {b:?}");
+    assert!(close(a.met_saturation_scale, b.met_saturation_scale), "{a:?} vs {b:?}");
+    assert!(close(a.middle_ear_resistance_pa_s_per_m3, b.middle_ear_resistance_pa_s_per_m3), "{a:?} vs {b:?}");
 }

@@ -88,19 +88,50 @@ fn model(integrator: Integrator, stapes: Stapes) -> Cochlea {
     Cochlea::new(config).expect("model")
 }
 
+/// The FE-derived model of the repository's calibrated set (`params/fe_human_700.json`).
+fn fe_model(integrator: Integrator) -> Cochlea {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/params/fe_human_700.json");
+    let set = serde_json::from_str(&std::fs::read_to_string(path).expect("the FE set")).expect("a valid set");
+    let params = ActiveParams::default().with_fe_segments(set);
+    Cochlea::new(CochleaConfig { params, integrator, ..Default::default() }).expect("model")
+}
+
 /// The grid: every 10 ms envelope within 0.5 dB of the phase-locked amplitude.
 fn check_grid(integrator: Integrator, freqs: &[f64], levels: &[f64], duration_s: f64) {
-    let mut c = model(integrator, Stapes::MiddleEar);
+    check_grid_of(&mut model(integrator, Stapes::MiddleEar), freqs, levels, duration_s, false);
+}
+
+/// The grid on `c`; with `ring`, every tone also falls by 80 dB within 150 ms.
+fn check_grid_of(c: &mut Cochlea, freqs: &[f64], levels: &[f64], duration_s: f64, ring: bool) {
     let mut bad = Vec::new();
     for &f in freqs {
         for &l in levels {
-            let r = run(&mut c, f, l, duration_s);
+            let r = run(c, f, l, duration_s);
             if r.excess_db.abs() > 0.5 || !r.excess_db.is_finite() {
                 bad.push(format!("{f} Hz {l} dB: {:+.2} dB at {:.2} mm", r.excess_db, r.excess_place_m * 1e3));
             }
+            if ring && (r.ring_db > -80.0 || !r.ring_db.is_finite()) {
+                bad.push(format!("{f} Hz {l} dB: rings at {:.1} dB", r.ring_db));
+            }
         }
     }
-    assert!(bad.is_empty(), "{integrator:?}: envelope beyond the tone's own: {}", bad.join("; "));
+    let integrator = c.config().integrator;
+    assert!(bad.is_empty(), "{integrator:?}: envelope beyond the tone's own or ringing: {}", bad.join("; "));
+}
+
+/// The FE-derived model (calibrated set) on the same kind of grid, both integrators: nothing
+/// sustained beyond the tone, and the ring-down. Open: its linearisation is stable, but once
+/// the MET saturates (from 0 dB SPL at 2 kHz, 20 dB at 1 kHz) an apical oscillation at
+/// 25–33 mm grows up to 46 dB above the tone; its stapes load reflects about a third of a
+/// backward wave, because the box's cochlear input impedance is reactive and frequency
+/// dependent (docs/active-model.md, "The FE-derived model").
+#[test]
+#[ignore = "open: the FE-derived nonlinear model self-oscillates at the apex once the MET saturates"]
+fn fe_derived_model_never_self_oscillates() {
+    let freqs = [250.0, 500.0, 1000.0, 2000.0, 3000.0, 4000.0, 6000.0, 8000.0];
+    let levels = [0.0, 20.0, 30.0, 40.0, 60.0, 80.0, 100.0];
+    check_grid_of(&mut fe_model(Integrator::Trapezoidal), &freqs, &levels, 0.3, true);
+    check_grid_of(&mut fe_model(Integrator::Rk4), &[500.0, 1000.0, 2000.0, 4000.0], &[20.0, 40.0], 0.3, false);
 }
 
 #[test]

@@ -29,6 +29,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod fe_maps;
 pub mod frames;
 mod lanes;
 pub mod linear;

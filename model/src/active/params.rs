@@ -378,14 +378,23 @@ impl ActiveParams {
     /// These parameters with the BM mechanics of an FE-derived set and the fluid of its box, per
     /// unit depth: BM width 1 m, effective scala area `H/2`, stapes area `H` (the SV end wall),
     /// helicotrema mass `ρ ℓ / A` (so that `p'(L) = -p(L)/ℓ`), and the set's length, density
-    /// and segment count. The OHC and MET maps are kept: they were tuned for Liu & Neely's much
-    /// lighter partition, so with the reference FE set the linearised active model is unstable
-    /// for `gain_scale` ≥ 0.85 (check with [`Cochlea::stability`](super::Cochlea::stability)).
-    /// The stapes is rigid and the fluid inviscid, as in the box: the middle-ear load and the
-    /// viscous resistances are set for the 1-D model's human fluid, not yet for the box's
-    /// (per unit depth).
+    /// and segment count.
+    ///
+    /// With a calibrated set ([`FeSegments::active`], what `corti fe --export` writes) the
+    /// micromechanics follow the rule of [`fe_maps`](super::fe_maps), and the boundaries are
+    /// this model's in the box's units: the stapes loaded by the calibrated `R_me` with the
+    /// same `M_me / R_me` as here, and the fluid losses at the same rates, `R_f A / rho` and
+    /// `Rh / Mh` (50 1/s and 100 1/s with the defaults).
+    ///
+    /// A bare set (no calibration) keeps the OHC and MET maps at the FE cells' places, a rigid
+    /// stapes and an inviscid fluid: with the reference set the linearised active model is
+    /// then unstable for `gain_scale` ≥ 0.85 (check with
+    /// [`Cochlea::stability`](super::Cochlea::stability)).
     pub fn with_fe_segments(mut self, set: FeSegments) -> Self {
         let h = set.chamber_height_m;
+        let friction_rate_per_s = self.fluid_resistance_pa_s_per_m4 * self.scala_area_m2 / self.fluid_density_kg_per_m3;
+        let helicotrema_rate_per_s = self.helicotrema_resistance_pa_s_per_m3 / self.helicotrema_mass_kg_per_m4;
+        let me_time_s = self.middle_ear_mass_kg_per_m4 / self.middle_ear_resistance_pa_s_per_m3;
         self.segments = set.segments.len();
         self.length_m = set.length_m;
         self.greenwood.length_m = set.length_m;
@@ -395,9 +404,21 @@ impl ActiveParams {
         self.bm_width_base_m = 1.0;
         self.bm_width_increase_m = 0.0;
         self.helicotrema_mass_kg_per_m4 = set.fluid_density_kg_per_m3 * set.helicotrema_length_m / self.scala_area_m2;
-        self.stapes = Stapes::Rigid;
-        self.helicotrema_resistance_pa_s_per_m3 = 0.0;
-        self.fluid_resistance_pa_s_per_m4 = 0.0;
+        match &set.active {
+            Some(cal) => {
+                self.stapes = Stapes::MiddleEar;
+                self.middle_ear_resistance_pa_s_per_m3 = cal.middle_ear_resistance_pa_s_per_m3;
+                self.middle_ear_mass_kg_per_m4 = me_time_s * cal.middle_ear_resistance_pa_s_per_m3;
+                self.fluid_resistance_pa_s_per_m4 =
+                    friction_rate_per_s * self.fluid_density_kg_per_m3 / self.scala_area_m2;
+                self.helicotrema_resistance_pa_s_per_m3 = helicotrema_rate_per_s * self.helicotrema_mass_kg_per_m4;
+            }
+            None => {
+                self.stapes = Stapes::Rigid;
+                self.helicotrema_resistance_pa_s_per_m3 = 0.0;
+                self.fluid_resistance_pa_s_per_m4 = 0.0;
+            }
+        }
         self.fe_segments = Some(set);
         self
     }

@@ -37,6 +37,36 @@ pub struct Segments {
     pub width_m: Vec<f64>,
 }
 
+/// The OHC and MET maps sampled at shifted places `s`.
+struct OhcMaps {
+    ohc_m: Vec<f64>,
+    ohc_k: Vec<f64>,
+    ohc_r: Vec<f64>,
+    g_s: Vec<f64>,
+    c_total_f: Vec<f64>,
+    alpha_d: Vec<f64>,
+    alpha_v: Vec<f64>,
+    imax_a: Vec<f64>,
+}
+
+impl OhcMaps {
+    fn at(p: &ActiveParams, s: &[f64]) -> Self {
+        let map = |lq: &super::params::LogQuadratic| -> Vec<f64> { s.iter().map(|&s| lq.at(s)).collect() };
+        let c = map(&p.ohc_capacitance_f);
+        let cg = map(&p.motor_capacitance_f);
+        Self {
+            ohc_m: map(&p.ohc_mass_kg),
+            ohc_k: map(&p.ohc_stiffness_n_per_m),
+            ohc_r: map(&p.ohc_resistance_n_s_per_m),
+            g_s: map(&p.ohc_conductance_s),
+            c_total_f: c.iter().zip(&cg).map(|(c, g)| c + g).collect(),
+            alpha_d: map(&p.met_displacement_a_per_m),
+            alpha_v: map(&p.met_velocity_a_s_per_m),
+            imax_a: map(&p.met_saturation_a),
+        }
+    }
+}
+
 impl Segments {
     /// Samples every map of `p` at the cell centres. `p` must be valid.
     pub fn new(p: &ActiveParams) -> Self {
@@ -54,8 +84,6 @@ impl Segments {
                 m * w * w
             })
             .collect();
-        let c = map(&p.ohc_capacitance_f);
-        let cg = map(&p.motor_capacitance_f);
         let taper_start = p.length_m - p.gain_taper_m;
         let gain = x_m
             .iter()
@@ -68,12 +96,29 @@ impl Segments {
                 g * p.gain_scale
             })
             .collect();
+        let mut out_maps = OhcMaps::at(p, &s);
         let (m, k, r) = match &p.fe_segments {
-            Some(fe) => (
-                fe.segments.iter().map(|s| s.m_bm_kg_per_m2 + s.m_nf_kg_per_m2).collect(),
-                fe.segments.iter().map(|s| s.k_n_per_m3).collect(),
-                fe.segments.iter().map(|s| s.r_pa_s_per_m).collect(),
-            ),
+            Some(fe) => {
+                let m: Vec<f64> = fe.segments.iter().map(|s| s.m_bm_kg_per_m2 + s.m_nf_kg_per_m2).collect();
+                let k: Vec<f64> = fe.segments.iter().map(|s| s.k_n_per_m3).collect();
+                let mut r: Vec<f64> = fe.segments.iter().map(|s| s.r_pa_s_per_m).collect();
+                if let Some(cal) = &fe.active {
+                    let s_res: Vec<f64> =
+                        k.iter().zip(&m).map(|(&k, &m)| super::fe_maps::resonance_s(p, k, m)).collect();
+                    out_maps = OhcMaps::at(p, &s_res);
+                    for (i, &si) in s_res.iter().enumerate() {
+                        let floor = 2.0 * super::fe_maps::damping_ratio(p, si) * (k[i] * m[i]).sqrt();
+                        r[i] = r[i].max(floor);
+                    }
+                    for v in out_maps.alpha_d.iter_mut().chain(out_maps.alpha_v.iter_mut()) {
+                        *v *= cal.met_sensitivity_scale;
+                    }
+                    for v in &mut out_maps.imax_a {
+                        *v *= cal.met_saturation_scale;
+                    }
+                }
+                (m, k, r)
+            }
             None => (m, k, map(&p.bm_resistance_pa_s_per_m)),
         };
         let width_m = x_m.iter().map(|&x| p.bm_width_base_m + p.bm_width_increase_m * x / p.length_m).collect();
@@ -81,14 +126,14 @@ impl Segments {
             m,
             k,
             r,
-            ohc_m: map(&p.ohc_mass_kg),
-            ohc_k: map(&p.ohc_stiffness_n_per_m),
-            ohc_r: map(&p.ohc_resistance_n_s_per_m),
-            g_s: map(&p.ohc_conductance_s),
-            c_total_f: c.iter().zip(&cg).map(|(c, g)| c + g).collect(),
-            alpha_d: map(&p.met_displacement_a_per_m),
-            alpha_v: map(&p.met_velocity_a_s_per_m),
-            imax_a: map(&p.met_saturation_a),
+            ohc_m: out_maps.ohc_m,
+            ohc_k: out_maps.ohc_k,
+            ohc_r: out_maps.ohc_r,
+            g_s: out_maps.g_s,
+            c_total_f: out_maps.c_total_f,
+            alpha_d: out_maps.alpha_d,
+            alpha_v: out_maps.alpha_v,
+            imax_a: out_maps.imax_a,
             gain,
             width_m,
             x_m,

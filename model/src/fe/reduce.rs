@@ -68,6 +68,28 @@ pub struct FeSegment {
     pub r_pa_s_per_m: f64,
 }
 
+/// How the active model runs on an exported set, calibrated by
+/// [`active::fe_maps::calibrate`](crate::active::fe_maps::calibrate) (`corti fe --export` writes it).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActiveCalibration {
+    /// `R_me`, the middle-ear resistance that the stapes sees, matched to the box's cochlear
+    /// input impedance `|Z_c|` at 1 kHz (per unit depth), Pa·s/m³.
+    pub middle_ear_resistance_pa_s_per_m3: f64,
+    /// `ψ`, the factor on both MET sensitivities `alpha_d`, `alpha_v`, chosen so that the
+    /// linearised model has the default model's active gain at 1 kHz.
+    pub met_sensitivity_scale: f64,
+    /// `χ`, the factor on `Imax`: the MET saturates at the same sound level as in the default
+    /// model (the small-signal MET current at the 1 kHz peak per pascal, over the default's).
+    pub met_saturation_scale: f64,
+    /// The default model's active gain at 1 kHz that `ψ` reproduces, dB.
+    pub target_gain_db: f64,
+    /// The calibrated set's active gain at 1 kHz (linearised, peak over passive peak), dB.
+    pub gain_1khz_db: f64,
+    /// The largest real part of the calibrated linearised model's eigenvalues, 1/s (< 0).
+    pub max_real_part_per_s: f64,
+}
+
 /// The exported FE-derived parameter set of the active model (per unit depth of the box).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -86,6 +108,10 @@ pub struct FeSegments {
     pub helicotrema_length_m: f64,
     /// The segments, base to apex.
     pub segments: Vec<FeSegment>,
+    /// The calibration of the active model on this set, or none (a bare FE reduction: the
+    /// active model then keeps a rigid stapes and unscaled maps, and is unstable at gain 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub active: Option<ActiveCalibration>,
 }
 
 /// A malformed or inconsistent exported set.
@@ -155,6 +181,20 @@ impl FeSegments {
         }
         if (covered - self.length_m).abs() > 1e-9 * self.length_m {
             return Err(bad("sum of segments[].dx_m".into(), covered, "equal to length_m"));
+        }
+        if let Some(c) = &self.active {
+            pos("active.middle_ear_resistance_pa_s_per_m3", c.middle_ear_resistance_pa_s_per_m3)?;
+            pos("active.met_sensitivity_scale", c.met_sensitivity_scale)?;
+            pos("active.met_saturation_scale", c.met_saturation_scale)?;
+            for (name, v) in [
+                ("active.target_gain_db", c.target_gain_db),
+                ("active.gain_1khz_db", c.gain_1khz_db),
+                ("active.max_real_part_per_s", c.max_real_part_per_s),
+            ] {
+                if !v.is_finite() {
+                    return Err(bad(name.into(), v, "finite"));
+                }
+            }
         }
         Ok(())
     }
@@ -387,6 +427,7 @@ pub fn export(
         fluid_density_kg_per_m3: p.fluid_density_kg_per_m3,
         helicotrema_length_m: ell,
         segments: segs,
+        active: None,
     })
 }
 
