@@ -10,6 +10,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
+# apt and pip packages the tests need (fonts, espeak-ng, rosidl, rosbags, Cyclone DDS).
+./scripts/deps.sh
+
 log=$(mktemp)
 trap 'rm -f "$log"' EXIT
 

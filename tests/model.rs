@@ -18,5 +18,6 @@ mod model {
     mod place;
     mod self_oscillation;
     mod sound;
+    mod speech;
     mod stability;
 }

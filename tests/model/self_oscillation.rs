@@ -122,9 +122,9 @@ fn check_grid_of(c: &mut Cochlea, freqs: &[f64], levels: &[f64], duration_s: f64
 /// The FE-derived model (calibrated set) on the same kind of grid, both integrators: nothing
 /// sustained beyond the tone, and the ring-down. Open: its linearisation is stable, but once
 /// the MET saturates (from 0 dB SPL at 2 kHz, 20 dB at 1 kHz) an apical oscillation at
-/// 25–33 mm grows up to 46 dB above the tone; its stapes load reflects about a third of a
-/// backward wave, because the box's cochlear input impedance is reactive and frequency
-/// dependent (docs/active-model.md, "The FE-derived model").
+/// 25–33 mm grows up to 46 dB above the tone. Its linearisation turns unstable under a smooth
+/// dip of the OHC gain, as saturation around a tone's peak makes, where the default model's
+/// does not (docs/active-model.md, "The FE-derived model").
 #[test]
 #[ignore = "open: the FE-derived nonlinear model self-oscillates at the apex once the MET saturates"]
 fn fe_derived_model_never_self_oscillates() {

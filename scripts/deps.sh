@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Installs what the tests need on a fresh machine (scripts/test.sh runs it first; so does CI).
+# Set CORTI_NO_INSTALL=1 to skip it.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+[ "${CORTI_NO_INSTALL:-0}" = 1 ] && exit 0
+
+# System packages: a TrueType font for figure text (the figure tests draw PNGs), espeak-ng for
+# the spoken sentence of tests/model/speech.rs, iproute2 and
+# util-linux for the private network namespace of scripts/test.sh, and Debian's rosidl, which
+# validates the corti_msgs interface files as colcon would (tests/interfaces.rs).
+need=()
+for pkg in fonts-dejavu-core espeak-ng iproute2 util-linux python3-rosidl rosidl-tools python3-catkin-pkg python3-empy; do
+  dpkg -s "$pkg" >/dev/null 2>&1 || need+=("$pkg")
+done
+if [ "${#need[@]}" -gt 0 ]; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need[@]}"
+  else
+    echo "scripts/deps.sh: please install ${need[*]} (as root: apt-get install ${need[*]})" >&2
+  fi
+fi
+
+# Python packages: rosbags, the independent CDR implementation of tests/interfaces.rs, and
+# Cyclone DDS, the independent DDS peer of nodes/tests/ros.rs (its wheel bundles the C library).
+if ! python3 -c "import rosbags, numpy, cyclonedds" >/dev/null 2>&1; then
+  python3 -m pip install -q rosbags numpy cyclonedds
+fi
+
