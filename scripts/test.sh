@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Runs every test of the workspace, as CI does (optimised test profile: see Cargo.toml), and
+# Runs every test of the workspace, as CI does (optimised test profile: see Cargo.toml; every
+# test binary even when one fails), and
 # ends with one line that sums up all test binaries: "tests: N passed, M failed".
 #
 # Tests that start DDS processes (ROS 2 nodes, Cyclone DDS peers) must never multicast on a real
@@ -26,13 +27,13 @@ if [ "${CORTI_NO_NETNS:-0}" != 1 ] && command -v unshare >/dev/null && command -
   # Build outside (the registry is online), test inside the namespace.
   cargo test --workspace --locked --no-run "$@"
   unshare -n sh -c 'ip link set lo up; ip link set lo multicast on; ip route add 224.0.0.0/4 dev lo; exec "$0" "$@"' \
-    env CORTI_PRIVATE_NETNS=1 cargo test --workspace --locked --offline "$@" 2>&1 | tee "$log" || status=$?
+    env CORTI_PRIVATE_NETNS=1 cargo test --workspace --locked --offline --no-fail-fast "$@" 2>&1 | tee "$log" || status=$?
 else
   if [ "${CORTI_NO_NETNS:-0}" != 1 ]; then
     echo "scripts/test.sh: cannot create a private network namespace (need root or user namespaces, unshare and ip)." >&2
     echo "  The DDS tests (nodes/tests/ros.rs) will try unshare themselves and fail rather than use this network." >&2
   fi
-  cargo test --workspace --locked "$@" 2>&1 | tee "$log" || status=$?
+  cargo test --workspace --locked --no-fail-fast "$@" 2>&1 | tee "$log" || status=$?
 fi
 
 passed=$(sed -n 's/^test result: [a-zA-Z]*\. \([0-9]*\) passed; \([0-9]*\) failed.*/\1/p' "$log" | awk '{s+=$1} END {print s+0}')

@@ -9,6 +9,7 @@
 //! - [`names`]: topic and service names (relative, so a namespace per ear works) and DDS type
 //!   names.
 //! - [`qos`]: the QoS of every topic, as plain data for the transport layer to map.
+//! - [`frames`]: the typed header of the full-rate frames on shared memory.
 //! - [`cdr`]: the CDR payload (encapsulation header and body) of any of these types, as
 //!   rosbag2 stores it and DDS sends it.
 //!
@@ -18,6 +19,7 @@ pub mod cdr;
 pub mod diagnostics;
 pub mod dynamic;
 pub mod example;
+pub mod frames;
 pub mod msg;
 pub mod names;
 pub mod qos;

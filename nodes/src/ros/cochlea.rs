@@ -227,6 +227,9 @@ pub async fn run(
 ) -> Result<()> {
     params.validate()?;
     let mut first = Model::new(params.clone(), StapesInput::Velocity)?;
+    // Frames the publishing thread dropped (reported in `/diagnostics`); the publisher moves
+    // with the model when it is rebuilt, and so does this counter.
+    let mut frames_dropped = Arc::new(std::sync::atomic::AtomicU64::new(0));
     let bulk_service = if params.frames {
         match super::frames::FramePublisher::start(&id.namespace, first.cochlea.segments(), CHUNK_STEPS) {
             Ok(p) => {
@@ -236,6 +239,7 @@ pub async fn run(
                         p.cleaned_dead_nodes
                     );
                 }
+                frames_dropped = p.dropped.clone();
                 first.frames_out = Some(p);
                 super::frames::service_name(&id.namespace)
             }
@@ -323,7 +327,8 @@ pub async fn run(
                         timeouts: timeouts - reported.2.min(timeouts),
                     };
                     reported = (status.samples_rejected, status.gaps_detected, timeouts);
-                    let report = diagnostics(&diagnostics_name, &status, fresh, timeouts);
+                    let dropped = frames_dropped.load(std::sync::atomic::Ordering::Relaxed);
+                    let report = diagnostics(&diagnostics_name, &status, fresh, timeouts, dropped);
                     let _ = diagnostics_pub.async_publish(report).await;
                 }
                 let _ = status_pub.async_publish(status).await;
@@ -560,9 +565,16 @@ pub struct Fresh {
 }
 
 /// The cochlea's `/diagnostics` entry: WARN while blocks are being rejected, gaps found or
-/// streams timed out (`fresh`: since the last report), else OK; the status figures and
-/// `streams_timed_out` (all so far) as key–value pairs.
-pub fn diagnostics(name: &str, st: &CochleaStatus, fresh: Fresh, timeouts: u64) -> DiagnosticArray {
+/// streams timed out (`fresh`: since the last report), else OK; the status figures,
+/// `streams_timed_out` and `frames_dropped` (iceoryx2 frames the publishing thread could not
+/// take; all so far) as key–value pairs.
+pub fn diagnostics(
+    name: &str,
+    st: &CochleaStatus,
+    fresh: Fresh,
+    timeouts: u64,
+    frames_dropped: u64,
+) -> DiagnosticArray {
     let (level, message) = match fresh {
         Fresh { rejected: 0, gaps: 0, timeouts: 0 } => {
             (DiagnosticStatus::OK, format!("{} at {:.3} s simulated", st.state, st.sim_time))
@@ -591,6 +603,7 @@ pub fn diagnostics(name: &str, st: &CochleaStatus, fresh: Fresh, timeouts: u64) 
                 kv("samples_rejected", st.samples_rejected.to_string()),
                 kv("gaps_detected", st.gaps_detected.to_string()),
                 kv("streams_timed_out", timeouts.to_string()),
+                kv("frames_dropped", frames_dropped.to_string()),
                 kv("state", st.state.clone()),
             ],
         }],
@@ -604,15 +617,16 @@ mod tests {
     #[test]
     fn diagnostics_warn_only_while_input_is_rejected() {
         let st = CochleaStatus { samples_rejected: 3, gaps_detected: 1, state: "running".into(), ..Default::default() };
-        let quiet = diagnostics("/ear/cochlea: model", &st, Fresh::default(), 0);
+        let quiet = diagnostics("/ear/cochlea: model", &st, Fresh::default(), 0, 0);
         assert_eq!(quiet.status[0].level, DiagnosticStatus::OK);
-        let busy = diagnostics("/ear/cochlea: model", &st, Fresh { rejected: 2, gaps: 1, timeouts: 0 }, 0);
+        let busy = diagnostics("/ear/cochlea: model", &st, Fresh { rejected: 2, gaps: 1, timeouts: 0 }, 0, 7);
         assert_eq!(busy.status[0].level, DiagnosticStatus::WARN);
         assert!(busy.status[0].message.contains("2 StapesMotion blocks rejected"));
         let v = &busy.status[0].values;
         assert!(v.iter().any(|kv| kv.key == "samples_rejected" && kv.value == "3"));
         assert!(v.iter().any(|kv| kv.key == "gaps_detected" && kv.value == "1"));
-        let ended = diagnostics("/ear/cochlea: model", &st, Fresh { timeouts: 1, ..Fresh::default() }, 4);
+        assert!(v.iter().any(|kv| kv.key == "frames_dropped" && kv.value == "7"));
+        let ended = diagnostics("/ear/cochlea: model", &st, Fresh { timeouts: 1, ..Fresh::default() }, 4, 0);
         assert_eq!(ended.status[0].level, DiagnosticStatus::WARN);
         assert!(ended.status[0].message.contains("stream_timeout_s"), "{}", ended.status[0].message);
         assert!(ended.status[0].values.iter().any(|kv| kv.key == "streams_timed_out" && kv.value == "4"));

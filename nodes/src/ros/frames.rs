@@ -1,14 +1,15 @@
 //! Full-rate frames over iceoryx2 shared memory, between processes on one host.
 //!
 //! Service `corti/<ns>/frames` (`corti/frames` in the root namespace; see [`service_name`] for
-//! domains other than 0), publish–subscribe of
-//! `[f32]` with a `[u64; 6]` user header:
+//! domains other than 0), publish–subscribe of `[f32]` with the user header
+//! [`FrameHeader`] (as its `[u64; 6]` words):
 //!
 //! ```text
-//! header  = [sequence, stream_id, first_step_index, n_segments, n_steps, dt_ns]
+//! header  = FrameHeader { sequence, stream_id, first_step, segments, steps, dt_ns }
 //! payload = for each step s: rl_displacement[0..N] (m), rl_velocity[0..N] (m/s)
 //! ```
 //!
+//! A frame whose payload does not match its header is dropped and counted as lost.
 //! `sequence` counts frames from 0 for each publisher; a subscriber detects lost frames from
 //! it. Up to 8 subscribers, each buffering 16 frames (16 ms of a real-time cochlea; with 8
 //! frames the readout lost a few frames a minute to scheduling stalls on a 2-core machine).
@@ -28,13 +29,11 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::{anyhow, Result};
+pub use corti_wire::frames::{FrameHeader, OUTPUTS};
 use iceoryx2::prelude::*;
 
-/// Outputs per step in a frame.
-pub const OUTPUTS: usize = 2;
-
 /// Header words.
-pub const HEADER: usize = 6;
+pub const HEADER: usize = FrameHeader::WORDS;
 
 /// One frame.
 #[derive(Debug, Clone, PartialEq)]
@@ -175,8 +174,15 @@ fn publish_loop(name: &str, max_len: usize, rx: Receiver<Frame>, ready: SyncSend
     };
     while let Ok(frame) = rx.recv() {
         let Ok(mut sample) = publisher.loan_slice_uninit(frame.data.len()) else { continue };
-        *sample.user_header_mut() =
-            [frame.sequence, frame.stream_id, frame.first_step, frame.segments as u64, frame.steps as u64, frame.dt_ns];
+        *sample.user_header_mut() = FrameHeader {
+            sequence: frame.sequence,
+            stream_id: frame.stream_id,
+            first_step: frame.first_step,
+            segments: frame.segments as u64,
+            steps: frame.steps as u64,
+            dt_ns: frame.dt_ns,
+        }
+        .to_words();
         let sample = sample.write_from_fn(|i| frame.data[i]);
         let _ = sample.send();
     }
@@ -240,20 +246,24 @@ fn subscribe_loop(name: &str, tx: tokio::sync::mpsc::Sender<Frame>, lost: Arc<At
                 Ok(Some(s)) => s,
                 Ok(None) | Err(_) => break,
             };
-            let h = *sample.user_header();
+            let h = FrameHeader::from_words(*sample.user_header());
             if let Some(e) = expected {
-                if h[0] > e {
-                    lost.fetch_add(h[0] - e, Ordering::Relaxed);
+                if h.sequence > e {
+                    lost.fetch_add(h.sequence - e, Ordering::Relaxed);
                 }
             }
-            expected = Some(h[0] + 1);
+            expected = Some(h.sequence.saturating_add(1));
+            if h.check(sample.payload().len()).is_err() {
+                lost.fetch_add(1, Ordering::Relaxed);
+                continue;
+            }
             let frame = Frame {
-                sequence: h[0],
-                stream_id: h[1],
-                first_step: h[2],
-                segments: h[3] as usize,
-                steps: h[4] as usize,
-                dt_ns: h[5],
+                sequence: h.sequence,
+                stream_id: h.stream_id,
+                first_step: h.first_step,
+                segments: h.segments as usize,
+                steps: h.steps as usize,
+                dt_ns: h.dt_ns,
                 data: sample.payload().to_vec(),
             };
             match tx.try_send(frame) {
