@@ -8,7 +8,7 @@ cochlea:
   ros__parameters:
     segments: 700            # active-model segments
     dt_s: 1.0e-5             # s; the stimulus sample rate must be 1 / dt_s
-    met: boltzmann           # boltzmann | linear | passive
+    met: boltzmann           # boltzmann | linear | off (passive)
     integrator: trapezoidal  # trapezoidal | rk4
     profile_rate_hz: 100.0   # cochlea/profile rate, Hz
     status_rate_hz: 100.0    # cochlea/status rate, Hz (the stimulus paces on it)

@@ -6,7 +6,7 @@ use std::path::Path;
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
 
-use corti_model::active::{Cochlea, CochleaConfig, Integrator, Met, StapesInput};
+use corti_model::active::{Cochlea, CochleaConfig, Met, StapesInput};
 use corti_model::analysis::{tone_response, ToneResponse};
 use corti_model::stimulus::{db_spl_to_stapes_velocity, Stimulus};
 
@@ -55,22 +55,6 @@ pub fn model_config(m: &ModelArgs) -> Result<CochleaConfig> {
         c.params.validate().with_context(|| format!("checking --fe-params {}", fe.display()))?;
     }
     Ok(c)
-}
-
-fn integrator_name(i: Integrator) -> &'static str {
-    match i {
-        Integrator::Rk4 => "rk4",
-        Integrator::Trapezoidal => "trapezoidal",
-        Integrator::ForwardEuler => "forward_euler",
-    }
-}
-
-fn met_name(m: Met) -> &'static str {
-    match m {
-        Met::Boltzmann => "boltzmann",
-        Met::Linear => "linear",
-        Met::Off => "passive",
-    }
 }
 
 /// What `corti simulate --json` prints.
@@ -144,8 +128,8 @@ pub fn run_tone(args: &SimulateArgs) -> Result<(Summary, ToneResponse, Cochlea)>
         bm_peak_amplitude_m: bm_peak,
         segments: cochlea.segments(),
         dt_s: cochlea.dt_s(),
-        integrator: integrator_name(cfg.integrator),
-        met: met_name(cfg.met),
+        integrator: cfg.integrator.as_str(),
+        met: cfg.met.as_str(),
         duration_s: duration,
         window_s: r.window_steps as f64 * cochlea.dt_s(),
         steps: (duration / cochlea.dt_s()).round() as usize,
@@ -229,8 +213,8 @@ pub fn run_sound(args: &SimulateArgs, path: &Path) -> Result<Summary> {
         bm_peak_amplitude_m: bm.take().into_iter().fold(0.0, f64::max),
         segments,
         dt_s: cochlea.dt_s(),
-        integrator: integrator_name(cfg.integrator),
-        met: met_name(cfg.met),
+        integrator: cfg.integrator.as_str(),
+        met: cfg.met.as_str(),
         duration_s: n as f64 / rate,
         window_s: window_steps as f64 / rate,
         steps: n,

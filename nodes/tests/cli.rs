@@ -64,7 +64,7 @@ fn simulate_options_change_the_model() {
     let gain =
         20.0 * (active["peak_amplitude_m"].as_f64().unwrap() / passive["peak_amplitude_m"].as_f64().unwrap()).log10();
     assert!(gain > 30.0, "gain {gain} dB");
-    assert_eq!(passive["met"], "passive");
+    assert_eq!(passive["met"], "off");
     let rk4 = json(&[
         "simulate",
         "--tone",

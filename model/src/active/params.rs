@@ -63,7 +63,20 @@ pub enum Met {
     /// The small-signal MET `I(z) = z`: the linear active model.
     Linear,
     /// MET current off (`g = 0`): the passive cochlea. The piezoelectric coupling stays.
+    /// Spelt `off`; `passive`, the older spelling, is still read.
+    #[serde(alias = "passive")]
     Off,
+}
+
+impl Met {
+    /// The name as configuration files spell it: `boltzmann`, `linear` or `off`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Boltzmann => "boltzmann",
+            Self::Linear => "linear",
+            Self::Off => "off",
+        }
+    }
 }
 
 /// Time integrator of the active model.
@@ -78,6 +91,17 @@ pub enum Integrator {
     Trapezoidal,
     /// Forward Euler: only a negative control (it diverges at dt = 10 µs).
     ForwardEuler,
+}
+
+impl Integrator {
+    /// The name as configuration files spell it: `rk4`, `trapezoidal` or `forward_euler`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Rk4 => "rk4",
+            Self::Trapezoidal => "trapezoidal",
+            Self::ForwardEuler => "forward_euler",
+        }
+    }
 }
 
 /// How the stapes meets the cochlear fluid.

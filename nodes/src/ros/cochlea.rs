@@ -36,10 +36,10 @@ pub struct CochleaParams {
     pub segments: usize,
     /// Time step, s (> 0, ≤ 1e-3).
     pub dt_s: f64,
-    /// `boltzmann`, `linear` or `passive`.
-    pub met: String,
-    /// `trapezoidal` or `rk4`.
-    pub integrator: String,
+    /// The MET: `boltzmann`, `linear` or `off` (the passive cochlea; `passive` is still read).
+    pub met: Met,
+    /// The integrator: `trapezoidal` or `rk4`.
+    pub integrator: Integrator,
     /// `cochlea/profile` rate, Hz (1 to 1000).
     pub profile_rate_hz: f64,
     /// `cochlea/status` rate, Hz (1 to 100).
@@ -65,8 +65,8 @@ impl Default for CochleaParams {
             use_sim_time: false,
             segments: 700,
             dt_s: 1e-5,
-            met: "boltzmann".into(),
-            integrator: "trapezoidal".into(),
+            met: Met::Boltzmann,
+            integrator: Integrator::Trapezoidal,
             profile_rate_hz: 100.0,
             status_rate_hz: 100.0,
             max_block_samples: 100_000,
@@ -82,15 +82,9 @@ impl CochleaParams {
     /// Checks the ranges; the model checks its own.
     pub fn validate(&self) -> Result<(), ParamsError> {
         check(
-            "met",
-            &self.met,
-            matches!(self.met.as_str(), "boltzmann" | "linear" | "passive"),
-            "boltzmann, linear or passive",
-        )?;
-        check(
             "integrator",
-            &self.integrator,
-            matches!(self.integrator.as_str(), "trapezoidal" | "rk4"),
+            self.integrator.as_str(),
+            matches!(self.integrator, Integrator::Trapezoidal | Integrator::Rk4),
             "trapezoidal or rk4",
         )?;
         check(
@@ -117,16 +111,7 @@ impl CochleaParams {
 
     /// The model configuration for stapes input `input`.
     pub fn config(&self, input: StapesInput) -> Result<CochleaConfig> {
-        let mut c = CochleaConfig {
-            met: match self.met.as_str() {
-                "linear" => Met::Linear,
-                "passive" => Met::Off,
-                _ => Met::Boltzmann,
-            },
-            integrator: if self.integrator == "rk4" { Integrator::Rk4 } else { Integrator::Trapezoidal },
-            input,
-            ..Default::default()
-        };
+        let mut c = CochleaConfig { met: self.met, integrator: self.integrator, input, ..Default::default() };
         c.params.segments = self.segments;
         c.params.dt_s = self.dt_s;
         if !self.fe_params.is_empty() {
@@ -137,6 +122,29 @@ impl CochleaParams {
     }
 }
 
+/// The state of the stream the cochlea steps, as `cochlea/status` spells it in `state`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum StreamState {
+    /// No stream yet, or after a reset.
+    #[default]
+    Idle,
+    /// Stepping a stream.
+    Running,
+    /// The stream got no `StapesMotion` within `stream_timeout_s`.
+    Ended,
+}
+
+impl StreamState {
+    /// `idle`, `running` or `ended`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Idle => "idle",
+            Self::Running => "running",
+            Self::Ended => "ended",
+        }
+    }
+}
+
 /// What the status reports.
 #[derive(Debug, Clone, Default)]
 struct Counters {
@@ -144,7 +152,7 @@ struct Counters {
     step_index: u64,
     samples_rejected: u64,
     gaps_detected: u64,
-    state: String,
+    state: StreamState,
     started: Option<std::time::Instant>,
     sim_at_start: f64,
     /// Streams ended by `stream_timeout_s`.
@@ -252,7 +260,7 @@ pub async fn run(
         String::new()
     };
     let model = Arc::new(Mutex::new(first));
-    let counters = Arc::new(Mutex::new(Counters { state: "idle".into(), ..Default::default() }));
+    let counters = Arc::new(Mutex::new(Counters::default()));
     let geometry_pub = super::publisher::<CochleaGeometry>(&mut node, &id, names::COCHLEA_GEOMETRY, wire_qos::LATCHED)?;
     let status_pub = super::publisher::<CochleaStatus>(&mut node, &id, names::COCHLEA_STATUS, wire_qos::ROS_DEFAULT)?;
     let diagnostics_pub =
@@ -313,7 +321,7 @@ pub async fn run(
                             real_time_factor: rtf,
                             samples_rejected: c.samples_rejected,
                             gaps_detected: c.gaps_detected,
-                            state: c.state.clone(),
+                            state: c.state.as_str().into(),
                         };
                         (status, c.timeouts)
                     }
@@ -351,7 +359,7 @@ pub async fn run(
                 }
                 if let Ok(mut c) = counters.lock() {
                     c.step_index = 0;
-                    c.state = "idle".into();
+                    c.state = StreamState::Idle;
                 }
                 let _ = reset_srv
                     .async_send_response(req_id, TriggerResponse { success: true, message: "cochlea at rest".into() })
@@ -370,7 +378,7 @@ pub async fn run(
     let timeout = std::time::Duration::from_secs_f64(params.stream_timeout_s);
     let mut last_block = tokio::time::Instant::now();
     loop {
-        let running = params.stream_timeout_s > 0.0 && counters.lock().is_ok_and(|c| c.state == "running");
+        let running = params.stream_timeout_s > 0.0 && counters.lock().is_ok_and(|c| c.state == StreamState::Running);
         let msg = tokio::select! {
             m = stream.next() => m,
             _ = tokio::time::sleep_until(last_block + timeout), if running => {
@@ -454,7 +462,7 @@ fn step_block(
         c.step_index = 0;
         c.started = Some(std::time::Instant::now());
         c.sim_at_start = 0.0;
-        c.state = "running".into();
+        c.state = StreamState::Running;
     } else if input != md.input {
         c.samples_rejected += 1;
         log.push(format!("rejected StapesMotion: quantity changed within stream {}", m.stream_id));
@@ -528,7 +536,7 @@ fn step_block(
         }
     }
     if m.end_of_stream {
-        c.state = "ended".into();
+        c.state = StreamState::Ended;
         md.expected_index = None;
     }
     out
@@ -539,11 +547,11 @@ fn step_block(
 /// or `None` if no stream was running.
 fn time_out(model: &Mutex<Model>, counters: &Mutex<Counters>, timeout_s: f64) -> Option<String> {
     let (Ok(mut md), Ok(mut c)) = (model.lock(), counters.lock()) else { return None };
-    if c.state != "running" {
+    if c.state != StreamState::Running {
         return None;
     }
     md.expected_index = None;
-    c.state = "ended".into();
+    c.state = StreamState::Ended;
     c.timeouts += 1;
     Some(format!(
         "stream {} ended: no StapesMotion for {timeout_s} s (stream_timeout_s), after {} steps ({:.3} s simulated)",
@@ -643,12 +651,40 @@ mod tests {
         let _ = handle(&model, &counters, &block(4, 0, 300));
         let line = time_out(&model, &counters, 1.0).unwrap();
         assert!(line.contains("stream 4 ended") && line.contains("300 steps"), "{line}");
-        assert_eq!(counters.lock().unwrap().state, "ended");
+        assert_eq!(counters.lock().unwrap().state, StreamState::Ended);
         assert_eq!(time_out(&model, &counters, 1.0), None, "ended once");
         assert_eq!(counters.lock().unwrap().timeouts, 1);
         let _ = handle(&model, &counters, &block(4, 300, 100));
         let c = counters.lock().unwrap();
-        assert_eq!((c.state.as_str(), c.step_index, c.gaps_detected), ("running", 100, 0));
+        assert_eq!((c.state, c.step_index, c.gaps_detected), (StreamState::Running, 100, 0));
+    }
+
+    /// `met` and `integrator` are the model's enums: one spelling of "MET off" (`off`, the
+    /// older `passive` still read), and anything else named with the spellings it accepts.
+    #[test]
+    fn met_and_integrator_parameters_are_the_models_enums() {
+        use super::super::args::RosArgs;
+        use super::super::params::{collect, typed};
+        let parse = |pairs: &[(&str, &str)]| {
+            let ros = RosArgs {
+                params: pairs.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect(),
+                ..Default::default()
+            };
+            typed::<CochleaParams>("cochlea", &collect(&ros, "cochlea", "/").unwrap())
+        };
+        for (text, met) in
+            [("off", Met::Off), ("passive", Met::Off), ("linear", Met::Linear), ("boltzmann", Met::Boltzmann)]
+        {
+            let p = parse(&[("met", text)]).unwrap();
+            assert_eq!(p.met, met, "{text}");
+            assert_eq!(p.config(StapesInput::Velocity).unwrap().met, met);
+        }
+        assert_eq!(parse(&[("integrator", "rk4")]).unwrap().integrator, Integrator::Rk4);
+        let e = parse(&[("met", "cubic")]).unwrap_err().to_string();
+        assert!(e.contains("met") && e.contains("off"), "{e}");
+        let euler = parse(&[("integrator", "forward_euler")]).unwrap();
+        let e = euler.validate().unwrap_err().to_string();
+        assert!(e.contains("integrator") && e.contains("trapezoidal or rk4"), "{e}");
     }
 
     fn block(stream_id: u32, first: u64, n: usize) -> StapesMotion {
