@@ -76,14 +76,8 @@ pub fn peak(x_m: &[f64], amplitude: &[f64]) -> Option<Peak> {
     if top <= 0.0 || x_m.len() != amplitude.len() {
         return None;
     }
-    if index == 0 || index + 1 == amplitude.len() || amplitude[index - 1] <= 0.0 || amplitude[index + 1] <= 0.0 {
-        return Some(Peak { index, place_m: x_m[index], amplitude: top });
-    }
-    let (ya, yb, yc) = (amplitude[index - 1].ln(), top.ln(), amplitude[index + 1].ln());
-    let curv = ya - 2.0 * yb + yc;
-    let delta = if curv < 0.0 { (0.5 * (ya - yc) / curv).clamp(-0.5, 0.5) } else { 0.0 };
-    let dx = x_m[index + 1] - x_m[index];
-    Some(Peak { index, place_m: x_m[index] + delta * dx, amplitude: (yb - 0.25 * (ya - yc) * delta).exp() })
+    let (place_m, amplitude) = crate::place::log_parabola(amplitude, x_m, index);
+    Some(Peak { index, place_m, amplitude })
 }
 
 /// Number of steps of the analysis window for a tone: the whole cycles nearest to `window_s`

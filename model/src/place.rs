@@ -53,15 +53,7 @@ pub fn locate(e: &[f64], x_m: &[f64], greenwood: &Greenwood, threshold_db: f64) 
         return None;
     }
     let peak_at = |i: usize| -> Peak {
-        let (pos, val) = if i > 0 && i + 1 < n && e[i - 1] > 0.0 && e[i + 1] > 0.0 {
-            let (a, b, c) = (e[i - 1].ln(), e[i].ln(), e[i + 1].ln());
-            let den = a - 2.0 * b + c;
-            let off = if den < 0.0 { (0.5 * (a - c) / den).clamp(-0.5, 0.5) } else { 0.0 };
-            let h = x_m[i + 1] - x_m[i];
-            (x_m[i] + off * h, (b - 0.25 * (a - c) * off).exp())
-        } else {
-            (x_m[i], e[i])
-        };
+        let (pos, val) = log_parabola(&e[..n], &x_m[..n], i);
         Peak { index: i, position_m: pos, value: val, characteristic_frequency_hz: greenwood.frequency_hz(pos) }
     };
     let floor = e[k] * 10f64.powf(threshold_db.min(0.0) / 20.0);
@@ -71,6 +63,22 @@ pub fn locate(e: &[f64], x_m: &[f64], greenwood: &Greenwood, threshold_db: f64) 
         .collect();
     secondary.sort_by(|a, b| b.value.total_cmp(&a.value));
     Some(Place { peak: peak_at(k), secondary })
+}
+
+/// The place (m) and value of a local maximum `e[i]` of a positive profile sampled at the
+/// uniformly spaced `x_m`, refined by the parabola through `ln e` at `i` and its two
+/// neighbours (exact for a Gaussian; the offset is clamped to half a cell). At either end, or
+/// next to a zero, the sample itself.
+pub fn log_parabola(e: &[f64], x_m: &[f64], i: usize) -> (f64, f64) {
+    let n = e.len().min(x_m.len());
+    if !(i > 0 && i + 1 < n && e[i - 1] > 0.0 && e[i + 1] > 0.0 && e[i] > 0.0) {
+        return (x_m[i], e[i]);
+    }
+    let (a, b, c) = (e[i - 1].ln(), e[i].ln(), e[i + 1].ln());
+    let den = a - 2.0 * b + c;
+    let off = if den < 0.0 { (0.5 * (a - c) / den).clamp(-0.5, 0.5) } else { 0.0 };
+    let h = x_m[i + 1] - x_m[i];
+    (x_m[i] + off * h, (b - 0.25 * (a - c) * off).exp())
 }
 
 /// Accumulates the envelope of a window of steps, segment by segment.

@@ -128,7 +128,7 @@ fn speech_rings_on_with_liu_neely_boundaries() {
 /// The compressive MET never drives more than the linear model (within 0.5 dB) in any 10 ms
 /// window of the sentence. Open: see the module doc.
 #[test]
-#[ignore = "open: after loud vowels the nonlinear response exceeds the linear one by up to 25 dB for 10-30 ms"]
+#[ignore = "open: after loud vowels the nonlinear response exceeds the linear one by up to 27 dB for 10-30 ms"]
 fn speech_never_drives_more_than_the_linear_model() {
     let params = ActiveParams::default();
     let (linear, _) = window_maxima(&params, Met::Linear, &sentence(0.0));
