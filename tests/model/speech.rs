@@ -10,30 +10,41 @@
 //! their CF (see docs/active-model.md).
 
 use corti_model::active::{ActiveParams, Cochlea, CochleaConfig, Frames, Met};
+use std::sync::OnceLock;
+
 use corti_model::sound::{Playback, PlaybackSpec, Sound};
 
 const SENTENCE: &str = "The quick brown fox jumps over the lazy dog";
 const WINDOW_S: f64 = 0.01;
 const RING_S: f64 = 0.16;
 
-/// The sentence as spoken by espeak-ng (installed by `.ci/run`), in pascals at `level_db_spl`
-/// (the RMS over the whole file, pauses included).
+/// The sentence as spoken by espeak-ng (installed by `.ci/run`): sample rate and samples
+/// scaled to unit RMS over the whole file, pauses included. Spoken once per test process.
+fn spoken() -> &'static (u32, Vec<f64>) {
+    static SPOKEN: OnceLock<(u32, Vec<f64>)> = OnceLock::new();
+    SPOKEN.get_or_init(|| {
+        let dir = std::env::temp_dir().join(format!("corti-speech-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let wav = dir.join("sentence.wav");
+        let status = std::process::Command::new("espeak-ng")
+            .arg("-w")
+            .arg(&wav)
+            .arg(SENTENCE)
+            .status()
+            .expect("espeak-ng (apt install espeak-ng; .ci/run installs it)");
+        assert!(status.success(), "espeak-ng failed");
+        let (rate, samples) = pcm16_mono(&std::fs::read(&wav).unwrap());
+        let _ = std::fs::remove_dir_all(&dir);
+        let rms = (samples.iter().map(|&s| s * s).sum::<f64>() / samples.len() as f64).sqrt();
+        (rate, samples.iter().map(|&s| s / rms).collect())
+    })
+}
+
+/// The sentence in pascals at `level_db_spl` (RMS over the whole file).
 fn sentence(level_db_spl: f64) -> Sound {
-    let dir = std::env::temp_dir().join(format!("corti-speech-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let wav = dir.join("sentence.wav");
-    let status = std::process::Command::new("espeak-ng")
-        .arg("-w")
-        .arg(&wav)
-        .arg(SENTENCE)
-        .status()
-        .expect("espeak-ng (apt install espeak-ng; .ci/run installs it)");
-    assert!(status.success(), "espeak-ng failed");
-    let bytes = std::fs::read(&wav).unwrap();
-    let (rate, samples) = pcm16_mono(&bytes);
-    let rms = (samples.iter().map(|&s| s * s).sum::<f64>() / samples.len() as f64).sqrt();
-    let scale = 20e-6 * 10f64.powf(level_db_spl / 20.0) / rms;
-    Sound::new(rate, samples.iter().map(|&s| (s * scale) as f32).collect()).unwrap()
+    let (rate, unit) = spoken();
+    let scale = 20e-6 * 10f64.powf(level_db_spl / 20.0);
+    Sound::new(*rate, unit.iter().map(|&s| (s * scale) as f32).collect()).unwrap()
 }
 
 /// Sample rate and samples (full scale 1) of a 16-bit PCM mono RIFF/WAVE file.

@@ -109,8 +109,10 @@ fn gain_db(params: &ActiveParams) -> Result<f64, CalibrationError> {
 /// [`FeSegments::active`] filled in. About 40 linear solves and one eigenvalue problem of
 /// order `5N + 1` (a few seconds at N = 700).
 pub fn calibrate(set: &FeSegments, base: &ActiveParams) -> Result<FeSegments, CalibrationError> {
-    let target_db = gain_db(&ActiveParams { fe_segments: None, ..base.clone() })?;
-    let (_, z_default, _) = peak(&ActiveParams { fe_segments: None, ..base.clone() }, Met::Linear)?;
+    let default = ActiveParams { fe_segments: None, ..base.clone() };
+    let (active_default, z_default, _) = peak(&default, Met::Linear)?;
+    let (passive_default, ..) = peak(&default, Met::Off)?;
+    let target_db = 20.0 * (active_default / passive_default).log10();
     // 1. The cochlear input impedance of the box at 1 kHz with a rigid stapes, passive.
     let mut cal = ActiveCalibration {
         middle_ear_resistance_pa_s_per_m3: 1.0,
