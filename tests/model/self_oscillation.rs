@@ -96,17 +96,25 @@ fn fe_model(integrator: Integrator) -> Cochlea {
     Cochlea::new(CochleaConfig { params, integrator, ..Default::default() }).expect("model")
 }
 
-/// The grid: every 10 ms envelope within 0.5 dB of the phase-locked amplitude.
+/// The grid: every 10 ms envelope within 0.5 dB of the phase-locked amplitude, and every tone
+/// falls by 80 dB within 150 ms after it stops.
 fn check_grid(integrator: Integrator, freqs: &[f64], levels: &[f64], duration_s: f64) {
-    check_grid_of(&mut model(integrator, Stapes::MiddleEar), freqs, levels, duration_s, false);
+    check_grid_of(&mut model(integrator, Stapes::MiddleEar), freqs, levels, duration_s, true);
 }
 
 /// The grid on `c`; with `ring`, every tone also falls by 80 dB within 150 ms.
 fn check_grid_of(c: &mut Cochlea, freqs: &[f64], levels: &[f64], duration_s: f64, ring: bool) {
     let mut bad = Vec::new();
+    let (mut worst_excess, mut worst_ring) = ((0.0f64, 0.0, 0.0), (f64::NEG_INFINITY, 0.0, 0.0));
     for &f in freqs {
         for &l in levels {
             let r = run(c, f, l, duration_s);
+            if r.excess_db.abs() > worst_excess.0.abs() {
+                worst_excess = (r.excess_db, f, l);
+            }
+            if r.ring_db > worst_ring.0 {
+                worst_ring = (r.ring_db, f, l);
+            }
             if r.excess_db.abs() > 0.5 || !r.excess_db.is_finite() {
                 bad.push(format!("{f} Hz {l} dB: {:+.2} dB at {:.2} mm", r.excess_db, r.excess_place_m * 1e3));
             }
@@ -116,6 +124,11 @@ fn check_grid_of(c: &mut Cochlea, freqs: &[f64], levels: &[f64], duration_s: f64
         }
     }
     let integrator = c.config().integrator;
+    let ((e, ef, el), (g, gf, gl)) = (worst_excess, worst_ring);
+    eprintln!(
+        "{integrator:?}, {duration_s} s tones: largest |E| {e:+.2} dB ({ef} Hz, {el} dB SPL); \
+         least ring-down {g:.1} dB ({gf} Hz, {gl} dB SPL)"
+    );
     assert!(bad.is_empty(), "{integrator:?}: envelope beyond the tone's own or ringing: {}", bad.join("; "));
 }
 
@@ -146,10 +159,12 @@ fn no_self_oscillation_over_frequency_and_level_rk4() {
     check_grid(Integrator::Rk4, &[500.0, 1000.0, 2000.0, 3000.0, 4000.0], &[10.0, 20.0, 30.0, 40.0], 0.3);
 }
 
-/// Tones held for a second, where the rigid stapes oscillated hardest.
+/// Tones held for a second: where the rigid stapes oscillated hardest, and loud low tones,
+/// which drive the slow apical fluid modes hardest.
 #[test]
 fn held_tones_stay_phase_locked() {
     check_grid(Integrator::Trapezoidal, &[1000.0, 2000.0, 3000.0], &[20.0, 30.0], 1.0);
+    check_grid(Integrator::Trapezoidal, &[125.0, 250.0], &[90.0], 1.0);
 }
 
 /// The negative control: with the rigid stapes, a 3 kHz tone at 20–30 dB SPL sets off an apical
@@ -166,17 +181,14 @@ fn rigid_stapes_self_oscillates() {
     }
 }
 
-/// After a tone the response falls by 80 dB or more within 150 ms at every place: 500 Hz to
-/// 10 kHz at 0–100 dB SPL, and 125–350 Hz up to 60 dB SPL. Liu & Neely's model does not
+/// Low tones at the levels between the main grid's (70 and 90 dB SPL), where the slowest
+/// apical fluid modes are driven hardest: the response still falls by 80 dB within 150 ms.
+/// Before the helicotrema was made lighter and less resistive, 125–350 Hz at 70–100 dB left
+/// −73 to −78 dB (`docs/active-model.md`). Liu & Neely's model does not ring down
 /// (`liu_neely_rings_on`).
 #[test]
-fn tones_ring_down_by_80_db_in_150_ms() {
-    ring_down(
-        Stapes::MiddleEar,
-        &[500.0, 700.0, 1000.0, 2000.0, 4000.0, 7000.0, 10000.0],
-        &[0.0, 30.0, 60.0, 80.0, 100.0],
-    );
-    ring_down(Stapes::MiddleEar, &[125.0, 180.0, 250.0, 350.0], &[0.0, 30.0, 60.0]);
+fn loud_low_tones_ring_down_by_80_db_in_150_ms() {
+    ring_down(Stapes::MiddleEar, &[125.0, 180.0, 250.0, 350.0, 500.0], &[70.0, 90.0]);
 }
 
 /// The negative control of the ring-down: with a rigid stapes and an inviscid fluid a slow
@@ -188,16 +200,6 @@ fn liu_neely_rings_on() {
         let r = run(&mut c, f, 0.0, 0.3);
         assert!(r.ring_db > -70.0, "{f} Hz: ring {:.1} dB", r.ring_db);
     }
-}
-
-/// The whole requirement: every tone from 125 Hz to 10 kHz at 0–100 dB SPL falls by 80 dB
-/// within 150 ms. Not met yet at 125–350 Hz and 70–100 dB SPL, where −73 to −80 dB remain
-/// (README, "Limits"). Run with `--ignored` to see the list.
-#[test]
-#[ignore = "open: loud low tones still leave -73 to -80 dB after 150 ms"]
-fn every_tone_rings_down_by_80_db_in_150_ms() {
-    let freqs = [125.0, 180.0, 250.0, 350.0, 500.0];
-    ring_down(Stapes::MiddleEar, &freqs, &[70.0, 80.0, 90.0, 100.0]);
 }
 
 /// Largest |xi_r| anywhere 150–160 ms after `end_s`, over the largest |xi_r| of the response
@@ -253,12 +255,11 @@ fn clicks_noise_two_tones_and_chirps_ring_down() {
     ]);
 }
 
-/// Loud clicks and noise: not met yet. 150 ms after a rectangular click of 80 or 100 dB SPL
-/// (peak equivalent) the apex still holds −59 to −62 dB, after 70 dB noise −72.5 dB: the
-/// OHCs' saturation turns part of a unipolar transient into a slow drive of the apical fluid
-/// modes (a bipolar click of zero net displacement leaves −73 to −75 dB).
+/// Loud clicks and noise. The OHCs' saturation turns part of a unipolar transient into a slow
+/// drive of the apical fluid modes, so the tail grows faster than the level; with the slowest
+/// mode at −80 1/s it still falls by 80 dB within 150 ms (with the earlier helicotrema, −47 1/s,
+/// rectangular clicks of 80–100 dB SPL left −59 to −62 dB and 70 dB noise −72.5 dB).
 #[test]
-#[ignore = "open: loud clicks and noise leave -59 to -73 dB after 150 ms"]
 fn loud_clicks_and_noise_ring_down() {
     let gate = Gate { duration_s: 0.3, onset_s: RAMP_S, offset_s: RAMP_S };
     rings_down_after(&[
@@ -273,6 +274,7 @@ fn rings_down_after(sounds: &[(&str, Stimulus, f64)]) {
     let mut bad = Vec::new();
     for (name, sound, end_s) in sounds {
         let ring = ring_after(&mut c, sound, *end_s);
+        eprintln!("{name}: {ring:.1} dB 150 ms after");
         if ring > -80.0 || !ring.is_finite() {
             bad.push(format!("{name}: {ring:.1} dB"));
         }
@@ -286,6 +288,7 @@ fn ring_down(stapes: Stapes, freqs: &[f64], levels: &[f64]) {
     for &f in freqs {
         for &l in levels {
             let r = run(&mut c, f, l, 0.3);
+            eprintln!("{f} Hz {l} dB: {:.1} dB 150 ms after", r.ring_db);
             if r.ring_db > -80.0 || !r.ring_db.is_finite() {
                 bad.push(format!("{f} Hz {l} dB: {:.1} dB", r.ring_db));
             }

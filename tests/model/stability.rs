@@ -9,8 +9,9 @@ use corti_model::stimulus::Stimulus;
 /// stapes and inviscid fluid the least damped mode is near the spec's reference −2.3 1/s
 /// (an apical fluid mode near 10 Hz). The default adds only passive, dissipative elements
 /// (the middle-ear load, one more state; the viscous resistances of the perilymph and the
-/// helicotrema), so every one of its modes is at least as damped. The stiffest mode stays
-/// near |λ| dt = 1.66.
+/// helicotrema), so every one of its modes is at least as damped; and fast enough that every
+/// mode falls by 80 dB within 150 ms, `Re λ ≤ −ln(10⁴) / 0.15 s = −61.4 1/s` (the ring-down
+/// requirement). The stiffest mode stays near |λ| dt = 1.66.
 #[test]
 fn linearised_eigenvalues_are_stable() {
     let rigid = Cochlea::new(liu_neely(config(Met::Linear, Integrator::Trapezoidal))).expect("model");
@@ -27,6 +28,12 @@ fn linearised_eigenvalues_are_stable() {
         "middle ear: least damped {:.3} 1/s, rigid {:.3} 1/s",
         s.max_real_part_per_s,
         r.max_real_part_per_s
+    );
+    let ring_down_rate_per_s = -(1e4f64).ln() / 0.15;
+    assert!(
+        s.max_real_part_per_s <= ring_down_rate_per_s,
+        "least damped mode {:.1} 1/s: slower than 80 dB in 150 ms ({ring_down_rate_per_s:.1} 1/s)",
+        s.max_real_part_per_s
     );
     for st in [&r, &s] {
         let stiff = st.max_modulus_per_s * 1e-5;

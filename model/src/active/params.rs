@@ -167,7 +167,9 @@ pub struct ActiveParams {
     pub scala_area_m2: f64,
     /// `Ast`, the stapes footplate area in m² (default 3.2e-6; > 0).
     pub stapes_area_m2: f64,
-    /// `Mh`, the acoustic mass of the helicotrema in kg/m⁴ (default 5e6; > 0).
+    /// `Mh`, the acoustic mass of the helicotrema in kg/m⁴ (default 1.0e6, a short opening of
+    /// about 0.4 mm²; Liu & Neely's 5e6 leaves the slowest apical mode too slow to ring down by
+    /// 80 dB in 150 ms whatever `Rh`; > 0).
     pub helicotrema_mass_kg_per_m4: f64,
     /// `R_f`, the viscous resistance of the perilymph to the (differential) flow along the
     /// scalae, per unit length, Pa·s/m⁴: `dp/dx = -(rho / A) U' - R_f U` (default 5.0e10, the
@@ -175,8 +177,9 @@ pub struct ActiveParams {
     /// the slow apical fluid modes; about 1 % of the fluid's inertia at 1 kHz; >= 0).
     pub fluid_resistance_pa_s_per_m4: f64,
     /// `Rh`, the acoustic (viscous) resistance of the helicotrema in Pa·s/m³: `p(L) = Mh U' +
-    /// Rh U` for the volume velocity `U` through it (default 5.0e8, the order of Poiseuille
-    /// flow through an opening of 0.4 mm² a few mm long; >= 0).
+    /// Rh U` for the volume velocity `U` through it (default 2.5e8, about twice the viscous
+    /// resistance of a short opening of 0.4 mm², and with the default `Mh` the best damping of
+    /// the slowest apical mode, −80 1/s; >= 0).
     pub helicotrema_resistance_pa_s_per_m3: f64,
     /// BM width `w(x) = w0 + w1 x / L` in metres at the base (default 1.0e-4; > 0).
     pub bm_width_base_m: f64,
@@ -244,8 +247,8 @@ impl Default for ActiveParams {
             fluid_density_kg_per_m3: 1000.0,
             scala_area_m2: 1.0e-6,
             stapes_area_m2: 3.2e-6,
-            helicotrema_mass_kg_per_m4: 5e6,
-            helicotrema_resistance_pa_s_per_m3: 5.0e8,
+            helicotrema_mass_kg_per_m4: 1.0e6,
+            helicotrema_resistance_pa_s_per_m3: 2.5e8,
             fluid_resistance_pa_s_per_m4: 5.0e10,
             bm_width_base_m: 1.0e-4,
             bm_width_increase_m: 4.0e-4,
@@ -319,11 +322,13 @@ macro_rules! lq_fields {
 impl ActiveParams {
     /// Liu & Neely's (2010) boundaries and fluid with the default maps: a rigid stapes, an
     /// inviscid fluid and a helicotrema of mass only. The self-oscillating model of earlier
-    /// versions (the same as `{"stapes": "rigid", "helicotrema_resistance_pa_s_per_m3": 0,
-    /// "fluid_resistance_pa_s_per_m4": 0}` in a configuration file).
+    /// versions (the same as `{"stapes": "rigid", "helicotrema_mass_kg_per_m4": 5e6,
+    /// "helicotrema_resistance_pa_s_per_m3": 0, "fluid_resistance_pa_s_per_m4": 0}` in a
+    /// configuration file's `params`).
     pub fn liu_neely_2010() -> Self {
         Self {
             stapes: Stapes::Rigid,
+            helicotrema_mass_kg_per_m4: 5e6,
             helicotrema_resistance_pa_s_per_m3: 0.0,
             fluid_resistance_pa_s_per_m4: 0.0,
             ..Self::default()
@@ -408,7 +413,7 @@ impl ActiveParams {
     /// micromechanics follow the rule of [`fe_maps`](super::fe_maps), and the boundaries are
     /// this model's in the box's units: the stapes loaded by the calibrated `R_me` with the
     /// same `M_me / R_me` as here, and the fluid losses at the same rates, `R_f A / rho` and
-    /// `Rh / Mh` (50 1/s and 100 1/s with the defaults).
+    /// `Rh / Mh` (50 1/s and 250 1/s with the defaults).
     ///
     /// A bare set (no calibration) keeps the OHC and MET maps at the FE cells' places, a rigid
     /// stapes and an inviscid fluid: with the reference set the linearised active model is
