@@ -303,7 +303,8 @@ mod tests {
 
     #[test]
     fn pressure_matrix_checkpoints() {
-        let p = ActiveParams::default();
+        // The spec's checkpoints are for Liu & Neely's helicotrema (Mh = 5e6 kg/m⁴).
+        let p = ActiveParams::liu_neely_2010();
         let t = Tridiagonal::pressure(&p, &Segments::new(&p));
         assert!((t.sup[0] - 400.0).abs() < 1e-9);
         assert!((t.diag[0] + 483.509).abs() < 5e-3, "{}", t.diag[0]);
