@@ -202,6 +202,98 @@ fn liu_neely_rings_on() {
     }
 }
 
+/// Two-tone complexes drive nothing off their lattice: with `g = gcd(f1, f2)` every frequency
+/// the nonlinear model can make from two tones (`m f1 + n f2`, distortion products of any
+/// order) is a multiple of `g`, and a self-oscillation has no reason to be. Over 0.1–0.3 s of a
+/// 0.3 s complex, at every 5th segment, the Hann-windowed spectrum of xi_r at the midpoints
+/// `(k + 1/2) g` stays 40 dB below the largest lattice line anywhere. With Liu & Neely's
+/// boundaries it does not (`two_tones_set_off_an_oscillation_with_a_rigid_stapes`).
+#[test]
+fn two_tones_drive_only_their_lattice() {
+    let mut c = model(Integrator::Trapezoidal, Stapes::MiddleEar);
+    let mut bad = Vec::new();
+    for (f1, f2) in [(1000.0, 1200.0), (2000.0, 2400.0), (3000.0, 3300.0), (5000.0, 5500.0)] {
+        for (l1, l2) in [(20.0, 20.0), (40.0, 40.0), (65.0, 55.0), (80.0, 80.0)] {
+            let off = off_lattice_db(&mut c, [f1, f2], [l1, l2]);
+            eprintln!("{f1} + {f2} Hz at {l1}/{l2} dB SPL: off-lattice {off:.1} dB");
+            if off > -40.0 || !off.is_finite() {
+                bad.push(format!("{f1} + {f2} Hz at {l1}/{l2} dB: {off:.1} dB"));
+            }
+        }
+    }
+    assert!(bad.is_empty(), "components off the two tones' lattice: {}", bad.join("; "));
+}
+
+/// The negative control: the rigid stapes, whose reflections let the model oscillate at the
+/// apex after single tones, shows off-lattice components after a two-tone complex too.
+#[test]
+fn two_tones_set_off_an_oscillation_with_a_rigid_stapes() {
+    let mut c = model(Integrator::Trapezoidal, Stapes::Rigid);
+    let off = off_lattice_db(&mut c, [3000.0, 3300.0], [30.0, 30.0]);
+    eprintln!("rigid stapes, 3000 + 3300 Hz at 30/30 dB SPL: off-lattice {off:.1} dB");
+    assert!(off > -40.0, "rigid stapes: off-lattice {off:.1} dB");
+}
+
+/// The largest off-lattice spectral line of xi_r anywhere over the largest lattice line, dB
+/// (see `two_tones_drive_only_their_lattice`).
+fn off_lattice_db(cochlea: &mut Cochlea, frequency_hz: [f64; 2], level_db_spl: [f64; 2]) -> f64 {
+    cochlea.reset();
+    let dt = cochlea.dt_s();
+    let gate = Gate { duration_s: 0.3, onset_s: RAMP_S, offset_s: RAMP_S };
+    let sound = Stimulus::TwoTone { frequency_hz, level_db_spl, gate };
+    let (from, to) = ((0.1 / dt).round() as usize, (0.3 / dt).round() as usize);
+    let places: Vec<usize> = (0..cochlea.segments()).step_by(5).collect();
+    let mut series = vec![Vec::with_capacity(to - from); places.len()];
+    let win = (WINDOW_S / dt).round() as usize;
+    let mut frames = Frames::new(cochlea.segments(), win);
+    let mut input = vec![0.0; win];
+    let mut done = 0;
+    while done < to {
+        let len = win.min(to - done);
+        sound.render_into(cochlea.config().input, dt, (done + 1) as u64, &mut input[..len]).expect("sound");
+        cochlea.step_block(&input[..len], &mut frames).expect("the model stays finite");
+        for k in (0..len).filter(|k| done + k >= from) {
+            let xi = frames.rl_displacement(k);
+            for (s, &i) in series.iter_mut().zip(&places) {
+                s.push(xi[i]);
+            }
+        }
+        done += len;
+    }
+    let g = gcd(frequency_hz[0].round() as u64, frequency_hz[1].round() as u64) as f64;
+    let n = to - from;
+    let hann: Vec<f64> = (0..n).map(|k| 0.5 - 0.5 * (std::f64::consts::TAU * k as f64 / n as f64).cos()).collect();
+    let (mut on, mut off) = (0.0f64, 0.0f64);
+    // Lines at k g / 2 up to 12 kHz: even k on the lattice, odd k half-way between.
+    for k in 1..=(24_000.0 / g) as usize {
+        let w = std::f64::consts::TAU * k as f64 * g / 2.0 * dt;
+        let (c, s) = (w.cos(), w.sin());
+        for x in &series {
+            let (mut re, mut im, mut pr, mut pi) = (0.0, 0.0, 1.0f64, 0.0f64);
+            for (v, h) in x.iter().zip(&hann) {
+                re += v * h * pr;
+                im += v * h * pi;
+                (pr, pi) = (pr * c - pi * s, pr * s + pi * c);
+            }
+            let a = re.hypot(im);
+            if k % 2 == 0 {
+                on = on.max(a);
+            } else {
+                off = off.max(a);
+            }
+        }
+    }
+    20.0 * (off / on).log10()
+}
+
+fn gcd(a: u64, b: u64) -> u64 {
+    if b == 0 {
+        a
+    } else {
+        gcd(b, a % b)
+    }
+}
+
 /// Largest |xi_r| anywhere 150–160 ms after `end_s`, over the largest |xi_r| of the response
 /// before that (a click's response peaks after the click), dB.
 fn ring_after(cochlea: &mut Cochlea, sound: &Stimulus, end_s: f64) -> f64 {

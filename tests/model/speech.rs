@@ -3,11 +3,10 @@
 //! boundaries ring on (the negative control).
 //!
 //! Open (ignored test): during the sentence the nonlinear model's largest |xi_r| exceeds the
-//! linear model's for the same input by up to 27 dB in the 10–30 ms after loud vowels
-//! (10–40 dB SPL; at 600–900 Hz near 20–24 mm), though the Boltzmann MET is compressive. The
-//! excess is driven, not sustained: it decays within about 30 ms. A likely cause is the loss,
-//! when the basal OHCs saturate, of the positive damping their feedback gives waves below
-//! their CF (see docs/active-model.md).
+//! linear model's for the same input by up to 28 dB (10–40 dB SPL), during and after loud
+//! fricatives, at 400–1000 Hz near 20–25 mm. It is not a self-oscillation (two-tone
+//! complexes drive nothing off their lattice, `self_oscillation.rs`) but distortion products
+//! of the saturated MET, amplified at their own places (see docs/active-model.md, "Speech").
 
 use corti_model::active::{ActiveParams, Cochlea, CochleaConfig, Frames, Met};
 use std::sync::OnceLock;
@@ -139,7 +138,7 @@ fn speech_rings_on_with_liu_neely_boundaries() {
 /// The compressive MET never drives more than the linear model (within 0.5 dB) in any 10 ms
 /// window of the sentence. Open: see the module doc.
 #[test]
-#[ignore = "open: after loud vowels the nonlinear response exceeds the linear one by up to 27 dB for 10-30 ms"]
+#[ignore = "open: during loud fricatives the MET distortion products exceed the linear response by up to 28 dB"]
 fn speech_never_drives_more_than_the_linear_model() {
     let params = ActiveParams::default();
     let (linear, _) = window_maxima(&params, Met::Linear, &sentence(0.0));
