@@ -5,7 +5,7 @@
     ros2 launch launch/corti.launch.py params_file:=my.yaml  # over params/corti.yaml
 
 The binaries (corti_stimulus, corti_cochlea, corti_readout) are found on PATH
-(`cargo install --path nodes`) or in CORTI_BIN.
+(`cargo install --path ros`) or in CORTI_BIN.
 """
 
 import os

@@ -4,7 +4,7 @@
 #   scripts/bench.sh            pipeline (real-time factor, latency p50/p99) and frames
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo build --release -q -p corti_nodes --bin corti
+cargo build --release -q -p corti --bin corti
 B=target/release/corti
 # Shared memory only: in this namespace, before the script enters a private one for DDS.
 [ "${CORTI_PRIVATE_NETNS:-}" = 1 ] || "$B" bench frames

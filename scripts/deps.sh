@@ -6,9 +6,9 @@ cd "$(dirname "$0")/.."
 [ "${CORTI_NO_INSTALL:-0}" = 1 ] && exit 0
 
 # System packages: a TrueType font for figure text (the figure tests draw PNGs), espeak-ng for
-# the spoken sentence of tests/model/speech.rs, iproute2 and
+# the spoken sentence of model/tests/model/speech.rs, iproute2 and
 # util-linux for the private network namespace of scripts/test.sh, and Debian's rosidl, which
-# validates the corti_msgs interface files as colcon would (tests/interfaces.rs).
+# validates the corti_msgs interface files as colcon would (msgs/tests/interfaces.rs).
 need=()
 for pkg in fonts-dejavu-core espeak-ng iproute2 util-linux python3-rosidl rosidl-tools python3-catkin-pkg python3-empy; do
   dpkg -s "$pkg" >/dev/null 2>&1 || need+=("$pkg")
@@ -22,8 +22,8 @@ if [ "${#need[@]}" -gt 0 ]; then
   fi
 fi
 
-# Python packages: rosbags, the independent CDR implementation of tests/interfaces.rs, and
-# Cyclone DDS, the independent DDS peer of nodes/tests/ros.rs (its wheel bundles the C library).
+# Python packages: rosbags, the independent CDR implementation of msgs/tests/interfaces.rs, and
+# Cyclone DDS, the independent DDS peer of ros/tests/ros.rs (its wheel bundles the C library).
 if ! python3 -c "import rosbags, numpy, cyclonedds" >/dev/null 2>&1; then
   python3 -m pip install -q rosbags numpy cyclonedds
 fi

@@ -4,7 +4,7 @@
 #   scripts/faults.sh          readout restart, cochlea restart
 set -uo pipefail
 cd "$(dirname "$0")/.."
-cargo build --release -q -p corti_nodes --bins
+cargo build --release -q -p corti -p corti_ros --bins
 . scripts/private_netns.sh
 B=target/release
 export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-60}

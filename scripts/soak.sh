@@ -6,7 +6,7 @@
 set -uo pipefail
 cd "$(dirname "$0")/.."
 MINUTES=${1:-10}
-cargo build --release -q -p corti_nodes --bins || exit 1
+cargo build --release -q -p corti -p corti_ros --bins || exit 1
 . scripts/private_netns.sh
 B=target/release
 export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-62}

@@ -22,6 +22,10 @@ in_private_netns() {
     >/dev/null 2>&1
 }
 
+# The DDS end-to-end tests (ros/tests/ros.rs) run the `corti` binary of the CLI package as well
+# as the node binaries: build it into the test profile's folder even when "$@" picks one test.
+cargo build --locked --profile test -p corti --bin corti
+
 status=0
 if [ "${CORTI_NO_NETNS:-0}" != 1 ] && command -v unshare >/dev/null && command -v ip >/dev/null && in_private_netns; then
   # Build outside (the registry is online), test inside the namespace.
@@ -31,7 +35,7 @@ if [ "${CORTI_NO_NETNS:-0}" != 1 ] && command -v unshare >/dev/null && command -
 else
   if [ "${CORTI_NO_NETNS:-0}" != 1 ]; then
     echo "scripts/test.sh: cannot create a private network namespace (need root or user namespaces, unshare and ip)." >&2
-    echo "  The DDS tests (nodes/tests/ros.rs) will try unshare themselves and fail rather than use this network." >&2
+    echo "  The DDS tests (ros/tests/ros.rs) will try unshare themselves and fail rather than use this network." >&2
   fi
   cargo test --workspace --locked --no-fail-fast "$@" 2>&1 | tee "$log" || status=$?
 fi

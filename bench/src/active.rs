@@ -1,0 +1,181 @@
+//! `corti bench active`: section-samples per second of the active model.
+//!
+//! One thread, the default model (N = 700, dt = 10 µs), a stimulus of `seconds` simulated
+//! seconds fed in blocks, every output (RL and BM displacement, RL velocity, OHC potential,
+//! pressure) of every segment written at every step into a reused caller-owned buffer.
+//! Speed = N · fs · T / CPU seconds; real-time factor = simulated / CPU seconds.
+
+use std::io::Write;
+
+use anyhow::{bail, Result};
+use serde::Serialize;
+
+use corti_model::active::{Cochlea, CochleaConfig, Frames, Integrator, Met, Sample, StapesInput};
+use corti_model::stimulus::Stimulus;
+
+use crate::cpu_time::CpuTimer;
+
+use clap::Args;
+/// `corti bench active`.
+#[derive(Debug, Clone, Args)]
+pub struct BenchArgs {
+    /// Print one JSON object instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Simulated seconds per configuration.
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub seconds: f64,
+    /// Steps per block (the caller-owned frame buffer holds one block).
+    #[arg(long, default_value_t = 100)]
+    pub block: usize,
+}
+
+/// One measured configuration.
+#[derive(Debug, Serialize)]
+pub struct Measurement {
+    /// `trapezoidal` or `rk4`.
+    pub integrator: &'static str,
+    /// `linear` or `boltzmann`.
+    pub met: &'static str,
+    /// `tone_1khz_60db` or `click_60db`.
+    pub stimulus: &'static str,
+    /// Number type of the frame buffer the outputs are written to: `f64` or `f32`.
+    pub frames: &'static str,
+    /// Segment updates per CPU second: N · steps / seconds.
+    pub section_samples_per_s: f64,
+    /// Simulated seconds per CPU second (> 1: faster than real time).
+    pub real_time_factor: f64,
+    /// CPU nanoseconds per segment and step.
+    pub ns_per_section_sample: f64,
+    /// CPU (or wall) seconds measured.
+    pub seconds: f64,
+    /// True if `seconds` is thread CPU time, false if wall-clock time.
+    pub cpu_time: bool,
+}
+
+/// What `corti bench active --json` prints.
+#[derive(Debug, Serialize)]
+pub struct Report {
+    /// Segments N.
+    pub segments: usize,
+    /// Time step, s.
+    pub dt_s: f64,
+    /// Simulated seconds per configuration.
+    pub simulated_s: f64,
+    /// Steps per block.
+    pub block_steps: usize,
+    /// The configurations.
+    pub configurations: Vec<Measurement>,
+    /// What runs every step, per integrator.
+    pub every_step: Vec<(&'static str, &'static str)>,
+}
+
+const TRAPEZOIDAL_STEP: &str = "one fused sweep over the segments in 4-lane groups, alternating direction: \
+back-substitution of this step's pressure solve (two-step parallel scan + one FMA on the chain per group), \
+local update q = y + (h/2) P b p, output of 5 quantities, Boltzmann remainder (exp + divide) with AB2; \
+one group behind: the next step's explicit part y = 2P (v/2) - q in the velocity and potential rows \
+(15 FMA; displacements from xi' = u) and its elimination (the other Thomas factorisation)";
+const RK4_STEP: &str = "five fused sweeps over the segments in 4-lane groups, alternating direction: \
+stage 1 derivative at the known pressure; stages 2-4 each substitute their pressure (a parallel-scan \
+recurrence), evaluate the derivative with the Boltzmann MET, form the next stage state and eliminate its \
+fluid rows one group behind; the fifth sweep substitutes the new pressure and writes the output (four \
+pressure solves a step)";
+
+/// Steps a fresh model through `input` in blocks; returns the seconds and whether they are CPU
+/// seconds.
+fn measure<T: Sample>(cfg: &CochleaConfig, input: &[f64], block: usize) -> Result<(f64, bool)> {
+    let mut cochlea = Cochlea::new(cfg.clone())?;
+    let mut frames = Frames::<T>::with_capacity(cochlea.segments(), block);
+    let timer = CpuTimer::start();
+    for chunk in input.chunks(block) {
+        cochlea.step_block(chunk, &mut frames)?;
+    }
+    Ok(timer.elapsed_s())
+}
+
+/// Runs the benchmark.
+pub fn bench_active(args: &BenchArgs) -> Result<()> {
+    if !(args.seconds.is_finite() && args.seconds > 0.0 && args.seconds <= 100.0) {
+        bail!("--seconds {} is out of range: it must be > 0 and <= 100", args.seconds);
+    }
+    if !(1..=100_000).contains(&args.block) {
+        bail!("--block {} is out of range: it must be 1..=100000 steps", args.block);
+    }
+    let base = CochleaConfig::default();
+    let dt = base.params.dt_s;
+    let steps = (args.seconds / dt).round() as usize;
+    let stimuli =
+        [("tone_1khz_60db", Stimulus::tone(1000.0, 60.0, args.seconds)), ("click_60db", Stimulus::click(60.0, 1e-3))];
+    let mut configurations = Vec::new();
+    for (integrator, iname) in [(Integrator::Trapezoidal, "trapezoidal"), (Integrator::Rk4, "rk4")] {
+        for (met, mname) in [(Met::Linear, "linear"), (Met::Boltzmann, "boltzmann")] {
+            for (sname, stimulus) in &stimuli {
+                let cfg = CochleaConfig { integrator, met, input: StapesInput::Velocity, ..base.clone() };
+                let input = stimulus.render(StapesInput::Velocity, dt, steps)?;
+                for frames in ["f64", "f32"] {
+                    let (seconds, cpu_time) = if frames == "f64" {
+                        measure::<f64>(&cfg, &input, args.block)?
+                    } else {
+                        measure::<f32>(&cfg, &input, args.block)?
+                    };
+                    let samples = (cfg.params.segments * steps) as f64;
+                    configurations.push(Measurement {
+                        integrator: iname,
+                        met: mname,
+                        stimulus: sname,
+                        frames,
+                        section_samples_per_s: samples / seconds,
+                        real_time_factor: steps as f64 * dt / seconds,
+                        ns_per_section_sample: seconds * 1e9 / samples,
+                        seconds,
+                        cpu_time,
+                    });
+                }
+            }
+        }
+    }
+    let report = Report {
+        segments: base.params.segments,
+        dt_s: dt,
+        simulated_s: steps as f64 * dt,
+        block_steps: args.block,
+        configurations,
+        every_step: vec![("trapezoidal", TRAPEZOIDAL_STEP), ("rk4", RK4_STEP)],
+    };
+    let mut out = std::io::stdout().lock();
+    if args.json {
+        writeln!(out, "{}", serde_json::to_string_pretty(&report)?)?;
+        return Ok(());
+    }
+    writeln!(
+        out,
+        "corti bench active: one thread, N = {}, dt = {} µs, {} s simulated per configuration, blocks of {} steps, all outputs written every step",
+        report.segments,
+        dt * 1e6,
+        report.simulated_s,
+        report.block_steps
+    )?;
+    writeln!(
+        out,
+        "{:<12} {:<10} {:<15} {:<7} {:>20} {:>17} {:>18}",
+        "integrator", "MET", "stimulus", "frames", "section-samples/s", "real-time factor", "ns/section-sample"
+    )?;
+    for m in &report.configurations {
+        writeln!(
+            out,
+            "{:<12} {:<10} {:<15} {:<7} {:>20.3e} {:>17.2} {:>18.2}",
+            m.integrator,
+            m.met,
+            m.stimulus,
+            m.frames,
+            m.section_samples_per_s,
+            m.real_time_factor,
+            m.ns_per_section_sample
+        )?;
+    }
+    let cpu = report.configurations.iter().all(|m| m.cpu_time);
+    writeln!(out, "(times are {} seconds)", if cpu { "thread CPU" } else { "wall-clock" })?;
+    writeln!(out, "Every step, trapezoidal: {TRAPEZOIDAL_STEP}.")?;
+    writeln!(out, "Every step, rk4: {RK4_STEP}.")?;
+    Ok(())
+}

@@ -1,0 +1,17 @@
+//! # corti_bench
+//!
+//! Benchmarks that print figures (never timed unit tests), each behind a `corti bench`
+//! subcommand:
+//!
+//! - [`active`]: `corti bench active`, section-samples per second of the integrators.
+//! - [`fe`]: `corti bench fe`, the FE box model's factorisation and solves.
+//! - [`pipeline`]: `corti bench pipeline` and `corti bench frames`, the node suite over DDS and
+//!   the iceoryx2 frames.
+//! - [`soak`]: `corti bench soak`, running nodes under noise for minutes.
+//! - [`cpu_time`]: CPU time of the calling thread, for the figures above.
+
+pub mod active;
+pub mod cpu_time;
+pub mod fe;
+pub mod pipeline;
+pub mod soak;

@@ -1,0 +1,30 @@
+//! `corti`: simulate the active cochlea, draw its figures, measure its speed.
+
+use anyhow::Result;
+use clap::Parser;
+
+use corti::cli::{BenchCommand, Cli, Command};
+
+fn run(cli: &Cli) -> Result<()> {
+    match &cli.command {
+        Command::Simulate(args) => corti::simulate::simulate(args),
+        Command::Bench { what: BenchCommand::Active(args) } => corti_bench::active::bench_active(args),
+        Command::Stability(args) => corti::simulate::stability(args),
+        Command::Levels(args) => corti::levels::run(args),
+        Command::Fe(args) => corti::fe::run(args),
+        Command::Launch(args) => corti_ros::launch::from_cli(args),
+        Command::Record(args) => corti_ros::record::from_cli(args),
+        Command::Bench { what: BenchCommand::Fe(args) } => corti_bench::fe::bench(args),
+        Command::Bench { what: BenchCommand::Pipeline(args) } => corti_bench::pipeline::from_cli_pipeline(args),
+        Command::Bench { what: BenchCommand::Frames(args) } => corti_bench::pipeline::from_cli_frames(args),
+        Command::Bench { what: BenchCommand::Soak(args) } => corti_bench::soak::from_cli(args),
+    }
+}
+
+fn main() {
+    let cli = Cli::parse();
+    if let Err(e) = run(&cli) {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}

@@ -1,0 +1,265 @@
+//! Command-line arguments of `corti`.
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+
+use corti_model::active::Integrator;
+
+pub use corti_bench::active::BenchArgs;
+pub use corti_bench::fe::BenchFeArgs;
+pub use corti_bench::pipeline::{BenchFramesArgs, BenchPipelineArgs};
+pub use corti_bench::soak::BenchSoakArgs;
+pub use corti_ros::launch::LaunchArgs;
+pub use corti_ros::record::RecordArgs;
+
+/// Corti: a simulation of the human auditory periphery (active cochlea after Liu & Neely 2010).
+#[derive(Debug, Parser)]
+#[command(name = "corti", version, about)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// `corti` subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run a tone through the active cochlea and report the peak place, or draw Fig. 5.
+    Simulate(SimulateArgs),
+    /// Measure the speed of the model.
+    Bench {
+        /// What to measure.
+        #[command(subcommand)]
+        what: BenchCommand,
+    },
+    /// Eigenvalues of the linearised model: is it stable?
+    Stability(StabilityArgs),
+    /// The characteristic place against level: tones at each frequency and level, the place
+    /// as the readout finds it (largest 10 ms envelope), against Greenwood's.
+    Levels(LevelsArgs),
+    /// The finite-element box model: peak places, figures, and the export for the active model.
+    Fe(FeArgs),
+    /// Start the stimulus, cochlea and readout nodes (ROS 2, DDS) and play a demo sequence of
+    /// tones, printing each characteristic place against Greenwood's.
+    Launch(LaunchArgs),
+    /// Record the outputs of running nodes (places, neural drive, profiles, status, streams)
+    /// into a new rosbag2 MCAP bag that `ros2 bag play`, Foxglove and rosbags open.
+    Record(RecordArgs),
+}
+
+/// `corti levels`.
+#[derive(Debug, Clone, Args)]
+pub struct LevelsArgs {
+    /// Model options.
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Tone frequencies, Hz.
+    #[arg(long, value_delimiter = ',', default_value = "500,1000,2000,4000", allow_negative_numbers = true)]
+    pub freqs: Vec<f64>,
+    /// Levels, dB SPL.
+    #[arg(long, value_delimiter = ',', default_value = "0,10,20,30,40,50,60,70,80", allow_negative_numbers = true)]
+    pub levels: Vec<f64>,
+    /// Tone duration, s (the place is that of the last 10 ms window).
+    #[arg(long, default_value_t = 0.3, allow_negative_numbers = true)]
+    pub duration: f64,
+    /// Also run Liu & Neely's boundaries (rigid stapes, inviscid fluid) and draw them dashed.
+    #[arg(long)]
+    pub compare_liu_neely: bool,
+    /// Draw the places against level as a PNG.
+    #[arg(long, value_name = "FILE.png")]
+    pub plot: Option<PathBuf>,
+    /// Print one JSON object per tone.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `corti fe`.
+#[derive(Debug, Clone, Args)]
+pub struct FeArgs {
+    /// Frequencies in hertz, comma-separated (each > 0 and <= 30000).
+    #[arg(
+        long,
+        value_name = "HZ,HZ,...",
+        value_delimiter = ',',
+        default_value = "200,500,1000,2000,5000",
+        allow_negative_numbers = true
+    )]
+    pub freqs: Vec<f64>,
+    /// Elements along the BM (4 to 20000).
+    #[arg(long, default_value_t = 500)]
+    pub nx: usize,
+    /// Elements across each chamber (1 to 1000).
+    #[arg(long, default_value_t = 40)]
+    pub ny: usize,
+    /// Ratio of the element height at the wall to the one at the BM (1 = uniform).
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub grading: f64,
+    /// A JSON file of box parameters (`{"chamber_height_m": 1e-3, ...}`; missing keys take the
+    /// human defaults, unknown keys are errors).
+    #[arg(long, value_name = "FILE.json")]
+    pub config: Option<PathBuf>,
+    /// Threads for the frequencies (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Print one JSON object instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Write Figs. 1–3 of the paper as PNG files into this folder.
+    #[arg(long, value_name = "DIR")]
+    pub plots: Option<PathBuf>,
+    /// Write the FE-derived parameter set of the active model to this JSON file, with the
+    /// active model's calibration on it (stapes load, MET scales; refused if unstable).
+    #[arg(long, value_name = "FILE.json")]
+    pub export: Option<PathBuf>,
+    /// Segments of the exported set.
+    #[arg(long, default_value_t = 700)]
+    pub segments: usize,
+    /// Refit the BM stiffness to Greenwood's map before solving (on this mesh): `power-law`
+    /// (`k = kC f_GW^kβ` through 200, 500, 1000, 2000, 5000 Hz) or `table` (a smooth correction
+    /// from 20 frequencies, 100 Hz to 10 kHz).
+    #[arg(long, value_enum)]
+    pub calibrate: Option<CalibrateArg>,
+    /// Passes of the calibration.
+    #[arg(long, default_value_t = 3)]
+    pub calibration_passes: usize,
+}
+
+/// `corti fe --calibrate`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum CalibrateArg {
+    /// Refit the two constants of the power law.
+    PowerLaw,
+    /// A tabulated stiffness with a smooth correction.
+    Table,
+}
+
+/// `corti bench …`
+#[derive(Debug, Subcommand)]
+pub enum BenchCommand {
+    /// The active model: both integrators, linear and Boltzmann MET, a tone and a click.
+    Active(BenchArgs),
+    /// The FE box model: assembly, ordering, factorisation and solve at three mesh sizes, and a
+    /// 64-frequency sweep on all cores.
+    Fe(BenchFeArgs),
+    /// The node suite over DDS (run it in a private network namespace: `scripts/bench.sh`):
+    /// end-to-end real-time factor, stapes → characteristic-place latency p50/p99.
+    Pipeline(BenchPipelineArgs),
+    /// iceoryx2 full-rate frames: delivered frames and bytes per second, drops.
+    Frames(BenchFramesArgs),
+    /// A soak of running nodes (`scripts/soak.sh` starts them in a private network namespace):
+    /// noise through the three nodes for `--minutes`, a line a minute with each node's memory,
+    /// the windows, gaps and latency.
+    Soak(BenchSoakArgs),
+}
+
+/// The integrator names on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum IntegratorArg {
+    /// Classical fourth-order Runge–Kutta (the reference).
+    Rk4,
+    /// Trapezoidal rule with the Boltzmann remainder by Adams–Bashforth 2 (the fast default).
+    Trapezoidal,
+}
+
+impl From<IntegratorArg> for Integrator {
+    fn from(a: IntegratorArg) -> Self {
+        match a {
+            IntegratorArg::Rk4 => Integrator::Rk4,
+            IntegratorArg::Trapezoidal => Integrator::Trapezoidal,
+        }
+    }
+}
+
+/// Options shared by everything that builds a model.
+#[derive(Debug, Clone, Args)]
+pub struct ModelArgs {
+    /// A JSON model configuration (`{"params": {...}, "met": "boltzmann", "integrator":
+    /// "trapezoidal", "input": "acceleration"}`; missing keys take their defaults, unknown keys
+    /// are errors). Replaces the other model options.
+    #[arg(long, value_name = "FILE.json", conflicts_with_all = ["passive", "linear", "integrator", "segments", "dt"])]
+    pub config: Option<PathBuf>,
+    /// MET current off: the passive cochlea.
+    #[arg(long, conflicts_with = "linear")]
+    pub passive: bool,
+    /// Small-signal (linear) MET instead of the Boltzmann.
+    #[arg(long)]
+    pub linear: bool,
+    /// Time integrator.
+    #[arg(long, value_enum, default_value = "trapezoidal")]
+    pub integrator: IntegratorArg,
+    /// Number of segments N (8 to 20000).
+    #[arg(long, default_value_t = 700)]
+    pub segments: usize,
+    /// Time step in seconds (> 0, <= 1e-3).
+    #[arg(long, default_value_t = 1e-5, allow_negative_numbers = true)]
+    pub dt: f64,
+    /// An FE-derived BM parameter set (`corti fe --export`): the BM mechanics and fluid of the
+    /// box replace the default maps (and, with a calibrated set, the OHC maps follow them);
+    /// its segment count replaces `--segments`.
+    #[arg(long, value_name = "FILE.json")]
+    pub fe_params: Option<PathBuf>,
+}
+
+/// `corti simulate`.
+#[derive(Debug, Clone, Args)]
+pub struct SimulateArgs {
+    /// Tone frequency in hertz.
+    #[arg(long, value_name = "HZ", required_unless_present_any = ["figure", "wav", "bag"], allow_negative_numbers = true)]
+    pub tone: Option<f64>,
+    /// Play a WAV file instead (full scale = 1 Pa; see `--gain-db`, `--channel`,
+    /// `--start-offset`; `--duration` 0 or absent: the whole file).
+    #[arg(long, value_name = "FILE.wav", conflicts_with_all = ["tone", "figure", "bag"])]
+    pub wav: Option<PathBuf>,
+    /// Play the sound of a rosbag2 bag instead (a folder with metadata.yaml, or a .mcap or
+    /// .db3 file; audio_common_msgs audio or corti_msgs StapesMotion).
+    #[arg(long, value_name = "PATH", conflicts_with_all = ["tone", "figure"])]
+    pub bag: Option<PathBuf>,
+    /// Topic of `--bag` (default: the first audio topic).
+    #[arg(long, value_name = "TOPIC", requires = "bag")]
+    pub bag_topic: Option<String>,
+    /// Gain of `--wav`, dB.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub gain_db: f64,
+    /// Channel of `--wav` (0 = first).
+    #[arg(long, default_value_t = 0)]
+    pub channel: usize,
+    /// Where to start in `--wav`, s.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub start_offset: f64,
+    /// Tone level in dB SPL (amplitude; stapes velocity 2 nm/s at 0 dB).
+    #[arg(long, value_name = "DB", default_value_t = 0.0, allow_negative_numbers = true)]
+    pub level_db_spl: f64,
+    /// Tone duration in seconds (default 0.025; 2.5 ms raised-cosine onset; amplitude over the
+    /// last ~5 ms). With `--wav`: how much of the file (default: all of it).
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    pub duration: Option<f64>,
+    /// Model options.
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Print one JSON object instead of the summary.
+    #[arg(long)]
+    pub json: bool,
+    /// Write a PNG of the amplitude profile along the cochlea.
+    #[arg(long, value_name = "FILE.png")]
+    pub plot: Option<PathBuf>,
+    /// Write the profile as CSV.
+    #[arg(long, value_name = "FILE")]
+    pub csv: Option<PathBuf>,
+    /// Draw a figure of Liu & Neely (2010) instead (only 5).
+    #[arg(long, value_name = "N", conflicts_with = "tone")]
+    pub figure: Option<u32>,
+    /// Output folder of `--figure`.
+    #[arg(long, value_name = "DIR", default_value = "out")]
+    pub out: PathBuf,
+}
+
+/// `corti stability`.
+#[derive(Debug, Clone, Args)]
+pub struct StabilityArgs {
+    /// Model options.
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}

@@ -1,0 +1,17 @@
+//! # corti (the command line)
+//!
+//! The `corti` command: offline runs of the models and their figures, with the nodes
+//! ([`corti_ros`]) and the benchmarks ([`corti_bench`]) behind subcommands.
+//!
+//! - [`cli`]: the arguments of every subcommand.
+//! - [`simulate`]: `corti simulate` (a tone, a WAV file or a bag through the active cochlea,
+//!   or the paper's Fig. 5) and `corti stability`.
+//! - [`levels`]: `corti levels`, the characteristic place against level.
+//! - [`fe`]: `corti fe`, the finite-element box model and its export for the active model.
+//! - [`figures`]: PNG figures with axes, units and legends.
+
+pub mod cli;
+pub mod fe;
+pub mod figures;
+pub mod levels;
+pub mod simulate;

@@ -1,0 +1,481 @@
+//! `corti simulate`: one tone through the active cochlea, or the paper's Fig. 5.
+
+use std::io::Write;
+use std::path::Path;
+
+use anyhow::{bail, Context, Result};
+use serde::Serialize;
+
+use corti_model::active::{Cochlea, CochleaConfig, Met, StapesInput};
+use corti_model::analysis::{tone_response, ToneResponse};
+use corti_model::stimulus::{db_spl_to_stapes_velocity, Stimulus};
+
+use crate::cli::{ModelArgs, SimulateArgs};
+use crate::figures::{line_and_surface, line_plot, Curve, LinePlot, Surface};
+use corti_bench::cpu_time::CpuTimer;
+
+/// Analysis window: whole cycles of the last ~5 ms.
+const WINDOW_S: f64 = 5e-3;
+
+/// The model configuration of the shared model options (or of `--config`). Tones drive the
+/// stapes with their exact acceleration unless the file says otherwise.
+pub fn model_config(m: &ModelArgs) -> Result<CochleaConfig> {
+    if let Some(path) = &m.config {
+        let text = std::fs::read_to_string(path).with_context(|| format!("reading --config {}", path.display()))?;
+        let value: serde_json::Value =
+            serde_json::from_str(&text).with_context(|| format!("parsing --config {}", path.display()))?;
+        let names_input = value.get("input").is_some();
+        let mut c: CochleaConfig =
+            serde_json::from_value(value).with_context(|| format!("parsing --config {}", path.display()))?;
+        if !names_input {
+            c.input = StapesInput::Acceleration;
+        }
+        if let Some(fe) = &m.fe_params {
+            c.params = c.params.with_fe_segments(corti_io::fe_params::read_segments(fe)?);
+        }
+        c.params.validate().with_context(|| format!("checking --config {}", path.display()))?;
+        return Ok(c);
+    }
+    let mut c = CochleaConfig {
+        met: if m.passive {
+            Met::Off
+        } else if m.linear {
+            Met::Linear
+        } else {
+            Met::Boltzmann
+        },
+        integrator: m.integrator.into(),
+        input: StapesInput::Acceleration,
+        ..Default::default()
+    };
+    c.params.segments = m.segments;
+    c.params.dt_s = m.dt;
+    if let Some(fe) = &m.fe_params {
+        c.params = c.params.with_fe_segments(corti_io::fe_params::read_segments(fe)?);
+        c.params.validate().with_context(|| format!("checking --fe-params {}", fe.display()))?;
+    }
+    Ok(c)
+}
+
+/// What `corti simulate --json` prints.
+#[derive(Debug, Serialize)]
+pub struct Summary {
+    /// Tone frequency, Hz.
+    pub frequency_hz: f64,
+    /// Tone level (amplitude), dB SPL.
+    pub level_db_spl: f64,
+    /// Stapes velocity amplitude, m/s.
+    pub stapes_velocity_m_per_s: f64,
+    /// Interpolated place of the |xi_r| peak, m from the base.
+    pub peak_place_m: f64,
+    /// Greenwood's place of the tone frequency, m from the base.
+    pub greenwood_place_m: f64,
+    /// `peak_place_m - greenwood_place_m`, m (negative: basal of Greenwood).
+    pub place_error_m: f64,
+    /// Peak |xi_r| amplitude, m.
+    pub peak_amplitude_m: f64,
+    /// Peak |xi_b| amplitude, m.
+    pub bm_peak_amplitude_m: f64,
+    /// Segments N.
+    pub segments: usize,
+    /// Time step, s.
+    pub dt_s: f64,
+    /// `rk4` or `trapezoidal`.
+    pub integrator: &'static str,
+    /// `boltzmann`, `linear` or `passive`.
+    pub met: &'static str,
+    /// Tone duration, s.
+    pub duration_s: f64,
+    /// Analysis window, s.
+    pub window_s: f64,
+    /// Steps simulated.
+    pub steps: usize,
+    /// CPU (or wall) seconds of the simulation.
+    pub compute_s: f64,
+}
+
+/// Runs the tone of `args`; returns the summary and the response.
+pub fn run_tone(args: &SimulateArgs) -> Result<(Summary, ToneResponse, Cochlea)> {
+    let Some(f) = args.tone else { bail!("--tone is required (or --wav FILE, or --figure 5)") };
+    let duration = args.duration.unwrap_or(0.025);
+    let cfg = model_config(&args.model)?;
+    let nyquist = 0.5 / cfg.params.dt_s;
+    if !(f.is_finite() && f > 0.0 && f < nyquist) {
+        bail!("--tone {f} is out of range: it must be > 0 and < {nyquist} Hz (half the sampling rate 1/dt)");
+    }
+    if !(duration.is_finite() && duration > 0.0 && duration <= 60.0) {
+        bail!("--duration {} is out of range: it must be > 0 and <= 60 s", duration);
+    }
+    if !(args.level_db_spl.is_finite() && args.level_db_spl <= 160.0) {
+        bail!("--level-db-spl {} is out of range: it must be finite and <= 160 dB SPL", args.level_db_spl);
+    }
+    let mut cochlea = Cochlea::new(cfg.clone()).context("building the model")?;
+    let stimulus = Stimulus::tone(f, args.level_db_spl, duration);
+    let timer = CpuTimer::start();
+    let r = tone_response(&mut cochlea, &stimulus, f, duration, WINDOW_S).context("simulating the tone")?;
+    let (compute_s, _) = timer.elapsed_s();
+    let Some(peak) = r.peak else { bail!("the response has no peak (all zero?)") };
+    let gw = cfg.params.greenwood.place_m(f);
+    let bm_peak = r.bm_displacement_m.iter().cloned().fold(0.0, f64::max);
+    let summary = Summary {
+        frequency_hz: f,
+        level_db_spl: args.level_db_spl,
+        stapes_velocity_m_per_s: db_spl_to_stapes_velocity(args.level_db_spl),
+        peak_place_m: peak.place_m,
+        greenwood_place_m: gw,
+        place_error_m: peak.place_m - gw,
+        peak_amplitude_m: peak.amplitude,
+        bm_peak_amplitude_m: bm_peak,
+        segments: cochlea.segments(),
+        dt_s: cochlea.dt_s(),
+        integrator: cfg.integrator.as_str(),
+        met: cfg.met.as_str(),
+        duration_s: duration,
+        window_s: r.window_steps as f64 * cochlea.dt_s(),
+        steps: (duration / cochlea.dt_s()).round() as usize,
+        compute_s,
+    };
+    Ok((summary, r, cochlea))
+}
+
+/// Largest |xi_r| window of a sound: the readout's window (10 ms, the default `window_s`).
+const SOUND_WINDOW_S: f64 = 0.01;
+
+/// A sound file (WAV or bag) through the active cochlea, summarised with the keys of the tone run:
+/// `frequency_hz` is the sound's dominant frequency (power spectrum of what was played),
+/// `level_db_spl` the level of its peak pressure, and the place is that of the largest |xi_r|
+/// over the last 10 ms window, located as the readout does ([`corti_model::place::locate`]).
+pub fn run_sound(args: &SimulateArgs, path: &Path) -> Result<Summary> {
+    use corti_model::place::{locate, Envelope, WindowEnvelope};
+    use corti_model::sound::{dominant_frequency_hz, Playback, PlaybackSpec};
+    let mut cfg = model_config(&args.model)?;
+    cfg.input = StapesInput::Velocity;
+    let duration = args.duration.unwrap_or(0.0);
+    let (sound, spec) = if args.bag.is_some() {
+        let sound = corti_io::bag::read_sound(path, args.bag_topic.as_deref(), args.channel)?;
+        (
+            sound,
+            PlaybackSpec {
+                start_offset_s: args.start_offset,
+                duration_s: duration,
+                gain_db: args.gain_db,
+                ..Default::default()
+            },
+        )
+    } else {
+        let sound = corti_io::audio::read_wav(path, args.channel, args.start_offset, duration)?;
+        (sound, PlaybackSpec { duration_s: duration, gain_db: args.gain_db, ..Default::default() })
+    };
+    let rate = 1.0 / cfg.params.dt_s;
+    let playback = Playback::new(&sound, rate, &spec).with_context(|| format!("--wav {}", path.display()))?;
+    let n = playback.samples() as usize;
+    if n as f64 / rate > 600.0 {
+        bail!("--wav {}: {} s is out of range: at most 600 s", path.display(), n as f64 / rate);
+    }
+    let mut cochlea = Cochlea::new(cfg.clone()).context("building the model")?;
+    let segments = cochlea.segments();
+    let mut frames = corti_model::active::Frames::new(segments, 1000);
+    let window_steps = ((SOUND_WINDOW_S * rate).round() as usize).min(n).max(1);
+    let mut rl = WindowEnvelope::new(segments, Envelope::PeakAbs);
+    let mut bm = WindowEnvelope::new(segments, Envelope::PeakAbs);
+    let mut block = vec![0.0; 1000];
+    let timer = CpuTimer::start();
+    let mut start = 0usize;
+    while start < n {
+        let len = 1000.min(n - start);
+        playback.render_velocity_into(start as u64, &mut block[..len]);
+        cochlea.step_block(&block[..len], &mut frames).context("simulating the sound")?;
+        for j in 0..len {
+            if start + j >= n - window_steps {
+                rl.push(frames.rl_displacement(j));
+                bm.push(frames.bm_displacement(j));
+            }
+        }
+        start += len;
+    }
+    let (compute_s, _) = timer.elapsed_s();
+    let gw = cfg.params.greenwood;
+    let x = cochlea.segment_table().x_m.clone();
+    let envelope = rl.take();
+    let Some(found) = locate(&envelope, &x, &gw, -20.0) else { bail!("the response has no peak (silence?)") };
+    let clip = playback.clip_velocity_m_per_s();
+    let f = dominant_frequency_hz(clip, rate).unwrap_or(f64::NAN);
+    let peak_v = clip.iter().fold(0.0f64, |m, v| m.max(f64::from(v.abs())));
+    let greenwood_place_m = gw.place_m(f);
+    Ok(Summary {
+        frequency_hz: f,
+        level_db_spl: corti_model::stimulus::stapes_velocity_to_db_spl(peak_v),
+        stapes_velocity_m_per_s: peak_v,
+        peak_place_m: found.peak.position_m,
+        greenwood_place_m,
+        place_error_m: found.peak.position_m - greenwood_place_m,
+        peak_amplitude_m: found.peak.value,
+        bm_peak_amplitude_m: bm.take().into_iter().fold(0.0, f64::max),
+        segments,
+        dt_s: cochlea.dt_s(),
+        integrator: cfg.integrator.as_str(),
+        met: cfg.met.as_str(),
+        duration_s: n as f64 / rate,
+        window_s: window_steps as f64 / rate,
+        steps: n,
+        compute_s,
+    })
+}
+
+/// `corti simulate`.
+pub fn simulate(args: &SimulateArgs) -> Result<()> {
+    if let Some(n) = args.figure {
+        if n != 5 {
+            bail!("--figure {n} is not available: only 5 (Liu & Neely 2010, Fig. 5)");
+        }
+        return figure5(&args.model, &args.out);
+    }
+    let sound_file = args.wav.as_ref().or(args.bag.as_ref());
+    if let Some(path) = sound_file {
+        let s = run_sound(args, path)?;
+        if args.json {
+            println!("{}", serde_json::to_string(&s)?);
+        } else {
+            println!(
+                "{}: dominant frequency {:.1} Hz, peak {:.3} dB SPL; place {:.3} mm (Greenwood {:.3} mm, error {:+.3} mm) over the last {:.0} ms",
+                path.display(),
+                s.frequency_hz,
+                s.level_db_spl,
+                s.peak_place_m * 1e3,
+                s.greenwood_place_m * 1e3,
+                s.place_error_m * 1e3,
+                s.window_s * 1e3
+            );
+        }
+        return Ok(());
+    }
+    let (s, r, cochlea) = run_tone(args)?;
+    if let Some(path) = &args.csv {
+        write_csv(path, &cochlea, &r)?;
+    }
+    if let Some(path) = &args.plot {
+        plot_profile(path, &s, &cochlea, &r)?;
+    }
+    let mut out = std::io::stdout().lock();
+    if args.json {
+        writeln!(out, "{}", serde_json::to_string(&s)?)?;
+    } else {
+        writeln!(
+            out,
+            "Active cochlea (after Liu & Neely 2010): {} segments, dt = {} µs, {} integrator, {} MET, {} stapes",
+            s.segments,
+            s.dt_s * 1e6,
+            s.integrator,
+            s.met,
+            match cochlea.config().params.stapes {
+                corti_model::active::Stapes::MiddleEar => "middle-ear loaded",
+                corti_model::active::Stapes::Rigid => "rigid",
+            }
+        )?;
+        writeln!(
+            out,
+            "Tone: {} Hz at {} dB SPL (stapes velocity {:.3e} m/s), {} ms; amplitude over the last {:.2} ms",
+            s.frequency_hz,
+            s.level_db_spl,
+            s.stapes_velocity_m_per_s,
+            s.duration_s * 1e3,
+            s.window_s * 1e3
+        )?;
+        writeln!(
+            out,
+            "Peak |xi_r|:      {:.4e} m at {:.3} mm from the base",
+            s.peak_amplitude_m,
+            s.peak_place_m * 1e3
+        )?;
+        writeln!(
+            out,
+            "Greenwood place:  {:.3} mm (peak error {:+.3} mm)",
+            s.greenwood_place_m * 1e3,
+            s.place_error_m * 1e3
+        )?;
+        writeln!(out, "Peak |xi_b|:      {:.4e} m", s.bm_peak_amplitude_m)?;
+        let rate = (s.segments * s.steps) as f64 / s.compute_s.max(1e-9);
+        writeln!(out, "Computed {} steps in {:.3} s ({:.2e} section-samples/s)", s.steps, s.compute_s, rate)?;
+    }
+    Ok(())
+}
+
+fn write_csv(path: &Path, cochlea: &Cochlea, r: &ToneResponse) -> Result<()> {
+    let mut text = String::from("x_m,rl_amplitude_m,bm_amplitude_m,rl_phase_rad,rl_snapshot_m\n");
+    for (i, x) in cochlea.segment_table().x_m.iter().enumerate() {
+        let (re, im) = r.rl_phasor_m[i];
+        text.push_str(&format!(
+            "{x:.6e},{:.6e},{:.6e},{:.6},{:.6e}\n",
+            r.rl_displacement_m[i],
+            r.bm_displacement_m[i],
+            im.atan2(re),
+            r.rl_snapshot_m[i]
+        ));
+    }
+    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+}
+
+fn db_profile(x_m: &[f64], a: &[f64], reference: f64) -> Vec<(f64, f64)> {
+    x_m.iter().zip(a).map(|(x, v)| (x * 1e3, (20.0 * (v / reference).log10()).max(-80.0))).collect()
+}
+
+fn plot_profile(path: &Path, s: &Summary, cochlea: &Cochlea, r: &ToneResponse) -> Result<()> {
+    let x = &cochlea.segment_table().x_m;
+    let reference = s.peak_amplitude_m;
+    let plot = LinePlot {
+        title: format!("{} Hz, {} dB SPL: amplitude along the cochlea ({} MET)", s.frequency_hz, s.level_db_spl, s.met),
+        x_label: "place from the base (mm)".into(),
+        y_label: format!("amplitude (dB re {:.3e} m)", reference),
+        x_range: (0.0, cochlea.config().params.length_m * 1e3),
+        y_range: (-80.0, 5.0),
+        curves: vec![
+            Curve {
+                label: "|xi_r| reticular lamina".into(),
+                points: db_profile(x, &r.rl_displacement_m, reference),
+                thin: false,
+            },
+            Curve {
+                label: "|xi_b| basilar membrane".into(),
+                points: db_profile(x, &r.bm_displacement_m, reference),
+                thin: true,
+            },
+        ],
+        markers: vec![(s.greenwood_place_m * 1e3, format!("Greenwood place {:.2} mm", s.greenwood_place_m * 1e3))],
+    };
+    line_plot(path, (1000, 620), &plot)
+}
+
+/// Liu & Neely (2010) Fig. 5: left, the RL displacement along the cochlea after 25 ms for
+/// 500 Hz, 1 kHz and 2 kHz at 0 dB, each normalised to its largest magnitude (with the
+/// normalised envelope); right, the RL displacement over the last 700 steps of 10 µs of the
+/// 2 kHz tone, normalised. Writes `fig5.png`, `fig5_left.csv` and `fig5_right.csv` into `out`.
+pub fn figure5(model: &ModelArgs, out: &Path) -> Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let cfg = model_config(model)?;
+    let duration = 0.025;
+    let mut curves = Vec::new();
+    let mut left_csv = String::from("frequency_hz,x_m,rl_snapshot_normalised,rl_envelope_normalised\n");
+    let mut x_mm = Vec::new();
+    for f in [500.0, 1000.0, 2000.0] {
+        let mut c = Cochlea::new(cfg.clone())?;
+        x_mm = c.segment_table().x_m.iter().map(|x| x * 1e3).collect();
+        let r = tone_response(&mut c, &Stimulus::tone(f, 0.0, duration), f, duration, WINDOW_S)?;
+        let norm = r.rl_snapshot_m.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(f64::MIN_POSITIVE);
+        let env_norm = r.rl_displacement_m.iter().cloned().fold(0.0f64, f64::max).max(f64::MIN_POSITIVE);
+        let label = if f < 1000.0 { format!("{f} Hz") } else { format!("{} kHz", f / 1000.0) };
+        curves.push(Curve {
+            label: format!("{label}: xi_r at 25 ms"),
+            points: x_mm.iter().zip(&r.rl_snapshot_m).map(|(x, v)| (*x, v / norm)).collect(),
+            thin: false,
+        });
+        for (i, x) in c.segment_table().x_m.iter().enumerate() {
+            left_csv.push_str(&format!(
+                "{f},{x:.6e},{:.6e},{:.6e}\n",
+                r.rl_snapshot_m[i] / norm,
+                r.rl_displacement_m[i] / env_norm
+            ));
+        }
+    }
+    std::fs::write(out.join("fig5_left.csv"), left_csv)?;
+    // Right: the surface of the 2 kHz tone's last 700 steps.
+    let mut c = Cochlea::new(cfg.clone())?;
+    let n = c.segments();
+    let dt = c.dt_s();
+    let steps = (duration / dt).round() as usize;
+    let keep = 700.min(steps);
+    let input = Stimulus::tone(2000.0, 0.0, duration).render(StapesInput::Acceleration, dt, steps + 1)?;
+    let mut frames = corti_model::active::Frames::new(n, 100);
+    let mut rows: Vec<Vec<f64>> = Vec::with_capacity(keep);
+    for (b, block) in input[1..].chunks(100).enumerate() {
+        c.step_block(block, &mut frames)?;
+        for j in 0..block.len() {
+            if b * 100 + j >= steps - keep {
+                rows.push(frames.rl_displacement(j).to_vec());
+            }
+        }
+    }
+    let peak = rows.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs())).max(f64::MIN_POSITIVE);
+    let values: Vec<Vec<f64>> = rows.iter().map(|r| r.iter().map(|v| v / peak).collect()).collect();
+    let mut right_csv = String::from("t_s,x_m,rl_displacement_m\n");
+    for (k, row) in rows.iter().enumerate() {
+        let t = (steps - keep + k + 1) as f64 * dt;
+        for (x, v) in c.segment_table().x_m.iter().zip(row).step_by(5) {
+            right_csv.push_str(&format!("{t:.6e},{x:.6e},{v:.6e}\n"));
+        }
+    }
+    std::fs::write(out.join("fig5_right.csv"), right_csv)?;
+    let t0 = (steps - keep + 1) as f64 * dt * 1e3;
+    let left = LinePlot {
+        title: "RL displacement after 25 ms, 0 dB SPL".into(),
+        x_label: "place from the base (mm)".into(),
+        y_label: "xi_r / max |xi_r|".into(),
+        x_range: (0.0, x_mm.last().copied().unwrap_or(35.0) + 0.025),
+        y_range: (-1.1, 1.6),
+        curves,
+        markers: Vec::new(),
+    };
+    let right = Surface {
+        title: format!("RL displacement, 2 kHz, last {keep} steps of {} µs", dt * 1e6),
+        x_label: "place from the base (mm)".into(),
+        y_label: "time (ms)".into(),
+        x_range: (x_mm[0], x_mm[n - 1]),
+        y_range: (t0, steps as f64 * dt * 1e3),
+        values,
+        value_label: format!("xi_r / {:.2e} m", peak),
+    };
+    let path = out.join("fig5.png");
+    line_and_surface(&path, (1800, 680), &left, &right)?;
+    println!("wrote {}, fig5_left.csv, fig5_right.csv", path.display());
+    Ok(())
+}
+
+/// What `corti stability --json` prints.
+#[derive(Debug, Serialize)]
+pub struct StabilitySummary {
+    /// True if all eigenvalues have negative real part.
+    pub stable: bool,
+    /// Largest real part, 1/s.
+    pub max_real_part_per_s: f64,
+    /// Frequency of that mode, Hz.
+    pub frequency_of_max_hz: f64,
+    /// Eigenvalues with real part >= 0.
+    pub unstable_modes: usize,
+    /// `|λ|max dt`: the stiffest mode against the time step.
+    pub max_modulus_times_dt: f64,
+    /// Order of the state matrix.
+    pub order: usize,
+}
+
+/// `corti stability`: eigenvalues of the linearised model.
+pub fn stability(args: &crate::cli::StabilityArgs) -> Result<()> {
+    let mut cfg = model_config(&args.model)?;
+    if cfg.met == Met::Boltzmann {
+        cfg.met = Met::Linear;
+    }
+    let cochlea = Cochlea::new(cfg)?;
+    let (s, _) = cochlea.stability()?;
+    let summary = StabilitySummary {
+        stable: s.is_stable(),
+        max_real_part_per_s: s.max_real_part_per_s,
+        frequency_of_max_hz: s.frequency_of_max_hz,
+        unstable_modes: s.unstable_modes,
+        max_modulus_times_dt: s.max_modulus_per_s * cochlea.dt_s(),
+        order: s.order,
+    };
+    let mut out = std::io::stdout().lock();
+    if args.json {
+        writeln!(out, "{}", serde_json::to_string(&summary)?)?;
+    } else {
+        writeln!(
+            out,
+            "{}: largest real part {:.3} 1/s (mode at {:.1} Hz), {} unstable of {} modes, |λ|max·dt = {:.3}",
+            if summary.stable { "stable" } else { "UNSTABLE" },
+            summary.max_real_part_per_s,
+            summary.frequency_of_max_hz,
+            summary.unstable_modes,
+            summary.order,
+            summary.max_modulus_times_dt
+        )?;
+    }
+    Ok(())
+}

@@ -1,8 +1,0 @@
-//! `corti_cochlea`: the cochlea node of Corti (ROS 2). Takes the usual `--ros-args`.
-
-fn main() {
-    if let Err(e) = corti_nodes::ros::main_of(corti_nodes::ros::Kind::Cochlea) {
-        eprintln!("error: {e:#}");
-        std::process::exit(1);
-    }
-}

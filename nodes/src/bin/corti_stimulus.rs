@@ -1,8 +1,0 @@
-//! `corti_stimulus`: the stimulus node of Corti (ROS 2). Takes the usual `--ros-args`.
-
-fn main() {
-    if let Err(e) = corti_nodes::ros::main_of(corti_nodes::ros::Kind::Stimulus) {
-        eprintln!("error: {e:#}");
-        std::process::exit(1);
-    }
-}

@@ -1,0 +1,8 @@
+//! `corti_stimulus`: the stimulus node of Corti (ROS 2). Takes the usual `--ros-args`.
+
+fn main() {
+    if let Err(e) = corti_ros::main_of(corti_ros::Kind::Stimulus) {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}

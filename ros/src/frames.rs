@@ -1,0 +1,278 @@
+//! Full-rate frames over iceoryx2 shared memory, between processes on one host.
+//!
+//! Service `corti/<ns>/frames` (`corti/frames` in the root namespace; see [`service_name`] for
+//! domains other than 0), publish–subscribe of `[f32]` with the user header
+//! [`FrameHeader`] (as its `[u64; 6]` words):
+//!
+//! ```text
+//! header  = FrameHeader { sequence, stream_id, first_step, segments, steps, dt_ns }
+//! payload = for each step s: rl_displacement[0..N] (m), rl_velocity[0..N] (m/s)
+//! ```
+//!
+//! A frame whose payload does not match its header is dropped and counted as lost.
+//! `sequence` counts frames from 0 for each publisher; a subscriber detects lost frames from
+//! it. Up to 8 subscribers, each buffering 16 frames (16 ms of a real-time cochlea; with 8
+//! frames the readout lost a few frames a minute to scheduling stalls on a 2-core machine).
+//! The publisher never blocks the solver: a subscriber's buffer overflows by dropping its
+//! oldest frame (iceoryx2's safe overflow), and the cochlea hands frames to the publishing
+//! thread through a bounded queue that drops, and counts, when full. The iceoryx2 nodes leave
+//! signals alone (`SignalHandlingMode::Disabled`), so Ctrl-C reaches the ROS node.
+//!
+//! A cochlea killed without cleaning up leaves its iceoryx2 node and publisher behind in shared
+//! memory; the next publisher removes them before it opens the service ([`remove_dead_nodes`]),
+//! and a subscriber that stayed (the readout) receives from the new publisher, whose sequence
+//! starts again at 0.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
+use std::sync::Arc;
+use std::time::Duration;
+
+use anyhow::{anyhow, Result};
+pub use corti_wire::frames::{FrameHeader, OUTPUTS};
+use iceoryx2::prelude::*;
+
+/// Header words.
+pub const HEADER: usize = FrameHeader::WORDS;
+
+/// One frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    /// Frame counter of the publisher.
+    pub sequence: u64,
+    /// Stream of the stimulus.
+    pub stream_id: u64,
+    /// Step index (in the stream) of the first step.
+    pub first_step: u64,
+    /// Segments per output.
+    pub segments: usize,
+    /// Steps.
+    pub steps: usize,
+    /// Time step, ns.
+    pub dt_ns: u64,
+    /// `steps × OUTPUTS × segments` values.
+    pub data: Vec<f32>,
+}
+
+/// The service name of a namespace: `corti/<ns>/frames` in ROS domain 0, and
+/// `corti/domain<id>/<ns>/frames` in any other, because shared memory is per host, not per
+/// domain or network namespace (two domains with the same namespace would share frames).
+pub fn service_name(namespace: &str) -> String {
+    let ns = namespace.trim_matches('/');
+    let domain = match crate::domain_id() {
+        Ok(0) | Err(_) => String::new(),
+        Ok(d) => format!("domain{d}/"),
+    };
+    if ns.is_empty() {
+        format!("corti/{domain}frames")
+    } else {
+        format!("corti/{domain}{ns}/frames")
+    }
+}
+
+/// The cochlea's side: a thread that owns the iceoryx2 publisher.
+#[derive(Debug)]
+pub struct FramePublisher {
+    tx: SyncSender<Frame>,
+    /// Frames dropped because the publishing thread fell behind.
+    pub dropped: Arc<AtomicU64>,
+    /// Dead iceoryx2 nodes (of processes killed without cleaning up, e.g. a cochlea before a
+    /// restart) whose stale shared-memory resources this publisher removed when it started.
+    pub cleaned_dead_nodes: u64,
+    next: u64,
+}
+
+impl FramePublisher {
+    /// Opens or creates the service for frames of `segments × steps` and starts the thread.
+    pub fn start(namespace: &str, segments: usize, steps: usize) -> Result<Self> {
+        let (tx, rx) = sync_channel::<Frame>(8);
+        let name = service_name(namespace);
+        let (ready_tx, ready_rx) = sync_channel::<Result<u64, String>>(1);
+        let max_len = segments * steps * OUTPUTS;
+        std::thread::Builder::new()
+            .name("corti-frames-pub".into())
+            .spawn(move || publish_loop(&name, max_len, rx, ready_tx))
+            .map_err(|e| anyhow!("starting the frame thread: {e}"))?;
+        match ready_rx.recv_timeout(Duration::from_secs(10)) {
+            Ok(Ok(cleaned)) => {
+                Ok(Self { tx, dropped: Arc::new(AtomicU64::new(0)), cleaned_dead_nodes: cleaned, next: 0 })
+            }
+            Ok(Err(e)) => Err(anyhow!("iceoryx2 frames: {e}")),
+            Err(_) => Err(anyhow!("iceoryx2 frames: the publisher did not start")),
+        }
+    }
+
+    /// Hands a frame over without waiting (dropped and counted if the thread is behind).
+    pub fn offer(&mut self, mut frame: Frame) {
+        frame.sequence = self.next;
+        self.next += 1;
+        match self.tx.try_send(frame) {
+            Ok(()) => {}
+            Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => {
+                self.dropped.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+    }
+}
+
+/// iceoryx2 logs at warning level by default (e.g. that it runs without a config file); keep
+/// only errors unless `IOX2_LOG_LEVEL` says otherwise.
+fn quiet() {
+    set_log_level_from_env_or(LogLevel::Error);
+}
+
+/// Removes the stale resources of dead iceoryx2 nodes (processes that died without cleaning
+/// up) and returns how many were removed. A node that another process is cleaning, or that this
+/// one may not touch, is skipped.
+pub fn remove_dead_nodes() -> u64 {
+    let mut removed = 0;
+    let _ = Node::<ipc::Service>::list(Config::global_config(), |state| {
+        if let NodeState::Dead(view) = state {
+            if view.try_remove_stale_resources().is_ok() {
+                removed += 1;
+            }
+        }
+        CallbackProgression::Continue
+    });
+    removed
+}
+
+fn publish_loop(name: &str, max_len: usize, rx: Receiver<Frame>, ready: SyncSender<Result<u64, String>>) {
+    quiet();
+    let setup = || -> Result<_, String> {
+        // Before opening the service: a publisher of a killed cochlea would otherwise stay
+        // registered in it until iceoryx2 notices.
+        let cleaned = remove_dead_nodes();
+        let node = NodeBuilder::new()
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .map_err(|e| format!("{e:?}"))?;
+        let service_name: ServiceName = name.try_into().map_err(|e| format!("service name {name}: {e:?}"))?;
+        let service = node
+            .service_builder(&service_name)
+            .publish_subscribe::<[f32]>()
+            .user_header::<[u64; HEADER]>()
+            .enable_safe_overflow(true)
+            .subscriber_max_buffer_size(16)
+            .history_size(0)
+            .max_subscribers(8)
+            .open_or_create()
+            .map_err(|e| format!("{name}: {e:?}"))?;
+        let publisher =
+            service.publisher_builder().initial_max_slice_len(max_len).create().map_err(|e| format!("{e:?}"))?;
+        Ok((node, service, publisher, cleaned))
+    };
+    let (_node, _service, publisher) = match setup() {
+        Ok((node, service, publisher, cleaned)) => {
+            let _ = ready.send(Ok(cleaned));
+            (node, service, publisher)
+        }
+        Err(e) => {
+            let _ = ready.send(Err(e));
+            return;
+        }
+    };
+    while let Ok(frame) = rx.recv() {
+        let Ok(mut sample) = publisher.loan_slice_uninit(frame.data.len()) else { continue };
+        *sample.user_header_mut() = FrameHeader {
+            sequence: frame.sequence,
+            stream_id: frame.stream_id,
+            first_step: frame.first_step,
+            segments: frame.segments as u64,
+            steps: frame.steps as u64,
+            dt_ns: frame.dt_ns,
+        }
+        .to_words();
+        let sample = sample.write_from_fn(|i| frame.data[i]);
+        let _ = sample.send();
+    }
+}
+
+/// The readout's side: a thread that owns the iceoryx2 subscriber and forwards frames.
+#[derive(Debug)]
+pub struct FrameSubscriber {
+    /// Frames, in order.
+    pub rx: tokio::sync::mpsc::Receiver<Frame>,
+    /// Frames missing from the sequence (lost to overflow), counted by the thread.
+    pub lost: Arc<AtomicU64>,
+}
+
+impl FrameSubscriber {
+    /// Starts a thread that opens the service of `namespace` as soon as the cochlea has created
+    /// it (retrying every 50 ms) and forwards its frames. Returns at once; the thread ends when
+    /// the receiver is dropped.
+    pub fn start(namespace: &str) -> Result<Self> {
+        let name = service_name(namespace);
+        let (tx, rx) = tokio::sync::mpsc::channel::<Frame>(64);
+        let lost = Arc::new(AtomicU64::new(0));
+        let lost_thread = lost.clone();
+        std::thread::Builder::new()
+            .name("corti-frames-sub".into())
+            .spawn(move || subscribe_loop(&name, tx, lost_thread))
+            .map_err(|e| anyhow!("starting the frame thread: {e}"))?;
+        Ok(Self { rx, lost })
+    }
+}
+
+fn subscribe_loop(name: &str, tx: tokio::sync::mpsc::Sender<Frame>, lost: Arc<AtomicU64>) {
+    quiet();
+    let Ok(node) = NodeBuilder::new().signal_handling_mode(SignalHandlingMode::Disabled).create::<ipc::Service>()
+    else {
+        return;
+    };
+    let service_name: Result<ServiceName, _> = name.try_into();
+    let Ok(service_name) = service_name else { return };
+    let subscriber = loop {
+        if tx.is_closed() {
+            return;
+        }
+        let opened =
+            node.service_builder(&service_name).publish_subscribe::<[f32]>().user_header::<[u64; HEADER]>().open();
+        if let Ok(service) = opened {
+            match service.subscriber_builder().create() {
+                Ok(sub) => break sub,
+                Err(_) => return,
+            }
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let mut expected: Option<u64> = None;
+    while node.wait(Duration::from_millis(1)).is_ok() {
+        if tx.is_closed() {
+            return;
+        }
+        loop {
+            let sample = match subscriber.receive() {
+                Ok(Some(s)) => s,
+                Ok(None) | Err(_) => break,
+            };
+            let h = FrameHeader::from_words(*sample.user_header());
+            if let Some(e) = expected {
+                if h.sequence > e {
+                    lost.fetch_add(h.sequence - e, Ordering::Relaxed);
+                }
+            }
+            expected = Some(h.sequence.saturating_add(1));
+            if h.check(sample.payload().len()).is_err() {
+                lost.fetch_add(1, Ordering::Relaxed);
+                continue;
+            }
+            let frame = Frame {
+                sequence: h.sequence,
+                stream_id: h.stream_id,
+                first_step: h.first_step,
+                segments: h.segments as usize,
+                steps: h.steps as usize,
+                dt_ns: h.dt_ns,
+                data: sample.payload().to_vec(),
+            };
+            match tx.try_send(frame) {
+                Ok(()) => {}
+                Err(tokio::sync::mpsc::error::TrySendError::Full(_)) => {
+                    lost.fetch_add(1, Ordering::Relaxed);
+                }
+                Err(tokio::sync::mpsc::error::TrySendError::Closed(_)) => return,
+            }
+        }
+    }
+}

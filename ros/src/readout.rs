@@ -1,0 +1,544 @@
+//! The readout node: the characteristic place of every window from `cochlea/profile`.
+//!
+//! Each profile carries the largest |xi_r| of every segment over its window; the readout
+//! combines `window_s` worth of them (largest value per segment) and locates the peak with
+//! [`corti_model::place::locate`]: argmax, log-parabola refinement, Greenwood's frequency at
+//! the place. Positions come from `cochlea/geometry` (latched) when it has arrived, else from
+//! the segment count over 35 mm. Secondary peaks within `peak_threshold_db` of the largest go
+//! in the message's `secondary_*` lists, largest first.
+//!
+//! The stimulus of each stream comes from `stimulus/stream` (latched): for a tone,
+//! `stimulus_frequency` is its frequency; for two tones, the one whose Greenwood place is
+//! nearest the peak; for a chirp, its instantaneous frequency at the window's centre; and
+//! `place_error` is the peak minus Greenwood's place of it. Otherwise (noise, clicks, sound
+//! files, streams from other publishers) both are NaN.
+//!
+//! Neural drive (`neural_source`): from the cochlea's full-rate iceoryx2 frames when they are
+//! on this host (`frame_id` = `iceoryx2`), else rebuilt from the profiles
+//! ([`corti_model::neural::EnvelopeDrive`], `frame_id` = `cochlea/profile`). With `auto` a
+//! stream uses the frames if any of its frames arrives before its third profile, otherwise the
+//! profiles for the rest of the stream; `frames` and `profile` force one source.
+
+use anyhow::{anyhow, Result};
+use futures::StreamExt;
+use serde::Deserialize;
+
+use corti_model::greenwood::Greenwood;
+use corti_model::neural::{EnvelopeDrive, FrameAverage, NeuralDrive as Drive, NeuralParams};
+use corti_model::place;
+use corti_wire::msg::{
+    CharacteristicPlace, CochleaGeometry, CochleaProfile, Header, NeuralDrive, StimulusSpec, StimulusStream, Time,
+};
+use corti_wire::{names, qos as wire_qos};
+use ros2_client::Node;
+
+use crate::params::{check, ParamsError};
+use crate::Identity;
+
+/// Parameters of the readout node.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReadoutParams {
+    /// ROS sim time (accepted).
+    pub use_sim_time: bool,
+    /// Window of each place estimate, s (≥ one profile; default 0.01).
+    pub window_s: f64,
+    /// Secondary peaks within this many dB of the largest (≤ 0; default -20).
+    pub peak_threshold_db: f64,
+    /// Neural-drive channels, evenly spaced in place (1 to 1000; default 100).
+    pub neural_channels: usize,
+    /// `neural_drive` frames per second of simulated time (1 to 10 000; default 1000).
+    pub frame_rate_hz: f64,
+    /// Read the cochlea's full-rate iceoryx2 frames when they are on this host (default true).
+    pub use_frames: bool,
+    /// Where the neural drive comes from: `auto` (frames if they arrive, else profiles),
+    /// `frames` or `profile`.
+    pub neural_source: String,
+}
+
+impl Default for ReadoutParams {
+    fn default() -> Self {
+        Self {
+            use_sim_time: false,
+            window_s: 0.01,
+            peak_threshold_db: -20.0,
+            neural_channels: 100,
+            frame_rate_hz: 1000.0,
+            use_frames: true,
+            neural_source: "auto".into(),
+        }
+    }
+}
+
+impl ReadoutParams {
+    /// Checks the ranges.
+    pub fn validate(&self) -> Result<(), ParamsError> {
+        check("window_s", self.window_s, self.window_s > 0.0 && self.window_s <= 10.0, "> 0 and <= 10 s")?;
+        check(
+            "peak_threshold_db",
+            self.peak_threshold_db,
+            (-120.0..=0.0).contains(&self.peak_threshold_db),
+            "in -120..=0 dB",
+        )?;
+        check(
+            "neural_source",
+            &self.neural_source,
+            matches!(self.neural_source.as_str(), "auto" | "frames" | "profile"),
+            "auto, frames or profile",
+        )?;
+        check("neural_channels", self.neural_channels, (1..=1000).contains(&self.neural_channels), "in 1..=1000")?;
+        check(
+            "frame_rate_hz",
+            self.frame_rate_hz,
+            self.frame_rate_hz >= 1.0 && self.frame_rate_hz <= 10_000.0,
+            "in 1..=10000 Hz",
+        )?;
+        Ok(())
+    }
+}
+
+/// Runs the node until `shutdown` fires.
+pub async fn run(
+    mut node: Node,
+    id: Identity,
+    params: ReadoutParams,
+    mut shutdown: tokio::sync::watch::Receiver<bool>,
+) -> Result<()> {
+    params.validate()?;
+    let profiles =
+        crate::subscription::<CochleaProfile>(&mut node, &id, names::COCHLEA_PROFILE, wire_qos::ROS_DEFAULT)?;
+    let geometry = crate::subscription::<CochleaGeometry>(&mut node, &id, names::COCHLEA_GEOMETRY, wire_qos::LATCHED)?;
+    let streams = crate::subscription::<StimulusStream>(&mut node, &id, names::STIMULUS_STREAM, wire_qos::LATCHED)?;
+    let place_pub =
+        crate::publisher::<CharacteristicPlace>(&mut node, &id, names::CHARACTERISTIC_PLACE, wire_qos::ROS_DEFAULT)?;
+    let drive_pub = crate::publisher::<NeuralDrive>(&mut node, &id, names::NEURAL_DRIVE, wire_qos::DEEP)?;
+    let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
+    tokio::spawn(spinner.spin());
+    // Full-rate frames, if the cochlea publishes them on this host.
+    let mut frames = if params.use_frames && params.neural_source != "profile" {
+        match crate::frames::FrameSubscriber::start(&id.namespace) {
+            Ok(f) => Some(f),
+            Err(e) => {
+                eprintln!("readout: no full-rate frames, so no neural drive: {e:#}");
+                None
+            }
+        }
+    } else {
+        None
+    };
+    let mut neural: Option<Neural> = None;
+    let counters = crate::Counters::default();
+    for key in ["places_published", "neural_frames_published", "frames_lost"] {
+        counters.set(key, 0);
+    }
+    let diagnostics =
+        crate::spawn_diagnostics(&mut node, &id, "readout", counters.clone(), &["frames_lost"], shutdown.clone())?;
+    let mut fallback = Fallback::new(
+        params.neural_source == "profile" || (params.neural_source == "auto" && frames.is_none()),
+        params.neural_source != "frames",
+    );
+
+    let mut positions: Option<Vec<f64>> = None;
+    let mut greenwood = Greenwood::HUMAN;
+    let mut acc: Vec<f64> = Vec::new();
+    let mut covered = 0.0;
+    let mut stream_id = 0u32;
+    let mut profile_stream = Box::pin(profiles.async_stream());
+    let mut geometry_stream = Box::pin(geometry.async_stream());
+    let mut stream_specs = Box::pin(streams.async_stream());
+    // The StimulusSpec of the last few streams.
+    let mut specs: std::collections::VecDeque<(u32, StimulusSpec)> = std::collections::VecDeque::new();
+    loop {
+        tokio::select! {
+            _ = shutdown.changed() => break,
+            frame = async {
+                match frames.as_mut() {
+                    Some(f) => f.rx.recv().await,
+                    None => std::future::pending().await,
+                }
+            }, if frames.is_some() => {
+                let Some(frame) = frame else { frames = None; continue };
+                if let Some(f) = frames.as_ref() {
+                    counters.set("frames_lost", f.lost.load(std::sync::atomic::Ordering::Relaxed));
+                }
+                fallback.frames_seen(frame.stream_id);
+                if fallback.owns(frame.stream_id) {
+                    continue;
+                }
+                let x: Vec<f64> = match &positions {
+                    Some(x) if x.len() == frame.segments => x.clone(),
+                    _ => (0..frame.segments).map(|i| (i as f64 + 0.5) * greenwood.length_m / frame.segments as f64).collect(),
+                };
+                let n = neural.get_or_insert_with(|| Neural::new(&params, frame.segments, frame.dt_ns, &x, &greenwood));
+                for msg in n.process(&frame, &params, &x, &greenwood) {
+                    counters.add("neural_frames_published", 1);
+                    if let Err(e) = drive_pub.async_publish(msg).await {
+                        eprintln!("readout: publishing neural drive failed: {e:?}");
+                    }
+                }
+            }
+            s = stream_specs.next() => {
+                if let Some(Ok((s, _))) = s {
+                    specs.retain(|(id, _)| *id != s.stream_id);
+                    specs.push_back((s.stream_id, s.stimulus));
+                    if specs.len() > 16 {
+                        specs.pop_front();
+                    }
+                }
+            }
+            g = geometry_stream.next() => {
+                if let Some(Ok((g, _))) = g {
+                    if g.position.len() == g.n_segments as usize && g.length > 0.0 && g.length.is_finite() {
+                        positions = Some(g.position.iter().map(|&x| f64::from(x)).collect());
+                        greenwood.length_m = g.length;
+                    }
+                }
+            }
+            p = profile_stream.next() => {
+                let Some(Ok((p, _))) = p else { continue };
+                let n = p.rl_displacement.len();
+                if n < 3 || p.window.is_nan() || p.window <= 0.0 {
+                    continue;
+                }
+                if p.stream_id != stream_id || acc.len() != n {
+                    stream_id = p.stream_id;
+                    acc = vec![0.0; n];
+                    covered = 0.0;
+                }
+                let x: Vec<f64> = match &positions {
+                    Some(x) if x.len() == n => x.clone(),
+                    _ => (0..n).map(|i| (i as f64 + 0.5) * greenwood.length_m / n as f64).collect(),
+                };
+                for msg in fallback.profile(&p, &params, &x, &greenwood) {
+                    counters.add("neural_frames_published", 1);
+                    if let Err(e) = drive_pub.async_publish(msg).await {
+                        eprintln!("readout: publishing neural drive failed: {e:?}");
+                    }
+                }
+                for (a, &v) in acc.iter_mut().zip(&p.rl_displacement) {
+                    *a = a.max(f64::from(v).abs());
+                }
+                covered += p.window;
+                // `ros2 param set` takes effect at the next window.
+                let window_s = live(&node, "window_s", params.window_s);
+                if covered + 1e-12 < window_s {
+                    continue;
+                }
+                let threshold = live(&node, "peak_threshold_db", params.peak_threshold_db);
+                if let Some(found) = place::locate(&acc, &x, &greenwood, threshold) {
+                    let centre_s = p.header.stamp.seconds() - 0.5 * covered;
+                    let stim_f = specs
+                        .iter()
+                        .find(|(id, _)| *id == stream_id)
+                        .and_then(|(_, spec)| stimulus_frequency(spec, centre_s, found.peak.position_m, &greenwood));
+                    let (stimulus_frequency, place_error) = match stim_f {
+                        Some(f) => (f as f32, (found.peak.position_m - greenwood.place_m(f)) as f32),
+                        None => (f32::NAN, f32::NAN),
+                    };
+                    let msg = CharacteristicPlace {
+                        header: p.header.clone(),
+                        stream_id,
+                        window: covered,
+                        peak_index: found.peak.index as u32,
+                        peak_position: found.peak.position_m as f32,
+                        peak_value: found.peak.value as f32,
+                        characteristic_frequency: found.peak.characteristic_frequency_hz as f32,
+                        stimulus_frequency,
+                        place_error,
+                        secondary_position: found.secondary.iter().map(|s| s.position_m as f32).collect(),
+                        secondary_value: found.secondary.iter().map(|s| s.value as f32).collect(),
+                        secondary_frequency: found.secondary.iter().map(|s| s.characteristic_frequency_hz as f32).collect(),
+                    };
+                    counters.add("places_published", 1);
+                    if let Err(e) = place_pub.async_publish(msg).await {
+                        eprintln!("readout: publishing failed: {e:?}");
+                    }
+                }
+                acc.iter_mut().for_each(|a| *a = 0.0);
+                covered = 0.0;
+            }
+        }
+    }
+    diagnostics.abort();
+    Ok(())
+}
+
+/// The current value of a numeric parameter (set at start or by `ros2 param set`).
+fn live(node: &Node, name: &str, fallback: f64) -> f64 {
+    match node.get_parameter(name) {
+        Some(ros2_client::ParameterValue::Double(v)) => v,
+        Some(ros2_client::ParameterValue::Integer(i)) => i as f64,
+        _ => fallback,
+    }
+}
+
+/// The neural drive of the frames of one stream at a time.
+struct Neural {
+    drive: Option<Drive>,
+    average: FrameAverage,
+    stream: u64,
+    dt_ns: u64,
+    velocity: Vec<f64>,
+    cf: Vec<f32>,
+    frame_steps: usize,
+    step: u64,
+}
+
+impl Neural {
+    fn new(p: &ReadoutParams, segments: usize, dt_ns: u64, x: &[f64], gw: &Greenwood) -> Self {
+        let channels = Drive::evenly_spaced(segments, p.neural_channels);
+        let dt = dt_ns as f64 * 1e-9;
+        let frame_steps = ((1.0 / (p.frame_rate_hz * dt)).round() as usize).max(1);
+        let cf = channels.iter().map(|&c| gw.frequency_hz(x.get(c).copied().unwrap_or(0.0)) as f32).collect();
+        let drive = Drive::new(NeuralParams::default(), channels.clone(), dt).ok();
+        Self {
+            drive,
+            average: FrameAverage::new(channels.len(), frame_steps),
+            stream: u64::MAX,
+            dt_ns,
+            velocity: vec![0.0; segments],
+            cf,
+            frame_steps,
+            step: 0,
+        }
+    }
+
+    /// Steps the IHC and synapse over a frame; returns the completed `NeuralDrive` frames.
+    fn process(&mut self, f: &crate::frames::Frame, p: &ReadoutParams, x: &[f64], gw: &Greenwood) -> Vec<NeuralDrive> {
+        if f.dt_ns != self.dt_ns || f.segments != self.velocity.len() {
+            *self = Self::new(p, f.segments, f.dt_ns, x, gw);
+        }
+        let Some(drive) = self.drive.as_mut() else { return Vec::new() };
+        if f.stream_id != self.stream {
+            self.stream = f.stream_id;
+            drive.reset();
+            self.average = FrameAverage::new(drive.channels().len(), self.frame_steps);
+        }
+        let dt = self.dt_ns as f64 * 1e-9;
+        let n = f.segments;
+        let mut out = Vec::new();
+        for s in 0..f.steps {
+            let base = (s * crate::frames::OUTPUTS + 1) * n;
+            let Some(u) = f.data.get(base..base + n) else { break };
+            for (v, &w) in self.velocity.iter_mut().zip(u) {
+                *v = f64::from(w);
+            }
+            self.step = f.first_step + s as u64;
+            let rates = drive.step(&self.velocity);
+            if let Some(mean) = self.average.push(rates) {
+                out.push(NeuralDrive {
+                    header: Header {
+                        stamp: Time::from_seconds((self.step + 1) as f64 * dt),
+                        frame_id: names::NEURAL_FROM_FRAMES.into(),
+                    },
+                    stream_id: f.stream_id as u32,
+                    frame_period: self.frame_steps as f64 * dt,
+                    characteristic_frequency: self.cf.clone(),
+                    rate: mean.iter().map(|&r| r as f32).collect(),
+                });
+            }
+        }
+        out
+    }
+}
+
+/// How many profiles of a stream `auto` waits for frames before it uses the profiles.
+const PROFILES_BEFORE_FALLBACK: usize = 3;
+
+/// The neural drive from `cochlea/profile`, for streams whose frames do not arrive.
+struct Fallback {
+    /// Use profiles for every stream (`profile`, or `auto` without a frame subscriber).
+    always: bool,
+    /// Profiles may be used at all (not `frames`).
+    allowed: bool,
+    /// The stream the profiles drive, once decided.
+    owned: Option<u32>,
+    /// The last stream that frames arrived for.
+    frames_stream: Option<u64>,
+    /// Profiles of an undecided stream.
+    pending: Vec<CochleaProfile>,
+    /// Stream and step index of the last profile.
+    last: Option<(u32, u64)>,
+    drive: Option<(EnvelopeDrive, f64)>,
+    average: FrameAverage,
+    frame_steps: usize,
+}
+
+impl Fallback {
+    fn new(always: bool, allowed: bool) -> Self {
+        Self {
+            always,
+            allowed,
+            owned: None,
+            frames_stream: None,
+            pending: Vec::new(),
+            last: None,
+            drive: None,
+            average: FrameAverage::new(0, 1),
+            frame_steps: 1,
+        }
+    }
+
+    /// Frames arrived for `stream`. Under `auto` they take the stream back from the profiles
+    /// even after the fallback decided (a restarted readout's shared-memory subscriber can
+    /// connect after its first profiles have arrived).
+    fn frames_seen(&mut self, stream: u64) {
+        self.frames_stream = Some(stream);
+        if !self.always && self.owns(stream) {
+            self.owned = None;
+            self.pending.clear();
+        }
+    }
+
+    /// Whether the profiles drive `stream` (so its frames are ignored).
+    fn owns(&self, stream: u64) -> bool {
+        self.owned.map(u64::from) == Some(stream)
+    }
+
+    /// Takes one profile; returns the completed `NeuralDrive` frames.
+    fn profile(&mut self, p: &CochleaProfile, params: &ReadoutParams, x: &[f64], gw: &Greenwood) -> Vec<NeuralDrive> {
+        if !self.allowed {
+            return Vec::new();
+        }
+        if self.owned != Some(p.stream_id) {
+            let has_frames = self.frames_stream == Some(u64::from(p.stream_id));
+            if !self.always && has_frames {
+                self.pending.clear();
+                return Vec::new();
+            }
+            if self.pending.first().is_some_and(|q| q.stream_id != p.stream_id) {
+                self.pending.clear();
+            }
+            self.pending.push(p.clone());
+            if !self.always && self.pending.len() < PROFILES_BEFORE_FALLBACK {
+                return Vec::new();
+            }
+            self.owned = Some(p.stream_id);
+            self.last = None;
+            if let Some((d, _)) = self.drive.as_mut() {
+                d.reset();
+            }
+            let pending = std::mem::take(&mut self.pending);
+            return pending.iter().flat_map(|q| self.step(q, params, x, gw)).collect();
+        }
+        self.step(p, params, x, gw)
+    }
+
+    fn step(&mut self, p: &CochleaProfile, params: &ReadoutParams, x: &[f64], gw: &Greenwood) -> Vec<NeuralDrive> {
+        // Steps since the previous profile of the stream (from its start for the first one).
+        let steps = match self.last {
+            Some((s, i)) if s == p.stream_id && p.step_index > i => p.step_index - i,
+            _ => p.step_index,
+        };
+        self.last = Some((p.stream_id, p.step_index));
+        let dt = p.window / steps as f64;
+        if steps == 0 || !(1e-7..=1e-4).contains(&dt) || x.len() != p.rl_displacement.len() {
+            return Vec::new();
+        }
+        let rebuild = match &self.drive {
+            Some((d, old_dt)) => (old_dt / dt - 1.0).abs() > 1e-6 || d.segments() != x.len(),
+            None => true,
+        };
+        if rebuild {
+            let channels = Drive::evenly_spaced(x.len(), params.neural_channels);
+            match EnvelopeDrive::new(NeuralParams::default(), channels, x, *gw, dt) {
+                Ok(d) => self.drive = Some((d, dt)),
+                Err(e) => {
+                    eprintln!("readout: no neural drive from profiles: {e}");
+                    return Vec::new();
+                }
+            }
+            self.frame_steps = ((1.0 / (params.frame_rate_hz * dt)).round() as usize).max(1);
+            self.average = FrameAverage::new(params.neural_channels.min(x.len()), self.frame_steps);
+        }
+        let Some((drive, _)) = self.drive.as_mut() else { return Vec::new() };
+        let cf: Vec<f32> = drive.channels().iter().map(|&c| gw.frequency_hz(x[c]) as f32).collect();
+        let first = p.step_index - steps;
+        let mut out = Vec::new();
+        let (average, frame_steps) = (&mut self.average, self.frame_steps);
+        let mut k = 0u64;
+        drive.push_profile(&p.rl_displacement, steps as usize, |rates| {
+            k += 1;
+            if let Some(mean) = average.push(rates) {
+                out.push(NeuralDrive {
+                    header: Header {
+                        stamp: Time::from_seconds((first + k) as f64 * dt),
+                        frame_id: names::NEURAL_FROM_PROFILE.into(),
+                    },
+                    stream_id: p.stream_id,
+                    frame_period: frame_steps as f64 * dt,
+                    characteristic_frequency: cf.clone(),
+                    rate: mean.iter().map(|&r| r as f32).collect(),
+                });
+            }
+        });
+        out
+    }
+}
+
+/// The frequency a stimulus puts at its place in the window centred at `t_s` (simulated time
+/// of the stream): a tone's frequency; of two tones the one whose Greenwood place is nearest
+/// the peak at `peak_m`; a chirp's instantaneous frequency
+/// `f(τ) = f0 (f1/f0)^(τ/T)` at `τ = t - delay`; None for anything else or outside a chirp.
+pub fn stimulus_frequency(spec: &StimulusSpec, t_s: f64, peak_m: f64, gw: &Greenwood) -> Option<f64> {
+    let ok = |f: f64| (f.is_finite() && f > 0.0).then_some(f);
+    match spec.kind {
+        StimulusSpec::TONE => ok(spec.frequency),
+        StimulusSpec::TWO_TONE => {
+            let (a, b) = (ok(spec.frequency)?, ok(spec.frequency2)?);
+            Some(if (gw.place_m(a) - peak_m).abs() <= (gw.place_m(b) - peak_m).abs() { a } else { b })
+        }
+        StimulusSpec::CHIRP => {
+            let (f0, f1) = (ok(spec.frequency)?, ok(spec.frequency2)?);
+            let tau = t_s - spec.delay;
+            (spec.duration > 0.0 && (0.0..=spec.duration).contains(&tau))
+                .then(|| f0 * (f1 / f0).powf(tau / spec.duration))
+        }
+        _ => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Under `auto`, frames that arrive after the fallback took a stream take it back; under
+    /// `profile` the profiles keep it.
+    #[test]
+    fn late_frames_take_the_stream_back_from_the_profiles() {
+        let mut auto = Fallback::new(false, true);
+        auto.owned = Some(1);
+        auto.frames_seen(2);
+        assert!(auto.owns(1), "frames of another stream change nothing");
+        auto.frames_seen(1);
+        assert!(!auto.owns(1));
+        let mut profile = Fallback::new(true, true);
+        profile.owned = Some(1);
+        profile.frames_seen(1);
+        assert!(profile.owns(1));
+    }
+
+    #[test]
+    fn the_stimulus_frequency_of_each_kind() {
+        let gw = Greenwood::HUMAN;
+        let tone = StimulusSpec { kind: StimulusSpec::TONE, frequency: 1000.0, duration: 0.1, ..Default::default() };
+        assert_eq!(stimulus_frequency(&tone, 0.05, 0.02, &gw), Some(1000.0));
+        let two = StimulusSpec { kind: StimulusSpec::TWO_TONE, frequency2: 4000.0, ..tone.clone() };
+        assert_eq!(stimulus_frequency(&two, 0.05, gw.place_m(1100.0), &gw), Some(1000.0));
+        assert_eq!(stimulus_frequency(&two, 0.05, gw.place_m(3500.0), &gw), Some(4000.0));
+        let chirp = StimulusSpec {
+            kind: StimulusSpec::CHIRP,
+            frequency: 500.0,
+            frequency2: 8000.0,
+            delay: 0.01,
+            ..tone.clone()
+        };
+        // Half-way through a 500 Hz → 8 kHz log sweep: sqrt(500 · 8000) = 2 kHz.
+        let mid = stimulus_frequency(&chirp, 0.06, 0.0, &gw).unwrap();
+        assert!((mid - 2000.0).abs() < 1e-9, "{mid}");
+        assert_eq!(stimulus_frequency(&chirp, 0.005, 0.0, &gw), None);
+        for kind in [StimulusSpec::NOISE, StimulusSpec::CLICK, StimulusSpec::WAV_FILE, StimulusSpec::SILENCE] {
+            assert_eq!(stimulus_frequency(&StimulusSpec { kind, ..tone.clone() }, 0.05, 0.02, &gw), None);
+        }
+    }
+}

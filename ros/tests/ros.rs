@@ -1,0 +1,743 @@
+//! The node suite over DDS, end to end. Every DDS process runs inside a private network
+//! namespace with only loopback: `scripts/test.sh` runs the suite in one (and says so with
+//! `CORTI_PRIVATE_NETNS=1`); otherwise each test wraps its processes in `unshare -n` itself,
+//! and fails rather than multicast on a real network. Each test has its own `ROS_DOMAIN_ID`, so
+//! tests that share one namespace do not meet.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::process::{Command, Output};
+
+const NETNS_SETUP: &str = "ip link set lo up; ip link set lo multicast on; ip route add 224.0.0.0/4 dev lo";
+
+/// Runs `script` (sh) in a private network namespace, with the binaries' folder as `$B`.
+fn in_private_netns(script: &str) -> Output {
+    // The node binaries are this package's; `corti` (launch, record) is the CLI package's,
+    // built into the same folder by `cargo test --workspace` (scripts/test.sh).
+    let bin_dir = std::path::Path::new(env!("CARGO_BIN_EXE_corti_cochlea")).parent().unwrap().to_path_buf();
+    assert!(
+        bin_dir.join("corti").exists(),
+        "{} has no `corti`: build the workspace first (./scripts/test.sh, or cargo build -p corti)",
+        bin_dir.display()
+    );
+    let full = format!("B={}; {script}", bin_dir.display());
+    if std::env::var("CORTI_PRIVATE_NETNS").as_deref() == Ok("1") {
+        return Command::new("sh").arg("-c").arg(&full).current_dir(env!("CARGO_MANIFEST_DIR")).output().unwrap();
+    }
+    let wrapped = format!("{NETNS_SETUP} || exit 97; {full}");
+    for flags in [["-n"].as_slice(), ["-r", "-n"].as_slice()] {
+        let out = Command::new("unshare")
+            .args(flags)
+            .args(["sh", "-c", &wrapped])
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .output();
+        if let Ok(o) = out {
+            if o.status.code() != Some(97) && !String::from_utf8_lossy(&o.stderr).contains("unshare failed") {
+                return o;
+            }
+        }
+    }
+    panic!("cannot create a private network namespace (unshare -n): refusing to start DDS processes here");
+}
+
+#[derive(Debug, serde::Deserialize)]
+struct Row {
+    ear: String,
+    frequency_hz: f64,
+    peak_position_m: f64,
+    greenwood_place_m: f64,
+    place_error_m: f64,
+    windows: usize,
+    reported_stimulus_frequency_hz: Option<f64>,
+    reported_place_error_m: Option<f64>,
+}
+
+fn rows(out: &Output) -> Vec<Row> {
+    assert!(
+        out.status.success(),
+        "exit {:?}\nstdout:\n{}\nstderr:\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter(|l| l.starts_with('{'))
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+fn check_places(rows: &[Row], ears: &[&str], freqs: &[f64]) {
+    assert_eq!(rows.len(), ears.len() * freqs.len(), "{rows:?}");
+    for r in rows {
+        assert!(ears.contains(&r.ear.as_str()), "{r:?}");
+        let gw = corti_model::greenwood::Greenwood::HUMAN.place_m(r.frequency_hz);
+        assert!((r.greenwood_place_m - gw).abs() < 1e-9);
+        assert!(
+            (r.peak_position_m - gw).abs() <= 0.5e-3,
+            "{} {} Hz: place {:.3} mm, Greenwood {:.3} mm",
+            r.ear,
+            r.frequency_hz,
+            r.peak_position_m * 1e3,
+            gw * 1e3
+        );
+        assert!(r.windows >= 5, "{r:?}");
+        // The readout knew the stream's tone (from `stimulus/stream`) and its place error.
+        assert_eq!(r.reported_stimulus_frequency_hz, Some(r.frequency_hz), "{r:?}");
+        let reported = r.reported_place_error_m.unwrap();
+        assert!((reported - r.place_error_m).abs() < 1e-7, "{r:?}");
+    }
+}
+
+/// Tones through `stimulus/play`; the characteristic place lands on Greenwood's.
+#[test]
+fn tones_through_the_play_service_land_on_greenwood() {
+    let out = in_private_netns("ROS_DOMAIN_ID=21 $B/corti launch --freqs 500,1000,2000 --json");
+    check_places(&rows(&out), &["/"], &[500.0, 1000.0, 2000.0]);
+}
+
+/// Tones of 0.3 s at 20–40 dB SPL, where Liu & Neely's rigid stapes let the apex
+/// self-oscillate and the readout reported places 6–10 mm apical: the characteristic place
+/// lies at most 0.5 mm apical of Greenwood's and at most 1.2 mm basal of it (the basal shift
+/// with level).
+#[test]
+fn moderate_levels_land_near_greenwood() {
+    for (domain, level) in [(41, 20.0), (42, 30.0), (43, 40.0)] {
+        let out = in_private_netns(&format!(
+            "ROS_DOMAIN_ID={domain} $B/corti launch --freqs 1000,2000,3000,4000 --level-db-spl {level} --duration 0.3 --json"
+        ));
+        let r = rows(&out);
+        assert_eq!(r.len(), 4, "{level} dB: {r:?}");
+        for row in &r {
+            let err = row.peak_position_m - row.greenwood_place_m;
+            assert!(
+                (-1.2e-3..=0.5e-3).contains(&err),
+                "{level} dB, {} Hz: place {:.3} mm, Greenwood {:.3} mm",
+                row.frequency_hz,
+                row.peak_position_m * 1e3,
+                row.greenwood_place_m * 1e3
+            );
+            assert!(row.windows >= 10, "{level} dB: {row:?}");
+        }
+    }
+}
+
+/// Two ears in two namespaces, each its own three nodes, do not hear each other.
+#[test]
+fn two_namespaces_stay_independent() {
+    let out = in_private_netns("ROS_DOMAIN_ID=22 $B/corti launch --ears left,right --freqs 700,1500 --json");
+    let r = rows(&out);
+    check_places(&r, &["/left", "/right"], &[700.0, 1500.0]);
+}
+
+/// The three node binaries as separate processes, renamed, in a namespace, with parameters
+/// from a file and from -p; `corti launch --external` drives them.
+#[test]
+fn separate_node_processes_with_ros_args() {
+    let script = r#"
+        export ROS_DOMAIN_ID=23
+        $B/corti_cochlea --ros-args -r __ns:=/ear -r __node:=my_cochlea -p profile_rate_hz:=200 2>cochlea.err &
+        C=$!
+        $B/corti_stimulus --ros-args -r __ns:=/ear --params-file params/corti.yaml -p pace:=as_fast_as_possible 2>stimulus.err &
+        S=$!
+        $B/corti_readout --ros-args -r __ns:=/ear -p window_s:=0.01 2>readout.err &
+        R=$!
+        $B/corti launch --external --ears ear --freqs 1000,2000 --json
+        rc=$?
+        kill -INT $C $S $R
+        wait $C; c=$?; wait $S; s=$?; wait $R; r=$?
+        echo "{\"exit\": [$rc, $c, $s, $r]}" >&2
+        exit $rc
+    "#;
+    let dir = std::env::temp_dir().join(format!("corti-ros-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let script = script.replace("params/corti.yaml", concat!(env!("CARGO_MANIFEST_DIR"), "/../params/corti.yaml"));
+    let script = format!("cd {}; {script}", dir.display());
+    let out = in_private_netns(&script);
+    check_places(&rows(&out), &["/ear"], &[1000.0, 2000.0]);
+    // Ctrl-C ends every node cleanly.
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("\"exit\": [0, 0, 0, 0]"), "{err}");
+}
+
+/// Bad parameters are refused before any DDS traffic, naming the key and the bound.
+#[test]
+fn bad_parameters_name_the_key() {
+    let out = in_private_netns("$B/corti_cochlea --ros-args -p profile_rate_hz:=5000");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("profile_rate_hz") && err.contains("1..=1000"), "{err}");
+    let out = in_private_netns("$B/corti_readout --ros-args -p windw_s:=0.01");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("windw_s"), "{err}");
+    let out = in_private_netns("$B/corti_stimulus --ros-args --params-file /nonexistent/p.yaml");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("/nonexistent/p.yaml"), "{err}");
+    let out = in_private_netns("ROS_DOMAIN_ID=999 $B/corti_readout");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("ROS_DOMAIN_ID"), "{err}");
+}
+
+/// An independent peer: a Cyclone DDS participant (PyPI `cyclonedds`) publishes
+/// `stapes_motion` with ROS 2 names, types and default QoS (first a block with a NaN), and reads
+/// `characteristic_place`, `neural_drive`, `cochlea/status`, `/rosout` and `/diagnostics`. The cochlea rejects the bad block,
+/// counts it, says why on `/rosout`, and goes on to give the right place.
+#[test]
+fn a_cyclone_dds_peer_drives_the_cochlea() {
+    let peer = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/cyclone_peer.py");
+    let script = format!(
+        "export ROS_DOMAIN_ID=25
+         $B/corti_cochlea --ros-args -r __ns:=/peer 2>/dev/null & C=$!
+         $B/corti_readout --ros-args -r __ns:=/peer 2>/dev/null & R=$!
+         python3 {peer} /peer 1500; rc=$?
+         kill -INT $C $R; wait
+         exit $rc"
+    );
+    let out = in_private_netns(&script);
+    assert!(out.status.success(), "peer failed (pip install cyclonedds):\n{}", String::from_utf8_lossy(&out.stderr));
+    let line = String::from_utf8_lossy(&out.stdout);
+    let v: serde_json::Value = serde_json::from_str(line.lines().last().unwrap_or("{}")).unwrap();
+    let gw = corti_model::greenwood::Greenwood::HUMAN.place_m(1500.0);
+    let place = v["peak_position_m"].as_f64().unwrap_or(f64::NAN);
+    assert!((place - gw).abs() <= 0.5e-3, "{v}: Greenwood {gw}");
+    assert!(v["samples_rejected"].as_u64().unwrap_or(0) >= 1, "{v}");
+    assert!(v["windows"].as_u64().unwrap_or(0) >= 5, "{v}");
+    assert_eq!(v["rosout_nan"], true, "the rejection did not reach /rosout: {v}");
+    // `/diagnostics`: the cochlea warned about the rejected block and counts it.
+    assert_eq!(v["diagnostics_level_max"], 1, "{v}");
+    assert!(v["diagnostics_samples_rejected"].as_u64().unwrap_or(0) >= 1, "{v}");
+    assert!(v["readout_places_published"].as_u64().unwrap_or(0) >= 5, "the readout's /diagnostics: {v}");
+    // The neural drive (full-rate frames: the cochlea runs on this host) peaks within one
+    // channel spacing (0.35 mm) of the place.
+    assert_eq!(v["neural_source"], "iceoryx2", "{v}");
+    assert!(v["neural_frames"].as_u64().unwrap_or(0) >= 30, "{v}");
+    let best = corti_model::greenwood::Greenwood::HUMAN.place_m(v["best_channel_cf_hz"].as_f64().unwrap_or(f64::NAN));
+    assert!((best - place).abs() <= 0.35e-3, "best channel at {best} m, place {place} m: {v}");
+}
+
+/// `ros2 param get/set` as rmw_fastrtps does it, from Cyclone DDS: the rcl_interfaces
+/// services of a node read its parameter, set it, and refuse a wrong type or an out-of-range
+/// value (naming the bound) without changing it.
+#[test]
+fn parameters_are_read_and_set_over_the_ros_services() {
+    let peer = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/cyclone_params.py");
+    let script = format!(
+        "export ROS_DOMAIN_ID=27
+         $B/corti_readout --ros-args -r __ns:=/peer 2>/dev/null & R=$!
+         python3 {peer} /peer/readout window_s 0.02; rc=$?
+         kill -INT $R; wait
+         exit $rc"
+    );
+    let out = in_private_netns(&script);
+    assert!(out.status.success(), "peer failed:\n{}", String::from_utf8_lossy(&out.stderr));
+    let line = String::from_utf8_lossy(&out.stdout);
+    let v: serde_json::Value = serde_json::from_str(line.lines().last().unwrap_or("{}")).unwrap();
+    assert_eq!(v["before"], 0.01, "{v}");
+    assert_eq!(v["set"]["successful"], true, "{v}");
+    assert_eq!(v["after"], 0.02, "{v}");
+    assert_eq!(v["wrong_type"]["successful"], false, "{v}");
+    assert_eq!(v["out_of_range"]["successful"], false, "{v}");
+    let reason = v["out_of_range"]["reason"].as_str().unwrap_or("");
+    assert!(reason.contains("window_s") && reason.contains("> 0"), "{v}");
+    assert_eq!(v["after_bad"], 0.02, "{v}");
+}
+
+#[derive(Debug, serde::Deserialize)]
+struct NeuralRow {
+    frequency_hz: f64,
+    peak_position_m: f64,
+    best_channel_position_m: Option<f64>,
+    best_channel_rate: Option<f64>,
+    neural_source: Option<String>,
+    place_channel_rate: Option<f64>,
+}
+
+/// Full-rate frames cross from the cochlea process's iceoryx2 publisher to the readout, which
+/// runs the neural drive on them: at 60 dB the channel driven hardest sits within one channel
+/// spacing (0.35 mm) of the characteristic place, and the drive says it came from iceoryx2.
+/// Here the nodes are separate processes, so the frames cross a process boundary.
+#[test]
+fn neural_drive_from_iceoryx2_frames_peaks_at_the_place() {
+    neural_drive_peaks_at_the_place(28, "auto", "iceoryx2");
+}
+
+/// The readout told to use `cochlea/profile` (as it does when the cochlea is on another host)
+/// rebuilds the drive from the 10 ms peak profiles: at 60 dB a high-spont fibre saturates
+/// over a stretch around the place, so the channel at the place must be driven within 5 % of
+/// the hardest-driven one, and the drive says it came from the profile.
+#[test]
+fn neural_drive_from_profiles_when_frames_are_not_used() {
+    neural_drive_peaks_at_the_place(30, "profile", "cochlea/profile");
+}
+
+fn neural_drive_peaks_at_the_place(domain: u32, source: &str, frame_id: &str) {
+    let script = format!(
+        "export ROS_DOMAIN_ID={domain}
+        $B/corti_cochlea --ros-args -r __ns:=/nd{domain} 2>/dev/null & C=$!
+        $B/corti_stimulus --ros-args -r __ns:=/nd{domain} -p pace:=as_fast_as_possible 2>/dev/null & S=$!
+        $B/corti_readout --ros-args -r __ns:=/nd{domain} -p neural_source:={source} 2>/dev/null & R=$!
+        $B/corti launch --external --ears nd{domain} --freqs 1000,2000 --level-db-spl 60 --json; rc=$?
+        kill -INT $C $S $R; wait
+        exit $rc"
+    );
+    let out = in_private_netns(&script);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rows: Vec<NeuralRow> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter(|l| l.starts_with('{'))
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(rows.len(), 2, "{rows:?}");
+    for r in &rows {
+        assert_eq!(r.neural_source.as_deref(), Some(frame_id), "{r:?}");
+        let best = r.best_channel_position_m.unwrap();
+        let rate = r.best_channel_rate.unwrap();
+        if source == "profile" {
+            let at_place = r.place_channel_rate.unwrap();
+            assert!(at_place >= 0.95 * rate, "{} Hz: {at_place} at the place, best {rate}: {r:?}", r.frequency_hz);
+        } else {
+            assert!(
+                (best - r.peak_position_m).abs() <= 0.35e-3,
+                "{} Hz: best channel at {best}, place {}",
+                r.frequency_hz,
+                r.peak_position_m
+            );
+        }
+        assert!(rate > 200.0 && rate < 600.0, "{r:?}");
+    }
+}
+
+#[derive(Debug, serde::Deserialize)]
+struct WavRow {
+    uri: Option<String>,
+    peak_position_m: f64,
+}
+
+/// A WAV file (44.1 kHz, 16 bit, written by Python) played through `stimulus/play`: the node
+/// reads and resamples it, and the place lands on Greenwood's place of its tone. A missing file
+/// is refused in the reply, naming the file, and the node keeps serving.
+#[test]
+fn a_wav_file_through_the_play_service_lands_on_greenwood() {
+    let dir = std::env::temp_dir().join(format!("corti-ros-wav-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let wav = dir.join("tone.wav");
+    let make = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/make_wav.py");
+    let st = std::process::Command::new("python3")
+        .args([make, wav.to_str().unwrap(), "--rate", "44100", "--freqs", "1500", "--seconds", "0.08"])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    // 0.5 of full scale = 0.5 Pa = 88 dB SPL; -78 dB brings it to the demo's 10 dB.
+    let script = format!(
+        "export ROS_DOMAIN_ID=29; $B/corti launch --wav {w} --gain-db -78 --json && \
+         $B/corti launch --wav {w}.missing --duration 0.05 --json; echo rc=$? >&2",
+        w = wav.display()
+    );
+    let out = in_private_netns(&script);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let rows: Vec<WavRow> =
+        stdout.lines().filter(|l| l.starts_with('{')).map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(rows.len(), 1, "{stdout}\n{stderr}");
+    assert_eq!(rows[0].uri.as_deref(), Some(wav.to_str().unwrap()));
+    let gw = corti_model::greenwood::Greenwood::HUMAN.place_m(1500.0);
+    assert!((rows[0].peak_position_m - gw).abs() <= 0.5e-3, "{:?} against {gw}", rows[0]);
+    assert!(
+        stderr.contains("tone.wav.missing") && stderr.contains("cannot open") && stderr.contains("rc=1"),
+        "{stderr}"
+    );
+    std::fs::remove_dir_all(dir).ok();
+}
+
+/// `/clock`: the cochlea publishes solver time (`publish_clock`), and a stimulus with
+/// `use_sim_time` paces `realtime` by that clock instead of the wall clock. Without the clock
+/// the stimulus would wait and no place would arrive.
+#[test]
+fn the_stimulus_paces_by_the_cochleas_clock_under_sim_time() {
+    let script = r#"
+        export ROS_DOMAIN_ID=31
+        $B/corti_cochlea --ros-args -r __ns:=/clk -p publish_clock:=true 2>/dev/null & C=$!
+        $B/corti_stimulus --ros-args -r __ns:=/clk -p use_sim_time:=true -p pace:=realtime 2>/dev/null & S=$!
+        $B/corti_readout --ros-args -r __ns:=/clk 2>/dev/null & R=$!
+        $B/corti launch --external --ears clk --freqs 1000 --json; rc=$?
+        kill -INT $C $S $R; wait
+        exit $rc
+    "#;
+    let out = in_private_netns(script);
+    check_places(&rows(&out), &["/clk"], &[1000.0]);
+}
+
+/// WAV → bag → replay: a WAV file recorded into a bag (by `rosbags`, from the WAV's own
+/// samples) and played through `stimulus/play` as `kind = BAG` gives the characteristic place
+/// of the WAV played directly, in both storages.
+#[test]
+fn a_bag_made_from_a_wav_replays_to_the_same_place() {
+    let dir = std::env::temp_dir().join(format!("corti-ros-bag-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let peers = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers");
+    let wav = dir.join("tone.wav");
+    let py = |args: &[&str]| {
+        assert!(std::process::Command::new("python3").args(args).status().unwrap().success(), "{args:?}")
+    };
+    py(&[
+        &format!("{peers}/make_wav.py"),
+        wav.to_str().unwrap(),
+        "--rate",
+        "44100",
+        "--freqs",
+        "2000",
+        "--seconds",
+        "0.08",
+    ]);
+    let (mcap, db3) = (dir.join("mcap"), dir.join("db3"));
+    for (bag, storage) in [(&mcap, "mcap"), (&db3, "sqlite3")] {
+        py(&[
+            &format!("{peers}/make_bag.py"),
+            bag.to_str().unwrap(),
+            "--storage",
+            storage,
+            "--from-wav",
+            wav.to_str().unwrap(),
+        ]);
+    }
+    let script = format!(
+        "export ROS_DOMAIN_ID=32; $B/corti launch --wav {w} --gain-db -78 --json && \
+         $B/corti launch --bag {m} --gain-db -78 --json && $B/corti launch --bag {d} --gain-db -78 --json",
+        w = wav.display(),
+        m = mcap.display(),
+        d = db3.display()
+    );
+    let out = in_private_netns(&script);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let rows: Vec<WavRow> =
+        stdout.lines().filter(|l| l.starts_with('{')).map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(rows.len(), 3, "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    let gw = corti_model::greenwood::Greenwood::HUMAN.place_m(2000.0);
+    assert!((rows[0].peak_position_m - gw).abs() <= 0.5e-3, "{rows:?}");
+    for r in &rows[1..] {
+        assert!((r.peak_position_m - rows[0].peak_position_m).abs() < 1e-6, "{rows:?}");
+    }
+    std::fs::remove_dir_all(dir).ok();
+}
+
+/// `corti record` writes what the nodes publish into an MCAP bag that the independent
+/// `rosbags` reads with the definitions the bag carries: every topic has messages, and the
+/// places in the bag are the ones the launcher received. A folder that exists, or one that
+/// cannot be created, is refused by name before anything is recorded.
+#[test]
+fn corti_record_writes_a_bag_that_rosbags_reads() {
+    let dir = std::env::temp_dir().join(format!("corti-ros-rec-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let bag = dir.join("run1");
+    let script = format!(
+        "export ROS_DOMAIN_ID=33
+        $B/corti_cochlea --ros-args -r __ns:=/rec 2>/dev/null & C=$!
+        $B/corti_stimulus --ros-args -r __ns:=/rec -p pace:=as_fast_as_possible 2>/dev/null & S=$!
+        $B/corti_readout --ros-args -r __ns:=/rec 2>/dev/null & R=$!
+        $B/corti record --output {bag} --ns /rec --duration 8 --frames-every 100 2>{dir}/record.err & P=$!
+        sleep 1
+        $B/corti launch --external --ears rec --freqs 1000 --json; rc=$?
+        wait $P; r=$?
+        $B/corti record --output {bag} --duration 1 2>>{dir}/refused.err; echo \"again=$?\" >&2
+        $B/corti record --output /proc/corti-no/bag --duration 1 2>>{dir}/refused.err; echo \"proc=$?\" >&2
+        kill -INT $C $S $R; wait
+        echo \"exit=$rc,$r\" >&2
+        exit $rc",
+        bag = bag.display(),
+        dir = dir.display()
+    );
+    let out = in_private_netns(&script);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("exit=0,0") && stderr.contains("again=1") && stderr.contains("proc=1"), "{stderr}");
+    let refused = std::fs::read_to_string(dir.join("refused.err")).unwrap();
+    assert!(refused.contains("exists already") && refused.contains("/proc/corti-no/bag"), "{refused}");
+    let launched: serde_json::Value =
+        serde_json::from_str(String::from_utf8_lossy(&out.stdout).lines().find(|l| l.starts_with('{')).unwrap())
+            .unwrap();
+    let read = std::process::Command::new("python3")
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/read_bag.py"))
+        .arg(&bag)
+        .output()
+        .unwrap();
+    assert!(read.status.success(), "{}", String::from_utf8_lossy(&read.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&read.stdout).unwrap();
+    for topic in ["characteristic_place", "neural_drive", "cochlea/profile", "cochlea/status", "stimulus/stream"] {
+        let n = v["topics"][format!("/rec/{topic}")]["count"].as_u64().unwrap_or(0);
+        assert!(n >= 1, "{topic}: {v}");
+    }
+    let places = v["places"].as_array().unwrap();
+    let last = places.last().unwrap();
+    assert!(
+        (last["peak_position"].as_f64().unwrap() - launched["peak_position_m"].as_f64().unwrap()).abs() < 1e-9,
+        "bag {last}, launcher {launched}, {} places in the bag",
+        places.len()
+    );
+    assert_eq!(last["stimulus_frequency"], 1000.0);
+    assert!(v["neural_frames"].as_u64().unwrap() >= 40 && v["neural_channels"] == 100, "{v}");
+    // Decimated frames (the 60 ms tone: 60 of them): a 1 kHz snapshot of the 700 RL displacements, never above the peak the
+    // cochlea's own profile (another path: DDS, not shared memory) gives for its window.
+    let snapshots = v["snapshots"].as_u64().unwrap_or(0);
+    assert!(snapshots >= 50 && v["snapshot_segments"] == 700, "{v}");
+    assert!(v["snapshots_checked"].as_u64().unwrap_or(0) >= snapshots * 9 / 10, "{v}");
+    assert!(v["snapshot_excess"].as_f64().unwrap_or(1.0) <= 0.0, "{v}");
+    assert!(v["snapshot_max"].as_f64().unwrap_or(0.0) > 0.0, "{v}");
+    std::fs::remove_dir_all(dir).ok();
+}
+
+/// Live audio: a microphone driver (a Cyclone DDS peer) publishes ros-drivers AudioDataStamped
+/// on `stimulus/audio_in`, best effort, in real time at 16 kHz. The stimulus node re-times it
+/// by sample count from the first chunk's stamp, resamples it to the model rate and drives the
+/// cochlea: the place lands within 0.5 mm of Greenwood's, and the first StapesMotion block
+/// carries the first chunk's stamp.
+#[test]
+fn live_audio_in_drives_the_cochlea() {
+    live_audio(34, "");
+}
+
+/// Live audio in the format an AudioInfo on `stimulus/audio_info` gives (48 kHz, two channels,
+/// the tone in channel 0 and a tone 2.83 times higher in channel 1), not the parameters'
+/// (16 kHz mono): the place is that of channel 0's tone.
+#[test]
+fn live_audio_follows_the_audio_info_topic() {
+    live_audio(40, "--info 48000 2");
+}
+
+fn live_audio(domain: u32, peer_args: &str) {
+    let peer = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/cyclone_audio.py");
+    let script = format!(
+        "export ROS_DOMAIN_ID={domain}
+         $B/corti_cochlea --ros-args -r __ns:=/mic 2>/dev/null & C=$!
+         $B/corti_stimulus --ros-args -r __ns:=/mic -p audio_in_gain_db:=-78 & S=$!
+         $B/corti_readout --ros-args -r __ns:=/mic 2>/dev/null & R=$!
+         python3 {peer} /mic 1200 {peer_args}; rc=$?
+         kill -INT $C $S $R; wait
+         exit $rc"
+    );
+    let out = in_private_netns(&script);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let line = String::from_utf8_lossy(&out.stdout);
+    let v: serde_json::Value = serde_json::from_str(line.lines().last().unwrap_or("{}")).unwrap();
+    let gw = corti_model::greenwood::Greenwood::HUMAN.place_m(1200.0);
+    let place = v["peak_position_m"].as_f64().unwrap_or(f64::NAN);
+    assert!((place - gw).abs() <= 0.5e-3, "{v}: Greenwood {gw}");
+    assert!(v["windows"].as_u64().unwrap_or(0) >= 20, "{v}");
+    assert_eq!(v["first_index"], 0, "{v}");
+    assert!((v["first_stamp_s"].as_f64().unwrap() - 1234.5).abs() < 1e-6, "{v}");
+    if !peer_args.is_empty() {
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("audio_in is 2 channel(s) of S16LE at 48000 Hz"), "{err}");
+    }
+}
+
+/// The launcher's JSON line (the last line of stdout that is an object).
+fn last_json(out: &Output) -> serde_json::Value {
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text.lines().rev().find(|l| l.starts_with('{')).unwrap_or("{}");
+    serde_json::from_str(line).unwrap()
+}
+
+/// A folder for the nodes' logs of one test.
+fn log_dir(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("corti-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// sh: waits (up to 30 s) until the stimulus node's log in `$L/s` says it plays stream 1.
+const WAIT_FOR_PLAY: &str = "for _ in $(seq 300); do grep -q 'playing stream 1' $L/s && break; sleep 0.1; done";
+
+/// sh: the three nodes in namespace `/n<domain>` (stimulus `as_fast_as_possible`, so that a
+/// loaded machine costs time, not samples), a 4 s tone at 1 kHz played by the launcher, and
+/// the node `victim` killed with SIGKILL a second into the tone and started again `outage_s`
+/// later. Logs in `dir`: `s`, `cochlea1`, `readout1`, and the victim's second life in
+/// `<victim>2`.
+fn restart_mid_tone(domain: u32, victim: &str, outage_s: f64, dir: &std::path::Path) -> String {
+    format!(
+        "export ROS_DOMAIN_ID={domain}; L={d}; NS=/n{domain}
+         $B/corti_cochlea --ros-args -r __ns:=$NS 2>$L/cochlea1 & cochlea=$!
+         $B/corti_stimulus --ros-args -r __ns:=$NS -p pace:=as_fast_as_possible 2>$L/s & S=$!
+         $B/corti_readout --ros-args -r __ns:=$NS 2>$L/readout1 & readout=$!
+         $B/corti launch --external --ears n{domain} --freqs 1000 --duration 4 --json & LA=$!
+         {WAIT_FOR_PLAY}; sleep 1; kill -9 ${victim}; sleep {outage_s}
+         $B/corti_{victim} --ros-args -r __ns:=$NS 2>$L/{victim}2 & {victim}=$!
+         wait $LA; rc=$?
+         kill -INT $cochlea $S $readout; wait
+         exit $rc",
+        d = dir.display()
+    )
+}
+
+/// Faults: the cochlea is killed (`kill -9`) mid-tone and started again 2 s later. The
+/// stimulus node says that the cochlea went silent, notices the new cochlea on `cochlea/status`, goes on with the same tone as a new stream
+/// that says which stream it continues (`stimulus/stream`), and the new cochlea steps it from
+/// rest; the readout, which stayed, gets the new cochlea's iceoryx2 frames. (That the dead
+/// cochlea's iceoryx2 resources are removed is tested in `frames_cross.rs`: here other tests'
+/// nodes may remove them first.) Paced `as_fast_as_possible`, so that a loaded machine costs
+/// time, not samples. The launcher follows the continuation: the tone's end is
+/// reached and its place is Greenwood's.
+#[test]
+fn a_restarted_cochlea_gets_a_new_stream_and_the_tone_goes_on() {
+    let dir = log_dir("cochlea-restart");
+    let out = in_private_netns(&restart_mid_tone(35, "cochlea", 2.0, &dir));
+    let log = |f: &str| std::fs::read_to_string(dir.join(f)).unwrap_or_default();
+    let v = last_json(&out);
+    let ids: Vec<u64> =
+        v["stream_ids"].as_array().map(|a| a.iter().filter_map(|x| x.as_u64()).collect()).unwrap_or_default();
+    assert_eq!(ids, [1, 2], "{v}\nstimulus: {}\nstderr: {}", log("s"), String::from_utf8_lossy(&out.stderr));
+    assert!(log("s").contains("stream 1 goes on as stream 2"), "{}", log("s"));
+    // The 2 s without a cochlea were noticed while they lasted.
+    assert!(log("s").contains("no cochlea/status for over 1 s"), "{}", log("s"));
+    let gw = corti_model::greenwood::Greenwood::HUMAN.place_m(1000.0);
+    let place = v["peak_position_m"].as_f64().unwrap();
+    assert!((place - gw).abs() <= 0.5e-3, "{v}: Greenwood {gw}");
+    assert!(v["end_s"].as_f64().unwrap() >= 4.0 - 0.0101, "the tone's end was not reached: {v}");
+    // Neural drive of the continued stream, from the new cochlea's shared-memory frames.
+    assert_eq!((v["neural_stream_id"].as_u64(), v["neural_source"].as_str()), (Some(2), Some("iceoryx2")), "{v}");
+    std::fs::remove_dir_all(dir).ok();
+}
+
+/// Faults: the stimulus node is killed mid-tone. The cochlea ends the stream after
+/// `stream_timeout_s` (here 0.5 s) and says so on its log (and `/rosout`); nothing else
+/// crashes: the cochlea and the readout still stop cleanly on Ctrl-C.
+#[test]
+fn a_vanished_stimulus_ends_the_stream_after_the_timeout() {
+    let dir = log_dir("stimulus-gone");
+    let script = format!(
+        "export ROS_DOMAIN_ID=36; L={d}
+         $B/corti_cochlea --ros-args -r __ns:=/sg -p stream_timeout_s:=0.5 2>$L/c & C=$!
+         $B/corti_stimulus --ros-args -r __ns:=/sg -p pace:=as_fast_as_possible 2>$L/s & S=$!
+         $B/corti_readout --ros-args -r __ns:=/sg 2>$L/r & R=$!
+         $B/corti launch --external --ears sg --freqs 1000 --duration 10 --json >/dev/null 2>&1 & LA=$!
+         {WAIT_FOR_PLAY}; sleep 1; kill -9 $S; sleep 2
+         kill $LA; kill -INT $C $R; wait $C; c=$?; wait $R; r=$?
+         echo \"exit $c $r\"",
+        d = dir.display()
+    );
+    let out = in_private_netns(&script);
+    let log = std::fs::read_to_string(dir.join("c")).unwrap_or_default();
+    let ended: Vec<&str> = log.lines().filter(|l| l.contains("ended: no StapesMotion for 0.5 s")).collect();
+    assert_eq!(ended.len(), 1, "{log}");
+    assert!(ended[0].contains("stream 1 ended"), "{log}");
+    // It was running when the stimulus went (a second of wall time in; at least 0.1 s
+    // simulated, since a loaded machine steps slower than real time).
+    let steps: u64 =
+        ended[0].split("after ").nth(1).and_then(|t| t.split(' ').next()).and_then(|n| n.parse().ok()).unwrap_or(0);
+    assert!(steps >= 10_000, "{log}");
+    assert!(String::from_utf8_lossy(&out.stdout).contains("exit 0 0"), "{}", String::from_utf8_lossy(&out.stdout));
+    std::fs::remove_dir_all(dir).ok();
+}
+
+/// Faults: the readout is killed mid-tone and started again. It rejoins: the launcher gets the
+/// tone's last windows from the new readout, with neural drive from the iceoryx2 frames; the
+/// cochlea never waited for it (no gap, no rejected block).
+#[test]
+fn a_restarted_readout_rejoins_and_the_cochlea_never_waits() {
+    let dir = log_dir("readout-restart");
+    let out = in_private_netns(&restart_mid_tone(37, "readout", 0.5, &dir));
+    let v = last_json(&out);
+    assert!(v["end_s"].as_f64().unwrap_or(0.0) >= 4.0 - 0.0101, "the tone's end was not reached: {v}");
+    let gw = corti_model::greenwood::Greenwood::HUMAN.place_m(1000.0);
+    assert!((v["peak_position_m"].as_f64().unwrap() - gw).abs() <= 0.5e-3, "{v}: Greenwood {gw}");
+    // The outage cost windows, not the stream.
+    let windows = v["windows"].as_u64().unwrap();
+    assert!((150..400).contains(&windows), "{v}");
+    assert_eq!((v["neural_stream_id"].as_u64(), v["neural_source"].as_str()), (Some(1), Some("iceoryx2")), "{v}");
+    let c = std::fs::read_to_string(dir.join("cochlea1")).unwrap_or_default();
+    assert!(!c.contains("gap") && !c.contains("rejected"), "{c}");
+    std::fs::remove_dir_all(dir).ok();
+}
+
+/// Two hosts: the cochlea and the stimulus in one network namespace, the readout in another
+/// with a `/dev/shm` of its own (its own "host"), joined by a veth pair. The readout cannot
+/// reach the cochlea's shared-memory frames, so it takes the neural drive from the
+/// `cochlea/profile` topic, and the place it reports over the link is Greenwood's.
+#[test]
+fn two_hosts_over_a_veth_pair() {
+    let dir = log_dir("two-hosts");
+    // Host a gets a network namespace of its own even when the suite shares one, so that the
+    // veth pair and its multicast route touch no other test.
+    let host_a = format!(
+        "{NETNS_SETUP}
+         export ROS_DOMAIN_ID=38; B=$1; L={d}
+         unshare -n -m sh -c 'mount -t tmpfs -o size=128m tmpfs /dev/shm && exec sleep 120' & HOLD=$!
+         sleep 0.3
+         ip link add cva type veth peer name cvb || exit 98
+         ip link set cvb netns $HOLD || exit 98
+         ip addr add 10.23.0.1/24 dev cva; ip link set cva up; ip link set cva multicast on
+         ip route replace 224.0.0.0/4 dev cva
+         nsenter -t $HOLD -n sh -c 'ip link set lo up; ip link set lo multicast on; ip addr add 10.23.0.2/24 dev cvb; \
+             ip link set cvb up; ip link set cvb multicast on; ip route add 224.0.0.0/4 dev cvb' || exit 98
+         $B/corti_cochlea --ros-args -r __ns:=/th 2>$L/c & C=$!
+         $B/corti_stimulus --ros-args -r __ns:=/th -p pace:=as_fast_as_possible 2>$L/s & S=$!
+         nsenter -t $HOLD -n -m $B/corti_readout --ros-args -r __ns:=/th 2>$L/r & R=$!
+         $B/corti launch --external --ears th --freqs 1500 --duration 1 --json; rc=$?
+         kill -INT $C $S $R; wait $C $S $R; kill $HOLD
+         exit $rc",
+        d = dir.display()
+    );
+    std::fs::write(dir.join("host_a.sh"), host_a).unwrap();
+    let script = format!("unshare -n sh {}/host_a.sh $B", dir.display());
+    let out = in_private_netns(&script);
+    assert_ne!(out.status.code(), Some(98), "no veth pair or namespace: {}", String::from_utf8_lossy(&out.stderr));
+    let v = last_json(&out);
+    let gw = corti_model::greenwood::Greenwood::HUMAN.place_m(1500.0);
+    assert!((v["peak_position_m"].as_f64().unwrap_or(f64::NAN) - gw).abs() <= 0.5e-3, "{v}: Greenwood {gw}");
+    assert!(v["windows"].as_u64().unwrap_or(0) >= 90, "{v}");
+    assert_eq!(v["neural_source"].as_str(), Some("cochlea/profile"), "{v}");
+    std::fs::remove_dir_all(dir).ok();
+}
+
+/// A full disk during `corti record`: two recorders on small tmpfs mounts of their own. The
+/// first keeps 16 MB free (the default): it stops when the device gets that full, says so,
+/// and leaves a complete bag that `rosbags` reads to the last message its `metadata.yaml`
+/// counts. The second (`--keep-free-mb 0`) writes until the device refuses: it names the file
+/// and the error and exits with an error, not a panic.
+#[test]
+fn a_full_disk_stops_the_recording_with_a_readable_bag() {
+    let dir = log_dir("full-disk");
+    let script = format!(
+        "export ROS_DOMAIN_ID=39; L={d}; mkdir -p $L/disk1 $L/disk2
+         $B/corti_cochlea --ros-args -r __ns:=/fd 2>/dev/null & C=$!
+         $B/corti_stimulus --ros-args -r __ns:=/fd -p pace:=as_fast_as_possible 2>/dev/null & S=$!
+         $B/corti_readout --ros-args -r __ns:=/fd 2>/dev/null & R=$!
+         unshare -m sh -c \"mount -t tmpfs -o size=22m tmpfs $L/disk1 || exit 98; \
+             $B/corti record --output $L/disk1/bag --ns /fd --duration 30 2>$L/rec1.err; echo \\$? >$L/rec1.rc; \
+             cp -r $L/disk1/bag $L/bag1\" & P1=$!
+         unshare -m sh -c \"mount -t tmpfs -o size=3m tmpfs $L/disk2 || exit 98; \
+             $B/corti record --output $L/disk2/bag --ns /fd --duration 30 --keep-free-mb 0 2>$L/rec2.err; \
+             echo \\$? >$L/rec2.rc; cp -r $L/disk2/bag $L/bag2\" & P2=$!
+         sleep 1
+         $B/corti launch --external --ears fd --freqs 1000 --duration 12 --json >/dev/null; rc=$?
+         wait $P1; p1=$?; wait $P2; p2=$?
+         kill -INT $C $S $R; wait
+         echo \"exit $rc $p1 $p2\"",
+        d = dir.display()
+    );
+    let out = in_private_netns(&script);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("exit 0 0 0"), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    let file = |f: &str| std::fs::read_to_string(dir.join(f)).unwrap_or_default();
+    // Stopped by the free-space check: a clear message and exit 1.
+    assert_eq!(file("rec1.rc").trim(), "1", "{}", file("rec1.err"));
+    assert!(
+        file("rec1.err").contains("the disk is full") && file("rec1.err").contains("disk1"),
+        "{}",
+        file("rec1.err")
+    );
+    let read = std::process::Command::new("python3")
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/read_bag.py"))
+        .arg(dir.join("bag1"))
+        .output()
+        .unwrap();
+    assert!(read.status.success(), "rosbags: {}", String::from_utf8_lossy(&read.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&read.stdout).unwrap();
+    let counted: u64 = v["topics"].as_object().unwrap().values().map(|t| t["count"].as_u64().unwrap_or(0)).sum();
+    assert!(counted > 1000 && v["read"].as_u64() == Some(counted), "{v}");
+    // Written until the device refused: the file and the reason are named.
+    assert_eq!(file("rec2.rc").trim(), "1", "{}", file("rec2.err"));
+    let err2 = file("rec2.err");
+    assert!(err2.contains("No space left on device") && err2.contains("bag_0.mcap"), "{err2}");
+    assert!(!err2.contains("panicked"), "{err2}");
+    std::fs::remove_dir_all(dir).ok();
+}
