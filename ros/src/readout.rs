@@ -97,6 +97,162 @@ impl ReadoutParams {
     }
 }
 
+/// The readout's state and its answer to each event, without DDS: the event loop of [`run`]
+/// hands it what arrives and publishes what it returns.
+pub struct Readout {
+    params: ReadoutParams,
+    /// Segment positions from `cochlea/geometry`, m (None: evenly spaced over the length).
+    positions: Option<Vec<f64>>,
+    greenwood: Greenwood,
+    /// The largest |xi_r| per segment over the current window, m.
+    window_max: Vec<f64>,
+    /// Simulated time the current window covers, s.
+    covered_s: f64,
+    stream_id: u32,
+    /// The StimulusSpec of the last few streams.
+    specs: std::collections::VecDeque<(u32, StimulusSpec)>,
+    neural: Option<Neural>,
+    fallback: Fallback,
+}
+
+/// What one profile produced.
+#[derive(Debug, Default)]
+pub struct ProfileOutput {
+    /// Neural-drive frames rebuilt from the profiles (when they drive this stream).
+    pub drives: Vec<NeuralDrive>,
+    /// The place of the window this profile completed, if it completed one.
+    pub place: Option<CharacteristicPlace>,
+}
+
+impl Readout {
+    /// A readout with `params`; `have_frames` says whether a frame subscriber runs.
+    pub fn new(params: ReadoutParams, have_frames: bool) -> Self {
+        let fallback = Fallback::new(
+            params.neural_source == "profile" || (params.neural_source == "auto" && !have_frames),
+            params.neural_source != "frames",
+        );
+        Self {
+            params,
+            positions: None,
+            greenwood: Greenwood::HUMAN,
+            window_max: Vec::new(),
+            covered_s: 0.0,
+            stream_id: 0,
+            specs: std::collections::VecDeque::new(),
+            neural: None,
+            fallback,
+        }
+    }
+
+    /// Segment positions for `n` segments, m.
+    fn positions(&self, n: usize) -> Vec<f64> {
+        match &self.positions {
+            Some(x) if x.len() == n => x.clone(),
+            _ => (0..n).map(|i| (i as f64 + 0.5) * self.greenwood.length_m / n as f64).collect(),
+        }
+    }
+
+    /// A full-rate frame: the neural-drive frames it completes (none when the profiles drive
+    /// its stream).
+    pub fn on_frame(&mut self, frame: &crate::frames::Frame) -> Vec<NeuralDrive> {
+        self.fallback.frames_seen(frame.stream_id);
+        if self.fallback.owns(frame.stream_id) {
+            return Vec::new();
+        }
+        let x = self.positions(frame.segments);
+        let (params, greenwood) = (&self.params, &self.greenwood);
+        let n = self.neural.get_or_insert_with(|| Neural::new(params, frame.segments, frame.dt_ns, &x, greenwood));
+        n.process(frame, params, &x, greenwood)
+    }
+
+    /// A stream announced on `stimulus/stream`: its stimulus, for `stimulus_frequency`.
+    pub fn on_stream(&mut self, s: StimulusStream) {
+        self.specs.retain(|(id, _)| *id != s.stream_id);
+        self.specs.push_back((s.stream_id, s.stimulus));
+        if self.specs.len() > 16 {
+            self.specs.pop_front();
+        }
+    }
+
+    /// The cochlea's geometry (latched); an inconsistent one is ignored.
+    pub fn on_geometry(&mut self, g: &CochleaGeometry) {
+        if g.position.len() == g.n_segments as usize && g.length > 0.0 && g.length.is_finite() {
+            self.positions = Some(g.position.iter().map(|&x| f64::from(x)).collect());
+            self.greenwood.length_m = g.length;
+        }
+    }
+
+    /// One profile. `window_s` and `threshold_db` are the live parameter values (`ros2 param
+    /// set` takes effect at the next window). A malformed profile (fewer than 3 segments, a
+    /// window that is not positive) yields nothing.
+    pub fn on_profile(&mut self, p: &CochleaProfile, window_s: f64, threshold_db: f64) -> ProfileOutput {
+        let n = p.rl_displacement.len();
+        if n < 3 || p.window.is_nan() || p.window <= 0.0 {
+            return ProfileOutput::default();
+        }
+        if p.stream_id != self.stream_id || self.window_max.len() != n {
+            self.stream_id = p.stream_id;
+            self.window_max = vec![0.0; n];
+            self.covered_s = 0.0;
+        }
+        let x = self.positions(n);
+        let drives = self.fallback.profile(p, &self.params, &x, &self.greenwood);
+        for (a, &v) in self.window_max.iter_mut().zip(&p.rl_displacement) {
+            *a = a.max(f64::from(v).abs());
+        }
+        self.covered_s += p.window;
+        if self.covered_s + 1e-12 < window_s {
+            return ProfileOutput { drives, place: None };
+        }
+        let place = place::locate(&self.window_max, &x, &self.greenwood, threshold_db).map(|found| {
+            let centre_s = p.header.stamp.seconds() - 0.5 * self.covered_s;
+            let stim_f = self
+                .specs
+                .iter()
+                .find(|(id, _)| *id == self.stream_id)
+                .and_then(|(_, spec)| stimulus_frequency(spec, centre_s, found.peak.position_m, &self.greenwood));
+            let (stimulus_frequency, place_error) = match stim_f {
+                Some(f) => (f as f32, (found.peak.position_m - self.greenwood.place_m(f)) as f32),
+                None => (f32::NAN, f32::NAN),
+            };
+            CharacteristicPlace {
+                header: p.header.clone(),
+                stream_id: self.stream_id,
+                window: self.covered_s,
+                peak_index: found.peak.index as u32,
+                peak_position: found.peak.position_m as f32,
+                peak_value: found.peak.value as f32,
+                characteristic_frequency: found.peak.characteristic_frequency_hz as f32,
+                stimulus_frequency,
+                place_error,
+                secondary_position: found.secondary.iter().map(|s| s.position_m as f32).collect(),
+                secondary_value: found.secondary.iter().map(|s| s.value as f32).collect(),
+                secondary_frequency: found.secondary.iter().map(|s| s.characteristic_frequency_hz as f32).collect(),
+            }
+        });
+        self.window_max.iter_mut().for_each(|a| *a = 0.0);
+        self.covered_s = 0.0;
+        ProfileOutput { drives, place }
+    }
+}
+
+/// Publishes `msg`, counting it under `sent` or, when DDS refuses it, under
+/// `publish_failures` (reported in `/diagnostics`) with a line on stderr.
+async fn publish<T: serde::Serialize + std::fmt::Debug>(
+    publisher: &ros2_client::Publisher<T>,
+    msg: T,
+    counters: &crate::Counters,
+    sent: &str,
+) {
+    match publisher.async_publish(msg).await {
+        Ok(()) => counters.add(sent, 1),
+        Err(e) => {
+            counters.add("publish_failures", 1);
+            eprintln!("readout: publishing failed ({sent}): {e:?}");
+        }
+    }
+}
+
 /// Runs the node until `shutdown` fires.
 pub async fn run(
     mut node: Node,
@@ -114,40 +270,17 @@ pub async fn run(
     let drive_pub = crate::publisher::<NeuralDrive>(&mut node, &id, names::NEURAL_DRIVE, wire_qos::DEEP)?;
     let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
     tokio::spawn(spinner.spin());
-    // Full-rate frames, if the cochlea publishes them on this host.
-    let mut frames = if params.use_frames && params.neural_source != "profile" {
-        match crate::frames::FrameSubscriber::start(&id.namespace) {
-            Ok(f) => Some(f),
-            Err(e) => {
-                eprintln!("readout: no full-rate frames, so no neural drive: {e:#}");
-                None
-            }
-        }
-    } else {
-        None
-    };
-    let mut neural: Option<Neural> = None;
+    let mut frames = frame_subscriber(&params, &id.namespace);
     let counters = crate::Counters::default();
-    for key in ["places_published", "neural_frames_published", "frames_lost"] {
+    for key in ["places_published", "neural_frames_published", "frames_lost", "publish_failures"] {
         counters.set(key, 0);
     }
-    let diagnostics =
-        crate::spawn_diagnostics(&mut node, &id, "readout", counters.clone(), &["frames_lost"], shutdown.clone())?;
-    let mut fallback = Fallback::new(
-        params.neural_source == "profile" || (params.neural_source == "auto" && frames.is_none()),
-        params.neural_source != "frames",
-    );
-
-    let mut positions: Option<Vec<f64>> = None;
-    let mut greenwood = Greenwood::HUMAN;
-    let mut acc: Vec<f64> = Vec::new();
-    let mut covered = 0.0;
-    let mut stream_id = 0u32;
+    let warn_on = &["frames_lost", "publish_failures"];
+    let diagnostics = crate::spawn_diagnostics(&mut node, &id, "readout", counters.clone(), warn_on, shutdown.clone())?;
+    let mut readout = Readout::new(params.clone(), frames.is_some());
     let mut profile_stream = Box::pin(profiles.async_stream());
     let mut geometry_stream = Box::pin(geometry.async_stream());
     let mut stream_specs = Box::pin(streams.async_stream());
-    // The StimulusSpec of the last few streams.
-    let mut specs: std::collections::VecDeque<(u32, StimulusSpec)> = std::collections::VecDeque::new();
     loop {
         tokio::select! {
             _ = shutdown.changed() => break,
@@ -161,106 +294,51 @@ pub async fn run(
                 if let Some(f) = frames.as_ref() {
                     counters.set("frames_lost", f.lost.load(std::sync::atomic::Ordering::Relaxed));
                 }
-                fallback.frames_seen(frame.stream_id);
-                if fallback.owns(frame.stream_id) {
-                    continue;
-                }
-                let x: Vec<f64> = match &positions {
-                    Some(x) if x.len() == frame.segments => x.clone(),
-                    _ => (0..frame.segments).map(|i| (i as f64 + 0.5) * greenwood.length_m / frame.segments as f64).collect(),
-                };
-                let n = neural.get_or_insert_with(|| Neural::new(&params, frame.segments, frame.dt_ns, &x, &greenwood));
-                for msg in n.process(&frame, &params, &x, &greenwood) {
-                    counters.add("neural_frames_published", 1);
-                    if let Err(e) = drive_pub.async_publish(msg).await {
-                        eprintln!("readout: publishing neural drive failed: {e:?}");
-                    }
+                for msg in readout.on_frame(&frame) {
+                    publish(&drive_pub, msg, &counters, "neural_frames_published").await;
                 }
             }
             s = stream_specs.next() => {
                 if let Some(Ok((s, _))) = s {
-                    specs.retain(|(id, _)| *id != s.stream_id);
-                    specs.push_back((s.stream_id, s.stimulus));
-                    if specs.len() > 16 {
-                        specs.pop_front();
-                    }
+                    readout.on_stream(s);
                 }
             }
             g = geometry_stream.next() => {
                 if let Some(Ok((g, _))) = g {
-                    if g.position.len() == g.n_segments as usize && g.length > 0.0 && g.length.is_finite() {
-                        positions = Some(g.position.iter().map(|&x| f64::from(x)).collect());
-                        greenwood.length_m = g.length;
-                    }
+                    readout.on_geometry(&g);
                 }
             }
             p = profile_stream.next() => {
                 let Some(Ok((p, _))) = p else { continue };
-                let n = p.rl_displacement.len();
-                if n < 3 || p.window.is_nan() || p.window <= 0.0 {
-                    continue;
-                }
-                if p.stream_id != stream_id || acc.len() != n {
-                    stream_id = p.stream_id;
-                    acc = vec![0.0; n];
-                    covered = 0.0;
-                }
-                let x: Vec<f64> = match &positions {
-                    Some(x) if x.len() == n => x.clone(),
-                    _ => (0..n).map(|i| (i as f64 + 0.5) * greenwood.length_m / n as f64).collect(),
-                };
-                for msg in fallback.profile(&p, &params, &x, &greenwood) {
-                    counters.add("neural_frames_published", 1);
-                    if let Err(e) = drive_pub.async_publish(msg).await {
-                        eprintln!("readout: publishing neural drive failed: {e:?}");
-                    }
-                }
-                for (a, &v) in acc.iter_mut().zip(&p.rl_displacement) {
-                    *a = a.max(f64::from(v).abs());
-                }
-                covered += p.window;
-                // `ros2 param set` takes effect at the next window.
                 let window_s = live(&node, "window_s", params.window_s);
-                if covered + 1e-12 < window_s {
-                    continue;
+                let threshold_db = live(&node, "peak_threshold_db", params.peak_threshold_db);
+                let out = readout.on_profile(&p, window_s, threshold_db);
+                for msg in out.drives {
+                    publish(&drive_pub, msg, &counters, "neural_frames_published").await;
                 }
-                let threshold = live(&node, "peak_threshold_db", params.peak_threshold_db);
-                if let Some(found) = place::locate(&acc, &x, &greenwood, threshold) {
-                    let centre_s = p.header.stamp.seconds() - 0.5 * covered;
-                    let stim_f = specs
-                        .iter()
-                        .find(|(id, _)| *id == stream_id)
-                        .and_then(|(_, spec)| stimulus_frequency(spec, centre_s, found.peak.position_m, &greenwood));
-                    let (stimulus_frequency, place_error) = match stim_f {
-                        Some(f) => (f as f32, (found.peak.position_m - greenwood.place_m(f)) as f32),
-                        None => (f32::NAN, f32::NAN),
-                    };
-                    let msg = CharacteristicPlace {
-                        header: p.header.clone(),
-                        stream_id,
-                        window: covered,
-                        peak_index: found.peak.index as u32,
-                        peak_position: found.peak.position_m as f32,
-                        peak_value: found.peak.value as f32,
-                        characteristic_frequency: found.peak.characteristic_frequency_hz as f32,
-                        stimulus_frequency,
-                        place_error,
-                        secondary_position: found.secondary.iter().map(|s| s.position_m as f32).collect(),
-                        secondary_value: found.secondary.iter().map(|s| s.value as f32).collect(),
-                        secondary_frequency: found.secondary.iter().map(|s| s.characteristic_frequency_hz as f32).collect(),
-                    };
-                    counters.add("places_published", 1);
-                    if let Err(e) = place_pub.async_publish(msg).await {
-                        eprintln!("readout: publishing failed: {e:?}");
-                    }
+                if let Some(msg) = out.place {
+                    publish(&place_pub, msg, &counters, "places_published").await;
                 }
-                acc.iter_mut().for_each(|a| *a = 0.0);
-                covered = 0.0;
             }
         }
     }
     diagnostics.abort();
     Ok(())
+}
+
+/// The cochlea's full-rate frames, if it publishes them on this host and the parameters ask
+/// for them.
+fn frame_subscriber(params: &ReadoutParams, namespace: &str) -> Option<crate::frames::FrameSubscriber> {
+    if !params.use_frames || params.neural_source == "profile" {
+        return None;
+    }
+    match crate::frames::FrameSubscriber::start(namespace) {
+        Ok(f) => Some(f),
+        Err(e) => {
+            eprintln!("readout: no full-rate frames, so no neural drive: {e:#}");
+            None
+        }
+    }
 }
 
 /// The current value of a numeric parameter (set at start or by `ros2 param set`).
@@ -516,6 +594,41 @@ mod tests {
         profile.owned = Some(1);
         profile.frames_seen(1);
         assert!(profile.owns(1));
+    }
+
+    /// A profile whose envelope peaks at Greenwood's 1 kHz place: a window of two 5 ms
+    /// profiles completes one place, on the tone's stream, with the tone's frequency and an
+    /// error of a fraction of a segment; a malformed profile and a profile of another stream
+    /// start nothing. No DDS.
+    #[test]
+    fn profiles_of_a_tone_give_its_place() {
+        let gw = Greenwood::HUMAN;
+        let mut r = Readout::new(ReadoutParams { neural_source: "frames".into(), ..Default::default() }, false);
+        let tone = StimulusSpec { kind: StimulusSpec::TONE, frequency: 1000.0, duration: 0.1, ..Default::default() };
+        r.on_stream(StimulusStream { stream_id: 7, stimulus: tone, ..Default::default() });
+        let n = 700;
+        let target = gw.place_m(1000.0);
+        let profile = |stream_id: u32, window: f64| CochleaProfile {
+            header: Header { stamp: Time::from_seconds(0.05), frame_id: String::new() },
+            stream_id,
+            window,
+            rl_displacement: (0..n)
+                .map(|i| {
+                    let x = (i as f64 + 0.5) * gw.length_m / n as f64;
+                    (1e-9 * (-((x - target) / 1e-3).powi(2)).exp()) as f32
+                })
+                .collect(),
+            ..Default::default()
+        };
+        assert!(r.on_profile(&CochleaProfile { window: f64::NAN, ..profile(7, 0.005) }, 0.01, -20.0).place.is_none());
+        assert!(r.on_profile(&profile(7, 0.005), 0.01, -20.0).place.is_none(), "half a window");
+        let place = r.on_profile(&profile(7, 0.005), 0.01, -20.0).place.expect("a full window");
+        assert_eq!(place.stream_id, 7);
+        assert_eq!(place.stimulus_frequency, 1000.0);
+        assert!(f64::from(place.place_error).abs() < 0.5 * gw.length_m / n as f64, "{}", place.place_error);
+        assert!((place.window - 0.01).abs() < 1e-12);
+        let other = r.on_profile(&profile(8, 0.01), 0.01, -20.0).place.expect("a window of stream 8");
+        assert!(other.stimulus_frequency.is_nan(), "stream 8 was never announced");
     }
 
     #[test]
