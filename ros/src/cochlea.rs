@@ -9,6 +9,7 @@
 //! stepped over, an overlap rejected), except that index 0 starts the stream again from rest.
 //! A running stream without blocks for `stream_timeout_s` is ended. Rejections are counted in `CochleaStatus` and logged.
 
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
 use anyhow::{anyhow, Result};
@@ -158,6 +159,8 @@ struct Counters {
     sim_at_start: f64,
     /// Streams ended by `stream_timeout_s`.
     timeouts: u64,
+    /// Messages DDS refused to take (status, diagnostics, profiles, clock, reset replies).
+    publish_failures: u64,
 }
 
 struct Model {
@@ -236,144 +239,26 @@ pub async fn run(
 ) -> Result<()> {
     params.validate()?;
     let mut first = Model::new(params.clone(), StapesInput::Velocity)?;
-    // Frames the publishing thread dropped (reported in `/diagnostics`); the publisher moves
-    // with the model when it is rebuilt, and so does this counter.
-    let mut frames_dropped = Arc::new(std::sync::atomic::AtomicU64::new(0));
-    let bulk_service = if params.frames {
-        match crate::frames::FramePublisher::start(&id.namespace, first.cochlea.segments(), CHUNK_STEPS) {
-            Ok(p) => {
-                if p.cleaned_dead_nodes > 0 {
-                    eprintln!(
-                        "cochlea: removed the stale iceoryx2 resources of {} dead node(s) (a process killed earlier)",
-                        p.cleaned_dead_nodes
-                    );
-                }
-                frames_dropped = p.dropped.clone();
-                first.frames_out = Some(p);
-                crate::frames::service_name(&id.namespace)
-            }
-            Err(e) => {
-                eprintln!("cochlea: no full-rate frames: {e:#}");
-                String::new()
-            }
-        }
-    } else {
-        String::new()
-    };
+    let (bulk_service, frames_dropped) = start_frames(&params, &id, &mut first);
+    let geometry = geometry(&first, bulk_service)?;
     let model = Arc::new(Mutex::new(first));
     let counters = Arc::new(Mutex::new(Counters::default()));
     let geometry_pub = crate::publisher::<CochleaGeometry>(&mut node, &id, names::COCHLEA_GEOMETRY, wire_qos::LATCHED)?;
-    let status_pub = crate::publisher::<CochleaStatus>(&mut node, &id, names::COCHLEA_STATUS, wire_qos::ROS_DEFAULT)?;
-    let diagnostics_pub =
-        crate::publisher::<DiagnosticArray>(&mut node, &id, names::DIAGNOSTICS, wire_qos::ROS_DEFAULT)?;
-    let diagnostics_name = format!("{}/{}: model", id.namespace.trim_end_matches('/'), id.name);
     let profile_pub =
         crate::publisher::<CochleaProfile>(&mut node, &id, names::COCHLEA_PROFILE, wire_qos::ROS_DEFAULT)?;
     let motion_sub =
         crate::subscription::<StapesMotion>(&mut node, &id, names::STAPES_MOTION, wire_qos::STAPES_MOTION)?;
-    let reset_srv =
-        crate::server::<TriggerRequest, TriggerResponse>(&mut node, &id, names::RESET, "std_srvs", "Trigger")?;
-    let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
-    tokio::spawn(spinner.spin());
-
-    // Geometry, latched.
-    let geometry = {
-        let m = model.lock().map_err(|_| anyhow!("model lock"))?;
-        let x = &m.cochlea.segment_table().x_m;
-        let gw = Greenwood { length_m: m.params.config(StapesInput::Velocity)?.params.length_m, ..Greenwood::HUMAN };
-        CochleaGeometry {
-            header: Header::default(),
-            model: "liu_neely_2010".into(),
-            n_segments: x.len() as u32,
-            length: gw.length_m,
-            position: x.iter().map(|&v| v as f32).collect(),
-            characteristic_frequency: x.iter().map(|&v| gw.frequency_hz(v) as f32).collect(),
-            bulk_service,
-        }
-    };
-    geometry_pub.async_publish(geometry).await.map_err(|e| anyhow!("publishing geometry: {e:?}"))?;
-
-    // Status at status_rate_hz.
-    let status_task = {
-        let counters = counters.clone();
-        let dt = params.dt_s;
-        let period = std::time::Duration::from_secs_f64(1.0 / params.status_rate_hz);
-        let mut shutdown = shutdown.clone();
-        // `/diagnostics` once a second (every `per_report` status ticks).
-        let per_report = params.status_rate_hz.round().max(1.0) as u64;
-        tokio::spawn(async move {
-            let mut tick = tokio::time::interval(period);
-            let (mut ticks, mut reported) = (0u64, (0u64, 0u64, 0u64));
-            loop {
-                tokio::select! {
-                    _ = tick.tick() => {}
-                    _ = shutdown.changed() => break,
-                }
-                let (status, timeouts) = match counters.lock() {
-                    Ok(c) => {
-                        let sim = c.step_index as f64 * dt;
-                        let rtf =
-                            c.started.map_or(0.0, |t| (sim - c.sim_at_start) / t.elapsed().as_secs_f64().max(1e-9));
-                        let status = CochleaStatus {
-                            header: Header { stamp: Time::from_seconds(sim), frame_id: String::new() },
-                            stream_id: c.stream_id,
-                            step_index: c.step_index,
-                            sim_time: sim,
-                            real_time_factor: rtf,
-                            samples_rejected: c.samples_rejected,
-                            gaps_detected: c.gaps_detected,
-                            state: c.state.as_str().into(),
-                        };
-                        (status, c.timeouts)
-                    }
-                    Err(_) => break,
-                };
-                ticks += 1;
-                if ticks % per_report == 1 || per_report == 1 {
-                    let fresh = Fresh {
-                        rejected: status.samples_rejected - reported.0.min(status.samples_rejected),
-                        gaps: status.gaps_detected - reported.1.min(status.gaps_detected),
-                        timeouts: timeouts - reported.2.min(timeouts),
-                    };
-                    reported = (status.samples_rejected, status.gaps_detected, timeouts);
-                    let dropped = frames_dropped.load(std::sync::atomic::Ordering::Relaxed);
-                    let report = diagnostics(&diagnostics_name, &status, fresh, timeouts, dropped);
-                    let _ = diagnostics_pub.async_publish(report).await;
-                }
-                let _ = status_pub.async_publish(status).await;
-            }
-        })
-    };
-
-    // Reset service.
-    let reset_task = {
-        let model = model.clone();
-        let counters = counters.clone();
-        tokio::spawn(async move {
-            let mut requests = Box::pin(reset_srv.receive_request_stream());
-            while let Some(r) = requests.next().await {
-                let Ok((req_id, _)) = r else { continue };
-                if let Ok(mut m) = model.lock() {
-                    m.cochlea.reset();
-                    m.expected_index = None;
-                    m.in_window = 0;
-                }
-                if let Ok(mut c) = counters.lock() {
-                    c.step_index = 0;
-                    c.state = StreamState::Idle;
-                }
-                let _ = reset_srv
-                    .async_send_response(req_id, TriggerResponse { success: true, message: "cochlea at rest".into() })
-                    .await;
-            }
-        })
-    };
-
     let clock_pub = if params.publish_clock {
         Some(crate::publisher::<Clock>(&mut node, &id, names::CLOCK, wire_qos::ROS_DEFAULT)?)
     } else {
         None
     };
+    let status_task = spawn_status(&mut node, &id, &params, counters.clone(), frames_dropped, shutdown.clone())?;
+    let reset_task = spawn_reset(&mut node, &id, model.clone(), counters.clone())?;
+    let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
+    tokio::spawn(spinner.spin());
+    geometry_pub.async_publish(geometry).await.map_err(|e| anyhow!("publishing geometry: {e:?}"))?;
+
     let mut clock_s = 0.0;
     let mut stream = Box::pin(motion_sub.async_stream());
     let timeout = std::time::Duration::from_secs_f64(params.stream_timeout_s);
@@ -400,9 +285,11 @@ pub async fn run(
         for p in profiles {
             if let Some(c) = &clock_pub {
                 clock_s += p.window;
-                let _ = c.async_publish(Clock { clock: Time::from_seconds(clock_s) }).await;
+                let sent = c.async_publish(Clock { clock: Time::from_seconds(clock_s) }).await;
+                count_failure(&counters, sent.is_err());
             }
             if let Err(e) = profile_pub.async_publish(p).await {
+                count_failure(&counters, true);
                 eprintln!("cochlea: publishing a profile failed: {e:?}");
             }
         }
@@ -410,6 +297,149 @@ pub async fn run(
     status_task.abort();
     reset_task.abort();
     Ok(())
+}
+
+/// Counts a message DDS refused (`failed`) in the status counters.
+fn count_failure(counters: &Mutex<Counters>, failed: bool) {
+    if failed {
+        if let Ok(mut c) = counters.lock() {
+            c.publish_failures += 1;
+        }
+    }
+}
+
+/// Starts the full-rate iceoryx2 frames when `params.frames` asks for them: the service name
+/// for `cochlea/geometry` (empty without frames) and the publisher's drop counter (reported in
+/// `/diagnostics`; the publisher moves with the model when it is rebuilt, and so does this
+/// counter).
+fn start_frames(params: &CochleaParams, id: &Identity, model: &mut Model) -> (String, Arc<AtomicU64>) {
+    let dropped = Arc::new(AtomicU64::new(0));
+    if !params.frames {
+        return (String::new(), dropped);
+    }
+    match crate::frames::FramePublisher::start(&id.namespace, model.cochlea.segments(), CHUNK_STEPS) {
+        Ok(p) => {
+            if p.cleaned_dead_nodes > 0 {
+                eprintln!(
+                    "cochlea: removed the stale iceoryx2 resources of {} dead node(s) (a process killed earlier)",
+                    p.cleaned_dead_nodes
+                );
+            }
+            let dropped = p.dropped.clone();
+            model.frames_out = Some(p);
+            (crate::frames::service_name(&id.namespace), dropped)
+        }
+        Err(e) => {
+            eprintln!("cochlea: no full-rate frames: {e:#}");
+            (String::new(), dropped)
+        }
+    }
+}
+
+/// The latched `cochlea/geometry` of `model`.
+fn geometry(model: &Model, bulk_service: String) -> Result<CochleaGeometry> {
+    let x = &model.cochlea.segment_table().x_m;
+    let gw = Greenwood { length_m: model.params.config(StapesInput::Velocity)?.params.length_m, ..Greenwood::HUMAN };
+    Ok(CochleaGeometry {
+        header: Header::default(),
+        model: "liu_neely_2010".into(),
+        n_segments: x.len() as u32,
+        length: gw.length_m,
+        position: x.iter().map(|&v| v as f32).collect(),
+        characteristic_frequency: x.iter().map(|&v| gw.frequency_hz(v) as f32).collect(),
+        bulk_service,
+    })
+}
+
+/// `cochlea/status` at `status_rate_hz`, and `/diagnostics` once a second.
+fn spawn_status(
+    node: &mut Node,
+    id: &Identity,
+    params: &CochleaParams,
+    counters: Arc<Mutex<Counters>>,
+    frames_dropped: Arc<AtomicU64>,
+    mut shutdown: tokio::sync::watch::Receiver<bool>,
+) -> Result<tokio::task::JoinHandle<()>> {
+    let status_pub = crate::publisher::<CochleaStatus>(node, id, names::COCHLEA_STATUS, wire_qos::ROS_DEFAULT)?;
+    let diagnostics_pub = crate::publisher::<DiagnosticArray>(node, id, names::DIAGNOSTICS, wire_qos::ROS_DEFAULT)?;
+    let name = format!("{}/{}: model", id.namespace.trim_end_matches('/'), id.name);
+    let dt = params.dt_s;
+    let period = std::time::Duration::from_secs_f64(1.0 / params.status_rate_hz);
+    // `/diagnostics` once a second (every `per_report` status ticks).
+    let per_report = params.status_rate_hz.round().max(1.0) as u64;
+    Ok(tokio::spawn(async move {
+        let mut tick = tokio::time::interval(period);
+        let (mut ticks, mut reported) = (0u64, (0u64, 0u64, 0u64));
+        loop {
+            tokio::select! {
+                _ = tick.tick() => {}
+                _ = shutdown.changed() => break,
+            }
+            let Some((status, timeouts, publish_failures)) = status_of(&counters, dt) else { break };
+            ticks += 1;
+            if ticks % per_report == 1 || per_report == 1 {
+                let fresh = Fresh {
+                    rejected: status.samples_rejected - reported.0.min(status.samples_rejected),
+                    gaps: status.gaps_detected - reported.1.min(status.gaps_detected),
+                    timeouts: timeouts - reported.2.min(timeouts),
+                };
+                reported = (status.samples_rejected, status.gaps_detected, timeouts);
+                let totals =
+                    Totals { timeouts, frames_dropped: frames_dropped.load(Ordering::Relaxed), publish_failures };
+                let sent = diagnostics_pub.async_publish(diagnostics(&name, &status, fresh, totals)).await;
+                count_failure(&counters, sent.is_err());
+            }
+            let sent = status_pub.async_publish(status).await;
+            count_failure(&counters, sent.is_err());
+        }
+    }))
+}
+
+/// The status message and the totals of timeouts and failed publishes, or `None` when the
+/// counters are poisoned.
+fn status_of(counters: &Mutex<Counters>, dt: f64) -> Option<(CochleaStatus, u64, u64)> {
+    let c = counters.lock().ok()?;
+    let sim = c.step_index as f64 * dt;
+    let rtf = c.started.map_or(0.0, |t| (sim - c.sim_at_start) / t.elapsed().as_secs_f64().max(1e-9));
+    let status = CochleaStatus {
+        header: Header { stamp: Time::from_seconds(sim), frame_id: String::new() },
+        stream_id: c.stream_id,
+        step_index: c.step_index,
+        sim_time: sim,
+        real_time_factor: rtf,
+        samples_rejected: c.samples_rejected,
+        gaps_detected: c.gaps_detected,
+        state: c.state.as_str().into(),
+    };
+    Some((status, c.timeouts, c.publish_failures))
+}
+
+/// The `reset` service: the model at rest, the stream state idle.
+fn spawn_reset(
+    node: &mut Node,
+    id: &Identity,
+    model: Arc<Mutex<Model>>,
+    counters: Arc<Mutex<Counters>>,
+) -> Result<tokio::task::JoinHandle<()>> {
+    let reset_srv = crate::server::<TriggerRequest, TriggerResponse>(node, id, names::RESET, "std_srvs", "Trigger")?;
+    Ok(tokio::spawn(async move {
+        let mut requests = Box::pin(reset_srv.receive_request_stream());
+        while let Some(r) = requests.next().await {
+            let Ok((req_id, _)) = r else { continue };
+            if let Ok(mut m) = model.lock() {
+                m.cochlea.reset();
+                m.expected_index = None;
+                m.in_window = 0;
+            }
+            if let Ok(mut c) = counters.lock() {
+                c.step_index = 0;
+                c.state = StreamState::Idle;
+            }
+            let reply = TriggerResponse { success: true, message: "cochlea at rest".into() };
+            let sent = reset_srv.async_send_response(req_id, reply).await;
+            count_failure(&counters, sent.is_err());
+        }
+    }))
 }
 
 /// Steps one block; returns the profiles it completed and what to log (why a block was
@@ -420,6 +450,7 @@ fn handle(model: &Mutex<Model>, counters: &Mutex<Counters>, m: &StapesMotion) ->
     (out, log)
 }
 
+/// Steps one block; returns the profiles it completed, and pushes onto `log` what to say.
 fn step_block(
     model: &Mutex<Model>,
     counters: &Mutex<Counters>,
@@ -427,113 +458,23 @@ fn step_block(
     log: &mut Vec<String>,
 ) -> Vec<CochleaProfile> {
     let (Ok(mut md), Ok(mut c)) = (model.lock(), counters.lock()) else { return Vec::new() };
-    let md = &mut *md;
+    let (md, c) = (&mut *md, &mut *c);
     if let Err(why) = md.check(m) {
         c.samples_rejected += 1;
         log.push(format!("rejected StapesMotion (stream {}, index {}): {why}", m.stream_id, m.first_sample_index));
         return Vec::new();
     }
     let Some(input) = input_of(m.quantity) else { return Vec::new() };
-    // A new stream starts from rest, with the input quantity it brings; so does a block at
-    // index 0 of the running stream (a restarted stimulus node numbers its streams from 1
-    // again).
-    let restarted = m.first_sample_index == 0 && md.expected_index.is_some_and(|e| e > 0);
-    if m.stream_id != c.stream_id || md.expected_index.is_none() || restarted {
-        if restarted && m.stream_id == c.stream_id {
-            log.push(format!("stream {} started again at sample 0: stepping it from rest", m.stream_id));
-        }
-        if input != md.input {
-            match Model::new(md.params.clone(), input) {
-                Ok(mut new) => {
-                    new.frames_out = md.frames_out.take();
-                    *md = new;
-                }
-                Err(e) => {
-                    c.samples_rejected += 1;
-                    log.push(format!("cannot switch input to {input:?}: {e:#}"));
-                    return Vec::new();
-                }
-            }
-        }
-        md.cochlea.reset();
-        md.in_window = 0;
-        md.envelope.iter_mut().for_each(|e| *e = [0.0; 3]);
-        md.expected_index = Some(m.first_sample_index);
-        c.stream_id = m.stream_id;
-        c.step_index = 0;
-        c.started = Some(std::time::Instant::now());
-        c.sim_at_start = 0.0;
-        c.state = StreamState::Running;
-    } else if input != md.input {
-        c.samples_rejected += 1;
-        log.push(format!("rejected StapesMotion: quantity changed within stream {}", m.stream_id));
+    if !begin(md, c, m, input, log) || !in_sequence(md, c, m, log) {
         return Vec::new();
     }
-    let expected = md.expected_index.unwrap_or(m.first_sample_index);
-    if m.first_sample_index < expected {
-        c.samples_rejected += 1;
-        c.gaps_detected += 1;
-        log.push(format!("rejected an overlap: index {} < expected {expected}", m.first_sample_index));
-        return Vec::new();
-    }
-    if m.first_sample_index > expected {
-        c.gaps_detected += 1;
-        log.push(format!("gap of {} samples in stream {}", m.first_sample_index - expected, m.stream_id));
-    }
-    let n = m.samples.len();
-    md.expected_index = Some(m.first_sample_index + n as u64);
+    md.expected_index = Some(m.first_sample_index + m.samples.len() as u64);
     let mut out = Vec::new();
-    let dt = md.params.dt_s;
     for chunk in m.samples.chunks(CHUNK_STEPS) {
-        if let Err(e) = md.cochlea.step_block(chunk, &mut md.frames) {
+        if let Err(e) = md.step_chunk(chunk, c, &mut out) {
             c.samples_rejected += 1;
-            log.push(format!("{e}"));
+            log.push(e);
             return out;
-        }
-        if md.frames_out.is_some() {
-            let n_seg = md.envelope.len();
-            let mut data = Vec::with_capacity(chunk.len() * crate::frames::OUTPUTS * n_seg);
-            for s in 0..chunk.len() {
-                data.extend(md.frames.rl_displacement(s).iter().map(|&v| v as f32));
-                data.extend(md.frames.rl_velocity(s).iter().map(|&v| v as f32));
-            }
-            let frame = crate::frames::Frame {
-                sequence: 0,
-                stream_id: u64::from(c.stream_id),
-                first_step: c.step_index,
-                segments: n_seg,
-                steps: chunk.len(),
-                dt_ns: (dt * 1e9).round() as u64,
-                data,
-            };
-            if let Some(p) = md.frames_out.as_mut() {
-                p.offer(frame);
-            }
-        }
-        for s in 0..chunk.len() {
-            let (rl, bm, v) = (md.frames.rl_displacement(s), md.frames.bm_displacement(s), md.frames.ohc_potential(s));
-            for (i, e) in md.envelope.iter_mut().enumerate() {
-                e[0] = e[0].max(rl[i].abs() as f32);
-                e[1] = e[1].max(bm[i].abs() as f32);
-                e[2] = e[2].max(v[i].abs() as f32);
-            }
-            md.in_window += 1;
-            c.step_index += 1;
-            if md.in_window >= md.window_steps {
-                let step_index = c.step_index;
-                out.push(CochleaProfile {
-                    header: Header { stamp: Time::from_seconds(step_index as f64 * dt), frame_id: String::new() },
-                    stream_id: c.stream_id,
-                    step_index,
-                    reduction: CochleaProfile::PEAK_ABS,
-                    window: md.window_steps as f64 * dt,
-                    rl_displacement: md.envelope.iter().map(|e| e[0]).collect(),
-                    bm_displacement: md.envelope.iter().map(|e| e[1]).collect(),
-                    ohc_potential: md.envelope.iter().map(|e| e[2]).collect(),
-                });
-                md.envelope.iter_mut().for_each(|e| *e = [0.0; 3]);
-                md.in_window = 0;
-            }
         }
     }
     if m.end_of_stream {
@@ -541,6 +482,126 @@ fn step_block(
         md.expected_index = None;
     }
     out
+}
+
+/// Starts a new stream from rest when `m` begins one (a new stream id, the first block, or a
+/// block at index 0 of the running stream: a restarted stimulus node numbers its streams from
+/// 1 again), rebuilding the model for the input quantity it brings. Returns false when the
+/// block is rejected (the quantity changed within a stream, or the model cannot be rebuilt).
+fn begin(md: &mut Model, c: &mut Counters, m: &StapesMotion, input: StapesInput, log: &mut Vec<String>) -> bool {
+    let restarted = m.first_sample_index == 0 && md.expected_index.is_some_and(|e| e > 0);
+    if m.stream_id == c.stream_id && md.expected_index.is_some() && !restarted {
+        if input != md.input {
+            c.samples_rejected += 1;
+            log.push(format!("rejected StapesMotion: quantity changed within stream {}", m.stream_id));
+            return false;
+        }
+        return true;
+    }
+    if restarted && m.stream_id == c.stream_id {
+        log.push(format!("stream {} started again at sample 0: stepping it from rest", m.stream_id));
+    }
+    if input != md.input {
+        match Model::new(md.params.clone(), input) {
+            Ok(mut new) => {
+                new.frames_out = md.frames_out.take();
+                *md = new;
+            }
+            Err(e) => {
+                c.samples_rejected += 1;
+                log.push(format!("cannot switch input to {input:?}: {e:#}"));
+                return false;
+            }
+        }
+    }
+    md.cochlea.reset();
+    md.in_window = 0;
+    md.envelope.iter_mut().for_each(|e| *e = [0.0; 3]);
+    md.expected_index = Some(m.first_sample_index);
+    c.stream_id = m.stream_id;
+    c.step_index = 0;
+    c.started = Some(std::time::Instant::now());
+    c.sim_at_start = 0.0;
+    c.state = StreamState::Running;
+    true
+}
+
+/// Checks the block's index against the one expected: an overlap is rejected (false), a gap
+/// is counted and stepped over.
+fn in_sequence(md: &Model, c: &mut Counters, m: &StapesMotion, log: &mut Vec<String>) -> bool {
+    let expected = md.expected_index.unwrap_or(m.first_sample_index);
+    if m.first_sample_index < expected {
+        c.samples_rejected += 1;
+        c.gaps_detected += 1;
+        log.push(format!("rejected an overlap: index {} < expected {expected}", m.first_sample_index));
+        return false;
+    }
+    if m.first_sample_index > expected {
+        c.gaps_detected += 1;
+        log.push(format!("gap of {} samples in stream {}", m.first_sample_index - expected, m.stream_id));
+    }
+    true
+}
+
+impl Model {
+    /// Steps one chunk (≤ `CHUNK_STEPS` samples), offers its frame to the iceoryx2 publisher
+    /// and pushes the profiles of the windows it completes onto `out`. `Err` says why the
+    /// model refused the chunk.
+    fn step_chunk(&mut self, chunk: &[f64], c: &mut Counters, out: &mut Vec<CochleaProfile>) -> Result<(), String> {
+        self.cochlea.step_block(chunk, &mut self.frames).map_err(|e| e.to_string())?;
+        if self.frames_out.is_some() {
+            self.offer_frame(chunk.len(), c);
+        }
+        let dt = self.params.dt_s;
+        for s in 0..chunk.len() {
+            let (rl, bm, v) =
+                (self.frames.rl_displacement(s), self.frames.bm_displacement(s), self.frames.ohc_potential(s));
+            for (i, e) in self.envelope.iter_mut().enumerate() {
+                e[0] = e[0].max(rl[i].abs() as f32);
+                e[1] = e[1].max(bm[i].abs() as f32);
+                e[2] = e[2].max(v[i].abs() as f32);
+            }
+            self.in_window += 1;
+            c.step_index += 1;
+            if self.in_window >= self.window_steps {
+                out.push(CochleaProfile {
+                    header: Header { stamp: Time::from_seconds(c.step_index as f64 * dt), frame_id: String::new() },
+                    stream_id: c.stream_id,
+                    step_index: c.step_index,
+                    reduction: CochleaProfile::PEAK_ABS,
+                    window: self.window_steps as f64 * dt,
+                    rl_displacement: self.envelope.iter().map(|e| e[0]).collect(),
+                    bm_displacement: self.envelope.iter().map(|e| e[1]).collect(),
+                    ohc_potential: self.envelope.iter().map(|e| e[2]).collect(),
+                });
+                self.envelope.iter_mut().for_each(|e| *e = [0.0; 3]);
+                self.in_window = 0;
+            }
+        }
+        Ok(())
+    }
+
+    /// Offers the chunk's `steps` RL displacements and velocities as one full-rate frame.
+    fn offer_frame(&mut self, steps: usize, c: &Counters) {
+        let n_seg = self.envelope.len();
+        let mut data = Vec::with_capacity(steps * crate::frames::OUTPUTS * n_seg);
+        for s in 0..steps {
+            data.extend(self.frames.rl_displacement(s).iter().map(|&v| v as f32));
+            data.extend(self.frames.rl_velocity(s).iter().map(|&v| v as f32));
+        }
+        let frame = crate::frames::Frame {
+            sequence: 0,
+            stream_id: u64::from(c.stream_id),
+            first_step: c.step_index,
+            segments: n_seg,
+            steps,
+            dt_ns: (self.params.dt_s * 1e9).round() as u64,
+            data,
+        };
+        if let Some(p) = self.frames_out.as_mut() {
+            p.offer(frame);
+        }
+    }
 }
 
 /// Ends the running stream because no `StapesMotion` came for `timeout_s` (its stimulus has
@@ -573,17 +634,21 @@ pub struct Fresh {
     pub timeouts: u64,
 }
 
+/// Totals so far that the cochlea's `/diagnostics` reports.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Totals {
+    /// Streams ended by `stream_timeout_s`.
+    pub timeouts: u64,
+    /// iceoryx2 frames the publishing thread could not take.
+    pub frames_dropped: u64,
+    /// Messages DDS refused to take.
+    pub publish_failures: u64,
+}
+
 /// The cochlea's `/diagnostics` entry: WARN while blocks are being rejected, gaps found or
-/// streams timed out (`fresh`: since the last report), else OK; the status figures,
-/// `streams_timed_out` and `frames_dropped` (iceoryx2 frames the publishing thread could not
-/// take; all so far) as key–value pairs.
-pub fn diagnostics(
-    name: &str,
-    st: &CochleaStatus,
-    fresh: Fresh,
-    timeouts: u64,
-    frames_dropped: u64,
-) -> DiagnosticArray {
+/// streams timed out (`fresh`: since the last report), else OK; the status figures and the
+/// `totals` (`streams_timed_out`, `frames_dropped`, `publish_failures`) as key–value pairs.
+pub fn diagnostics(name: &str, st: &CochleaStatus, fresh: Fresh, totals: Totals) -> DiagnosticArray {
     let (level, message) = match fresh {
         Fresh { rejected: 0, gaps: 0, timeouts: 0 } => {
             (DiagnosticStatus::OK, format!("{} at {:.3} s simulated", st.state, st.sim_time))
@@ -611,8 +676,9 @@ pub fn diagnostics(
                 kv("real_time_factor", format!("{:.3}", st.real_time_factor)),
                 kv("samples_rejected", st.samples_rejected.to_string()),
                 kv("gaps_detected", st.gaps_detected.to_string()),
-                kv("streams_timed_out", timeouts.to_string()),
-                kv("frames_dropped", frames_dropped.to_string()),
+                kv("streams_timed_out", totals.timeouts.to_string()),
+                kv("frames_dropped", totals.frames_dropped.to_string()),
+                kv("publish_failures", totals.publish_failures.to_string()),
                 kv("state", st.state.clone()),
             ],
         }],
@@ -626,16 +692,23 @@ mod tests {
     #[test]
     fn diagnostics_warn_only_while_input_is_rejected() {
         let st = CochleaStatus { samples_rejected: 3, gaps_detected: 1, state: "running".into(), ..Default::default() };
-        let quiet = diagnostics("/ear/cochlea: model", &st, Fresh::default(), 0, 0);
+        let quiet = diagnostics("/ear/cochlea: model", &st, Fresh::default(), Totals::default());
         assert_eq!(quiet.status[0].level, DiagnosticStatus::OK);
-        let busy = diagnostics("/ear/cochlea: model", &st, Fresh { rejected: 2, gaps: 1, timeouts: 0 }, 0, 7);
+        let totals = Totals { frames_dropped: 7, publish_failures: 2, ..Totals::default() };
+        let busy = diagnostics("/ear/cochlea: model", &st, Fresh { rejected: 2, gaps: 1, timeouts: 0 }, totals);
         assert_eq!(busy.status[0].level, DiagnosticStatus::WARN);
         assert!(busy.status[0].message.contains("2 StapesMotion blocks rejected"));
         let v = &busy.status[0].values;
         assert!(v.iter().any(|kv| kv.key == "samples_rejected" && kv.value == "3"));
         assert!(v.iter().any(|kv| kv.key == "gaps_detected" && kv.value == "1"));
         assert!(v.iter().any(|kv| kv.key == "frames_dropped" && kv.value == "7"));
-        let ended = diagnostics("/ear/cochlea: model", &st, Fresh { timeouts: 1, ..Fresh::default() }, 4, 0);
+        assert!(v.iter().any(|kv| kv.key == "publish_failures" && kv.value == "2"));
+        let ended = diagnostics(
+            "/ear/cochlea: model",
+            &st,
+            Fresh { timeouts: 1, ..Fresh::default() },
+            Totals { timeouts: 4, ..Totals::default() },
+        );
         assert_eq!(ended.status[0].level, DiagnosticStatus::WARN);
         assert!(ended.status[0].message.contains("stream_timeout_s"), "{}", ended.status[0].message);
         assert!(ended.status[0].values.iter().any(|kv| kv.key == "streams_timed_out" && kv.value == "4"));
