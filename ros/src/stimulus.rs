@@ -328,6 +328,198 @@ pub fn load(plan: Plan, sample_rate_hz: f64, channel: usize) -> Result<Plan, Str
     })
 }
 
+/// The stimulus node's state between events: what plays, the live sound, the cochlea's
+/// progress, and the publishers a new stream needs. [`run`] is the event loop; each arm calls
+/// one method here and says what it returns.
+struct StimulusNode {
+    params: StimulusParams,
+    motion_pub: Arc<ros2_client::Publisher<StapesMotion>>,
+    stream_pub: ros2_client::Publisher<StimulusStream>,
+    counters: crate::Counters,
+    /// `/clock` in ns since an arbitrary origin, 0 until one arrives (only with use_sim_time).
+    sim_clock: Arc<AtomicU64>,
+    /// The cochlea's progress: (stream, steps).
+    consumed: Arc<(AtomicU32, AtomicU64)>,
+    /// When the last status came, ms since `t0` (0: none yet).
+    last_status_ms: Arc<AtomicU64>,
+    t0: std::time::Instant,
+    next_stream: u32,
+    playing: Option<Playing>,
+    live: Option<Live>,
+    /// The parameters of live sound: `params`, with the format of the last good AudioInfo.
+    live_params: StimulusParams,
+    silent_said: bool,
+}
+
+/// A line for the operator, at a level.
+enum Say {
+    Info(String),
+    Warn(String),
+}
+
+impl StimulusNode {
+    /// A new stream's id, counted in the diagnostics.
+    fn new_stream(&mut self) -> u32 {
+        let stream_id = self.next_stream;
+        self.next_stream += 1;
+        self.counters.add("streams_started", 1);
+        self.counters.set("stream_id", u64::from(stream_id));
+        stream_id
+    }
+
+    /// Stops what plays, announces `plan` as a new stream (continuing `continues`: a stream
+    /// and its samples already played) and starts sending it; returns its id.
+    async fn start_stream(&mut self, plan: Plan, spec: StimulusSpec, continues: Option<(u32, u64)>) -> u32 {
+        if let Some(p) = self.playing.take() {
+            p.handle.abort();
+        }
+        let stream_id = self.new_stream();
+        let announce = announcement(stream_id, &plan, &spec, continues, self.params.sample_rate_hz);
+        if let Err(e) = self.stream_pub.async_publish(announce).await {
+            self.counters.add("publish_failures", 1);
+            eprintln!("stimulus: announcing stream {stream_id} failed: {e:?}");
+        }
+        let clock = self.params.use_sim_time.then(|| self.sim_clock.clone());
+        self.playing =
+            Some(Playing::start(&self.motion_pub, plan, spec, stream_id, &self.params, &self.consumed, clock));
+        stream_id
+    }
+
+    /// Every 250 ms: a warning, once, when a stream plays and the cochlea has said nothing for
+    /// a second.
+    fn on_watchdog(&mut self) -> Option<String> {
+        let last = self.last_status_ms.load(Ordering::Relaxed);
+        let silent = last > 0 && self.t0.elapsed().as_millis() as u64 > last + 1000;
+        let busy = self.playing.as_ref().is_some_and(|p| !p.handle.is_finished()) || self.live.is_some();
+        let say = (silent && busy && !self.silent_said).then(|| {
+            self.counters.add("cochlea_silences", 1);
+            self.silent_said = true;
+            "no cochlea/status for over 1 s while a stream plays: the cochlea may have stopped (a new one is taken up when it appears)".to_string()
+        });
+        self.silent_said &= silent;
+        say
+    }
+
+    /// The cochlea restarted (`why`): what played goes on as a new stream from where the
+    /// cochlea was, live sound starts a new stream with its next chunk.
+    async fn on_restart(&mut self, why: String) -> String {
+        self.counters.add("cochlea_restarts", 1);
+        let live_was = self.live.take().map(|l| l.stream_id);
+        let going = self.playing.take().filter(|p| !p.handle.is_finished());
+        match (going, live_was) {
+            (Some(p), _) => {
+                p.handle.abort();
+                let played = p.progress.load(Ordering::Relaxed);
+                let plan = p.plan.after(played);
+                if plan.stream_samples() == 0 {
+                    return format!("{why}; stream {} had ended", p.stream_id);
+                }
+                let stream_id = self.start_stream(plan, p.spec, Some((p.stream_id, played))).await;
+                format!(
+                    "{why}: stream {} goes on as stream {stream_id} from its sample {played} ({:.3} s), the cochlea from rest",
+                    p.stream_id,
+                    played as f64 / self.params.sample_rate_hz
+                )
+            }
+            (None, Some(old)) => format!("{why}: live stream {old} ends; the next audio_in chunk starts a new one"),
+            (None, None) => format!("{why}; nothing was playing"),
+        }
+    }
+
+    /// `stop`: ends what plays.
+    fn on_stop(&mut self) -> &'static str {
+        match self.playing.take() {
+            Some(p) => {
+                p.handle.abort();
+                "stopped"
+            }
+            None => "nothing was playing",
+        }
+    }
+
+    /// A chunk of `audio_in`: live sound, a new stream after 500 ms of silence.
+    async fn on_audio(&mut self, a: &AudioDataStamped) -> Option<Say> {
+        let fresh = self.live.as_ref().is_none_or(|l| l.last.elapsed() > std::time::Duration::from_millis(500));
+        if fresh {
+            if let Some(p) = self.playing.take() {
+                p.handle.abort();
+            }
+            let stream_id = self.new_stream();
+            match Live::new(&self.live_params, stream_id, &a.header.stamp) {
+                Ok(l) => self.live = Some(l),
+                Err(why) => {
+                    self.counters.add("audio_in_rejected", 1);
+                    eprintln!("stimulus: stimulus/audio_in: {why}");
+                    return None;
+                }
+            }
+        }
+        let l = self.live.as_mut()?;
+        match l.push(&a.audio.data, &self.live_params) {
+            Ok(blocks) => {
+                for msg in blocks {
+                    if let Err(e) = self.motion_pub.async_publish(msg).await {
+                        self.counters.add("publish_failures", 1);
+                        eprintln!("stimulus: publishing live audio failed: {e:?}");
+                    }
+                }
+                None
+            }
+            Err(why) => {
+                self.counters.add("audio_in_rejected", 1);
+                Some(Say::Warn(format!("stimulus/audio_in: {why}")))
+            }
+        }
+    }
+
+    /// `audio_info`: a new live format takes effect with the next chunk (a new stream).
+    fn on_info(&mut self, info: &AudioInfo) -> Option<Say> {
+        match with_audio_info(&self.params, info) {
+            Ok(p) if p == self.live_params => None,
+            Ok(p) => {
+                self.live = None;
+                self.live_params = p;
+                let lp = &self.live_params;
+                Some(Say::Info(format!(
+                    "stimulus/audio_info: audio_in is {} channel(s) of {} at {} Hz",
+                    lp.audio_in_channels, lp.audio_in_format, lp.audio_in_sample_rate_hz
+                )))
+            }
+            Err(why) => {
+                self.counters.add("audio_info_rejected", 1);
+                Some(Say::Warn(format!("stimulus/audio_info: {why} (the format stays as it was)")))
+            }
+        }
+    }
+
+    /// `play`: plans (and loads, off the event loop) the requested stimulus; on success it
+    /// replaces what plays.
+    async fn on_play(&mut self, spec: StimulusSpec) -> (PlayStimulusResponse, Say) {
+        let planned = match plan(&spec, self.params.sample_rate_hz, self.params.seed) {
+            Ok(p @ Plan { source: Source::Wav { .. } | Source::Bag { .. }, .. }) => {
+                let (rate, channel) = (self.params.sample_rate_hz, self.params.audio_channel);
+                tokio::task::spawn_blocking(move || load(p, rate, channel))
+                    .await
+                    .unwrap_or_else(|e| Err(format!("reading the file failed: {e}")))
+            }
+            other => other,
+        };
+        match planned {
+            Err(why) => {
+                self.counters.add("requests_rejected", 1);
+                let say = Say::Warn(format!("rejected play request: {why}"));
+                (PlayStimulusResponse { accepted: false, message: why, stream_id: 0 }, say)
+            }
+            Ok(plan) => {
+                let samples = plan.stream_samples();
+                let stream_id = self.start_stream(plan, spec, None).await;
+                let message = format!("playing stream {stream_id}: {samples} samples");
+                (PlayStimulusResponse { accepted: true, message: message.clone(), stream_id }, Say::Info(message))
+            }
+        }
+    }
+}
+
 /// Runs the node until `shutdown` fires.
 pub async fn run(
     mut node: Node,
@@ -338,33 +530,11 @@ pub async fn run(
     params.validate()?;
     let motion_pub =
         Arc::new(crate::publisher::<StapesMotion>(&mut node, &id, names::STAPES_MOTION, wire_qos::STAPES_MOTION)?);
-    // `/clock` in ns since an arbitrary origin, 0 until one arrives (only with use_sim_time).
     let sim_clock = Arc::new(AtomicU64::new(0));
-    let clock_task = if params.use_sim_time {
-        let clock_sub = crate::subscription::<Clock>(&mut node, &id, names::CLOCK, wire_qos::ROS_DEFAULT)?;
-        let sim_clock = sim_clock.clone();
-        Some(tokio::spawn(async move {
-            let mut s = Box::pin(clock_sub.async_stream());
-            while let Some(r) = s.next().await {
-                if let Ok((c, _)) = r {
-                    let ns = (c.clock.seconds() * 1e9).max(1.0) as u64;
-                    sim_clock.store(ns, Ordering::Relaxed);
-                }
-            }
-        }))
-    } else {
-        None
-    };
+    let clock_task = if params.use_sim_time { Some(spawn_sim_clock(&mut node, &id, sim_clock.clone())?) } else { None };
     let audio_sub = crate::subscription::<AudioDataStamped>(&mut node, &id, names::AUDIO_IN, wire_qos::FOREIGN_DATA)?;
-    let mut audio_stream = Box::pin(audio_sub.async_stream());
     let info_sub = crate::subscription::<AudioInfo>(&mut node, &id, names::AUDIO_INFO, wire_qos::ROS_DEFAULT)?;
-    let mut info_stream = Box::pin(info_sub.async_stream());
-    let mut live: Option<Live> = None;
-    // The parameters of live sound: `params`, with the format of the last good AudioInfo.
-    let mut live_params = params.clone();
     let stream_pub = crate::publisher::<StimulusStream>(&mut node, &id, names::STIMULUS_STREAM, wire_qos::LATCHED)?;
-    let status_sub =
-        crate::subscription::<CochleaStatus>(&mut node, &id, names::COCHLEA_STATUS, wire_qos::ROS_DEFAULT)?;
     let play = crate::server::<PlayStimulusRequest, PlayStimulusResponse>(
         &mut node,
         &id,
@@ -373,202 +543,74 @@ pub async fn run(
         "PlayStimulus",
     )?;
     let stop = crate::server::<TriggerRequest, TriggerResponse>(&mut node, &id, names::STOP, "std_srvs", "Trigger")?;
+    let (restart_tx, mut restarts) = tokio::sync::mpsc::channel::<String>(16);
+    let mut me = StimulusNode {
+        params: params.clone(),
+        motion_pub,
+        stream_pub,
+        counters: crate::Counters::default(),
+        sim_clock,
+        consumed: Arc::new((AtomicU32::new(0), AtomicU64::new(0))),
+        last_status_ms: Arc::new(AtomicU64::new(0)),
+        t0: std::time::Instant::now(),
+        next_stream: 1,
+        playing: None,
+        live: None,
+        live_params: params.clone(),
+        silent_said: false,
+    };
+    let status_task = spawn_status_watch(&mut node, &id, &me, restart_tx)?;
+    for key in ["streams_started", "requests_rejected", "publish_failures", "cochlea_restarts"] {
+        me.counters.set(key, 0);
+    }
+    let warn_on = &["requests_rejected", "publish_failures"];
+    let diagnostics =
+        crate::spawn_diagnostics(&mut node, &id, "stimulus", me.counters.clone(), warn_on, shutdown.clone())?;
     let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
     tokio::spawn(spinner.spin());
-
-    // The cochlea's progress: (stream, steps); and word when it restarted.
-    let consumed = Arc::new((AtomicU32::new(0), AtomicU64::new(0)));
-    let (restart_tx, mut restarts) = tokio::sync::mpsc::channel::<String>(16);
-    // When the last status came, ms since `t0` (0: none yet).
-    let t0 = std::time::Instant::now();
-    let last_status_ms = Arc::new(AtomicU64::new(0));
-    let status_task = {
-        let consumed = consumed.clone();
-        let last_status_ms = last_status_ms.clone();
-        tokio::spawn(async move {
-            let mut s = Box::pin(status_sub.async_stream());
-            let mut watch = CochleaWatch::default();
-            while let Some(r) = s.next().await {
-                let Ok((st, info)) = r else { continue };
-                consumed.0.store(st.stream_id, Ordering::Relaxed);
-                consumed.1.store(st.step_index, Ordering::Relaxed);
-                last_status_ms.store(t0.elapsed().as_millis().max(1) as u64, Ordering::Relaxed);
-                if let Some(why) = watch.see(info.publisher_gid(), &st) {
-                    let _ = restart_tx.try_send(why);
-                }
-            }
-        })
-    };
-    let counters = crate::Counters::default();
-    counters.set("streams_started", 0);
-    counters.set("requests_rejected", 0);
-    let diagnostics = crate::spawn_diagnostics(
-        &mut node,
-        &id,
-        "stimulus",
-        counters.clone(),
-        &["requests_rejected"],
-        shutdown.clone(),
-    )?;
-    counters.set("cochlea_restarts", 0);
-    let next_stream = AtomicU32::new(1);
-    // A new stream's id, counted in the diagnostics.
-    let new_stream = || {
-        let stream_id = next_stream.fetch_add(1, Ordering::Relaxed);
-        counters.add("streams_started", 1);
-        counters.set("stream_id", u64::from(stream_id));
-        stream_id
-    };
-    let mut playing: Option<Playing> = None;
-    let mut plays = Box::pin(play.receive_request_stream());
+    let (mut audio_stream, mut info_stream) = (Box::pin(audio_sub.async_stream()), Box::pin(info_sub.async_stream()));
+    let (mut plays, mut stops) = (Box::pin(play.receive_request_stream()), Box::pin(stop.receive_request_stream()));
     let mut watchdog = tokio::time::interval(std::time::Duration::from_millis(250));
-    let mut silent_said = false;
-    let mut stops = Box::pin(stop.receive_request_stream());
     loop {
-        tokio::select! {
+        let said = tokio::select! {
             _ = shutdown.changed() => break,
-            _ = watchdog.tick() => {
-                // A stream playing while the cochlea has said nothing for a second.
-                let last = last_status_ms.load(Ordering::Relaxed);
-                let silent = last > 0 && t0.elapsed().as_millis() as u64 > last + 1000;
-                let busy = playing.as_ref().is_some_and(|p| !p.handle.is_finished()) || live.is_some();
-                if silent && busy && !silent_said {
-                    say!(node, Warn, "stimulus", "no cochlea/status for over 1 s while a stream plays: the cochlea may have stopped (a new one is taken up when it appears)");
-                    counters.add("cochlea_silences", 1);
-                    silent_said = true;
-                }
-                silent_said &= silent;
-            }
-            why = restarts.recv() => {
-                let Some(why) = why else { continue };
-                counters.add("cochlea_restarts", 1);
-                // Live sound: the next chunk starts a new stream.
-                let live_was = live.take().map(|l| l.stream_id);
-                let going = playing.take().filter(|p| !p.handle.is_finished());
-                let line = match (going, live_was) {
-                    (Some(p), _) => {
-                        p.handle.abort();
-                        let played = p.progress.load(Ordering::Relaxed);
-                        let plan = p.plan.after(played);
-                        if plan.stream_samples() == 0 {
-                            format!("{why}; stream {} had ended", p.stream_id)
-                        } else {
-                            let stream_id = new_stream();
-                            let announce = announcement(stream_id, &plan, &p.spec, Some((p.stream_id, played)), params.sample_rate_hz);
-                            if let Err(e) = stream_pub.async_publish(announce).await {
-                                eprintln!("stimulus: announcing stream {stream_id} failed: {e:?}");
-                            }
-                            let clock = params.use_sim_time.then(|| sim_clock.clone());
-                            let line = format!(
-                                "{why}: stream {} goes on as stream {stream_id} from its sample {played} ({:.3} s), the cochlea from rest",
-                                p.stream_id,
-                                played as f64 / params.sample_rate_hz
-                            );
-                            playing = Some(Playing::start(&motion_pub, plan, p.spec, stream_id, &params, &consumed, clock));
-                            line
-                        }
-                    }
-                    (None, Some(old)) => format!("{why}: live stream {old} ends; the next audio_in chunk starts a new one"),
-                    (None, None) => format!("{why}; nothing was playing"),
-                };
-                say!(node, Warn, "stimulus", "{line}");
-            }
+            _ = watchdog.tick() => me.on_watchdog().map(Say::Warn),
+            why = restarts.recv() => match why {
+                Some(why) => Some(Say::Warn(me.on_restart(why).await)),
+                None => None,
+            },
             r = stops.next() => {
                 let Some(Ok((req_id, _))) = r else { continue };
-                let was = playing.take().map(|p| { p.handle.abort(); true }).unwrap_or(false);
-                let message = if was { "stopped" } else { "nothing was playing" };
-                let _ = stop.async_send_response(req_id, TriggerResponse { success: true, message: message.into() }).await;
-            }
-            a = audio_stream.next() => {
-                let Some(Ok((a, _))) = a else { continue };
-                let fresh = live.as_ref().is_none_or(|l| l.last.elapsed() > std::time::Duration::from_millis(500));
-                if fresh {
-                    if let Some(p) = playing.take() {
-                        p.handle.abort();
-                    }
-                    let stream_id = new_stream();
-                    match Live::new(&live_params, stream_id, &a.header.stamp) {
-                        Ok(l) => live = Some(l),
-                        Err(why) => {
-                            counters.add("audio_in_rejected", 1);
-                            eprintln!("stimulus: stimulus/audio_in: {why}");
-                            continue;
-                        }
-                    }
+                let reply = TriggerResponse { success: true, message: me.on_stop().into() };
+                if stop.async_send_response(req_id, reply).await.is_err() {
+                    me.counters.add("publish_failures", 1);
                 }
-                let Some(l) = live.as_mut() else { continue };
-                match l.push(&a.audio.data, &live_params) {
-                    Ok(blocks) => {
-                        for msg in blocks {
-                            if let Err(e) = motion_pub.async_publish(msg).await {
-                                eprintln!("stimulus: publishing live audio failed: {e:?}");
-                            }
-                        }
-                    }
-                    Err(why) => {
-                        counters.add("audio_in_rejected", 1);
-                        say!(node, Warn, "stimulus", "stimulus/audio_in: {why}");
-                    }
-                }
+                None
             }
-            i = info_stream.next() => {
-                let Some(Ok((info, _))) = i else { continue };
-                match with_audio_info(&params, &info) {
-                    Ok(p) if p == live_params => {}
-                    Ok(p) => {
-                        // A new format: the next chunk starts a new stream in it.
-                        live = None;
-                        live_params = p;
-                        say!(
-                            node, Info, "stimulus",
-                            "stimulus/audio_info: audio_in is {} channel(s) of {} at {} Hz",
-                            live_params.audio_in_channels, live_params.audio_in_format, live_params.audio_in_sample_rate_hz
-                        );
-                    }
-                    Err(why) => {
-                        counters.add("audio_info_rejected", 1);
-                        say!(node, Warn, "stimulus", "stimulus/audio_info: {why} (the format stays as it was)");
-                    }
-                }
-            }
+            a = audio_stream.next() => match a {
+                Some(Ok((a, _))) => me.on_audio(&a).await,
+                _ => None,
+            },
+            i = info_stream.next() => match i {
+                Some(Ok((info, _))) => me.on_info(&info),
+                _ => None,
+            },
             r = plays.next() => {
                 let Some(Ok((req_id, req))) = r else { continue };
-                let planned = match plan(&req.stimulus, params.sample_rate_hz, params.seed) {
-                    Ok(p @ Plan { source: Source::Wav { .. } | Source::Bag { .. }, .. }) => {
-                        let (rate, channel) = (params.sample_rate_hz, params.audio_channel);
-                        tokio::task::spawn_blocking(move || load(p, rate, channel))
-                            .await
-                            .unwrap_or_else(|e| Err(format!("reading the file failed: {e}")))
-                    }
-                    other => other,
-                };
-                let reply = match planned {
-                    Err(why) => {
-                        say!(node, Warn, "stimulus", "rejected play request: {why}");
-                        counters.add("requests_rejected", 1);
-                        PlayStimulusResponse { accepted: false, message: why, stream_id: 0 }
-                    }
-                    Ok(plan) => {
-                        if let Some(p) = playing.take() {
-                            p.handle.abort();
-                        }
-                        let stream_id = new_stream();
-                        let message = format!("playing stream {stream_id}: {} samples", plan.stream_samples());
-                        say!(node, Info, "stimulus", "{message}");
-                        let announce = announcement(stream_id, &plan, &req.stimulus, None, params.sample_rate_hz);
-                        if let Err(e) = stream_pub.async_publish(announce).await {
-                            eprintln!("stimulus: announcing stream {stream_id} failed: {e:?}");
-                        }
-                        let clock = params.use_sim_time.then(|| sim_clock.clone());
-                        playing = Some(Playing::start(&motion_pub, plan, req.stimulus.clone(), stream_id, &params, &consumed, clock));
-                        PlayStimulusResponse { accepted: true, message, stream_id }
-                    }
-                };
-                let _ = play.async_send_response(req_id, reply).await;
+                let (reply, say) = me.on_play(req.stimulus).await;
+                if play.async_send_response(req_id, reply).await.is_err() {
+                    me.counters.add("publish_failures", 1);
+                }
+                Some(say)
             }
+        };
+        match said {
+            Some(Say::Info(line)) => say!(node, Info, "stimulus", "{line}"),
+            Some(Say::Warn(line)) => say!(node, Warn, "stimulus", "{line}"),
+            None => {}
         }
     }
-    if let Some(p) = playing {
+    if let Some(p) = me.playing.take() {
         p.handle.abort();
     }
     status_task.abort();
@@ -577,6 +619,46 @@ pub async fn run(
         t.abort();
     }
     Ok(())
+}
+
+/// Follows `/clock` into `sim_clock` (ns, at least 1 once a clock arrived).
+fn spawn_sim_clock(node: &mut Node, id: &Identity, sim_clock: Arc<AtomicU64>) -> Result<tokio::task::JoinHandle<()>> {
+    let clock_sub = crate::subscription::<Clock>(node, id, names::CLOCK, wire_qos::ROS_DEFAULT)?;
+    Ok(tokio::spawn(async move {
+        let mut s = Box::pin(clock_sub.async_stream());
+        while let Some(r) = s.next().await {
+            if let Ok((c, _)) = r {
+                let ns = (c.clock.seconds() * 1e9).max(1.0) as u64;
+                sim_clock.store(ns, Ordering::Relaxed);
+            }
+        }
+    }))
+}
+
+/// Follows `cochlea/status`: the cochlea's progress into `me.consumed`, the time of the last
+/// status into `me.last_status_ms`, and word of a cochlea restart into `restarts`.
+fn spawn_status_watch(
+    node: &mut Node,
+    id: &Identity,
+    me: &StimulusNode,
+    restarts: tokio::sync::mpsc::Sender<String>,
+) -> Result<tokio::task::JoinHandle<()>> {
+    let status_sub = crate::subscription::<CochleaStatus>(node, id, names::COCHLEA_STATUS, wire_qos::ROS_DEFAULT)?;
+    let (consumed, last_status_ms, t0) = (me.consumed.clone(), me.last_status_ms.clone(), me.t0);
+    Ok(tokio::spawn(async move {
+        let mut s = Box::pin(status_sub.async_stream());
+        let mut watch = CochleaWatch::default();
+        while let Some(r) = s.next().await {
+            let Ok((st, info)) = r else { continue };
+            consumed.0.store(st.stream_id, Ordering::Relaxed);
+            consumed.1.store(st.step_index, Ordering::Relaxed);
+            last_status_ms.store(t0.elapsed().as_millis().max(1) as u64, Ordering::Relaxed);
+            if let Some(why) = watch.see(info.publisher_gid(), &st) {
+                // A full queue drops the word: the restarts already queued handle it.
+                let _ = restarts.try_send(why);
+            }
+        }
+    }))
 }
 
 /// The `stimulus/stream` announcement of a stream (`continues`: the stream it continues and
