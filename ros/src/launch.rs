@@ -147,32 +147,74 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
     if opts.freqs.is_empty() {
         bail!("--freqs: give at least one frequency");
     }
+    let items = demo_items(&opts)?;
     let ears: Vec<String> = if opts.ears.is_empty() { vec!["/".into()] } else { opts.ears.clone() };
     // One DDS participant per node, as if each ran in its own process (ros2-client's graph
     // events, which service clients wait on, come from discovery between participants).
-    let mut contexts = Vec::new();
+    let mut nodes = Nodes { contexts: Vec::new(), tasks: Vec::new() };
     let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
-    let mut tasks = Vec::new();
     let mut coordinators = Vec::new();
     for ear in &ears {
         let ns = crate::args::normalise_namespace(ear)?;
-        let mut ros = opts.ros.clone();
-        ros.namespace = Some(ns.clone());
-        ros.node_name = None;
         let lid = Identity::new(&RosArgs { namespace: Some(ns.clone()), ..Default::default() }, "corti_launch", &ns)?;
-        if opts.external {
-            coordinators.push((ns, lid));
-            continue;
+        if !opts.external {
+            nodes.start_ear(&opts, &ns, &stop_rx)?;
         }
-        let cid = Identity::new(&ros, "cochlea", &ns)?;
+        coordinators.push((ns, lid));
+    }
+    // The launcher's own node per ear (its own participant), all created before the first
+    // tone so that discovery runs while the first ear plays.
+    let mut launcher_contexts = Vec::new();
+    let mut drivers = Vec::new();
+    for (ns, lid) in coordinators {
+        let ctx = crate::context()?;
+        drivers.push(Driver::new(ns, &ctx, &lid)?);
+        launcher_contexts.push(ctx);
+    }
+    let mut rows = Vec::new();
+    let mut result = Ok(());
+    for driver in drivers {
+        if let Err(e) = driver.play_all(&opts, &items, &mut rows).await {
+            result = Err(e);
+            break;
+        }
+    }
+    let _ = stop_tx.send(true);
+    for t in nodes.tasks {
+        match tokio::time::timeout(Duration::from_secs(5), t).await {
+            Ok(Ok(Err(e))) => eprintln!("a node stopped with an error: {e:#}"),
+            Ok(Err(e)) => eprintln!("a node task failed: {e}"),
+            _ => {}
+        }
+    }
+    drop(launcher_contexts);
+    drop(nodes.contexts);
+    result.context("the demo sequence")?;
+    Ok(rows)
+}
+
+/// The nodes the launcher runs in this process: their participants and tasks.
+struct Nodes {
+    contexts: Vec<ros2_client::Context>,
+    tasks: Vec<tokio::task::JoinHandle<Result<()>>>,
+}
+
+impl Nodes {
+    /// Starts the cochlea, stimulus and readout of namespace `ns`, each on its own participant,
+    /// after checking their parameters (and that the stimulus rate is the cochlea's).
+    fn start_ear(&mut self, opts: &Launch, ns: &str, stop: &tokio::sync::watch::Receiver<bool>) -> Result<()> {
+        let mut ros = opts.ros.clone();
+        ros.namespace = Some(ns.to_string());
+        ros.node_name = None;
+        let cid = Identity::new(&ros, "cochlea", ns)?;
         let cp: cochlea::CochleaParams = params::typed("cochlea", &cid.params)?;
         cp.validate()?;
         let mut sros = ros.clone();
         sros.params.push(("pace".into(), opts.pace.clone()));
-        let sid = Identity::new(&sros, "stimulus", &ns)?;
+        let sid = Identity::new(&sros, "stimulus", ns)?;
         let sp: stimulus::StimulusParams = params::typed("stimulus", &sid.params)?;
         sp.validate()?;
-        let rid = Identity::new(&ros, "readout", &ns)?;
+        let rid = Identity::new(&ros, "readout", ns)?;
         let rp: readout::ReadoutParams = params::typed("readout", &rid.params)?;
         rp.validate()?;
         if (sp.sample_rate_hz * cp.dt_s - 1.0).abs() > 1e-9 {
@@ -182,229 +224,261 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
                 1.0 / cp.dt_s
             );
         }
-        for _ in 0..3 {
-            contexts.push(crate::context()?);
-        }
-        let k = contexts.len();
-        tasks.push(tokio::spawn(cochlea::run(
-            cid.node_with_params::<cochlea::CochleaParams>(&contexts[k - 3])?,
-            cid,
-            cp,
-            stop_rx.clone(),
-        )));
-        tasks.push(tokio::spawn(stimulus::run(
-            sid.node_with_params::<stimulus::StimulusParams>(&contexts[k - 2])?,
-            sid,
-            sp,
-            stop_rx.clone(),
-        )));
-        tasks.push(tokio::spawn(readout::run(
-            rid.node_with_params::<readout::ReadoutParams>(&contexts[k - 1])?,
-            rid,
-            rp,
-            stop_rx.clone(),
-        )));
-        coordinators.push((ns, lid));
+        let (c, s, r) = (crate::context()?, crate::context()?, crate::context()?);
+        let cnode = cid.node_with_params::<cochlea::CochleaParams>(&c)?;
+        self.tasks.push(tokio::spawn(cochlea::run(cnode, cid, cp, stop.clone())));
+        let snode = sid.node_with_params::<stimulus::StimulusParams>(&s)?;
+        self.tasks.push(tokio::spawn(stimulus::run(snode, sid, sp, stop.clone())));
+        let rnode = rid.node_with_params::<readout::ReadoutParams>(&r)?;
+        self.tasks.push(tokio::spawn(readout::run(rnode, rid, rp, stop.clone())));
+        self.contexts.extend([c, s, r]);
+        Ok(())
     }
-    let mut rows = Vec::new();
-    let gw = Greenwood::HUMAN;
-    let mut result = Ok(());
-    // The launcher's own node per ear (its own participant), all created before the first
-    // tone so that discovery runs while the first ear plays.
-    let mut launcher_contexts = Vec::new();
-    let mut drivers = Vec::new();
-    for (ns, lid) in coordinators {
-        let ctx = crate::context()?;
-        let mut node = lid.node(&ctx)?;
-        launcher_contexts.push(ctx);
-        let client = play_client(&mut node, &lid)?;
+}
+
+/// What the demo plays: the WAV file, the bag, or one tone per frequency (with its frequency,
+/// NaN for sound files).
+fn demo_items(opts: &Launch) -> Result<Vec<(f64, StimulusSpec)>> {
+    Ok(match (&opts.wav, &opts.bag) {
+        (Some(path), _) => vec![(f64::NAN, wav_spec(path, opts.duration_s, opts.gain_db)?)],
+        (None, Some(path)) => vec![(f64::NAN, bag_spec(path, &opts.bag_topic, opts.duration_s, opts.gain_db)?)],
+        (None, None) => opts
+            .freqs
+            .iter()
+            .map(|&f| {
+                let spec = StimulusSpec {
+                    kind: StimulusSpec::TONE,
+                    frequency: f,
+                    level_db_spl: opts.level_db_spl,
+                    duration: opts.duration_s,
+                    ramp_duration: 2.5e-3_f64.min(opts.duration_s / 2.0),
+                    ..Default::default()
+                };
+                (f, spec)
+            })
+            .collect(),
+    })
+}
+
+/// The launcher's node of one ear: the play client and what it listens to.
+struct Driver {
+    ns: String,
+    node: ros2_client::Node,
+    client: ros2_client::Client<PlayStimulusRequest, PlayStimulusResponse>,
+    places: ros2_client::Subscription<CharacteristicPlace>,
+    drives: ros2_client::Subscription<NeuralDrive>,
+    streams: ros2_client::Subscription<StimulusStream>,
+}
+
+/// The place windows of one played item.
+struct Windows {
+    /// The last place, if any arrived.
+    last: Option<CharacteristicPlace>,
+    count: usize,
+    /// Simulated time the last window ended, s.
+    reached_s: f64,
+    /// The stream and the streams that continued it: (stream, time of its first sample, s).
+    chain: Vec<(u32, f64)>,
+    /// Wall time from the request to each window, minus the window's simulated end, s.
+    latencies_s: Vec<f64>,
+}
+
+/// The neural drive of one played item, summed per channel.
+#[derive(Default)]
+struct Drives {
+    sums: Vec<f64>,
+    cfs: Vec<f32>,
+    source: Option<String>,
+    frames: usize,
+    last_stream: Option<u32>,
+}
+
+impl Driver {
+    fn new(ns: String, ctx: &ros2_client::Context, lid: &Identity) -> Result<Self> {
+        let mut node = lid.node(ctx)?;
+        let client = play_client(&mut node, lid)?;
         let places = crate::subscription::<CharacteristicPlace>(
             &mut node,
-            &lid,
+            lid,
             names::CHARACTERISTIC_PLACE,
             wire_qos::ROS_DEFAULT,
         )?;
         let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
         tokio::spawn(spinner.spin());
-        let drives = crate::subscription::<NeuralDrive>(&mut node, &lid, names::NEURAL_DRIVE, wire_qos::DEEP)?;
-        let streams =
-            crate::subscription::<StimulusStream>(&mut node, &lid, names::STIMULUS_STREAM, wire_qos::LATCHED)?;
-        drivers.push((ns, node, client, places, drives, streams));
+        let drives = crate::subscription::<NeuralDrive>(&mut node, lid, names::NEURAL_DRIVE, wire_qos::DEEP)?;
+        let streams = crate::subscription::<StimulusStream>(&mut node, lid, names::STIMULUS_STREAM, wire_qos::LATCHED)?;
+        Ok(Self { ns, node, client, places, drives, streams })
     }
-    for (ns, node, client, places, drives, streams) in drivers {
+
+    /// Plays `items` one after another, pushing (and printing) a row for each.
+    async fn play_all(&self, opts: &Launch, items: &[(f64, StimulusSpec)], rows: &mut Vec<Row>) -> Result<()> {
         // Matching events can come before anyone waits for them: wait a little, then rely on
         // retried calls (a request sent before the match is simply not answered).
-        let _ = tokio::time::timeout(Duration::from_secs(5), client.wait_for_service(&node)).await;
+        let _ = tokio::time::timeout(Duration::from_secs(5), self.client.wait_for_service(&self.node)).await;
         // Let the stimulus → cochlea → readout topics match before the first tone.
         tokio::time::sleep(Duration::from_millis(1000)).await;
-        let mut place_stream = Box::pin(places.async_stream());
-        let mut drive_stream = Box::pin(drives.async_stream());
-        let mut announced = Box::pin(streams.async_stream());
-        let items: Vec<(f64, StimulusSpec)> = match (&opts.wav, &opts.bag) {
-            (Some(path), _) => vec![(f64::NAN, wav_spec(path, opts.duration_s, opts.gain_db)?)],
-            (None, Some(path)) => vec![(f64::NAN, bag_spec(path, &opts.bag_topic, opts.duration_s, opts.gain_db)?)],
-            (None, None) => opts
-                .freqs
-                .iter()
-                .map(|&f| {
-                    let spec = StimulusSpec {
-                        kind: StimulusSpec::TONE,
-                        frequency: f,
-                        level_db_spl: opts.level_db_spl,
-                        duration: opts.duration_s,
-                        ramp_duration: 2.5e-3_f64.min(opts.duration_s / 2.0),
-                        ..Default::default()
-                    };
-                    (f, spec)
-                })
-                .collect(),
-        };
+        let mut place_stream = Box::pin(self.places.async_stream());
+        let mut drive_stream = Box::pin(self.drives.async_stream());
+        let mut announced = Box::pin(self.streams.async_stream());
         for (f, spec) in items {
             let uri = matches!(spec.kind, StimulusSpec::WAV_FILE | StimulusSpec::BAG).then(|| spec.uri.clone());
-            let reply = match play(&client, &spec, &ns).await {
-                Ok(r) => r,
-                Err(e) => {
-                    result = Err(e);
-                    break;
-                }
-            };
+            let reply = play(&self.client, spec, &self.ns).await?;
             if !reply.accepted {
                 let what = uri.clone().unwrap_or_else(|| format!("{f} Hz"));
-                result = Err(anyhow!("{ns}: {what} rejected: {}", reply.message));
-                break;
+                bail!("{}: {what} rejected: {}", self.ns, reply.message);
             }
-            // Windows of this stream, and of the streams that continue it after a cochlea
-            // restart (`stimulus/stream`), until the tone's end is reached to within a window
-            // (a continuation need not end on a window's edge; or 30 s pass). `chain`:
-            // (stream, time of its first sample, s).
             let played = Instant::now();
-            let mut latencies_s = Vec::new();
-            let deadline = Instant::now() + Duration::from_secs(30 + spec.duration as u64);
-            let mut last: Option<CharacteristicPlace> = None;
-            let mut windows = 0usize;
-            let (mut reached, mut window) = (0.0, 0.0);
-            let mut chain: Vec<(u32, f64)> = vec![(reply.stream_id, 0.0)];
-            while reached + window <= spec.duration + 1e-9 {
-                let left = deadline.saturating_duration_since(Instant::now());
-                let p = tokio::select! {
-                    _ = tokio::time::sleep(left) => break,
-                    a = announced.next() => {
-                        if let Some(Ok((a, _))) = a {
-                            if a.continues_stream_id != 0 && chain.iter().any(|c| c.0 == a.continues_stream_id) {
-                                chain.push((a.stream_id, a.header.stamp.seconds()));
-                            }
-                        }
-                        continue;
-                    }
-                    p = place_stream.next() => match p {
-                        Some(Ok((p, _))) => p,
-                        Some(Err(_)) => continue,
-                        None => break,
-                    },
-                };
-                let Some(&(_, origin)) = chain.iter().find(|c| c.0 == p.stream_id) else { continue };
-                let end = origin + p.header.stamp.seconds();
-                (reached, window) = (end, p.window);
-                windows += 1;
-                latencies_s.push(played.elapsed().as_secs_f64() - end);
-                last = Some(p);
-            }
+            let w = windows(&mut place_stream, &mut announced, reply.stream_id, spec.duration, played).await;
             let wall_s = played.elapsed().as_secs_f64();
-            let Some(p) = last else {
-                result = Err(anyhow!("{ns}: no characteristic place arrived for stream {}", reply.stream_id));
-                break;
+            let Some(p) = w.last.clone() else {
+                bail!("{}: no characteristic place arrived for stream {}", self.ns, reply.stream_id);
             };
-            // Neural drive of this stream, already received (it runs alongside the places).
-            let mut sums: Vec<f64> = Vec::new();
-            let mut cfs: Vec<f32> = Vec::new();
-            let mut source = None;
-            let mut frames = 0usize;
-            let mut last_drive_stream = None;
-            while let Ok(Some(Ok((d, _)))) = tokio::time::timeout(Duration::from_millis(300), drive_stream.next()).await
-            {
-                if !chain.iter().any(|c| c.0 == d.stream_id) || d.header.stamp.seconds() < 0.02 {
-                    continue;
-                }
-                if sums.len() != d.rate.len() {
-                    sums = vec![0.0; d.rate.len()];
-                }
-                for (a, &r) in sums.iter_mut().zip(&d.rate) {
-                    *a += f64::from(r);
-                }
-                cfs = d.characteristic_frequency.clone();
-                last_drive_stream = Some(d.stream_id);
-                source = Some(d.header.frame_id.clone());
-                frames += 1;
-            }
-            let best =
-                (!sums.is_empty()).then(|| (0..sums.len()).fold(0, |b, k| if sums[k] > sums[b] { k } else { b }));
-            let x = f64::from(p.peak_position);
-            let at_place = (!sums.is_empty()).then(|| {
-                let d = |k: usize| cfs.get(k).map(|&cf| (gw.place_m(f64::from(cf)) - x).abs()).unwrap_or(f64::MAX);
-                (0..sums.len()).fold(0, |b, k| if d(k) < d(b) { k } else { b })
-            });
-            let row = Row {
-                place_channel_rate: at_place.map(|k| sums[k] / frames.max(1) as f64),
-                best_channel_position_m: best.and_then(|k| cfs.get(k)).map(|&cf| gw.place_m(f64::from(cf))),
-                best_channel_rate: best.map(|k| sums[k] / frames.max(1) as f64),
-                neural_source: source,
-                neural_stream_id: last_drive_stream,
-                end_s: reached,
-                ear: ns.clone(),
-                stream_id: reply.stream_id,
-                stream_ids: chain.iter().map(|c| c.0).collect(),
-                frequency_hz: f,
-                uri,
-                peak_position_m: x,
-                greenwood_place_m: gw.place_m(f),
-                place_error_m: x - gw.place_m(f),
-                characteristic_frequency_hz: f64::from(p.characteristic_frequency),
-                reported_stimulus_frequency_hz: Some(f64::from(p.stimulus_frequency)).filter(|v| v.is_finite()),
-                reported_place_error_m: Some(f64::from(p.place_error)).filter(|v| v.is_finite()),
-                windows,
-                wall_s,
-                latencies_s,
-            };
-            if opts.json {
-                println!("{}", serde_json::to_string(&row)?);
-            } else {
-                if let Some(uri) = &row.uri {
-                    println!(
-                        "{:>8}  {uri}  place {:>7.3} mm  CF at peak {:>7.0} Hz",
-                        row.ear,
-                        x * 1e3,
-                        row.characteristic_frequency_hz
-                    );
-                } else {
-                    println!(
-                    "{:>8}  {:>7.0} Hz  place {:>7.3} mm  Greenwood {:>7.3} mm  error {:>+6.3} mm  CF at peak {:>7.0} Hz",
-                    row.ear,
-                    f,
-                    x * 1e3,
-                    row.greenwood_place_m * 1e3,
-                    row.place_error_m * 1e3,
-                    row.characteristic_frequency_hz
-                );
-                }
-            }
+            let d = drives(&mut drive_stream, &w.chain).await;
+            let row = self.row(*f, uri, &reply, &p, &w, &d, wall_s);
+            print_row(opts, &row)?;
             rows.push(row);
         }
-        if result.is_err() {
-            break;
+        Ok(())
+    }
+
+    /// The row of one played item.
+    #[allow(clippy::too_many_arguments)]
+    fn row(
+        &self,
+        f: f64,
+        uri: Option<String>,
+        reply: &PlayStimulusResponse,
+        p: &CharacteristicPlace,
+        w: &Windows,
+        d: &Drives,
+        wall_s: f64,
+    ) -> Row {
+        let gw = Greenwood::HUMAN;
+        let best =
+            (!d.sums.is_empty()).then(|| (0..d.sums.len()).fold(0, |b, k| if d.sums[k] > d.sums[b] { k } else { b }));
+        let x = f64::from(p.peak_position);
+        let at_place = (!d.sums.is_empty()).then(|| {
+            let dist = |k: usize| d.cfs.get(k).map(|&cf| (gw.place_m(f64::from(cf)) - x).abs()).unwrap_or(f64::MAX);
+            (0..d.sums.len()).fold(0, |b, k| if dist(k) < dist(b) { k } else { b })
+        });
+        Row {
+            place_channel_rate: at_place.map(|k| d.sums[k] / d.frames.max(1) as f64),
+            best_channel_position_m: best.and_then(|k| d.cfs.get(k)).map(|&cf| gw.place_m(f64::from(cf))),
+            best_channel_rate: best.map(|k| d.sums[k] / d.frames.max(1) as f64),
+            neural_source: d.source.clone(),
+            neural_stream_id: d.last_stream,
+            end_s: w.reached_s,
+            ear: self.ns.clone(),
+            stream_id: reply.stream_id,
+            stream_ids: w.chain.iter().map(|c| c.0).collect(),
+            frequency_hz: f,
+            uri,
+            peak_position_m: x,
+            greenwood_place_m: gw.place_m(f),
+            place_error_m: x - gw.place_m(f),
+            characteristic_frequency_hz: f64::from(p.characteristic_frequency),
+            reported_stimulus_frequency_hz: Some(f64::from(p.stimulus_frequency)).filter(|v| v.is_finite()),
+            reported_place_error_m: Some(f64::from(p.place_error)).filter(|v| v.is_finite()),
+            windows: w.count,
+            wall_s,
+            latencies_s: w.latencies_s.clone(),
         }
     }
-    let _ = stop_tx.send(true);
-    for t in tasks {
-        match tokio::time::timeout(Duration::from_secs(5), t).await {
-            Ok(Ok(Err(e))) => eprintln!("a node stopped with an error: {e:#}"),
-            Ok(Err(e)) => eprintln!("a node task failed: {e}"),
-            _ => {}
-        }
+}
+
+/// Windows of stream `stream_id`, and of the streams that continue it after a cochlea restart
+/// (`stimulus/stream`), until the item's end is reached to within a window (a continuation
+/// need not end on a window's edge), or 30 s pass.
+async fn windows(
+    places: &mut (impl futures::Stream<Item = ros2_client::ReadResult<(CharacteristicPlace, ros2_client::MessageInfo)>>
+              + Unpin),
+    announced: &mut (impl futures::Stream<Item = ros2_client::ReadResult<(StimulusStream, ros2_client::MessageInfo)>>
+              + Unpin),
+    stream_id: u32,
+    duration_s: f64,
+    played: Instant,
+) -> Windows {
+    let deadline = Instant::now() + Duration::from_secs(30 + duration_s as u64);
+    let mut w =
+        Windows { last: None, count: 0, reached_s: 0.0, chain: vec![(stream_id, 0.0)], latencies_s: Vec::new() };
+    let mut window = 0.0;
+    while w.reached_s + window <= duration_s + 1e-9 {
+        let left = deadline.saturating_duration_since(Instant::now());
+        let p = tokio::select! {
+            _ = tokio::time::sleep(left) => break,
+            a = announced.next() => {
+                if let Some(Ok((a, _))) = a {
+                    if a.continues_stream_id != 0 && w.chain.iter().any(|c| c.0 == a.continues_stream_id) {
+                        w.chain.push((a.stream_id, a.header.stamp.seconds()));
+                    }
+                }
+                continue;
+            }
+            p = places.next() => match p {
+                Some(Ok((p, _))) => p,
+                Some(Err(_)) => continue,
+                None => break,
+            },
+        };
+        let Some(&(_, origin)) = w.chain.iter().find(|c| c.0 == p.stream_id) else { continue };
+        let end = origin + p.header.stamp.seconds();
+        (w.reached_s, window) = (end, p.window);
+        w.count += 1;
+        w.latencies_s.push(played.elapsed().as_secs_f64() - end);
+        w.last = Some(p);
     }
-    drop(launcher_contexts);
-    drop(contexts);
-    result.context("the demo sequence")?;
-    Ok(rows)
+    w
+}
+
+/// The neural drive of the streams in `chain` already received (it runs alongside the
+/// places), after its first 20 ms.
+async fn drives(
+    drive_stream: &mut (impl futures::Stream<Item = ros2_client::ReadResult<(NeuralDrive, ros2_client::MessageInfo)>>
+              + Unpin),
+    chain: &[(u32, f64)],
+) -> Drives {
+    let mut d = Drives::default();
+    while let Ok(Some(Ok((m, _)))) = tokio::time::timeout(Duration::from_millis(300), drive_stream.next()).await {
+        if !chain.iter().any(|c| c.0 == m.stream_id) || m.header.stamp.seconds() < 0.02 {
+            continue;
+        }
+        if d.sums.len() != m.rate.len() {
+            d.sums = vec![0.0; m.rate.len()];
+        }
+        for (a, &r) in d.sums.iter_mut().zip(&m.rate) {
+            *a += f64::from(r);
+        }
+        d.cfs = m.characteristic_frequency.clone();
+        d.last_stream = Some(m.stream_id);
+        d.source = Some(m.header.frame_id.clone());
+        d.frames += 1;
+    }
+    d
+}
+
+/// Prints a row as JSON or as a line of the table.
+fn print_row(opts: &Launch, row: &Row) -> Result<()> {
+    if opts.json {
+        println!("{}", serde_json::to_string(row)?);
+    } else if let Some(uri) = &row.uri {
+        println!(
+            "{:>8}  {uri}  place {:>7.3} mm  CF at peak {:>7.0} Hz",
+            row.ear,
+            row.peak_position_m * 1e3,
+            row.characteristic_frequency_hz
+        );
+    } else {
+        println!(
+            "{:>8}  {:>7.0} Hz  place {:>7.3} mm  Greenwood {:>7.3} mm  error {:>+6.3} mm  CF at peak {:>7.0} Hz",
+            row.ear,
+            row.frequency_hz,
+            row.peak_position_m * 1e3,
+            row.greenwood_place_m * 1e3,
+            row.place_error_m * 1e3,
+            row.characteristic_frequency_hz
+        );
+    }
+    Ok(())
 }
 
 /// The request for a sound file (`kind` WAV_FILE, or BAG with `bag_topic`): `duration_s` of it

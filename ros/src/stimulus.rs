@@ -358,6 +358,29 @@ enum Say {
 }
 
 impl StimulusNode {
+    fn new(
+        params: StimulusParams,
+        motion_pub: Arc<ros2_client::Publisher<StapesMotion>>,
+        stream_pub: ros2_client::Publisher<StimulusStream>,
+        sim_clock: Arc<AtomicU64>,
+    ) -> Self {
+        Self {
+            live_params: params.clone(),
+            params,
+            motion_pub,
+            stream_pub,
+            counters: crate::Counters::default(),
+            sim_clock,
+            consumed: Arc::new((AtomicU32::new(0), AtomicU64::new(0))),
+            last_status_ms: Arc::new(AtomicU64::new(0)),
+            t0: std::time::Instant::now(),
+            next_stream: 1,
+            playing: None,
+            live: None,
+            silent_said: false,
+        }
+    }
+
     /// A new stream's id, counted in the diagnostics.
     fn new_stream(&mut self) -> u32 {
         let stream_id = self.next_stream;
@@ -544,21 +567,7 @@ pub async fn run(
     )?;
     let stop = crate::server::<TriggerRequest, TriggerResponse>(&mut node, &id, names::STOP, "std_srvs", "Trigger")?;
     let (restart_tx, mut restarts) = tokio::sync::mpsc::channel::<String>(16);
-    let mut me = StimulusNode {
-        params: params.clone(),
-        motion_pub,
-        stream_pub,
-        counters: crate::Counters::default(),
-        sim_clock,
-        consumed: Arc::new((AtomicU32::new(0), AtomicU64::new(0))),
-        last_status_ms: Arc::new(AtomicU64::new(0)),
-        t0: std::time::Instant::now(),
-        next_stream: 1,
-        playing: None,
-        live: None,
-        live_params: params.clone(),
-        silent_said: false,
-    };
+    let mut me = StimulusNode::new(params.clone(), motion_pub, stream_pub, sim_clock);
     let status_task = spawn_status_watch(&mut node, &id, &me, restart_tx)?;
     for key in ["streams_started", "requests_rejected", "publish_failures", "cochlea_restarts"] {
         me.counters.set(key, 0);
