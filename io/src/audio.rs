@@ -82,9 +82,8 @@ fn sniff(head: &[u8]) -> Option<&'static str> {
     }
 }
 
-/// Reads channel `channel` of the WAV file at `path`, from `start_offset_s` for `duration_s`
-/// (0: to the end), as pressure in Pa. Only that part is decoded.
-pub fn read_wav(path: &Path, channel: usize, start_offset_s: f64, duration_s: f64) -> Result<Sound, AudioError> {
+/// Opens the WAV file at `path` with hound, after refusing other formats by name.
+fn open_wav(path: &Path) -> Result<hound::WavReader<std::io::BufReader<std::fs::File>>, AudioError> {
     let open = |e| AudioError::Open { path: path.to_path_buf(), why: e };
     let mut head = [0u8; 12];
     let mut f = std::fs::File::open(path).map_err(open)?;
@@ -93,8 +92,19 @@ pub fn read_wav(path: &Path, channel: usize, start_offset_s: f64, duration_s: f6
         return Err(AudioError::NotWav { path: path.to_path_buf(), format });
     }
     drop(f);
-    let malformed = |e: hound::Error| AudioError::Malformed { path: path.to_path_buf(), why: e.to_string() };
-    let mut reader = hound::WavReader::open(path).map_err(malformed)?;
+    hound::WavReader::open(path).map_err(|e| AudioError::Malformed { path: path.to_path_buf(), why: e.to_string() })
+}
+
+/// The duration of the WAV file at `path`, s, from its header (nothing is decoded).
+pub fn wav_duration_s(path: &Path) -> Result<f64, AudioError> {
+    let r = open_wav(path)?;
+    Ok(f64::from(r.duration()) / f64::from(r.spec().sample_rate.max(1)))
+}
+
+/// Reads channel `channel` of the WAV file at `path`, from `start_offset_s` for `duration_s`
+/// (0: to the end), as pressure in Pa. Only that part is decoded.
+pub fn read_wav(path: &Path, channel: usize, start_offset_s: f64, duration_s: f64) -> Result<Sound, AudioError> {
+    let mut reader = open_wav(path)?;
     let spec = reader.spec();
     let channels = spec.channels.max(1);
     if channel >= channels as usize {

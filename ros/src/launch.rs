@@ -539,10 +539,7 @@ fn sound_spec(
 }
 
 fn wav_spec(path: &std::path::Path, duration_s: f64, gain_db: f64) -> Result<StimulusSpec> {
-    sound_spec(StimulusSpec::WAV_FILE, path, "", duration_s, gain_db, || {
-        let r = hound::WavReader::open(path)?;
-        Ok(f64::from(r.duration()) / f64::from(r.spec().sample_rate.max(1)))
-    })
+    sound_spec(StimulusSpec::WAV_FILE, path, "", duration_s, gain_db, || Ok(corti_io::audio::wav_duration_s(path)?))
 }
 
 fn bag_spec(path: &std::path::Path, topic: &str, duration_s: f64, gain_db: f64) -> Result<StimulusSpec> {
