@@ -35,6 +35,19 @@ use ros2_client::Node;
 use crate::params::{check, ParamsError};
 use crate::Identity;
 
+/// Where the readout's neural drive comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NeuralSource {
+    /// The full-rate frames if any arrives before a stream's third profile, else the profiles.
+    #[default]
+    Auto,
+    /// The full-rate iceoryx2 frames only (same host).
+    Frames,
+    /// The 10 ms profiles only.
+    Profile,
+}
+
 /// Parameters of the readout node.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -53,7 +66,7 @@ pub struct ReadoutParams {
     pub use_frames: bool,
     /// Where the neural drive comes from: `auto` (frames if they arrive, else profiles),
     /// `frames` or `profile`.
-    pub neural_source: String,
+    pub neural_source: NeuralSource,
 }
 
 impl Default for ReadoutParams {
@@ -65,7 +78,7 @@ impl Default for ReadoutParams {
             neural_channels: 100,
             frame_rate_hz: 1000.0,
             use_frames: true,
-            neural_source: "auto".into(),
+            neural_source: NeuralSource::Auto,
         }
     }
 }
@@ -79,12 +92,6 @@ impl ReadoutParams {
             self.peak_threshold_db,
             (-120.0..=0.0).contains(&self.peak_threshold_db),
             "in -120..=0 dB",
-        )?;
-        check(
-            "neural_source",
-            &self.neural_source,
-            matches!(self.neural_source.as_str(), "auto" | "frames" | "profile"),
-            "auto, frames or profile",
         )?;
         check("neural_channels", self.neural_channels, (1..=1000).contains(&self.neural_channels), "in 1..=1000")?;
         check(
@@ -128,8 +135,9 @@ impl Readout {
     /// A readout with `params`; `have_frames` says whether a frame subscriber runs.
     pub fn new(params: ReadoutParams, have_frames: bool) -> Self {
         let fallback = Fallback::new(
-            params.neural_source == "profile" || (params.neural_source == "auto" && !have_frames),
-            params.neural_source != "frames",
+            params.neural_source == NeuralSource::Profile
+                || (params.neural_source == NeuralSource::Auto && !have_frames),
+            params.neural_source != NeuralSource::Frames,
         );
         Self {
             params,
@@ -329,7 +337,7 @@ pub async fn run(
 /// The cochlea's full-rate frames, if it publishes them on this host and the parameters ask
 /// for them.
 fn frame_subscriber(params: &ReadoutParams, namespace: &str) -> Option<crate::frames::FrameSubscriber> {
-    if !params.use_frames || params.neural_source == "profile" {
+    if !params.use_frames || params.neural_source == NeuralSource::Profile {
         return None;
     }
     match crate::frames::FrameSubscriber::start(namespace) {
@@ -603,7 +611,7 @@ mod tests {
     #[test]
     fn profiles_of_a_tone_give_its_place() {
         let gw = Greenwood::HUMAN;
-        let mut r = Readout::new(ReadoutParams { neural_source: "frames".into(), ..Default::default() }, false);
+        let mut r = Readout::new(ReadoutParams { neural_source: NeuralSource::Frames, ..Default::default() }, false);
         let tone = StimulusSpec { kind: StimulusSpec::TONE, frequency: 1000.0, duration: 0.1, ..Default::default() };
         r.on_stream(StimulusStream { stream_id: 7, stimulus: tone, ..Default::default() });
         let n = 700;
@@ -629,6 +637,33 @@ mod tests {
         assert!((place.window - 0.01).abs() < 1e-12);
         let other = r.on_profile(&profile(8, 0.01), 0.01, -20.0).place.expect("a window of stream 8");
         assert!(other.stimulus_frequency.is_nan(), "stream 8 was never announced");
+    }
+
+    /// `neural_source` and the stimulus's `pace` are enums: each spelling parses, a bad one
+    /// is refused with the key and the choices named.
+    #[test]
+    fn neural_source_and_pace_are_enums() {
+        use crate::args::RosArgs;
+        use crate::params::{collect, typed};
+        use crate::stimulus::{Pace, StimulusParams};
+        let map = |node: &str, k: &str, v: &str| {
+            let ros = RosArgs { params: vec![(k.to_string(), v.to_string())], ..Default::default() };
+            collect(&ros, node, "/").unwrap()
+        };
+        for (text, source) in
+            [("auto", NeuralSource::Auto), ("frames", NeuralSource::Frames), ("profile", NeuralSource::Profile)]
+        {
+            let p: ReadoutParams = typed("readout", &map("readout", "neural_source", text)).unwrap();
+            assert_eq!(p.neural_source, source);
+        }
+        let e = typed::<ReadoutParams>("readout", &map("readout", "neural_source", "spikes")).unwrap_err().to_string();
+        assert!(e.contains("neural_source") && e.contains("profile"), "{e}");
+        for pace in [Pace::Realtime, Pace::AsFastAsPossible] {
+            let p: StimulusParams = typed("stimulus", &map("stimulus", "pace", pace.as_str())).unwrap();
+            assert_eq!(p.pace, pace);
+        }
+        let e = typed::<StimulusParams>("stimulus", &map("stimulus", "pace", "fast")).unwrap_err().to_string();
+        assert!(e.contains("pace") && e.contains("as_fast_as_possible"), "{e}");
     }
 
     #[test]

@@ -31,6 +31,27 @@ use ros2_client::Node;
 use crate::params::{check, ParamsError};
 use crate::Identity;
 
+/// How the stimulus node paces its blocks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Pace {
+    /// At the wall clock's pace (or `/clock`'s with `use_sim_time`).
+    #[default]
+    Realtime,
+    /// As fast as the cochlea consumes them, up to `credit_s` ahead of it.
+    AsFastAsPossible,
+}
+
+impl Pace {
+    /// `realtime` or `as_fast_as_possible`, as the parameter spells it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Realtime => "realtime",
+            Self::AsFastAsPossible => "as_fast_as_possible",
+        }
+    }
+}
+
 /// Parameters of the stimulus node.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -40,7 +61,7 @@ pub struct StimulusParams {
     /// since the stream started.
     pub use_sim_time: bool,
     /// `realtime` or `as_fast_as_possible`.
-    pub pace: String,
+    pub pace: Pace,
     /// Hz; must match the cochlea's `1/dt` (default 100 000).
     pub sample_rate_hz: f64,
     /// Samples per `StapesMotion` (default 100 = 1 ms).
@@ -65,7 +86,7 @@ impl Default for StimulusParams {
     fn default() -> Self {
         Self {
             use_sim_time: false,
-            pace: "realtime".into(),
+            pace: Pace::Realtime,
             sample_rate_hz: 100_000.0,
             block_samples: 100,
             credit_s: 0.05,
@@ -82,12 +103,6 @@ impl Default for StimulusParams {
 impl StimulusParams {
     /// Checks the ranges.
     pub fn validate(&self) -> Result<(), ParamsError> {
-        check(
-            "pace",
-            &self.pace,
-            matches!(self.pace.as_str(), "realtime" | "as_fast_as_possible"),
-            "realtime or as_fast_as_possible",
-        )?;
         check(
             "sample_rate_hz",
             self.sample_rate_hz,
@@ -769,7 +784,7 @@ async fn stream(
     let total = plan.stream_samples();
     let block = params.block_samples as u64;
     let credit = (params.credit_s * rate) as u64;
-    let realtime = params.pace == "realtime";
+    let realtime = params.pace == Pace::Realtime;
     let mut tick = tokio::time::interval(std::time::Duration::from_secs_f64(block as f64 * dt));
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Burst);
     let mut buf = vec![0.0; params.block_samples];
