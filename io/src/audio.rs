@@ -177,27 +177,98 @@ pub fn read_wav(path: &Path, channel: usize, start_offset_s: f64, duration_s: f6
     Sound::new(rate, out).map_err(sound_err)
 }
 
-/// Bytes per sample of a raw PCM format (`S16LE`, `S32LE`, `F32LE`), None for others.
-pub fn pcm_width(format: &str) -> Option<usize> {
-    match format {
-        "S16LE" => Some(2),
-        "S32LE" | "F32LE" => Some(4),
-        _ => None,
+/// A raw PCM sample format, as ROS audio messages name it (`audio_common_msgs` AudioInfo
+/// `sample_format`): little-endian, interleaved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize)]
+pub enum PcmFormat {
+    /// 16-bit signed integers, full scale 1 Pa.
+    #[default]
+    #[serde(rename = "S16LE", alias = "s16le")]
+    S16le,
+    /// 32-bit signed integers, full scale 1 Pa.
+    #[serde(rename = "S32LE", alias = "s32le")]
+    S32le,
+    /// 32-bit floats, in Pa.
+    #[serde(rename = "F32LE", alias = "f32le")]
+    F32le,
+}
+
+impl PcmFormat {
+    /// The format named `name` (any case), or `None` for another format.
+    pub fn parse(name: &str) -> Option<Self> {
+        match name.to_ascii_uppercase().as_str() {
+            "S16LE" => Some(Self::S16le),
+            "S32LE" => Some(Self::S32le),
+            "F32LE" => Some(Self::F32le),
+            _ => None,
+        }
+    }
+
+    /// `S16LE`, `S32LE` or `F32LE`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::S16le => "S16LE",
+            Self::S32le => "S32LE",
+            Self::F32le => "F32LE",
+        }
+    }
+
+    /// Bytes per sample.
+    pub fn width(self) -> usize {
+        match self {
+            Self::S16le => 2,
+            Self::S32le | Self::F32le => 4,
+        }
+    }
+
+    /// One sample (`width` bytes) as pressure, Pa: integers as fractions of full scale = 1 Pa,
+    /// floats as they are.
+    fn decode(self, s: &[u8]) -> f32 {
+        match self {
+            Self::S16le => f32::from(i16::from_le_bytes([s[0], s[1]])) / 32768.0,
+            Self::S32le => (f64::from(i32::from_le_bytes([s[0], s[1], s[2], s[3]])) / 2_147_483_648.0) as f32,
+            Self::F32le => f32::from_le_bytes([s[0], s[1], s[2], s[3]]),
+        }
+    }
+}
+
+impl std::fmt::Display for PcmFormat {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
     }
 }
 
 /// Channel `channel` of interleaved raw PCM `data` (`channels` per frame) as pressure, Pa
-/// (integers as fractions of full scale = 1 Pa, floats as they are), appended to `out`.
-/// Trailing bytes of an incomplete frame are ignored.
-pub fn push_pcm(data: &[u8], format: &str, channels: usize, channel: usize, out: &mut Vec<f32>) {
-    let Some(width) = pcm_width(format) else { return };
+/// (see [`PcmFormat::decode`]), appended to `out`. Trailing bytes of an incomplete frame are
+/// ignored.
+pub fn push_pcm(data: &[u8], format: PcmFormat, channels: usize, channel: usize, out: &mut Vec<f32>) {
+    let width = format.width();
     let frame = width * channels.max(1);
     for f in data.chunks_exact(frame) {
         let Some(s) = f.get(channel * width..channel * width + width) else { return };
-        out.push(match format {
-            "S16LE" => f32::from(i16::from_le_bytes([s[0], s[1]])) / 32768.0,
-            "S32LE" => (f64::from(i32::from_le_bytes([s[0], s[1], s[2], s[3]])) / 2_147_483_648.0) as f32,
-            _ => f32::from_le_bytes([s[0], s[1], s[2], s[3]]),
-        });
+        out.push(format.decode(s));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Each format by name (any case), its width, and full scale: -1 Pa at the most negative
+    /// integer, floats as they are; the chosen channel of interleaved frames only.
+    #[test]
+    fn pcm_formats_decode_their_full_scale() {
+        assert_eq!(PcmFormat::parse("s16le"), Some(PcmFormat::S16le));
+        assert_eq!(PcmFormat::parse("F32LE"), Some(PcmFormat::F32le));
+        assert_eq!(PcmFormat::parse("U8"), None);
+        assert_eq!((PcmFormat::S16le.width(), PcmFormat::S32le.width(), PcmFormat::F32le.width()), (2, 4, 4));
+        let mut out = Vec::new();
+        let stereo: Vec<u8> = [i16::MIN, 7, i16::MAX / 2, 9].iter().flat_map(|v| v.to_le_bytes()).collect();
+        push_pcm(&stereo, PcmFormat::S16le, 2, 0, &mut out);
+        assert_eq!(out, vec![-1.0, (f32::from(i16::MAX / 2)) / 32768.0]);
+        out.clear();
+        push_pcm(&i32::MIN.to_le_bytes(), PcmFormat::S32le, 1, 0, &mut out);
+        push_pcm(&0.25f32.to_le_bytes(), PcmFormat::F32le, 1, 0, &mut out);
+        assert_eq!(out, vec![-1.0, 0.25]);
     }
 }

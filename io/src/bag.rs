@@ -424,16 +424,16 @@ pub fn read_sound(path: &Path, topic: Option<&str>, channel: usize) -> Result<So
             return Err(unsupported(format!("channel {channel} is out of range: the audio has {channels} channel(s)")));
         }
         rate = info.field("sample_rate").and_then(Value::as_f64).unwrap_or(0.0);
-        if crate::audio::pcm_width(&format).is_none() {
+        let Some(pcm) = crate::audio::PcmFormat::parse(&format) else {
             return Err(unsupported(format!("sample_format = {format:?} is not supported: S16LE, S32LE or F32LE")));
-        }
+        };
         for (_, bytes) in &messages {
             let v = decode(bytes)?;
             let data = match v.path("audio.data").or_else(|| v.field("data")) {
                 Some(Value::Bytes(b)) => b,
                 _ => return Err(unsupported("no `data` bytes in the message".into())),
             };
-            crate::audio::push_pcm(data, &format, channels, channel, &mut out);
+            crate::audio::push_pcm(data, pcm, channels, channel, &mut out);
         }
     }
     let whole = rate.round();

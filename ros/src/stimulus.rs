@@ -19,6 +19,7 @@ use anyhow::{anyhow, Result};
 use futures::StreamExt;
 use serde::Deserialize;
 
+use corti_io::audio::PcmFormat;
 use corti_model::active::StapesInput;
 use corti_model::sound::{Playback, PlaybackSpec};
 use corti_model::stimulus::{Gate, Stimulus};
@@ -75,7 +76,7 @@ pub struct StimulusParams {
     /// `stimulus/audio_in` (ros-drivers AudioDataStamped): sample rate, Hz.
     pub audio_in_sample_rate_hz: u32,
     /// Its sample format: `S16LE`, `S32LE` or `F32LE` (full scale 1 Pa; floats in Pa).
-    pub audio_in_format: String,
+    pub audio_in_format: PcmFormat,
     /// Its interleaved channels (`audio_channel` picks one).
     pub audio_in_channels: usize,
     /// Its gain, dB.
@@ -93,7 +94,7 @@ impl Default for StimulusParams {
             seed: 1,
             audio_channel: 0,
             audio_in_sample_rate_hz: 16_000,
-            audio_in_format: "S16LE".into(),
+            audio_in_format: PcmFormat::S16le,
             audio_in_channels: 1,
             audio_in_gain_db: 0.0,
         }
@@ -118,12 +119,6 @@ impl StimulusParams {
             (corti_model::sound::MIN_SAMPLE_RATE_HZ..=corti_model::sound::MAX_SAMPLE_RATE_HZ)
                 .contains(&self.audio_in_sample_rate_hz),
             "in 1000..=768000 Hz",
-        )?;
-        check(
-            "audio_in_format",
-            &self.audio_in_format,
-            matches!(self.audio_in_format.as_str(), "S16LE" | "S32LE" | "F32LE"),
-            "S16LE, S32LE or F32LE",
         )?;
         check("audio_in_channels", self.audio_in_channels, (1..=32).contains(&self.audio_in_channels), "in 1..=32")?;
         check(
@@ -854,7 +849,9 @@ fn with_audio_info(params: &StimulusParams, info: &AudioInfo) -> Result<Stimulus
     }
     let p = StimulusParams {
         audio_in_sample_rate_hz: info.sample_rate,
-        audio_in_format: info.sample_format.to_ascii_uppercase(),
+        audio_in_format: PcmFormat::parse(&info.sample_format).ok_or_else(|| {
+            format!("AudioInfo: audio_in_format = {:?} is not supported: S16LE, S32LE or F32LE", info.sample_format)
+        })?,
         audio_in_channels: usize::from(info.channels),
         ..params.clone()
     };
@@ -907,7 +904,7 @@ impl Live {
     /// Decodes one message's bytes; returns the complete blocks.
     fn push(&mut self, data: &[u8], p: &StimulusParams) -> Result<Vec<StapesMotion>, String> {
         self.last = std::time::Instant::now();
-        let frame = corti_io::audio::pcm_width(&p.audio_in_format).unwrap_or(2) * p.audio_in_channels;
+        let frame = p.audio_in_format.width() * p.audio_in_channels;
         if data.len() % frame != 0 {
             return Err(format!(
                 "{} bytes is not a whole number of {}-channel {} frames ({frame} bytes each)",
@@ -917,7 +914,7 @@ impl Live {
             ));
         }
         let mut pa = Vec::with_capacity(data.len() / frame);
-        corti_io::audio::push_pcm(data, &p.audio_in_format, p.audio_in_channels, p.audio_channel, &mut pa);
+        corti_io::audio::push_pcm(data, p.audio_in_format, p.audio_in_channels, p.audio_channel, &mut pa);
         let out = self.resampler.push(&pa);
         self.pending.extend(out.iter().map(|v| f64::from(v * self.scale)));
         let block = p.block_samples;
@@ -1056,7 +1053,7 @@ mod tests {
             coding_format: "wave".into(),
         };
         let q = with_audio_info(&p, &info).unwrap();
-        assert_eq!((q.audio_in_channels, q.audio_in_sample_rate_hz, q.audio_in_format.as_str()), (2, 48_000, "S32LE"));
+        assert_eq!((q.audio_in_channels, q.audio_in_sample_rate_hz, q.audio_in_format), (2, 48_000, PcmFormat::S32le));
         for (bad, words) in [
             (AudioInfo { coding_format: "mp3".into(), ..info.clone() }, "mp3"),
             (AudioInfo { sample_format: "U8".into(), ..info.clone() }, "audio_in_format"),
