@@ -4,12 +4,13 @@ use super::common::{active, config, db, liu_neely, run};
 use corti_model::active::{Integrator, Met};
 use corti_model::greenwood::Greenwood;
 
-/// At 0 dB SPL the peak of |xi_r| lies within 0.5 mm of Greenwood's place, at the spec's
-/// frequencies and between and around them.
+/// At 0 dB SPL the peak of |xi_r| lies within 0.5 mm of Greenwood's place from 250 Hz to
+/// 5.7 kHz (half-octave steps). Not yet at 8–12 kHz, where it is 0.54–0.55 mm apical
+/// (README, "Limits").
 #[test]
 fn low_level_peak_follows_greenwood() {
     let gw = Greenwood::HUMAN;
-    for f in [350.0, 500.0, 707.0, 1000.0, 1414.0, 2000.0, 2828.0, 4000.0] {
+    for f in [250.0, 350.0, 500.0, 707.0, 1000.0, 1414.0, 2000.0, 2828.0, 4000.0, 5657.0] {
         let r = active(f, 0.0);
         let peak = r.peak.expect("a peak");
         let err = peak.place_m - gw.place_m(f);
