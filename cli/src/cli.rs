@@ -62,9 +62,13 @@ pub struct LevelsArgs {
     /// Tone duration, s (the place is that of the last 10 ms window).
     #[arg(long, default_value_t = 0.3, allow_negative_numbers = true)]
     pub duration: f64,
-    /// Also run Liu & Neely's boundaries (rigid stapes, inviscid fluid) and draw them dashed.
+    /// Also run Liu & Neely's boundaries (rigid stapes, inviscid fluid), in a second panel.
     #[arg(long)]
     pub compare_liu_neely: bool,
+    /// Also run the FE-derived model of this parameter set (`corti fe --export`), in a second
+    /// panel.
+    #[arg(long, value_name = "FILE.json")]
+    pub compare_fe: Option<PathBuf>,
     /// Draw the places against level as a PNG.
     #[arg(long, value_name = "FILE.png")]
     pub plot: Option<PathBuf>,

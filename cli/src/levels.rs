@@ -4,7 +4,7 @@
 //! largest-|xi_r| envelope of the last 10 ms window ([`corti_model::place::locate`], the
 //! readout's estimate), against Greenwood's place of the tone.
 
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use serde::Serialize;
 
 use corti_model::active::{ActiveParams, Cochlea, CochleaConfig, Frames};
@@ -68,12 +68,22 @@ pub fn run(args: &LevelsArgs) -> Result<()> {
     if let Some(l) = args.levels.iter().find(|l| !(l.is_finite() && (-40.0..=140.0).contains(*l))) {
         bail!("--levels: {l} is out of range: each must be >= -40 and <= 140 dB SPL");
     }
+    if args.plot.is_some() && args.compare_liu_neely && args.compare_fe.is_some() {
+        bail!("--plot draws one comparison: give --compare-liu-neely or --compare-fe, not both");
+    }
     let config = model_config(&args.model)?;
     let mut models: Vec<(&'static str, CochleaConfig)> = vec![("default", config.clone())];
     if args.compare_liu_neely {
         let p = &config.params;
         let params = ActiveParams { segments: p.segments, dt_s: p.dt_s, ..ActiveParams::liu_neely_2010() };
         models.push(("liu_neely_2010", CochleaConfig { params, ..config.clone() }));
+    }
+    if let Some(file) = &args.compare_fe {
+        let set = corti_io::fe_params::read_segments(file)?;
+        let p = &config.params;
+        let params = ActiveParams { dt_s: p.dt_s, ..ActiveParams::default() }.with_fe_segments(set);
+        params.validate().with_context(|| format!("checking --compare-fe {}", file.display()))?;
+        models.push(("fe_derived", CochleaConfig { params, ..config.clone() }));
     }
     let mut rows = Vec::new();
     for (name, cfg) in &models {
@@ -105,17 +115,23 @@ pub fn run(args: &LevelsArgs) -> Result<()> {
         }
     }
     if let Some(path) = &args.plot {
-        let (lo, hi) = rows
-            .iter()
-            .fold((-2.0f64, 1.0f64), |(a, b), r| (a.min(r.place_error_m * 1e3), b.max(r.place_error_m * 1e3)));
+        // Each panel its own range: a self-oscillating model's errors would flatten the other.
+        let range = |name: &str| {
+            rows.iter()
+                .filter(|r| r.model == name)
+                .fold((-2.0f64, 1.0f64), |(a, b), r| (a.min(r.place_error_m * 1e3), b.max(r.place_error_m * 1e3)))
+        };
         let x0 = args.levels.iter().copied().fold(f64::INFINITY, f64::min);
         let x1 = args.levels.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let panel = |name: &str, title: String| LinePlot {
+            y_range: {
+                let (lo, hi) = range(name);
+                (lo - 0.5, hi + 0.5)
+            },
             title,
             x_label: "level (dB SPL)".into(),
             y_label: "place − Greenwood (mm, + apical)".into(),
             x_range: (x0, x1.max(x0 + 1.0)),
-            y_range: (lo - 0.5, hi + 0.5),
             curves: args
                 .freqs
                 .iter()
@@ -137,6 +153,9 @@ pub fn run(args: &LevelsArgs) -> Result<()> {
         );
         if args.compare_liu_neely {
             let bottom = panel("liu_neely_2010", "Liu & Neely's boundaries (rigid stapes, inviscid fluid)".into());
+            two_line_plots(path, (1100, 1200), &top, &bottom)?;
+        } else if let Some(file) = &args.compare_fe {
+            let bottom = panel("fe_derived", format!("FE-derived model ({})", file.display()));
             two_line_plots(path, (1100, 1200), &top, &bottom)?;
         } else {
             line_plot(path, (1100, 650), &top)?;

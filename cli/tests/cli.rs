@@ -195,6 +195,31 @@ fn levels_reports_places_and_draws_them() {
     assert_eq!(png_size(&png), (1100, 1200));
 }
 
+/// `--compare-fe` runs the FE-derived set beside the default (its 1 kHz place at 0 dB SPL
+/// within 0.5 mm of Greenwood, as `model/tests/fe` requires); a missing set is named, and
+/// one plot takes one comparison.
+#[test]
+fn levels_compares_the_fe_derived_model() {
+    let set = concat!(env!("CARGO_MANIFEST_DIR"), "/../params/fe_human_700.json");
+    let out =
+        corti(&["levels", "--freqs", "1000", "--levels", "0", "--duration", "0.1", "--compare-fe", set, "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rows: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter(|l| l.starts_with('{'))
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let fe = rows.iter().find(|r| r["model"] == "fe_derived").expect("an fe_derived row");
+    let e = fe["place_error_m"].as_f64().unwrap();
+    assert!(e.abs() < 0.5e-3, "FE-derived 1 kHz at 0 dB: {:.3} mm", e * 1e3);
+    let missing = corti(&["levels", "--freqs", "1000", "--levels", "0", "--compare-fe", "/nonexistent/set.json"]);
+    assert!(!missing.status.success());
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("/nonexistent/set.json"));
+    let both = corti(&["levels", "--compare-fe", set, "--compare-liu-neely", "--plot", "/tmp/x.png"]);
+    assert!(!both.status.success());
+    assert!(String::from_utf8_lossy(&both.stderr).contains("not both"));
+}
+
 #[test]
 fn bench_reports_rates_per_configuration() {
     let v = json(&["bench", "active", "--seconds", "0.01", "--json"]);
