@@ -15,6 +15,16 @@ fn json(args: &[&str]) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).expect("one JSON object")
 }
 
+/// The JSON lines of a successful run's stdout (one object per tone).
+fn json_lines(out: &std::process::Output) -> Vec<serde_json::Value> {
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter(|l| l.starts_with('{'))
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("corti-cli-{}-{name}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -176,12 +186,7 @@ fn levels_reports_places_and_draws_them() {
         "--plot",
         png.to_str().unwrap(),
     ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let rows: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .filter(|l| l.starts_with('{'))
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let rows = json_lines(&out);
     assert_eq!(rows.len(), 2, "{rows:?}");
     let err = |model: &str| {
         let r = rows.iter().find(|r| r["model"] == model).unwrap();
@@ -203,12 +208,7 @@ fn levels_compares_the_fe_derived_model() {
     let set = concat!(env!("CARGO_MANIFEST_DIR"), "/../params/fe_human_700.json");
     let out =
         corti(&["levels", "--freqs", "1000", "--levels", "0", "--duration", "0.1", "--compare-fe", set, "--json"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let rows: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .filter(|l| l.starts_with('{'))
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect();
+    let rows = json_lines(&out);
     let fe = rows.iter().find(|r| r["model"] == "fe_derived").expect("an fe_derived row");
     let e = fe["place_error_m"].as_f64().unwrap();
     assert!(e.abs() < 0.5e-3, "FE-derived 1 kHz at 0 dB: {:.3} mm", e * 1e3);
