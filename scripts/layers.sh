@@ -25,6 +25,10 @@ forbid corti_wire rustdds tokio iceoryx2 plotters rusqlite mcap hound
 forbid corti_io ros2-client rustdds tokio iceoryx2 plotters
 forbid corti_ros plotters
 forbid corti_bench plotters
+# The test kit is a dev-dependency only.
+for crate in corti_model corti_wire corti_io corti_ros corti_bench corti; do
+  forbid "$crate" corti_testkit
+done
 if [ "$status" -eq 0 ]; then
   echo "scripts/layers.sh: the crate layers hold"
 fi

@@ -26,18 +26,26 @@ in_private_netns() {
 # as the node binaries: build it into the test profile's folder even when "$@" picks one test.
 cargo build --locked --profile test -p corti --bin corti
 
+# The whole workspace, unless the arguments pick packages (-p NAME, --package NAME).
+scope=(--workspace)
+for a in "$@"; do
+  case "$a" in
+    -p | --package | -p* | --package=*) scope=() ;;
+  esac
+done
+
 status=0
 if [ "${CORTI_NO_NETNS:-0}" != 1 ] && command -v unshare >/dev/null && command -v ip >/dev/null && in_private_netns; then
   # Build outside (the registry is online), test inside the namespace.
-  cargo test --workspace --locked --no-run "$@"
+  cargo test "${scope[@]}" --locked --no-run "$@"
   unshare -n sh -c 'ip link set lo up; ip link set lo multicast on; ip route add 224.0.0.0/4 dev lo; exec "$0" "$@"' \
-    env CORTI_PRIVATE_NETNS=1 cargo test --workspace --locked --offline --no-fail-fast "$@" 2>&1 | tee "$log" || status=$?
+    env CORTI_PRIVATE_NETNS=1 cargo test "${scope[@]}" --locked --offline --no-fail-fast "$@" 2>&1 | tee "$log" || status=$?
 else
   if [ "${CORTI_NO_NETNS:-0}" != 1 ]; then
     echo "scripts/test.sh: cannot create a private network namespace (need root or user namespaces, unshare and ip)." >&2
     echo "  The DDS tests (ros/tests/ros.rs) will try unshare themselves and fail rather than use this network." >&2
   fi
-  cargo test --workspace --locked --no-fail-fast "$@" 2>&1 | tee "$log" || status=$?
+  cargo test "${scope[@]}" --locked --no-fail-fast "$@" 2>&1 | tee "$log" || status=$?
 fi
 
 passed=$(sed -n 's/^test result: [a-zA-Z]*\. \([0-9]*\) passed; \([0-9]*\) failed.*/\1/p' "$log" | awk '{s+=$1} END {print s+0}')

@@ -14,9 +14,8 @@ use anyhow::{anyhow, bail, Context, Result};
 use futures::StreamExt;
 use serde::Serialize;
 
-use corti_wire::diagnostics::DiagnosticArray;
-use corti_wire::msg::{CharacteristicPlace, CochleaStatus, NeuralDrive, StimulusSpec};
-use corti_wire::{names, qos as wire_qos};
+use corti_wire::msg::StimulusSpec;
+use corti_wire::topics;
 
 use corti_ros::args::RosArgs;
 use corti_ros::launch::{play, play_client};
@@ -120,13 +119,15 @@ pub async fn soak(a: &BenchSoakArgs, mut each: impl FnMut(&Minute)) -> Result<Ve
     let ctx = corti_ros::context()?;
     let mut node = lid.node(&ctx)?;
     let client = play_client(&mut node, &lid)?;
-    let places =
-        corti_ros::subscription::<CharacteristicPlace>(&mut node, &lid, names::CHARACTERISTIC_PLACE, wire_qos::DEEP)?;
-    let drives = corti_ros::subscription::<NeuralDrive>(&mut node, &lid, names::NEURAL_DRIVE, wire_qos::DEEP)?;
-    let status =
-        corti_ros::subscription::<CochleaStatus>(&mut node, &lid, names::COCHLEA_STATUS, wire_qos::ROS_DEFAULT)?;
-    let diagnostics =
-        corti_ros::subscription::<DiagnosticArray>(&mut node, &lid, names::DIAGNOSTICS, wire_qos::ROS_DEFAULT)?;
+    let places = corti_ros::subscription_with(
+        &mut node,
+        &lid,
+        topics::CHARACTERISTIC_PLACE,
+        topics::CHARACTERISTIC_PLACE.deep_qos(),
+    )?;
+    let drives = corti_ros::subscription(&mut node, &lid, topics::NEURAL_DRIVE)?;
+    let status = corti_ros::subscription(&mut node, &lid, topics::COCHLEA_STATUS)?;
+    let diagnostics = corti_ros::subscription(&mut node, &lid, topics::DIAGNOSTICS)?;
     let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
     tokio::spawn(spinner.spin());
     let _ = tokio::time::timeout(Duration::from_secs(5), client.wait_for_service(&node)).await;

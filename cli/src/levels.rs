@@ -54,7 +54,7 @@ fn place(cochlea: &mut Cochlea, frequency_hz: f64, level_db_spl: f64, duration_s
     }
     let e = envelope.take();
     let table = cochlea.segment_table();
-    Ok(locate(&e, &table.x_m, &cochlea.config().params.greenwood, -20.0).map(|p| p.peak.position_m))
+    Ok(locate(&e, &table.x_m, -20.0).map(|p| p.peak.place_m))
 }
 
 /// Runs `corti levels`.

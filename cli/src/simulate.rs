@@ -124,7 +124,7 @@ pub fn run_tone(args: &SimulateArgs) -> Result<(Summary, ToneResponse, Cochlea)>
         peak_place_m: peak.place_m,
         greenwood_place_m: gw,
         place_error_m: peak.place_m - gw,
-        peak_amplitude_m: peak.amplitude,
+        peak_amplitude_m: peak.value,
         bm_peak_amplitude_m: bm_peak,
         segments: cochlea.segments(),
         dt_s: cochlea.dt_s(),
@@ -146,28 +146,24 @@ const SOUND_WINDOW_S: f64 = 0.01;
 /// `level_db_spl` the level of its peak pressure, and the place is that of the largest |xi_r|
 /// over the last 10 ms window, located as the readout does ([`corti_model::place::locate`]).
 pub fn run_sound(args: &SimulateArgs, path: &Path) -> Result<Summary> {
+    use corti_io::source::SoundSource;
     use corti_model::place::{locate, Envelope, WindowEnvelope};
-    use corti_model::sound::{dominant_frequency_hz, Playback, PlaybackSpec};
+    use corti_model::sound::{dominant_frequency_hz, PlaybackSpec};
     let mut cfg = model_config(&args.model)?;
     cfg.input = StapesInput::Velocity;
     let duration = args.duration.unwrap_or(0.0);
-    let (sound, spec) = if args.bag.is_some() {
-        let sound = corti_io::bag::read_sound(path, args.bag_topic.as_deref(), args.channel)?;
-        (
-            sound,
-            PlaybackSpec {
-                start_offset_s: args.start_offset,
-                duration_s: duration,
-                gain_db: args.gain_db,
-                ..Default::default()
-            },
-        )
-    } else {
-        let sound = corti_io::audio::read_wav(path, args.channel, args.start_offset, duration)?;
-        (sound, PlaybackSpec { duration_s: duration, gain_db: args.gain_db, ..Default::default() })
+    let source = match args.bag {
+        Some(_) => SoundSource::Bag { path: path.to_path_buf(), topic: args.bag_topic.clone() },
+        None => SoundSource::Wav(path.to_path_buf()),
+    };
+    let spec = PlaybackSpec {
+        start_offset_s: args.start_offset,
+        duration_s: duration,
+        gain_db: args.gain_db,
+        ..Default::default()
     };
     let rate = 1.0 / cfg.params.dt_s;
-    let playback = Playback::new(&sound, rate, &spec).with_context(|| format!("--wav {}", path.display()))?;
+    let playback = source.playback(args.channel, rate, &spec).with_context(|| source.flag())?;
     let n = playback.samples() as usize;
     if n as f64 / rate > 600.0 {
         bail!("--wav {}: {} s is out of range: at most 600 s", path.display(), n as f64 / rate);
@@ -197,7 +193,7 @@ pub fn run_sound(args: &SimulateArgs, path: &Path) -> Result<Summary> {
     let gw = cfg.params.greenwood;
     let x = cochlea.segment_table().x_m.clone();
     let envelope = rl.take();
-    let Some(found) = locate(&envelope, &x, &gw, -20.0) else { bail!("the response has no peak (silence?)") };
+    let Some(found) = locate(&envelope, &x, -20.0) else { bail!("the response has no peak (silence?)") };
     let clip = playback.clip_velocity_m_per_s();
     let f = dominant_frequency_hz(clip, rate).unwrap_or(f64::NAN);
     let peak_v = clip.iter().fold(0.0f64, |m, v| m.max(f64::from(v.abs())));
@@ -206,9 +202,9 @@ pub fn run_sound(args: &SimulateArgs, path: &Path) -> Result<Summary> {
         frequency_hz: f,
         level_db_spl: corti_model::stimulus::stapes_velocity_to_db_spl(peak_v),
         stapes_velocity_m_per_s: peak_v,
-        peak_place_m: found.peak.position_m,
+        peak_place_m: found.peak.place_m,
         greenwood_place_m,
-        place_error_m: found.peak.position_m - greenwood_place_m,
+        place_error_m: found.peak.place_m - greenwood_place_m,
         peak_amplitude_m: found.peak.value,
         bm_peak_amplitude_m: bm.take().into_iter().fold(0.0, f64::max),
         segments,

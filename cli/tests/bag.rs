@@ -8,10 +8,7 @@ use std::path::PathBuf;
 use std::process::Command;
 
 fn dir(test: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("corti-bag-{}-{test}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    corti_testkit::scratch::fresh("bag", test)
 }
 
 fn peer(script: &str) -> String {

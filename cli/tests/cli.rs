@@ -26,9 +26,7 @@ fn json_lines(out: &std::process::Output) -> Vec<serde_json::Value> {
 }
 
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("corti-cli-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    corti_testkit::scratch::dir("cli", name)
 }
 
 /// PNG signature and the IHDR width and height.

@@ -8,6 +8,7 @@
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
+use corti_model::check::OutOfRange;
 use corti_model::sound::{Sound, SoundError};
 
 /// Why a sound file cannot be played.
@@ -114,11 +115,7 @@ pub fn read_wav(path: &Path, channel: usize, start_offset_s: f64, duration_s: f6
     let frames = u64::from(reader.duration());
     let sound_err = |why| AudioError::Sound { path: path.to_path_buf(), why };
     if !(start_offset_s.is_finite() && start_offset_s >= 0.0) {
-        return Err(sound_err(SoundError::OutOfRange {
-            field: "start_offset",
-            value: start_offset_s,
-            bound: ">= 0 s".into(),
-        }));
+        return Err(sound_err(OutOfRange::new("start_offset", start_offset_s, ">= 0 s").into()));
     }
     let first = (start_offset_s * f64::from(rate)).round() as u64;
     if first >= frames {
@@ -128,11 +125,8 @@ pub fn read_wav(path: &Path, channel: usize, start_offset_s: f64, duration_s: f6
     let take = wanted.min(frames - first);
     let limit = corti_model::sound::MAX_CLIP_S * f64::from(rate);
     if take as f64 > limit {
-        return Err(sound_err(SoundError::OutOfRange {
-            field: "duration",
-            value: take as f64 / f64::from(rate),
-            bound: format!("at most {} s of a file at a time", corti_model::sound::MAX_CLIP_S),
-        }));
+        let bound = format!("at most {} s of a file at a time", corti_model::sound::MAX_CLIP_S);
+        return Err(sound_err(OutOfRange::new("duration", take as f64 / f64::from(rate), bound).into()));
     }
     // `first` fits in u32: it is below `frames`, which came from a u32.
     reader.seek(first as u32).map_err(|e| AudioError::Malformed { path: path.to_path_buf(), why: e.to_string() })?;

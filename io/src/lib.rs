@@ -6,10 +6,12 @@
 //!   and raw PCM sample formats.
 //! - [`bag`]: rosbag2 bags (MCAP, sqlite3) in: audio and stapes-motion topics as pressure.
 //! - [`fe_params`]: the FE-derived parameter sets that `corti fe --export` writes.
+//! - [`source`]: one loader of recorded sound (WAV or bag) into a playback.
 //!
 //! No ROS, no async: the command line, the stimulus node and the launcher all load sound
-//! through here.
+//! through [`source::SoundSource`].
 
 pub mod audio;
 pub mod bag;
 pub mod fe_params;
+pub mod source;

@@ -10,9 +10,7 @@ use std::process::Command;
 use corti_io::audio::{read_wav, AudioError};
 
 fn dir(test: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("corti-wav-{}-{test}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    corti_testkit::scratch::dir("wav", test)
 }
 
 fn make(test: &str, name: &str, args: &[&str]) -> PathBuf {
@@ -84,4 +82,30 @@ fn bad_files_say_what_is_wrong() {
     let slow = make("bad", "slow.wav", &["--rate", "800", "--freqs", "100"]);
     assert!(message(&slow).contains("sample_rate"));
     std::fs::remove_dir_all(d).ok();
+}
+
+/// The one sound loader: a WAV file's length from its header; a playback cut at the start
+/// offset, at the model's rate; errors that name the file.
+#[test]
+fn a_sound_source_plays_the_cut_it_is_asked_for() {
+    use corti_io::source::{SoundSource, SourceError};
+    use corti_model::sound::PlaybackSpec;
+    let p = make("source", "tone.wav", &["--rate", "44100", "--freqs", "1000", "--seconds", "0.3"]);
+    let source = SoundSource::Wav(p.clone());
+    assert!((source.duration_s().unwrap() - 0.3).abs() < 1e-9);
+    let spec = PlaybackSpec { start_offset_s: 0.1, ..Default::default() };
+    // 0.2 s left at 100 kHz.
+    let playback = source.playback(0, 100_000.0, &spec).unwrap();
+    assert!((playback.samples() as f64 - 20_000.0).abs() <= 2.0, "{}", playback.samples());
+    let loud = PlaybackSpec { gain_db: 500.0, ..Default::default() };
+    match source.playback(0, 100_000.0, &loud) {
+        Err(e @ SourceError::Playback { .. }) => {
+            let text = e.to_string();
+            assert!(text.contains("tone.wav") && text.contains("gain_db"), "{text}");
+        }
+        other => panic!("{other:?}"),
+    }
+    let missing = SoundSource::Wav(p.with_file_name("nope.wav"));
+    assert!(missing.duration_s().unwrap_err().to_string().contains("nope.wav"));
+    assert_eq!(missing.flag(), "--wav");
 }

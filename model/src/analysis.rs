@@ -6,6 +6,7 @@
 //! amplitude of the largest segment and its two neighbours.
 
 use crate::active::{Cochlea, Frames, StapesInput, StepError};
+use crate::place::{peak, Peak};
 use crate::stimulus::{Stimulus, StimulusError};
 
 /// Accumulates `Σ x_n cos(ω t_n)` and `Σ x_n sin(ω t_n)` for every segment.
@@ -54,30 +55,6 @@ impl Projector {
         let k = self.count.max(1) as f64;
         self.cos.iter().zip(&self.sin).map(|(c, s)| (2.0 / k * c, -2.0 / k * s)).collect()
     }
-}
-
-/// The peak of a profile along the cochlea.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Peak {
-    /// Index of the largest segment.
-    pub index: usize,
-    /// Interpolated place of the peak, m from the base.
-    pub place_m: f64,
-    /// Interpolated peak amplitude (the profile's unit).
-    pub amplitude: f64,
-}
-
-/// The peak of `amplitude` over the places `x_m` (uniformly spaced), by a parabola through
-/// the log amplitude at the largest sample and its neighbours. `None` if the profile is
-/// empty, not finite or all zero.
-pub fn peak(x_m: &[f64], amplitude: &[f64]) -> Option<Peak> {
-    let (index, &top) =
-        amplitude.iter().enumerate().filter(|(_, a)| a.is_finite()).max_by(|a, b| a.1.total_cmp(b.1))?;
-    if top <= 0.0 || x_m.len() != amplitude.len() {
-        return None;
-    }
-    let (place_m, amplitude) = crate::place::log_parabola(amplitude, x_m, index);
-    Some(Peak { index, place_m, amplitude })
 }
 
 /// Number of steps of the analysis window for a tone: the whole cycles nearest to `window_s`
@@ -199,16 +176,5 @@ mod tests {
         assert!((p.amplitudes()[0] - 3.0).abs() < 1e-9);
         let (re, im) = p.phasors()[0];
         assert!((im.atan2(re) - 0.4).abs() < 1e-9);
-    }
-
-    #[test]
-    fn parabolic_peak_of_a_gaussian_is_exact() {
-        // A Gaussian is a parabola in log amplitude: the interpolation is exact.
-        let x: Vec<f64> = (0..100).map(|i| i as f64 * 1e-4).collect();
-        let a: Vec<f64> = x.iter().map(|x| (-(x - 4.337e-3f64).powi(2) / 1e-6).exp()).collect();
-        let p = peak(&x, &a).unwrap();
-        assert!((p.place_m - 4.337e-3).abs() < 1e-12, "{}", p.place_m);
-        assert!((p.amplitude - 1.0).abs() < 1e-12);
-        assert!(peak(&x, &vec![0.0; 100]).is_none());
     }
 }

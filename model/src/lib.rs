@@ -10,13 +10,18 @@
 //!   and the level conversions dB SPL ↔ Pa ↔ stapes velocity.
 //! - [`sound`]: recorded sound (Pa) resampled to the model rate, cut, looped, gated, as
 //!   stapes velocity.
-//! - [`analysis`]: steady-state amplitudes of simulated profiles and their peak place.
+//! - [`analysis`]: steady-state amplitudes of simulated profiles.
+//! - [`place`]: the peak of a profile along the cochlea and its characteristic frequency.
+//! - [`ear`]: the ear's composition, ear-canal pressure → middle ear → cochlea → neural drive.
+//! - [`check`]: the range errors every parameter type shares.
 //!
 //! SI units throughout (metres, seconds, pascals, volts); names carry the unit where a number
 //! could be misread.
 
 pub mod active;
 pub mod analysis;
+pub mod check;
+pub mod ear;
 pub mod fe;
 pub mod greenwood;
 pub mod neural;

@@ -24,6 +24,7 @@
 //! Values after the standard IHC and synapse descriptions (e.g. Sumner et al. 2002, J. Acoust.
 //! Soc. Am. 111, 2178; Zilany et al. 2009, 126, 2390), simplified to what the readout spec asks.
 
+use crate::check::{check, OutOfRange};
 use serde::{Deserialize, Serialize};
 
 /// `s1 / s0` of the second-order Boltzmann.
@@ -89,23 +90,8 @@ impl Default for NeuralParams {
 
 /// A parameter out of range.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("neural parameter `{field}` = {value} is out of range: it must be {bound}")]
-pub struct NeuralError {
-    /// The field.
-    pub field: &'static str,
-    /// Its value.
-    pub value: f64,
-    /// The bound.
-    pub bound: &'static str,
-}
-
-fn check(field: &'static str, value: f64, ok: bool, bound: &'static str) -> Result<(), NeuralError> {
-    if ok && value.is_finite() {
-        Ok(())
-    } else {
-        Err(NeuralError { field, value, bound })
-    }
-}
+#[error("neural parameter {0}")]
+pub struct NeuralError(#[from] pub OutOfRange);
 
 impl NeuralParams {
     /// Checks every field.
@@ -336,8 +322,8 @@ impl EnvelopeDrive {
             .collect();
         if fits {
             let e: Vec<f64> = peak_m.iter().map(|v| if v.is_finite() { f64::from(v.abs()) } else { 0.0 }).collect();
-            if let Some(found) = crate::place::locate(&e, &self.x_m, &self.greenwood, -20.0) {
-                let f_peak = found.peak.characteristic_frequency_hz;
+            if let Some(found) = crate::place::locate(&e, &self.x_m, -20.0) {
+                let f_peak = found.peak.characteristic_frequency_hz(&self.greenwood);
                 for (k, &seg) in self.drive.channels.iter().enumerate() {
                     let cf = self.greenwood.frequency_hz(self.x_m[seg]);
                     self.omega[k] = 2.0 * PI * cf.min(f_peak);

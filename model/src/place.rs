@@ -19,17 +19,30 @@ pub enum Envelope {
     Rms,
 }
 
-/// A peak along the cochlea.
+/// A peak of a profile along the cochlea: the one peak type of the crate (the place
+/// estimate, the tone analysis and the FE response all use it).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Peak {
-    /// Segment of the largest envelope value.
+    /// Segment (or node) of the largest sample.
     pub index: usize,
     /// Refined place, m from the base.
-    pub position_m: f64,
-    /// Envelope at the refined place (same unit as the input, m for `xi_r`).
+    pub place_m: f64,
+    /// Profile at the refined place (same unit as the input, m for `xi_r`).
     pub value: f64,
-    /// Greenwood's frequency at `position_m`, Hz.
-    pub characteristic_frequency_hz: f64,
+}
+
+impl Peak {
+    /// The local maximum `e[i]` of a positive profile sampled at `x_m` (increasing, uniform or
+    /// not), refined by [`log_parabola`].
+    pub fn at(e: &[f64], x_m: &[f64], i: usize) -> Self {
+        let (place_m, value) = log_parabola(e, x_m, i);
+        Self { index: i, place_m, value }
+    }
+
+    /// Greenwood's frequency at the refined place, Hz.
+    pub fn characteristic_frequency_hz(&self, greenwood: &Greenwood) -> f64 {
+        greenwood.frequency_hz(self.place_m)
+    }
 }
 
 /// The place estimate of one window.
@@ -41,44 +54,55 @@ pub struct Place {
     pub secondary: Vec<Peak>,
 }
 
-/// Peaks of an envelope `e` sampled at places `x_m` (uniform spacing); `None` if all zero or
-/// not finite.
-pub fn locate(e: &[f64], x_m: &[f64], greenwood: &Greenwood, threshold_db: f64) -> Option<Place> {
+/// The largest finite sample of `e` over the places `x_m`, refined by [`log_parabola`];
+/// `None` if the profile is empty, of another length than `x_m`, or has no positive finite
+/// sample.
+pub fn peak(x_m: &[f64], e: &[f64]) -> Option<Peak> {
+    if e.is_empty() || x_m.len() != e.len() {
+        return None;
+    }
+    // The first of equal maxima; NaN and infinite samples are passed over.
+    let k = (0..e.len()).filter(|&i| e[i].is_finite()).fold(None, |b: Option<usize>, i| match b {
+        Some(b) if e[b] >= e[i] => Some(b),
+        _ => Some(i),
+    })?;
+    (e[k] > 0.0).then(|| Peak::at(e, x_m, k))
+}
+
+/// Peaks of an envelope `e` sampled at places `x_m`: the largest ([`peak`]) and the other
+/// local maxima within `threshold_db` of it; `None` if all zero or not finite.
+pub fn locate(e: &[f64], x_m: &[f64], threshold_db: f64) -> Option<Place> {
     let n = e.len().min(x_m.len());
-    if n == 0 {
-        return None;
-    }
-    let k = (0..n).fold(0, |b, i| if e[i] > e[b] { i } else { b });
-    if !(e[k].is_finite() && e[k] > 0.0) {
-        return None;
-    }
-    let peak_at = |i: usize| -> Peak {
-        let (pos, val) = log_parabola(&e[..n], &x_m[..n], i);
-        Peak { index: i, position_m: pos, value: val, characteristic_frequency_hz: greenwood.frequency_hz(pos) }
-    };
-    let floor = e[k] * 10f64.powf(threshold_db.min(0.0) / 20.0);
+    let top = peak(&x_m[..n], &e[..n])?;
+    let floor = e[top.index] * 10f64.powf(threshold_db.min(0.0) / 20.0);
     let mut secondary: Vec<Peak> = (1..n.saturating_sub(1))
-        .filter(|&i| i != k && e[i] >= floor && e[i] > e[i - 1] && e[i] >= e[i + 1])
-        .map(peak_at)
+        .filter(|&i| i != top.index && e[i] >= floor && e[i] > e[i - 1] && e[i] >= e[i + 1])
+        .map(|i| Peak::at(&e[..n], &x_m[..n], i))
         .collect();
     secondary.sort_by(|a, b| b.value.total_cmp(&a.value));
-    Some(Place { peak: peak_at(k), secondary })
+    Some(Place { peak: top, secondary })
 }
 
 /// The place (m) and value of a local maximum `e[i]` of a positive profile sampled at the
-/// uniformly spaced `x_m`, refined by the parabola through `ln e` at `i` and its two
-/// neighbours (exact for a Gaussian; the offset is clamped to half a cell). At either end, or
-/// next to a zero, the sample itself.
+/// increasing places `x_m`, refined by the parabola through `ln e` at `i` and its two
+/// neighbours (exact for a Gaussian; the vertex is kept between the midpoints of the two
+/// neighbouring intervals). At either end, or next to a zero, the sample itself.
 pub fn log_parabola(e: &[f64], x_m: &[f64], i: usize) -> (f64, f64) {
     let n = e.len().min(x_m.len());
     if !(i > 0 && i + 1 < n && e[i - 1] > 0.0 && e[i + 1] > 0.0 && e[i] > 0.0) {
         return (x_m[i], e[i]);
     }
-    let (a, b, c) = (e[i - 1].ln(), e[i].ln(), e[i + 1].ln());
-    let den = a - 2.0 * b + c;
-    let off = if den < 0.0 { (0.5 * (a - c) / den).clamp(-0.5, 0.5) } else { 0.0 };
-    let h = x_m[i + 1] - x_m[i];
-    (x_m[i] + off * h, (b - 0.25 * (a - c) * off).exp())
+    let (x0, x1, x2) = (x_m[i - 1], x_m[i], x_m[i + 1]);
+    let (l0, l1, l2) = (e[i - 1].ln(), e[i].ln(), e[i + 1].ln());
+    // Divided differences of the parabola through (x, ln e).
+    let d01 = (l1 - l0) / (x1 - x0);
+    let d12 = (l2 - l1) / (x2 - x1);
+    let a = (d12 - d01) / (x2 - x0);
+    if a.is_nan() || a >= 0.0 {
+        return (x1, e[i]);
+    }
+    let xp = (0.5 * (x0 + x1 - d01 / a)).clamp(0.5 * (x0 + x1), 0.5 * (x1 + x2));
+    (xp, (l0 + d01 * (xp - x0) + a * (xp - x0) * (xp - x1)).exp())
 }
 
 /// Accumulates the envelope of a window of steps, segment by segment.
@@ -142,11 +166,28 @@ mod tests {
         let x: Vec<f64> = (0..700).map(|i| (i as f64 + 0.5) * dx).collect();
         let centre = 0.020_812_3;
         let e: Vec<f64> = x.iter().map(|&x| 3e-9 * (-((x - centre) / 1.2e-3).powi(2)).exp()).collect();
-        let p = locate(&e, &x, &Greenwood::HUMAN, -20.0).unwrap();
-        assert!((p.peak.position_m - centre).abs() < 1e-9, "{}", p.peak.position_m);
+        let p = locate(&e, &x, -20.0).unwrap();
+        assert!((p.peak.place_m - centre).abs() < 1e-9, "{}", p.peak.place_m);
         assert!((p.peak.value / 3e-9 - 1.0).abs() < 1e-9);
         assert!(p.secondary.is_empty());
-        assert!((p.peak.characteristic_frequency_hz - Greenwood::HUMAN.frequency_hz(centre)).abs() < 1e-9);
+        assert!(
+            (p.peak.characteristic_frequency_hz(&Greenwood::HUMAN) - Greenwood::HUMAN.frequency_hz(centre)).abs()
+                < 1e-9
+        );
+    }
+
+    /// On a graded (non-uniform) grid too, as the FE meshes may be; an empty, all-zero or
+    /// mismatched profile has no peak.
+    #[test]
+    fn a_gaussian_peak_is_found_on_a_graded_grid() {
+        let x: Vec<f64> = (0..100).map(|i| 1e-4 * (i as f64 + 0.004 * (i * i) as f64)).collect();
+        let a: Vec<f64> = x.iter().map(|x| 2.0 * (-(x - 8.337e-3f64).powi(2) / 1e-6).exp()).collect();
+        let p = peak(&x, &a).unwrap();
+        assert!((p.place_m - 8.337e-3).abs() < 1e-12, "{}", p.place_m);
+        assert!((p.value - 2.0).abs() < 1e-12);
+        assert!(peak(&x, &vec![0.0; 100]).is_none());
+        assert!(peak(&x[..3], &a).is_none());
+        assert!(peak(&[], &[]).is_none());
     }
 
     #[test]
@@ -155,14 +196,14 @@ mod tests {
         let bump = |c: f64, a: f64, x: f64| a * (-((x - c) / 1e-3).powi(2)).exp();
         let e: Vec<f64> =
             x.iter().map(|&x| bump(0.01, 1.0, x) + bump(0.02, 0.3, x) + bump(0.03, 0.05, x) + 1e-6).collect();
-        let p = locate(&e, &x, &Greenwood::HUMAN, -20.0).unwrap();
-        assert!((p.peak.position_m - 0.01).abs() < 2e-5);
+        let p = locate(&e, &x, -20.0).unwrap();
+        assert!((p.peak.place_m - 0.01).abs() < 2e-5);
         assert_eq!(p.secondary.len(), 1, "{:?}", p.secondary);
-        assert!((p.secondary[0].position_m - 0.02).abs() < 2e-5);
-        let wide = locate(&e, &x, &Greenwood::HUMAN, -30.0).unwrap();
+        assert!((p.secondary[0].place_m - 0.02).abs() < 2e-5);
+        let wide = locate(&e, &x, -30.0).unwrap();
         assert_eq!(wide.secondary.len(), 2);
-        assert!(locate(&[0.0; 5], &x[..5], &Greenwood::HUMAN, -20.0).is_none());
-        assert!(locate(&[f64::NAN; 5], &x[..5], &Greenwood::HUMAN, -20.0).is_none());
+        assert!(locate(&[0.0; 5], &x[..5], -20.0).is_none());
+        assert!(locate(&[f64::NAN; 5], &x[..5], -20.0).is_none());
     }
 
     #[test]

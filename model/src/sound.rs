@@ -18,6 +18,7 @@
 use rubato::audioadapter_buffers::direct::InterleavedSlice;
 use rubato::{Fft, FixedSync, Resampler, WindowFunction};
 
+use crate::check::OutOfRange;
 use crate::stimulus::{Gate, STAPES_VELOCITY_PER_PA};
 
 /// Lowest input sample rate accepted, Hz.
@@ -33,15 +34,8 @@ pub const MAX_PLAYBACK_S: f64 = 3600.0;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SoundError {
     /// A number outside its bound.
-    #[error("`{field}` = {value} is out of range: it must be {bound}")]
-    OutOfRange {
-        /// Field name.
-        field: &'static str,
-        /// Offending value.
-        value: f64,
-        /// The bound in words.
-        bound: String,
-    },
+    #[error(transparent)]
+    OutOfRange(#[from] OutOfRange),
     /// A NaN or infinite sample.
     #[error("sample {index} of the sound is not finite ({value})")]
     NotFinite {
@@ -71,7 +65,7 @@ pub enum SoundError {
 }
 
 fn out_of_range(field: &'static str, value: f64, bound: impl Into<String>) -> SoundError {
-    SoundError::OutOfRange { field, value, bound: bound.into() }
+    SoundError::OutOfRange(OutOfRange::new(field, value, bound.into()))
 }
 
 /// One channel of ear-canal pressure, Pa, at `sample_rate_hz`.

@@ -5,6 +5,7 @@
 //! chirps and clicks refer to the **amplitude** (peak) of the waveform (20 µPa amplitude at
 //! 0 dB), as in the model's sources; the level of noise refers to its RMS value.
 
+use crate::check::{check, OutOfRange};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
@@ -39,23 +40,8 @@ pub fn stapes_velocity_to_db_spl(velocity_m_per_s: f64) -> f64 {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum StimulusError {
     /// A number outside its bound.
-    #[error("stimulus field `{field}` = {value} is out of range: it must be {bound}")]
-    OutOfRange {
-        /// Field name.
-        field: &'static str,
-        /// Offending value.
-        value: f64,
-        /// The bound in words.
-        bound: &'static str,
-    },
-}
-
-fn check(field: &'static str, value: f64, ok: bool, bound: &'static str) -> Result<(), StimulusError> {
-    if ok && value.is_finite() {
-        Ok(())
-    } else {
-        Err(StimulusError::OutOfRange { field, value, bound })
-    }
+    #[error("stimulus field {0}")]
+    OutOfRange(#[from] OutOfRange),
 }
 
 /// A raised-cosine gate: onset ramp `(1 - cos(π t / τ_on)) / 2`, a plateau, and an offset ramp
@@ -102,7 +88,8 @@ impl Gate {
             self.offset_s,
             self.offset_s >= 0.0 && self.onset_s + self.offset_s <= self.duration_s,
             ">= 0 and onset_s + offset_s <= duration_s",
-        )
+        )?;
+        Ok(())
     }
 }
 
@@ -216,7 +203,7 @@ impl Stimulus {
             Self::Click { level_db_spl, width_s, delay_s } => {
                 level(*level_db_spl)?;
                 check("width_s", *width_s, *width_s > 0.0, "> 0 s")?;
-                check("delay_s", *delay_s, *delay_s >= 0.0, ">= 0 s")
+                Ok(check("delay_s", *delay_s, *delay_s >= 0.0, ">= 0 s")?)
             }
             Self::Chirp { start_hz, end_hz, level_db_spl, gate } => {
                 check("start_hz", *start_hz, *start_hz > 0.0, "> 0 Hz")?;

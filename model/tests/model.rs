@@ -10,6 +10,7 @@ mod model {
     mod config;
     mod determinism;
     mod distortion;
+    mod ear;
     mod errors;
     mod frequency_domain;
     mod integrators;

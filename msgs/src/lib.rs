@@ -24,3 +24,4 @@ pub mod msg;
 pub mod names;
 pub mod qos;
 pub mod srv;
+pub mod topics;

@@ -26,10 +26,7 @@ fn package() -> PathBuf {
 }
 
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("corti-interfaces-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    corti_testkit::scratch::fresh("interfaces", name)
 }
 
 fn interface_files(pkg: &Path) -> Vec<String> {
@@ -173,5 +170,25 @@ fn launch_file_and_rclpy_examples_compile() {
         let code = "import ast, sys; ast.parse(open(sys.argv[1]).read(), sys.argv[1])";
         let out = Command::new("python3").args(["-c", code]).arg(&path).output().expect("python3 runs");
         assert!(out.status.success(), "{f}: {}", String::from_utf8_lossy(&out.stderr));
+    }
+}
+
+/// The README's node table and topic notes name every topic of the table, latched ones as
+/// "(latched)", and every `corti_msgs` type of the table has its `.msg` in the package.
+#[test]
+fn the_readme_and_the_package_follow_the_topic_table() {
+    let readme = std::fs::read_to_string(root().join("README.md")).expect("README.md");
+    for row in corti_wire::topics::ALL {
+        let quoted = format!("`{}`", row.name);
+        assert!(readme.contains(&quoted), "README.md does not mention {quoted}");
+        assert_eq!(
+            readme.contains(&format!("{quoted} (latched)")),
+            row.latched(),
+            "README.md and the topic table disagree on whether {quoted} is latched"
+        );
+        if row.ros_type.0 == "corti_msgs" {
+            let msg = root().join(format!("msgs/ros/corti_msgs/msg/{}.msg", row.ros_type.1));
+            assert!(msg.exists(), "{} has no {}", row.name, msg.display());
+        }
     }
 }

@@ -21,7 +21,7 @@ use corti_model::greenwood::Greenwood;
 use corti_wire::diagnostics::{Clock, DiagnosticArray, DiagnosticStatus, KeyValue};
 use corti_wire::msg::{CochleaGeometry, CochleaProfile, CochleaStatus, Header, StapesMotion, Time};
 use corti_wire::srv::{TriggerRequest, TriggerResponse};
-use corti_wire::{names, qos as wire_qos};
+use corti_wire::{names, topics};
 use ros2_client::Node;
 
 use crate::params::{check, ParamsError};
@@ -147,6 +147,38 @@ impl StreamState {
     }
 }
 
+/// Why a `StapesMotion` block is rejected (logged, counted in `rejected`; the node goes on).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Rejection {
+    /// Not at the model's rate.
+    #[error("sample_rate = {got_hz} Hz, the model runs at {model_hz} Hz")]
+    SampleRate {
+        /// The block's rate, Hz.
+        got_hz: f64,
+        /// The model's `1 / dt_s`, Hz.
+        model_hz: f64,
+    },
+    /// Empty, or longer than `max_block_samples`.
+    #[error("{len} samples: a block must have 1 to {max} (max_block_samples)")]
+    Length {
+        /// The block's length.
+        len: usize,
+        /// `max_block_samples`.
+        max: usize,
+    },
+    /// A NaN or infinite sample.
+    #[error("sample {index} is {value}")]
+    NotFinite {
+        /// Its index in the block.
+        index: usize,
+        /// Its value.
+        value: f64,
+    },
+    /// An unknown input quantity.
+    #[error("quantity = {0} (0 displacement, 1 velocity, 2 acceleration)")]
+    Quantity(u8),
+}
+
 /// What the status reports.
 #[derive(Debug, Clone, Default)]
 struct Counters {
@@ -207,24 +239,20 @@ impl Model {
     }
 
     /// Checks a block; `Err` says why it is rejected.
-    fn check(&self, m: &StapesMotion) -> Result<(), String> {
+    fn check(&self, m: &StapesMotion) -> Result<(), Rejection> {
         let rate = 1.0 / self.params.dt_s;
         let off = (m.sample_rate - rate).abs();
         if off.is_nan() || off > 1e-9 * rate {
-            return Err(format!("sample_rate = {} Hz, the model runs at {rate} Hz", m.sample_rate));
+            return Err(Rejection::SampleRate { got_hz: m.sample_rate, model_hz: rate });
         }
         if m.samples.is_empty() || m.samples.len() > self.params.max_block_samples {
-            return Err(format!(
-                "{} samples: a block must have 1 to {} (max_block_samples)",
-                m.samples.len(),
-                self.params.max_block_samples
-            ));
+            return Err(Rejection::Length { len: m.samples.len(), max: self.params.max_block_samples });
         }
-        if let Some(i) = m.samples.iter().position(|v| !v.is_finite()) {
-            return Err(format!("sample {i} is {}", m.samples[i]));
+        if let Some(index) = m.samples.iter().position(|v| !v.is_finite()) {
+            return Err(Rejection::NotFinite { index, value: m.samples[index] });
         }
         if input_of(m.quantity).is_none() {
-            return Err(format!("quantity = {} (0 displacement, 1 velocity, 2 acceleration)", m.quantity));
+            return Err(Rejection::Quantity(m.quantity));
         }
         Ok(())
     }
@@ -243,16 +271,10 @@ pub async fn run(
     let geometry = geometry(&first, bulk_service)?;
     let model = Arc::new(Mutex::new(first));
     let counters = Arc::new(Mutex::new(Counters::default()));
-    let geometry_pub = crate::publisher::<CochleaGeometry>(&mut node, &id, names::COCHLEA_GEOMETRY, wire_qos::LATCHED)?;
-    let profile_pub =
-        crate::publisher::<CochleaProfile>(&mut node, &id, names::COCHLEA_PROFILE, wire_qos::ROS_DEFAULT)?;
-    let motion_sub =
-        crate::subscription::<StapesMotion>(&mut node, &id, names::STAPES_MOTION, wire_qos::STAPES_MOTION)?;
-    let clock_pub = if params.publish_clock {
-        Some(crate::publisher::<Clock>(&mut node, &id, names::CLOCK, wire_qos::ROS_DEFAULT)?)
-    } else {
-        None
-    };
+    let geometry_pub = crate::publisher(&mut node, &id, topics::COCHLEA_GEOMETRY)?;
+    let profile_pub = crate::publisher(&mut node, &id, topics::COCHLEA_PROFILE)?;
+    let motion_sub = crate::subscription(&mut node, &id, topics::STAPES_MOTION)?;
+    let clock_pub = if params.publish_clock { Some(crate::publisher(&mut node, &id, topics::CLOCK)?) } else { None };
     let status_task = spawn_status(&mut node, &id, &params, counters.clone(), frames_dropped, shutdown.clone())?;
     let reset_task = spawn_reset(&mut node, &id, model.clone(), counters.clone())?;
     let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
@@ -360,8 +382,8 @@ fn spawn_status(
     frames_dropped: Arc<AtomicU64>,
     mut shutdown: tokio::sync::watch::Receiver<bool>,
 ) -> Result<tokio::task::JoinHandle<()>> {
-    let status_pub = crate::publisher::<CochleaStatus>(node, id, names::COCHLEA_STATUS, wire_qos::ROS_DEFAULT)?;
-    let diagnostics_pub = crate::publisher::<DiagnosticArray>(node, id, names::DIAGNOSTICS, wire_qos::ROS_DEFAULT)?;
+    let status_pub = crate::publisher(node, id, topics::COCHLEA_STATUS)?;
+    let diagnostics_pub = crate::publisher(node, id, topics::DIAGNOSTICS)?;
     let name = format!("{}/{}: model", id.namespace.trim_end_matches('/'), id.name);
     let dt = params.dt_s;
     let period = std::time::Duration::from_secs_f64(1.0 / params.status_rate_hz);
@@ -473,7 +495,7 @@ fn step_block(
     for chunk in m.samples.chunks(CHUNK_STEPS) {
         if let Err(e) = md.step_chunk(chunk, c, &mut out) {
             c.samples_rejected += 1;
-            log.push(e);
+            log.push(e.to_string());
             return out;
         }
     }
@@ -547,8 +569,13 @@ impl Model {
     /// Steps one chunk (≤ `CHUNK_STEPS` samples), offers its frame to the iceoryx2 publisher
     /// and pushes the profiles of the windows it completes onto `out`. `Err` says why the
     /// model refused the chunk.
-    fn step_chunk(&mut self, chunk: &[f64], c: &mut Counters, out: &mut Vec<CochleaProfile>) -> Result<(), String> {
-        self.cochlea.step_block(chunk, &mut self.frames).map_err(|e| e.to_string())?;
+    fn step_chunk(
+        &mut self,
+        chunk: &[f64],
+        c: &mut Counters,
+        out: &mut Vec<CochleaProfile>,
+    ) -> Result<(), corti_model::active::StepError> {
+        self.cochlea.step_block(chunk, &mut self.frames)?;
         if self.frames_out.is_some() {
             self.offer_frame(chunk.len(), c);
         }

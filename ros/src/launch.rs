@@ -11,10 +11,11 @@ use anyhow::{anyhow, bail, Context as _, Result};
 use futures::StreamExt;
 use serde::Serialize;
 
+use corti_io::source::SoundSource;
 use corti_model::greenwood::Greenwood;
 use corti_wire::msg::{CharacteristicPlace, NeuralDrive, StimulusSpec, StimulusStream};
 use corti_wire::srv::{PlayStimulusRequest, PlayStimulusResponse};
-use corti_wire::{names, qos as wire_qos};
+use corti_wire::{names, qos as wire_qos, topics};
 use ros2_client::{ServiceMapping, ServiceTypeName};
 
 use crate::args::RosArgs;
@@ -240,8 +241,13 @@ impl Nodes {
 /// NaN for sound files).
 fn demo_items(opts: &Launch) -> Result<Vec<(f64, StimulusSpec)>> {
     Ok(match (&opts.wav, &opts.bag) {
-        (Some(path), _) => vec![(f64::NAN, wav_spec(path, opts.duration_s, opts.gain_db)?)],
-        (None, Some(path)) => vec![(f64::NAN, bag_spec(path, &opts.bag_topic, opts.duration_s, opts.gain_db)?)],
+        (Some(path), _) => {
+            vec![(f64::NAN, sound_spec(&SoundSource::Wav(path.clone()), opts.duration_s, opts.gain_db)?)]
+        }
+        (None, Some(path)) => {
+            let source = SoundSource::Bag { path: path.clone(), topic: Some(opts.bag_topic.clone()) };
+            vec![(f64::NAN, sound_spec(&source, opts.duration_s, opts.gain_db)?)]
+        }
         (None, None) => opts
             .freqs
             .iter()
@@ -297,16 +303,11 @@ impl Driver {
     fn new(ns: String, ctx: &ros2_client::Context, lid: &Identity) -> Result<Self> {
         let mut node = lid.node(ctx)?;
         let client = play_client(&mut node, lid)?;
-        let places = crate::subscription::<CharacteristicPlace>(
-            &mut node,
-            lid,
-            names::CHARACTERISTIC_PLACE,
-            wire_qos::ROS_DEFAULT,
-        )?;
+        let places = crate::subscription(&mut node, lid, topics::CHARACTERISTIC_PLACE)?;
         let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
         tokio::spawn(spinner.spin());
-        let drives = crate::subscription::<NeuralDrive>(&mut node, lid, names::NEURAL_DRIVE, wire_qos::DEEP)?;
-        let streams = crate::subscription::<StimulusStream>(&mut node, lid, names::STIMULUS_STREAM, wire_qos::LATCHED)?;
+        let drives = crate::subscription(&mut node, lid, topics::NEURAL_DRIVE)?;
+        let streams = crate::subscription(&mut node, lid, topics::STIMULUS_STREAM)?;
         Ok(Self { ns, node, client, places, drives, streams })
     }
 
@@ -515,36 +516,25 @@ pub async fn play(
     Err(anyhow!("{ns}: stimulus/play did not answer within 30 s"))
 }
 
-fn sound_spec(
-    kind: u8,
-    path: &std::path::Path,
-    bag_topic: &str,
-    duration_s: f64,
-    gain_db: f64,
-    length_s: impl FnOnce() -> Result<f64>,
-) -> Result<StimulusSpec> {
-    let flag = if kind == StimulusSpec::BAG { "--bag" } else { "--wav" };
-    let duration =
-        if duration_s > 0.0 { duration_s } else { length_s().with_context(|| format!("{flag} {}", path.display()))? };
-    let uri = std::path::absolute(path).with_context(|| format!("{flag} {}", path.display()))?;
+/// The `stimulus/play` request of a recorded sound: `duration_s` of it (0: all of it,
+/// measured here so that the launcher knows how long to listen), absolute path.
+fn sound_spec(source: &SoundSource, duration_s: f64, gain_db: f64) -> Result<StimulusSpec> {
+    let path = source.path();
+    let named = || format!("{} {}", source.flag(), path.display());
+    let duration = if duration_s > 0.0 { duration_s } else { source.duration_s().with_context(named)? };
+    let uri = std::path::absolute(path).with_context(named)?;
+    let (kind, bag_topic) = match source {
+        SoundSource::Wav(_) => (StimulusSpec::WAV_FILE, String::new()),
+        SoundSource::Bag { topic, .. } => (StimulusSpec::BAG, topic.clone().unwrap_or_default()),
+    };
     Ok(StimulusSpec {
         kind,
         uri: uri.display().to_string(),
-        bag_topic: bag_topic.to_string(),
+        bag_topic,
         duration,
         gain_db,
         ramp_duration: 2.5e-3_f64.min(duration / 2.0),
         ..Default::default()
-    })
-}
-
-fn wav_spec(path: &std::path::Path, duration_s: f64, gain_db: f64) -> Result<StimulusSpec> {
-    sound_spec(StimulusSpec::WAV_FILE, path, "", duration_s, gain_db, || Ok(corti_io::audio::wav_duration_s(path)?))
-}
-
-fn bag_spec(path: &std::path::Path, topic: &str, duration_s: f64, gain_db: f64) -> Result<StimulusSpec> {
-    sound_spec(StimulusSpec::BAG, path, topic, duration_s, gain_db, || {
-        Ok(corti_io::bag::read_sound(path, Some(topic), 0)?.duration_s())
     })
 }
 

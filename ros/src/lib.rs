@@ -32,6 +32,7 @@ use ros2_client::{Context, ContextOptions, Name, Node, NodeName, NodeOptions, Qo
 
 use self::args::RosArgs;
 use self::params::ParamMap;
+use corti_wire::topics::Topic;
 
 /// `ROS_DOMAIN_ID` (0 to 232; default 0).
 pub fn domain_id() -> Result<u16> {
@@ -129,73 +130,27 @@ pub fn topic<T: corti_wire::names::RosType>(
         .context("creating a topic")
 }
 
-/// Which node a thin binary runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Kind {
-    /// `corti_stimulus`.
-    Stimulus,
-    /// `corti_cochlea`.
-    Cochlea,
-    /// `corti_readout`.
-    Readout,
-}
-
-/// The body of the node binaries: `--ros-args` from the command line, the node until Ctrl-C
-/// (then the node and its participant are dropped, so peers see it leave).
-pub fn main_of(kind: Kind) -> Result<()> {
+/// The body of the node binaries: `--ros-args` from the command line, the parameters of node
+/// `P` checked before the first DDS packet, then the node until Ctrl-C (then the node and its
+/// participant are dropped, so peers see it leave). Generic, so that each binary links only
+/// its own node (the cochlea and the readout carry no bag readers, hence no SQLite).
+pub fn main_of<P: NodeMain>() -> Result<()> {
     let (own, ros) = args::parse(std::env::args().skip(1))?;
     if let Some(a) = own.first() {
         anyhow::bail!("unexpected argument `{a}` (node options go after --ros-args, e.g. -p name:=value)");
     }
-    let default_name = match kind {
-        Kind::Stimulus => "stimulus",
-        Kind::Cochlea => "cochlea",
-        Kind::Readout => "readout",
-    };
-    let id = Identity::new(&ros, default_name, "/")?;
+    let id = Identity::new(&ros, P::DEFAULT_NAME, "/")?;
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().context("starting tokio")?;
     // Everything from outside is checked before the first DDS packet.
-    enum Params {
-        Stimulus(stimulus::StimulusParams),
-        Cochlea(Box<cochlea::CochleaParams>),
-        Readout(readout::ReadoutParams),
-    }
-    let typed = match kind {
-        Kind::Stimulus => {
-            let p: stimulus::StimulusParams = params::typed(&id.name, &id.params)?;
-            p.validate()?;
-            Params::Stimulus(p)
-        }
-        Kind::Cochlea => {
-            let p: cochlea::CochleaParams = params::typed(&id.name, &id.params)?;
-            p.validate()?;
-            p.config(corti_model::active::StapesInput::Velocity)?;
-            Params::Cochlea(Box::new(p))
-        }
-        Kind::Readout => {
-            let p: readout::ReadoutParams = params::typed(&id.name, &id.params)?;
-            p.validate()?;
-            Params::Readout(p)
-        }
-    };
+    let p: P = params::typed(&id.name, &id.params)?;
+    p.check()?;
+    p.prepare()?;
     domain_id()?;
     rt.block_on(async move {
         let ctx = context()?;
         let (tx, rx) = tokio::sync::watch::channel(false);
-        let task = match typed {
-            Params::Stimulus(p) => {
-                let node = id.node_with_params::<stimulus::StimulusParams>(&ctx)?;
-                tokio::spawn(stimulus::run(node, id, p, rx))
-            }
-            Params::Cochlea(p) => {
-                let node = id.node_with_params::<cochlea::CochleaParams>(&ctx)?;
-                tokio::spawn(cochlea::run(node, id, *p, rx))
-            }
-            Params::Readout(p) => {
-                let node = id.node_with_params::<readout::ReadoutParams>(&ctx)?;
-                tokio::spawn(readout::run(node, id, p, rx))
-            }
-        };
+        let node = id.node_with_params::<P>(&ctx)?;
+        let task = tokio::spawn(P::run(node, id, p, rx));
         tokio::select! {
             r = task => return r.map_err(|e| anyhow!("node task: {e}"))?,
             _ = tokio::signal::ctrl_c() => {}
@@ -207,32 +162,35 @@ pub fn main_of(kind: Kind) -> Result<()> {
     })
 }
 
-/// A publisher of `T` on `relative` under `id`.
-pub fn publisher<T>(
-    node: &mut Node,
-    id: &Identity,
-    relative: &str,
-    q: corti_wire::qos::Qos,
-) -> Result<ros2_client::Publisher<T>>
+/// A publisher of `T` on `topic` (resolved under `id`) with the table's QoS.
+pub fn publisher<T>(node: &mut Node, id: &Identity, topic: Topic<T>) -> Result<ros2_client::Publisher<T>>
 where
     T: corti_wire::names::RosType + serde::Serialize,
 {
-    let t = topic::<T>(node, id, relative, q)?;
-    node.create_publisher::<T>(&t, None).map_err(|e| anyhow!("publisher on {relative}: {e:?}"))
+    let t = self::topic::<T>(node, id, topic.name(), topic.qos())?;
+    node.create_publisher::<T>(&t, None).map_err(|e| anyhow!("publisher on {}: {e:?}", topic.name()))
 }
 
-/// A subscription to `T` on `relative` under `id`, with QoS `q`.
-pub fn subscription<T>(
+/// A subscription to `topic` (resolved under `id`) with the table's QoS.
+pub fn subscription<T>(node: &mut Node, id: &Identity, topic: Topic<T>) -> Result<ros2_client::Subscription<T>>
+where
+    T: corti_wire::names::RosType + serde::de::DeserializeOwned + 'static,
+{
+    subscription_with(node, id, topic, topic.qos())
+}
+
+/// A subscription to `topic` with QoS `q` (e.g. [`Topic::deep_qos`] for a recorder).
+pub fn subscription_with<T>(
     node: &mut Node,
     id: &Identity,
-    relative: &str,
+    topic: Topic<T>,
     q: corti_wire::qos::Qos,
 ) -> Result<ros2_client::Subscription<T>>
 where
     T: corti_wire::names::RosType + serde::de::DeserializeOwned + 'static,
 {
-    let t = topic::<T>(node, id, relative, q)?;
-    node.create_subscription::<T>(&t, Some(qos(q))).map_err(|e| anyhow!("subscription to {relative}: {e:?}"))
+    let t = self::topic::<T>(node, id, topic.name(), q)?;
+    node.create_subscription::<T>(&t, Some(qos(q))).map_err(|e| anyhow!("subscription to {}: {e:?}", topic.name()))
 }
 
 /// A service server (Fast DDS mapping, ROS default QoS) of `package/Name` on `relative`.
@@ -264,23 +222,63 @@ pub trait NodeParams: serde::de::DeserializeOwned {
     fn check(&self) -> Result<(), params::ParamsError>;
 }
 
-impl NodeParams for cochlea::CochleaParams {
-    fn check(&self) -> Result<(), params::ParamsError> {
-        self.validate()
+/// A node a binary runs ([`main_of`]): its parameters, its default name and its body.
+pub trait NodeMain: NodeParams + Send + Sized + 'static {
+    /// The node's name unless `-r __node:=` renames it.
+    const DEFAULT_NAME: &'static str;
+
+    /// Checks beyond [`NodeParams::check`] that need no DDS (none by default).
+    fn prepare(&self) -> Result<()> {
+        Ok(())
     }
+
+    /// The node, until `shutdown` turns true.
+    fn run(
+        node: Node,
+        id: Identity,
+        params: Self,
+        shutdown: tokio::sync::watch::Receiver<bool>,
+    ) -> impl std::future::Future<Output = Result<()>> + Send;
 }
 
-impl NodeParams for stimulus::StimulusParams {
-    fn check(&self) -> Result<(), params::ParamsError> {
-        self.validate()
-    }
+/// The [`NodeParams`] and [`NodeMain`] of a node's parameter type: its `validate`, its
+/// default name, its body, and (optionally) a check that needs more than the ranges.
+macro_rules! node_main {
+    ($params:ty, $name:literal, $run:path $(, prepare = $prepare:expr)?) => {
+        impl NodeParams for $params {
+            fn check(&self) -> Result<(), params::ParamsError> {
+                self.validate()
+            }
+        }
+
+        impl NodeMain for $params {
+            const DEFAULT_NAME: &'static str = $name;
+
+            $(fn prepare(&self) -> Result<()> {
+                $prepare(self)
+            })?
+
+            fn run(
+                node: Node,
+                id: Identity,
+                params: Self,
+                shutdown: tokio::sync::watch::Receiver<bool>,
+            ) -> impl std::future::Future<Output = Result<()>> + Send {
+                $run(node, id, params, shutdown)
+            }
+        }
+    };
 }
 
-impl NodeParams for readout::ReadoutParams {
-    fn check(&self) -> Result<(), params::ParamsError> {
-        self.validate()
-    }
-}
+// The cochlea also builds its model's configuration before the first DDS packet.
+node_main!(
+    cochlea::CochleaParams,
+    "cochlea",
+    cochlea::run,
+    prepare = |p: &cochlea::CochleaParams| { p.config(corti_model::active::StapesInput::Velocity).map(|_| ()) }
+);
+node_main!(stimulus::StimulusParams, "stimulus", stimulus::run);
+node_main!(readout::ReadoutParams, "readout", readout::run);
 
 /// A YAML parameter value as a ROS parameter value.
 pub fn to_ros(v: &serde_yaml_ng::Value) -> ros2_client::ParameterValue {
@@ -404,8 +402,7 @@ pub fn spawn_diagnostics(
     mut shutdown: tokio::sync::watch::Receiver<bool>,
 ) -> Result<tokio::task::JoinHandle<()>> {
     use corti_wire::diagnostics::{DiagnosticArray, DiagnosticStatus, KeyValue};
-    let publisher =
-        publisher::<DiagnosticArray>(node, id, corti_wire::names::DIAGNOSTICS, corti_wire::qos::ROS_DEFAULT)?;
+    let publisher = publisher(node, id, corti_wire::topics::DIAGNOSTICS)?;
     let name = format!("{}/{}: {component}", id.namespace.trim_end_matches('/'), id.name);
     let hardware_id = format!("corti_{}", id.name);
     Ok(tokio::spawn(async move {

@@ -29,7 +29,7 @@ use corti_model::place;
 use corti_wire::msg::{
     CharacteristicPlace, CochleaGeometry, CochleaProfile, Header, NeuralDrive, StimulusSpec, StimulusStream, Time,
 };
-use corti_wire::{names, qos as wire_qos};
+use corti_wire::{names, topics};
 use ros2_client::Node;
 
 use crate::params::{check, ParamsError};
@@ -212,15 +212,15 @@ impl Readout {
         if self.covered_s + 1e-12 < window_s {
             return ProfileOutput { drives, place: None };
         }
-        let place = place::locate(&self.window_max, &x, &self.greenwood, threshold_db).map(|found| {
+        let place = place::locate(&self.window_max, &x, threshold_db).map(|found| {
             let centre_s = p.header.stamp.seconds() - 0.5 * self.covered_s;
             let stim_f = self
                 .specs
                 .iter()
                 .find(|(id, _)| *id == self.stream_id)
-                .and_then(|(_, spec)| stimulus_frequency(spec, centre_s, found.peak.position_m, &self.greenwood));
+                .and_then(|(_, spec)| stimulus_frequency(spec, centre_s, found.peak.place_m, &self.greenwood));
             let (stimulus_frequency, place_error) = match stim_f {
-                Some(f) => (f as f32, (found.peak.position_m - self.greenwood.place_m(f)) as f32),
+                Some(f) => (f as f32, (found.peak.place_m - self.greenwood.place_m(f)) as f32),
                 None => (f32::NAN, f32::NAN),
             };
             CharacteristicPlace {
@@ -228,14 +228,18 @@ impl Readout {
                 stream_id: self.stream_id,
                 window: self.covered_s,
                 peak_index: found.peak.index as u32,
-                peak_position: found.peak.position_m as f32,
+                peak_position: found.peak.place_m as f32,
                 peak_value: found.peak.value as f32,
-                characteristic_frequency: found.peak.characteristic_frequency_hz as f32,
+                characteristic_frequency: found.peak.characteristic_frequency_hz(&self.greenwood) as f32,
                 stimulus_frequency,
                 place_error,
-                secondary_position: found.secondary.iter().map(|s| s.position_m as f32).collect(),
+                secondary_position: found.secondary.iter().map(|s| s.place_m as f32).collect(),
                 secondary_value: found.secondary.iter().map(|s| s.value as f32).collect(),
-                secondary_frequency: found.secondary.iter().map(|s| s.characteristic_frequency_hz as f32).collect(),
+                secondary_frequency: found
+                    .secondary
+                    .iter()
+                    .map(|s| s.characteristic_frequency_hz(&self.greenwood) as f32)
+                    .collect(),
             }
         });
         self.window_max.iter_mut().for_each(|a| *a = 0.0);
@@ -269,13 +273,11 @@ pub async fn run(
     mut shutdown: tokio::sync::watch::Receiver<bool>,
 ) -> Result<()> {
     params.validate()?;
-    let profiles =
-        crate::subscription::<CochleaProfile>(&mut node, &id, names::COCHLEA_PROFILE, wire_qos::ROS_DEFAULT)?;
-    let geometry = crate::subscription::<CochleaGeometry>(&mut node, &id, names::COCHLEA_GEOMETRY, wire_qos::LATCHED)?;
-    let streams = crate::subscription::<StimulusStream>(&mut node, &id, names::STIMULUS_STREAM, wire_qos::LATCHED)?;
-    let place_pub =
-        crate::publisher::<CharacteristicPlace>(&mut node, &id, names::CHARACTERISTIC_PLACE, wire_qos::ROS_DEFAULT)?;
-    let drive_pub = crate::publisher::<NeuralDrive>(&mut node, &id, names::NEURAL_DRIVE, wire_qos::DEEP)?;
+    let profiles = crate::subscription(&mut node, &id, topics::COCHLEA_PROFILE)?;
+    let geometry = crate::subscription(&mut node, &id, topics::COCHLEA_GEOMETRY)?;
+    let streams = crate::subscription(&mut node, &id, topics::STIMULUS_STREAM)?;
+    let place_pub = crate::publisher(&mut node, &id, topics::CHARACTERISTIC_PLACE)?;
+    let drive_pub = crate::publisher(&mut node, &id, topics::NEURAL_DRIVE)?;
     let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
     tokio::spawn(spinner.spin());
     let mut frames = frame_subscriber(&params, &id.namespace);

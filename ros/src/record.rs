@@ -30,9 +30,9 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use anyhow::{anyhow, bail, Context as _, Result};
 use futures::StreamExt;
 
-use corti_wire::msg::{CharacteristicPlace, CochleaProfile, CochleaStatus, NeuralDrive, StimulusStream};
+use corti_wire::msg::CochleaProfile;
 use corti_wire::names::{self, RosType};
-use corti_wire::qos as wire_qos;
+use corti_wire::topics::{self, Topic};
 
 use crate::args::RosArgs;
 use crate::Identity;
@@ -146,28 +146,28 @@ impl Recorder {
         }
     }
 
-    fn add<T: RosType>(&mut self, topic: &str) -> Result<usize> {
+    /// A channel for the fully qualified `topic` of `type_name` whose `.msg` text is
+    /// `definition`; returns its index.
+    fn add_channel(&mut self, topic: &str, type_name: String, definition: String) -> Result<usize> {
         let w = self.writer.as_mut().ok_or_else(|| anyhow!("the bag is closed"))?;
-        let definition = names::ros2msg_definition::<T>().unwrap_or_default();
-        let schema = w.add_schema(&T::ros_name(), "ros2msg", definition.as_bytes()).map_err(|e| anyhow!("{e}"))?;
+        let schema = w.add_schema(&type_name, "ros2msg", definition.as_bytes()).map_err(|e| anyhow!("{e}"))?;
         let mut meta = BTreeMap::new();
         meta.insert("offered_qos_profiles".to_string(), String::new());
         let id = w.add_channel(schema, topic, "cdr", &meta).map_err(|e| anyhow!("{e}"))?;
-        self.channels.push(Channel { topic: topic.to_string(), type_name: T::ros_name(), id, count: 0 });
+        self.channels.push(Channel { topic: topic.to_string(), type_name, id, count: 0 });
         Ok(self.channels.len() - 1)
     }
 
-    /// Writes one message; after a write error nothing more is written.
-    fn write<T: serde::Serialize>(&mut self, channel: usize, msg: &T) {
+    /// Writes one message's CDR bytes; after a write error nothing more is written.
+    fn write_cdr(&mut self, channel: usize, bytes: &[u8]) {
         if self.error.is_some() {
             return;
         }
         let (Some(w), Some(c)) = (self.writer.as_mut(), self.channels.get_mut(channel)) else { return };
-        let Ok(bytes) = corti_wire::cdr::encode(msg) else { return };
         let t = now_ns();
         let header =
             mcap::records::MessageHeader { channel_id: c.id, sequence: c.count as u32, log_time: t, publish_time: t };
-        match w.write_to_known_channel(&header, &bytes) {
+        match w.write_to_known_channel(&header, bytes) {
             Ok(()) => {
                 c.count += 1;
                 self.first_ns.get_or_insert(t);
@@ -240,33 +240,22 @@ pub async fn record(
     let mut rec = Recorder::create(out, keep_free)?;
     let ctx = crate::context()?;
     let mut node = id.node(&ctx)?;
-    let places =
-        crate::subscription::<CharacteristicPlace>(&mut node, &id, names::CHARACTERISTIC_PLACE, wire_qos::DEEP)?;
-    let drives = crate::subscription::<NeuralDrive>(&mut node, &id, names::NEURAL_DRIVE, wire_qos::DEEP)?;
-    let profiles = crate::subscription::<CochleaProfile>(&mut node, &id, names::COCHLEA_PROFILE, wire_qos::DEEP)?;
-    let status = crate::subscription::<CochleaStatus>(&mut node, &id, names::COCHLEA_STATUS, wire_qos::DEEP)?;
-    let streams = crate::subscription::<StimulusStream>(&mut node, &id, names::STIMULUS_STREAM, wire_qos::LATCHED)?;
     let resolved = |t: &str| id.resolve(t).map(|n| n.to_string());
-    let c_place = rec.add::<CharacteristicPlace>(&resolved(names::CHARACTERISTIC_PLACE)?)?;
-    let c_drive = rec.add::<NeuralDrive>(&resolved(names::NEURAL_DRIVE)?)?;
-    let c_profile = rec.add::<CochleaProfile>(&resolved(names::COCHLEA_PROFILE)?)?;
-    let c_status = rec.add::<CochleaStatus>(&resolved(names::COCHLEA_STATUS)?)?;
-    let c_stream = rec.add::<StimulusStream>(&resolved(names::STIMULUS_STREAM)?)?;
+    let (tx, mut rx) = tokio::sync::mpsc::channel::<(usize, Vec<u8>)>(4096);
+    for topic in RECORDED {
+        let channel = rec.add_channel(&resolved(topic.row().name)?, topic.row().ros_type_name(), topic.definition())?;
+        topic.forward(&mut node, &id, channel, tx.clone())?;
+    }
+    drop(tx);
     let mut frames = if frames_every > 0 {
-        let c = rec.add::<CochleaProfile>(&resolved(names::COCHLEA_FRAMES_DECIMATED)?)?;
+        let t = topics::COCHLEA_FRAMES_DECIMATED;
+        let c = rec.add_channel(&resolved(t.name())?, t.row.ros_type_name(), Recorded::definition(&t))?;
         Some((crate::frames::FrameSubscriber::start(&ns)?, c))
     } else {
         None
     };
     let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
     tokio::spawn(spinner.spin());
-    let (mut p, mut d, mut f, mut s, mut k) = (
-        Box::pin(places.async_stream()),
-        Box::pin(drives.async_stream()),
-        Box::pin(profiles.async_stream()),
-        Box::pin(status.async_stream()),
-        Box::pin(streams.async_stream()),
-    );
     let until = (duration_s > 0.0).then(|| Instant::now() + Duration::from_secs_f64(duration_s));
     let stop = async {
         match until {
@@ -279,15 +268,13 @@ pub async fn record(
         tokio::select! {
             _ = &mut stop => break,
             _ = tokio::signal::ctrl_c() => break,
-            m = p.next() => if let Some(Ok((m, _))) = m { rec.write(c_place, &m) },
-            m = d.next() => if let Some(Ok((m, _))) = m { rec.write(c_drive, &m) },
-            m = f.next() => if let Some(Ok((m, _))) = m { rec.write(c_profile, &m) },
-            m = s.next() => if let Some(Ok((m, _))) = m { rec.write(c_status, &m) },
-            m = k.next() => if let Some(Ok((m, _))) = m { rec.write(c_stream, &m) },
+            Some((channel, bytes)) = rx.recv() => rec.write_cdr(channel, &bytes),
             f = async { match frames.as_mut() { Some((sub, _)) => sub.rx.recv().await, None => std::future::pending().await } } => {
                 if let (Some(frame), Some((_, c))) = (f, frames.as_ref()) {
                     for snapshot in decimate(&frame, frames_every) {
-                        rec.write(*c, &snapshot);
+                        if let Ok(bytes) = corti_wire::cdr::encode(&snapshot) {
+                            rec.write_cdr(*c, &bytes);
+                        }
                     }
                 }
             }
@@ -301,6 +288,64 @@ pub async fn record(
     drop(ctx);
     Ok(counts)
 }
+
+/// A topic the recorder records: its row, its `.msg` text, and a task that forwards the CDR
+/// bytes of every sample (re-encoded from the serde mirror, identical to what DDS carried).
+trait Recorded: Sync {
+    fn row(&self) -> corti_wire::topics::Row;
+    fn definition(&self) -> String;
+    fn forward(
+        &self,
+        node: &mut ros2_client::Node,
+        id: &Identity,
+        channel: usize,
+        tx: tokio::sync::mpsc::Sender<(usize, Vec<u8>)>,
+    ) -> Result<()>;
+}
+
+impl<T> Recorded for Topic<T>
+where
+    T: RosType + serde::Serialize + serde::de::DeserializeOwned + Send + Sync + 'static,
+{
+    fn row(&self) -> corti_wire::topics::Row {
+        self.row
+    }
+
+    fn definition(&self) -> String {
+        names::ros2msg_definition::<T>().unwrap_or_default()
+    }
+
+    fn forward(
+        &self,
+        node: &mut ros2_client::Node,
+        id: &Identity,
+        channel: usize,
+        tx: tokio::sync::mpsc::Sender<(usize, Vec<u8>)>,
+    ) -> Result<()> {
+        // Deep history: samples wait in DDS while the writer is busy, not lost.
+        let sub = crate::subscription_with(node, id, *self, self.deep_qos())?;
+        tokio::spawn(async move {
+            let mut samples = Box::pin(sub.async_stream());
+            while let Some(sample) = samples.next().await {
+                let Ok((m, _)) = sample else { continue };
+                let Ok(bytes) = corti_wire::cdr::encode(&m) else { continue };
+                if tx.send((channel, bytes)).await.is_err() {
+                    break;
+                }
+            }
+        });
+        Ok(())
+    }
+}
+
+/// What `corti record` records: the rows of the topic table marked `recorded`.
+const RECORDED: [&dyn Recorded; 5] = [
+    &topics::CHARACTERISTIC_PLACE,
+    &topics::NEURAL_DRIVE,
+    &topics::COCHLEA_PROFILE,
+    &topics::COCHLEA_STATUS,
+    &topics::STIMULUS_STREAM,
+];
 
 /// The snapshots of one frame at every `every`-th step of its stream (steps `k` with
 /// `(k + 1) % every == 0`).
@@ -343,4 +388,20 @@ pub fn from_cli(a: &RecordArgs) -> Result<()> {
     }
     eprintln!("bag: {}", out.display());
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The recorder records exactly the rows of the topic table marked `recorded`.
+    #[test]
+    fn the_recorder_follows_the_topic_table() {
+        let mut ours: Vec<&str> = RECORDED.iter().map(|t| t.row().name).collect();
+        let mut table: Vec<&str> = topics::ALL.iter().filter(|r| r.recorded).map(|r| r.name).collect();
+        ours.sort_unstable();
+        table.sort_unstable();
+        assert_eq!(ours, table);
+        assert!(RECORDED.iter().all(|t| !t.definition().is_empty()), "every recorded type embeds its .msg text");
+    }
 }

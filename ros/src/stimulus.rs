@@ -20,13 +20,14 @@ use futures::StreamExt;
 use serde::Deserialize;
 
 use corti_io::audio::PcmFormat;
+use corti_io::source::SoundSource;
 use corti_model::active::StapesInput;
 use corti_model::sound::{Playback, PlaybackSpec};
 use corti_model::stimulus::{Gate, Stimulus};
-use corti_wire::diagnostics::{AudioDataStamped, AudioInfo, Clock};
+use corti_wire::diagnostics::{AudioDataStamped, AudioInfo};
 use corti_wire::msg::{CochleaStatus, Header, StapesMotion, StimulusSpec, StimulusStream, Time};
 use corti_wire::srv::{PlayStimulusRequest, PlayStimulusResponse, TriggerRequest, TriggerResponse};
-use corti_wire::{names, qos as wire_qos};
+use corti_wire::{names, topics};
 use ros2_client::Node;
 
 use crate::params::{check, ParamsError};
@@ -209,16 +210,52 @@ impl Plan {
     }
 }
 
-fn field(name: &str, value: f64, ok: bool, bound: &str) -> Result<(), String> {
+/// Why a `StimulusSpec` cannot be played (the `stimulus/play` reply's message).
+#[derive(Debug, thiserror::Error)]
+pub enum PlanError {
+    /// A field outside its bound.
+    #[error("{name} = {value} is out of range: it must be {bound}")]
+    Field {
+        /// The `StimulusSpec` field.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// The bound, in words.
+        bound: &'static str,
+    },
+    /// An unknown stimulus kind.
+    #[error("kind = {0} is out of range: it must be 0..=7")]
+    Kind(u8),
+    /// A WAV or bag request without a file.
+    #[error("uri is empty: it must name a WAV file or a bag (a path or file:// URI)")]
+    EmptyUri,
+    /// A looped file with no end.
+    #[error("duration = 0 with loop = true: a looped file needs a duration > 0 s")]
+    EndlessLoop,
+    /// The synthetic stimulus is invalid.
+    #[error(transparent)]
+    Stimulus(#[from] corti_model::stimulus::StimulusError),
+    /// The playback settings are invalid.
+    #[error(transparent)]
+    Playback(#[from] corti_model::sound::SoundError),
+    /// The file or bag cannot be played.
+    #[error(transparent)]
+    Source(#[from] corti_io::source::SourceError),
+    /// The task that reads the file failed (it panicked or was cancelled).
+    #[error("reading the file failed: {0}")]
+    Reader(String),
+}
+
+fn field(name: &'static str, value: f64, ok: bool, bound: &'static str) -> Result<(), PlanError> {
     if ok && value.is_finite() {
         Ok(())
     } else {
-        Err(format!("{name} = {value} is out of range: it must be {bound}"))
+        Err(PlanError::Field { name, value, bound })
     }
 }
 
 /// Checks a `StimulusSpec` and turns it into a [`Plan`] at `sample_rate_hz`.
-pub fn plan(spec: &StimulusSpec, sample_rate_hz: f64, seed: u64) -> Result<Plan, String> {
+pub fn plan(spec: &StimulusSpec, sample_rate_hz: f64, seed: u64) -> Result<Plan, PlanError> {
     let nyquist = 0.5 * sample_rate_hz;
     field("delay", spec.delay, spec.delay >= 0.0 && spec.delay <= MAX_DURATION_S, ">= 0 and <= 3600 s")?;
     let delay_samples = (spec.delay * sample_rate_hz).round() as u64;
@@ -234,7 +271,8 @@ pub fn plan(spec: &StimulusSpec, sample_rate_hz: f64, seed: u64) -> Result<Plan,
     )?;
     let level_ok = |l: f64| l.is_finite() && (-50.0..=130.0).contains(&l);
     let gate = Gate { duration_s: spec.duration, onset_s: spec.ramp_duration, offset_s: spec.ramp_duration };
-    let freq = |name: &str, f: f64| field(name, f, f > 0.0 && f < nyquist, "> 0 and below half the sample rate");
+    let freq =
+        |name: &'static str, f: f64| field(name, f, f > 0.0 && f < nyquist, "> 0 and below half the sample rate");
     let source = match spec.kind {
         StimulusSpec::SILENCE => Source::Silence,
         StimulusSpec::TONE
@@ -277,19 +315,19 @@ pub fn plan(spec: &StimulusSpec, sample_rate_hz: f64, seed: u64) -> Result<Plan,
                 _ => Stimulus::Click { level_db_spl: spec.level_db_spl, width_s: 100e-6, delay_s: 0.0 },
             })
         }
-        other => return Err(format!("kind = {other} is out of range: it must be 0..=7")),
+        other => return Err(PlanError::Kind(other)),
     };
     if let Source::Synth(s) = &source {
-        s.validate().map_err(|e| e.to_string())?;
+        s.validate()?;
     }
     Ok(Plan { source, delay_samples, samples: (spec.duration * sample_rate_hz).round().max(1.0) as u64, skip: 0 })
 }
 
 /// The checks of a WAV or bag request that need no file.
-fn plan_wav(spec: &StimulusSpec, sample_rate_hz: f64, delay_samples: u64) -> Result<Plan, String> {
+fn plan_wav(spec: &StimulusSpec, sample_rate_hz: f64, delay_samples: u64) -> Result<Plan, PlanError> {
     let path = spec.uri.strip_prefix("file://").unwrap_or(&spec.uri);
     if path.is_empty() {
-        return Err("uri is empty: it must name a WAV file or a bag (a path or file:// URI)".into());
+        return Err(PlanError::EmptyUri);
     }
     let playback = PlaybackSpec {
         start_offset_s: spec.start_offset,
@@ -298,12 +336,12 @@ fn plan_wav(spec: &StimulusSpec, sample_rate_hz: f64, delay_samples: u64) -> Res
         looped: spec.looped,
         ramp_s: spec.ramp_duration,
     };
-    playback.validate().map_err(|e| e.to_string())?;
+    playback.validate()?;
     if spec.duration > 0.0 {
         field("ramp_duration", spec.ramp_duration, 2.0 * spec.ramp_duration <= spec.duration, "<= duration / 2")?;
     }
     if spec.looped && spec.duration == 0.0 {
-        return Err("duration = 0 with loop = true: a looped file needs a duration > 0 s".into());
+        return Err(PlanError::EndlessLoop);
     }
     let samples = (spec.duration * sample_rate_hz).round() as u64;
     let path = PathBuf::from(path);
@@ -316,20 +354,15 @@ fn plan_wav(spec: &StimulusSpec, sample_rate_hz: f64, delay_samples: u64) -> Res
 }
 
 /// Reads the file of a WAV plan (blocking I/O); other plans pass through.
-pub fn load(plan: Plan, sample_rate_hz: f64, channel: usize) -> Result<Plan, String> {
-    let (sound, rest, path) = match &plan.source {
-        Source::Wav { path, spec } => {
-            let sound = corti_io::audio::read_wav(path, channel, spec.start_offset_s, spec.duration_s)
-                .map_err(|e| e.to_string())?;
-            (sound, PlaybackSpec { start_offset_s: 0.0, ..*spec }, path)
-        }
+pub fn load(plan: Plan, sample_rate_hz: f64, channel: usize) -> Result<Plan, PlanError> {
+    let (source, spec) = match &plan.source {
+        Source::Wav { path, spec } => (SoundSource::Wav(path.clone()), spec),
         Source::Bag { path, topic, spec } => {
-            let sound = corti_io::bag::read_sound(path, Some(topic.as_str()), channel).map_err(|e| e.to_string())?;
-            (sound, *spec, path)
+            (SoundSource::Bag { path: path.clone(), topic: Some(topic.clone()) }, spec)
         }
         _ => return Ok(plan),
     };
-    let playback = Playback::new(&sound, sample_rate_hz, &rest).map_err(|e| format!("{}: {e}", path.display()))?;
+    let playback = source.playback(channel, sample_rate_hz, spec)?;
     Ok(Plan {
         samples: playback.samples(),
         source: Source::Sound(Arc::new(playback)),
@@ -533,7 +566,7 @@ impl StimulusNode {
                 let (rate, channel) = (self.params.sample_rate_hz, self.params.audio_channel);
                 tokio::task::spawn_blocking(move || load(p, rate, channel))
                     .await
-                    .unwrap_or_else(|e| Err(format!("reading the file failed: {e}")))
+                    .unwrap_or_else(|e| Err(PlanError::Reader(e.to_string())))
             }
             other => other,
         };
@@ -541,7 +574,7 @@ impl StimulusNode {
             Err(why) => {
                 self.counters.add("requests_rejected", 1);
                 let say = Say::Warn(format!("rejected play request: {why}"));
-                (PlayStimulusResponse { accepted: false, message: why, stream_id: 0 }, say)
+                (PlayStimulusResponse { accepted: false, message: why.to_string(), stream_id: 0 }, say)
             }
             Ok(plan) => {
                 let samples = plan.stream_samples();
@@ -561,13 +594,12 @@ pub async fn run(
     mut shutdown: tokio::sync::watch::Receiver<bool>,
 ) -> Result<()> {
     params.validate()?;
-    let motion_pub =
-        Arc::new(crate::publisher::<StapesMotion>(&mut node, &id, names::STAPES_MOTION, wire_qos::STAPES_MOTION)?);
+    let motion_pub = Arc::new(crate::publisher(&mut node, &id, topics::STAPES_MOTION)?);
     let sim_clock = Arc::new(AtomicU64::new(0));
     let clock_task = if params.use_sim_time { Some(spawn_sim_clock(&mut node, &id, sim_clock.clone())?) } else { None };
-    let audio_sub = crate::subscription::<AudioDataStamped>(&mut node, &id, names::AUDIO_IN, wire_qos::FOREIGN_DATA)?;
-    let info_sub = crate::subscription::<AudioInfo>(&mut node, &id, names::AUDIO_INFO, wire_qos::ROS_DEFAULT)?;
-    let stream_pub = crate::publisher::<StimulusStream>(&mut node, &id, names::STIMULUS_STREAM, wire_qos::LATCHED)?;
+    let audio_sub = crate::subscription(&mut node, &id, topics::AUDIO_IN)?;
+    let info_sub = crate::subscription(&mut node, &id, topics::AUDIO_INFO)?;
+    let stream_pub = crate::publisher(&mut node, &id, topics::STIMULUS_STREAM)?;
     let play = crate::server::<PlayStimulusRequest, PlayStimulusResponse>(
         &mut node,
         &id,
@@ -642,7 +674,7 @@ pub async fn run(
 
 /// Follows `/clock` into `sim_clock` (ns, at least 1 once a clock arrived).
 fn spawn_sim_clock(node: &mut Node, id: &Identity, sim_clock: Arc<AtomicU64>) -> Result<tokio::task::JoinHandle<()>> {
-    let clock_sub = crate::subscription::<Clock>(node, id, names::CLOCK, wire_qos::ROS_DEFAULT)?;
+    let clock_sub = crate::subscription(node, id, topics::CLOCK)?;
     Ok(tokio::spawn(async move {
         let mut s = Box::pin(clock_sub.async_stream());
         while let Some(r) = s.next().await {
@@ -662,7 +694,7 @@ fn spawn_status_watch(
     me: &StimulusNode,
     restarts: tokio::sync::mpsc::Sender<String>,
 ) -> Result<tokio::task::JoinHandle<()>> {
-    let status_sub = crate::subscription::<CochleaStatus>(node, id, names::COCHLEA_STATUS, wire_qos::ROS_DEFAULT)?;
+    let status_sub = crate::subscription(node, id, topics::COCHLEA_STATUS)?;
     let (consumed, last_status_ms, t0) = (me.consumed.clone(), me.last_status_ms.clone(), me.t0);
     Ok(tokio::spawn(async move {
         let mut s = Box::pin(status_sub.async_stream());
@@ -986,7 +1018,7 @@ mod tests {
                 "duration",
             ),
         ] {
-            let why = plan(&spec, 100_000.0, 1).unwrap_err();
+            let why = plan(&spec, 100_000.0, 1).unwrap_err().to_string();
             assert!(why.starts_with(field), "{field}: {why}");
         }
         for kind in [StimulusSpec::SILENCE, StimulusSpec::CLICK, StimulusSpec::NOISE] {

@@ -2,16 +2,18 @@
 //! namespace with only loopback: `scripts/test.sh` runs the suite in one (and says so with
 //! `CORTI_PRIVATE_NETNS=1`); otherwise each test wraps its processes in `unshare -n` itself,
 //! and fails rather than multicast on a real network. Each test has its own `ROS_DOMAIN_ID`, so
-//! tests that share one namespace do not meet.
+//! tests that share one namespace do not meet (`corti_testkit::domains`).
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use std::process::{Command, Output};
+use std::process::Output;
 
-const NETNS_SETUP: &str = "ip link set lo up; ip link set lo multicast on; ip route add 224.0.0.0/4 dev lo";
+use corti_testkit::domains;
+use corti_testkit::netns::SETUP as NETNS_SETUP;
 
-/// Runs `script` (sh) in a private network namespace, with the binaries' folder as `$B`.
-fn in_private_netns(script: &str) -> Output {
+/// Runs `script` (sh) in a private network namespace, on ROS domain `domain`, with the
+/// binaries' folder as `$B`.
+fn in_private_netns(domain: u16, script: &str) -> Output {
     // The node binaries are this package's; `corti` (launch, record) is the CLI package's,
     // built into the same folder by `cargo test --workspace` (scripts/test.sh).
     let bin_dir = std::path::Path::new(env!("CARGO_BIN_EXE_corti_cochlea")).parent().unwrap().to_path_buf();
@@ -20,24 +22,8 @@ fn in_private_netns(script: &str) -> Output {
         "{} has no `corti`: build the workspace first (./scripts/test.sh, or cargo build -p corti)",
         bin_dir.display()
     );
-    let full = format!("B={}; {script}", bin_dir.display());
-    if std::env::var("CORTI_PRIVATE_NETNS").as_deref() == Ok("1") {
-        return Command::new("sh").arg("-c").arg(&full).current_dir(env!("CARGO_MANIFEST_DIR")).output().unwrap();
-    }
-    let wrapped = format!("{NETNS_SETUP} || exit 97; {full}");
-    for flags in [["-n"].as_slice(), ["-r", "-n"].as_slice()] {
-        let out = Command::new("unshare")
-            .args(flags)
-            .args(["sh", "-c", &wrapped])
-            .current_dir(env!("CARGO_MANIFEST_DIR"))
-            .output();
-        if let Ok(o) = out {
-            if o.status.code() != Some(97) && !String::from_utf8_lossy(&o.stderr).contains("unshare failed") {
-                return o;
-            }
-        }
-    }
-    panic!("cannot create a private network namespace (unshare -n): refusing to start DDS processes here");
+    let script = format!("export ROS_DOMAIN_ID={domain}; {script}");
+    corti_testkit::netns::run(&bin_dir, std::path::Path::new(env!("CARGO_MANIFEST_DIR")), &script)
 }
 
 #[derive(Debug, serde::Deserialize)]
@@ -92,7 +78,7 @@ fn check_places(rows: &[Row], ears: &[&str], freqs: &[f64]) {
 /// Tones through `stimulus/play`; the characteristic place lands on Greenwood's.
 #[test]
 fn tones_through_the_play_service_land_on_greenwood() {
-    let out = in_private_netns("ROS_DOMAIN_ID=21 $B/corti launch --freqs 500,1000,2000 --json");
+    let out = in_private_netns(domains::PLAY_TONES, "$B/corti launch --freqs 500,1000,2000 --json");
     check_places(&rows(&out), &["/"], &[500.0, 1000.0, 2000.0]);
 }
 
@@ -102,10 +88,10 @@ fn tones_through_the_play_service_land_on_greenwood() {
 /// with level).
 #[test]
 fn moderate_levels_land_near_greenwood() {
-    for (domain, level) in [(41, 20.0), (42, 30.0), (43, 40.0)] {
-        let out = in_private_netns(&format!(
-            "ROS_DOMAIN_ID={domain} $B/corti launch --freqs 1000,2000,3000,4000 --level-db-spl {level} --duration 0.3 --json"
-        ));
+    for (domain, level) in domains::MODERATE_LEVELS.into_iter().zip([20.0, 30.0, 40.0]) {
+        let script =
+            format!("$B/corti launch --freqs 1000,2000,3000,4000 --level-db-spl {level} --duration 0.3 --json");
+        let out = in_private_netns(domain, &script);
         let r = rows(&out);
         assert_eq!(r.len(), 4, "{level} dB: {r:?}");
         for row in &r {
@@ -125,7 +111,7 @@ fn moderate_levels_land_near_greenwood() {
 /// Two ears in two namespaces, each its own three nodes, do not hear each other.
 #[test]
 fn two_namespaces_stay_independent() {
-    let out = in_private_netns("ROS_DOMAIN_ID=22 $B/corti launch --ears left,right --freqs 700,1500 --json");
+    let out = in_private_netns(domains::TWO_NAMESPACES, "$B/corti launch --ears left,right --freqs 700,1500 --json");
     let r = rows(&out);
     check_places(&r, &["/left", "/right"], &[700.0, 1500.0]);
 }
@@ -135,7 +121,6 @@ fn two_namespaces_stay_independent() {
 #[test]
 fn separate_node_processes_with_ros_args() {
     let script = r#"
-        export ROS_DOMAIN_ID=23
         $B/corti_cochlea --ros-args -r __ns:=/ear -r __node:=my_cochlea -p profile_rate_hz:=200 2>cochlea.err &
         C=$!
         $B/corti_stimulus --ros-args -r __ns:=/ear --params-file params/corti.yaml -p pace:=as_fast_as_possible 2>stimulus.err &
@@ -149,11 +134,10 @@ fn separate_node_processes_with_ros_args() {
         echo "{\"exit\": [$rc, $c, $s, $r]}" >&2
         exit $rc
     "#;
-    let dir = std::env::temp_dir().join(format!("corti-ros-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = corti_testkit::scratch::dir("ros", "processes");
     let script = script.replace("params/corti.yaml", concat!(env!("CARGO_MANIFEST_DIR"), "/../params/corti.yaml"));
     let script = format!("cd {}; {script}", dir.display());
-    let out = in_private_netns(&script);
+    let out = in_private_netns(domains::SEPARATE_PROCESSES, &script);
     check_places(&rows(&out), &["/ear"], &[1000.0, 2000.0]);
     // Ctrl-C ends every node cleanly.
     let err = String::from_utf8_lossy(&out.stderr);
@@ -163,16 +147,17 @@ fn separate_node_processes_with_ros_args() {
 /// Bad parameters are refused before any DDS traffic, naming the key and the bound.
 #[test]
 fn bad_parameters_name_the_key() {
-    let out = in_private_netns("$B/corti_cochlea --ros-args -p profile_rate_hz:=5000");
+    let out = in_private_netns(domains::BAD_PARAMETERS, "$B/corti_cochlea --ros-args -p profile_rate_hz:=5000");
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("profile_rate_hz") && err.contains("1..=1000"), "{err}");
-    let out = in_private_netns("$B/corti_readout --ros-args -p windw_s:=0.01");
+    let out = in_private_netns(domains::BAD_PARAMETERS, "$B/corti_readout --ros-args -p windw_s:=0.01");
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("windw_s"), "{err}");
-    let out = in_private_netns("$B/corti_stimulus --ros-args --params-file /nonexistent/p.yaml");
+    let out =
+        in_private_netns(domains::BAD_PARAMETERS, "$B/corti_stimulus --ros-args --params-file /nonexistent/p.yaml");
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("/nonexistent/p.yaml"), "{err}");
-    let out = in_private_netns("ROS_DOMAIN_ID=999 $B/corti_readout");
+    let out = in_private_netns(domains::INVALID, "$B/corti_readout");
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("ROS_DOMAIN_ID"), "{err}");
 }
@@ -185,14 +170,13 @@ fn bad_parameters_name_the_key() {
 fn a_cyclone_dds_peer_drives_the_cochlea() {
     let peer = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/cyclone_peer.py");
     let script = format!(
-        "export ROS_DOMAIN_ID=25
-         $B/corti_cochlea --ros-args -r __ns:=/peer 2>/dev/null & C=$!
+        "$B/corti_cochlea --ros-args -r __ns:=/peer 2>/dev/null & C=$!
          $B/corti_readout --ros-args -r __ns:=/peer 2>/dev/null & R=$!
          python3 {peer} /peer 1500; rc=$?
          kill -INT $C $R; wait
          exit $rc"
     );
-    let out = in_private_netns(&script);
+    let out = in_private_netns(domains::CYCLONE_PEER, &script);
     assert!(out.status.success(), "peer failed (pip install cyclonedds):\n{}", String::from_utf8_lossy(&out.stderr));
     let line = String::from_utf8_lossy(&out.stdout);
     let v: serde_json::Value = serde_json::from_str(line.lines().last().unwrap_or("{}")).unwrap();
@@ -221,13 +205,12 @@ fn a_cyclone_dds_peer_drives_the_cochlea() {
 fn parameters_are_read_and_set_over_the_ros_services() {
     let peer = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/cyclone_params.py");
     let script = format!(
-        "export ROS_DOMAIN_ID=27
-         $B/corti_readout --ros-args -r __ns:=/peer 2>/dev/null & R=$!
+        "$B/corti_readout --ros-args -r __ns:=/peer 2>/dev/null & R=$!
          python3 {peer} /peer/readout window_s 0.02; rc=$?
          kill -INT $R; wait
          exit $rc"
     );
-    let out = in_private_netns(&script);
+    let out = in_private_netns(domains::PARAMETER_SERVICES, &script);
     assert!(out.status.success(), "peer failed:\n{}", String::from_utf8_lossy(&out.stderr));
     let line = String::from_utf8_lossy(&out.stdout);
     let v: serde_json::Value = serde_json::from_str(line.lines().last().unwrap_or("{}")).unwrap();
@@ -257,7 +240,7 @@ struct NeuralRow {
 /// Here the nodes are separate processes, so the frames cross a process boundary.
 #[test]
 fn neural_drive_from_iceoryx2_frames_peaks_at_the_place() {
-    neural_drive_peaks_at_the_place(28, "auto", "iceoryx2");
+    neural_drive_peaks_at_the_place(domains::NEURAL_FROM_FRAMES, "auto", "iceoryx2");
 }
 
 /// The readout told to use `cochlea/profile` (as it does when the cochlea is on another host)
@@ -266,20 +249,19 @@ fn neural_drive_from_iceoryx2_frames_peaks_at_the_place() {
 /// the hardest-driven one, and the drive says it came from the profile.
 #[test]
 fn neural_drive_from_profiles_when_frames_are_not_used() {
-    neural_drive_peaks_at_the_place(30, "profile", "cochlea/profile");
+    neural_drive_peaks_at_the_place(domains::NEURAL_FROM_PROFILES, "profile", "cochlea/profile");
 }
 
-fn neural_drive_peaks_at_the_place(domain: u32, source: &str, frame_id: &str) {
+fn neural_drive_peaks_at_the_place(domain: u16, source: &str, frame_id: &str) {
     let script = format!(
-        "export ROS_DOMAIN_ID={domain}
-        $B/corti_cochlea --ros-args -r __ns:=/nd{domain} 2>/dev/null & C=$!
+        "$B/corti_cochlea --ros-args -r __ns:=/nd{domain} 2>/dev/null & C=$!
         $B/corti_stimulus --ros-args -r __ns:=/nd{domain} -p pace:=as_fast_as_possible 2>/dev/null & S=$!
         $B/corti_readout --ros-args -r __ns:=/nd{domain} -p neural_source:={source} 2>/dev/null & R=$!
         $B/corti launch --external --ears nd{domain} --freqs 1000,2000 --level-db-spl 60 --json; rc=$?
         kill -INT $C $S $R; wait
         exit $rc"
     );
-    let out = in_private_netns(&script);
+    let out = in_private_netns(domain, &script);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let rows: Vec<NeuralRow> = String::from_utf8_lossy(&out.stdout)
         .lines()
@@ -317,8 +299,7 @@ struct WavRow {
 /// is refused in the reply, naming the file, and the node keeps serving.
 #[test]
 fn a_wav_file_through_the_play_service_lands_on_greenwood() {
-    let dir = std::env::temp_dir().join(format!("corti-ros-wav-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = corti_testkit::scratch::fresh("ros", "wav");
     let wav = dir.join("tone.wav");
     let make = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/make_wav.py");
     let st = std::process::Command::new("python3")
@@ -328,11 +309,11 @@ fn a_wav_file_through_the_play_service_lands_on_greenwood() {
     assert!(st.success());
     // 0.5 of full scale = 0.5 Pa = 88 dB SPL; -78 dB brings it to the demo's 10 dB.
     let script = format!(
-        "export ROS_DOMAIN_ID=29; $B/corti launch --wav {w} --gain-db -78 --json && \
+        "$B/corti launch --wav {w} --gain-db -78 --json && \
          $B/corti launch --wav {w}.missing --duration 0.05 --json; echo rc=$? >&2",
         w = wav.display()
     );
-    let out = in_private_netns(&script);
+    let out = in_private_netns(domains::WAV_PLAY, &script);
     let stdout = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);
     let rows: Vec<WavRow> =
@@ -354,7 +335,6 @@ fn a_wav_file_through_the_play_service_lands_on_greenwood() {
 #[test]
 fn the_stimulus_paces_by_the_cochleas_clock_under_sim_time() {
     let script = r#"
-        export ROS_DOMAIN_ID=31
         $B/corti_cochlea --ros-args -r __ns:=/clk -p publish_clock:=true 2>/dev/null & C=$!
         $B/corti_stimulus --ros-args -r __ns:=/clk -p use_sim_time:=true -p pace:=realtime 2>/dev/null & S=$!
         $B/corti_readout --ros-args -r __ns:=/clk 2>/dev/null & R=$!
@@ -362,7 +342,7 @@ fn the_stimulus_paces_by_the_cochleas_clock_under_sim_time() {
         kill -INT $C $S $R; wait
         exit $rc
     "#;
-    let out = in_private_netns(script);
+    let out = in_private_netns(domains::SIM_TIME, script);
     check_places(&rows(&out), &["/clk"], &[1000.0]);
 }
 
@@ -371,9 +351,7 @@ fn the_stimulus_paces_by_the_cochleas_clock_under_sim_time() {
 /// of the WAV played directly, in both storages.
 #[test]
 fn a_bag_made_from_a_wav_replays_to_the_same_place() {
-    let dir = std::env::temp_dir().join(format!("corti-ros-bag-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = corti_testkit::scratch::fresh("ros", "bag");
     let peers = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers");
     let wav = dir.join("tone.wav");
     let py = |args: &[&str]| {
@@ -401,13 +379,13 @@ fn a_bag_made_from_a_wav_replays_to_the_same_place() {
         ]);
     }
     let script = format!(
-        "export ROS_DOMAIN_ID=32; $B/corti launch --wav {w} --gain-db -78 --json && \
+        "$B/corti launch --wav {w} --gain-db -78 --json && \
          $B/corti launch --bag {m} --gain-db -78 --json && $B/corti launch --bag {d} --gain-db -78 --json",
         w = wav.display(),
         m = mcap.display(),
         d = db3.display()
     );
-    let out = in_private_netns(&script);
+    let out = in_private_netns(domains::BAG_REPLAY, &script);
     let stdout = String::from_utf8_lossy(&out.stdout);
     let rows: Vec<WavRow> =
         stdout.lines().filter(|l| l.starts_with('{')).map(|l| serde_json::from_str(l).unwrap()).collect();
@@ -426,13 +404,10 @@ fn a_bag_made_from_a_wav_replays_to_the_same_place() {
 /// cannot be created, is refused by name before anything is recorded.
 #[test]
 fn corti_record_writes_a_bag_that_rosbags_reads() {
-    let dir = std::env::temp_dir().join(format!("corti-ros-rec-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = corti_testkit::scratch::fresh("ros", "record");
     let bag = dir.join("run1");
     let script = format!(
-        "export ROS_DOMAIN_ID=33
-        $B/corti_cochlea --ros-args -r __ns:=/rec 2>/dev/null & C=$!
+        "$B/corti_cochlea --ros-args -r __ns:=/rec 2>/dev/null & C=$!
         $B/corti_stimulus --ros-args -r __ns:=/rec -p pace:=as_fast_as_possible 2>/dev/null & S=$!
         $B/corti_readout --ros-args -r __ns:=/rec 2>/dev/null & R=$!
         $B/corti record --output {bag} --ns /rec --duration 8 --frames-every 100 2>{dir}/record.err & P=$!
@@ -447,7 +422,7 @@ fn corti_record_writes_a_bag_that_rosbags_reads() {
         bag = bag.display(),
         dir = dir.display()
     );
-    let out = in_private_netns(&script);
+    let out = in_private_netns(domains::RECORD, &script);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("exit=0,0") && stderr.contains("again=1") && stderr.contains("proc=1"), "{stderr}");
     let refused = std::fs::read_to_string(dir.join("refused.err")).unwrap();
@@ -492,7 +467,7 @@ fn corti_record_writes_a_bag_that_rosbags_reads() {
 /// carries the first chunk's stamp.
 #[test]
 fn live_audio_in_drives_the_cochlea() {
-    live_audio(34, "");
+    live_audio(domains::LIVE_AUDIO, "");
 }
 
 /// Live audio in the format an AudioInfo on `stimulus/audio_info` gives (48 kHz, two channels,
@@ -500,21 +475,20 @@ fn live_audio_in_drives_the_cochlea() {
 /// (16 kHz mono): the place is that of channel 0's tone.
 #[test]
 fn live_audio_follows_the_audio_info_topic() {
-    live_audio(40, "--info 48000 2");
+    live_audio(domains::LIVE_AUDIO_INFO, "--info 48000 2");
 }
 
-fn live_audio(domain: u32, peer_args: &str) {
+fn live_audio(domain: u16, peer_args: &str) {
     let peer = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/cyclone_audio.py");
     let script = format!(
-        "export ROS_DOMAIN_ID={domain}
-         $B/corti_cochlea --ros-args -r __ns:=/mic 2>/dev/null & C=$!
+        "$B/corti_cochlea --ros-args -r __ns:=/mic 2>/dev/null & C=$!
          $B/corti_stimulus --ros-args -r __ns:=/mic -p audio_in_gain_db:=-78 & S=$!
          $B/corti_readout --ros-args -r __ns:=/mic 2>/dev/null & R=$!
          python3 {peer} /mic 1200 {peer_args}; rc=$?
          kill -INT $C $S $R; wait
          exit $rc"
     );
-    let out = in_private_netns(&script);
+    let out = in_private_netns(domain, &script);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let line = String::from_utf8_lossy(&out.stdout);
     let v: serde_json::Value = serde_json::from_str(line.lines().last().unwrap_or("{}")).unwrap();
@@ -539,9 +513,7 @@ fn last_json(out: &Output) -> serde_json::Value {
 
 /// A folder for the nodes' logs of one test.
 fn log_dir(name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("corti-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    corti_testkit::scratch::dir("logs", name)
 }
 
 /// sh: waits (up to 30 s) until the stimulus node's log in `$L/s` says it plays stream 1.
@@ -552,9 +524,9 @@ const WAIT_FOR_PLAY: &str = "for _ in $(seq 300); do grep -q 'playing stream 1' 
 /// the node `victim` killed with SIGKILL a second into the tone and started again `outage_s`
 /// later. Logs in `dir`: `s`, `cochlea1`, `readout1`, and the victim's second life in
 /// `<victim>2`.
-fn restart_mid_tone(domain: u32, victim: &str, outage_s: f64, dir: &std::path::Path) -> String {
+fn restart_mid_tone(domain: u16, victim: &str, outage_s: f64, dir: &std::path::Path) -> String {
     format!(
-        "export ROS_DOMAIN_ID={domain}; L={d}; NS=/n{domain}
+        "L={d}; NS=/n{domain}
          $B/corti_cochlea --ros-args -r __ns:=$NS 2>$L/cochlea1 & cochlea=$!
          $B/corti_stimulus --ros-args -r __ns:=$NS -p pace:=as_fast_as_possible 2>$L/s & S=$!
          $B/corti_readout --ros-args -r __ns:=$NS 2>$L/readout1 & readout=$!
@@ -579,7 +551,8 @@ fn restart_mid_tone(domain: u32, victim: &str, outage_s: f64, dir: &std::path::P
 #[test]
 fn a_restarted_cochlea_gets_a_new_stream_and_the_tone_goes_on() {
     let dir = log_dir("cochlea-restart");
-    let out = in_private_netns(&restart_mid_tone(35, "cochlea", 2.0, &dir));
+    let out =
+        in_private_netns(domains::COCHLEA_RESTART, &restart_mid_tone(domains::COCHLEA_RESTART, "cochlea", 2.0, &dir));
     let log = |f: &str| std::fs::read_to_string(dir.join(f)).unwrap_or_default();
     let v = last_json(&out);
     let ids: Vec<u64> =
@@ -604,7 +577,7 @@ fn a_restarted_cochlea_gets_a_new_stream_and_the_tone_goes_on() {
 fn a_vanished_stimulus_ends_the_stream_after_the_timeout() {
     let dir = log_dir("stimulus-gone");
     let script = format!(
-        "export ROS_DOMAIN_ID=36; L={d}
+        "L={d}
          $B/corti_cochlea --ros-args -r __ns:=/sg -p stream_timeout_s:=0.5 2>$L/c & C=$!
          $B/corti_stimulus --ros-args -r __ns:=/sg -p pace:=as_fast_as_possible 2>$L/s & S=$!
          $B/corti_readout --ros-args -r __ns:=/sg 2>$L/r & R=$!
@@ -614,7 +587,7 @@ fn a_vanished_stimulus_ends_the_stream_after_the_timeout() {
          echo \"exit $c $r\"",
         d = dir.display()
     );
-    let out = in_private_netns(&script);
+    let out = in_private_netns(domains::STIMULUS_VANISHES, &script);
     let log = std::fs::read_to_string(dir.join("c")).unwrap_or_default();
     let ended: Vec<&str> = log.lines().filter(|l| l.contains("ended: no StapesMotion for 0.5 s")).collect();
     assert_eq!(ended.len(), 1, "{log}");
@@ -634,7 +607,8 @@ fn a_vanished_stimulus_ends_the_stream_after_the_timeout() {
 #[test]
 fn a_restarted_readout_rejoins_and_the_cochlea_never_waits() {
     let dir = log_dir("readout-restart");
-    let out = in_private_netns(&restart_mid_tone(37, "readout", 0.5, &dir));
+    let out =
+        in_private_netns(domains::READOUT_RESTART, &restart_mid_tone(domains::READOUT_RESTART, "readout", 0.5, &dir));
     let v = last_json(&out);
     assert!(v["end_s"].as_f64().unwrap_or(0.0) >= 4.0 - 0.0101, "the tone's end was not reached: {v}");
     let gw = corti_model::greenwood::Greenwood::HUMAN.place_m(1000.0);
@@ -659,7 +633,7 @@ fn two_hosts_over_a_veth_pair() {
     // veth pair and its multicast route touch no other test.
     let host_a = format!(
         "{NETNS_SETUP}
-         export ROS_DOMAIN_ID=38; B=$1; L={d}
+         B=$1; L={d}
          unshare -n -m sh -c 'mount -t tmpfs -o size=128m tmpfs /dev/shm && exec sleep 120' & HOLD=$!
          sleep 0.3
          ip link add cva type veth peer name cvb || exit 98
@@ -678,7 +652,7 @@ fn two_hosts_over_a_veth_pair() {
     );
     std::fs::write(dir.join("host_a.sh"), host_a).unwrap();
     let script = format!("unshare -n sh {}/host_a.sh $B", dir.display());
-    let out = in_private_netns(&script);
+    let out = in_private_netns(domains::TWO_HOSTS, &script);
     assert_ne!(out.status.code(), Some(98), "no veth pair or namespace: {}", String::from_utf8_lossy(&out.stderr));
     let v = last_json(&out);
     let gw = corti_model::greenwood::Greenwood::HUMAN.place_m(1500.0);
@@ -697,7 +671,7 @@ fn two_hosts_over_a_veth_pair() {
 fn a_full_disk_stops_the_recording_with_a_readable_bag() {
     let dir = log_dir("full-disk");
     let script = format!(
-        "export ROS_DOMAIN_ID=39; L={d}; mkdir -p $L/disk1 $L/disk2
+        "L={d}; mkdir -p $L/disk1 $L/disk2
          $B/corti_cochlea --ros-args -r __ns:=/fd 2>/dev/null & C=$!
          $B/corti_stimulus --ros-args -r __ns:=/fd -p pace:=as_fast_as_possible 2>/dev/null & S=$!
          $B/corti_readout --ros-args -r __ns:=/fd 2>/dev/null & R=$!
@@ -714,7 +688,7 @@ fn a_full_disk_stops_the_recording_with_a_readable_bag() {
          echo \"exit $rc $p1 $p2\"",
         d = dir.display()
     );
-    let out = in_private_netns(&script);
+    let out = in_private_netns(domains::FULL_DISK, &script);
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("exit 0 0 0"), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
     let file = |f: &str| std::fs::read_to_string(dir.join(f)).unwrap_or_default();

@@ -34,7 +34,6 @@ use faer::c64;
 use super::linear::LinearError;
 use super::params::{ActiveParams, Met, Stapes};
 use super::{Cochlea, CochleaConfig, ModelError};
-use crate::fe::parabolic_peak;
 use crate::fe::reduce::{ActiveCalibration, FeSegments};
 
 /// The calibration frequency, Hz.
@@ -90,7 +89,7 @@ fn peak(params: &ActiveParams, met: Met) -> Result<(f64, f64, c64), CalibrationE
     let c = Cochlea::new(CochleaConfig { params: params.clone(), met, ..Default::default() })?;
     let r = c.frequency_response(CALIBRATION_HZ, c64::new(1.0, 0.0))?;
     let amp: Vec<f64> = r.rl_displacement_m.iter().map(|z| z.norm()).collect();
-    let (_, top) = parabolic_peak(&c.segment_table().x_m, &amp);
+    let top = crate::place::peak(&c.segment_table().x_m, &amp).map_or(0.0, |p| p.value);
     let i = amp.iter().enumerate().fold(0, |b, (i, &a)| if a > amp[b] { i } else { b });
     let t = c.segment_table();
     // The small-signal MET current z = alpha_d xi_r + alpha_v u_r at the peak, A.

@@ -3,6 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::check::{check, positive, OutOfRange};
 use crate::fe::reduce::{FeSegments, SegmentsError};
 use crate::greenwood::Greenwood;
 
@@ -283,34 +284,16 @@ pub enum ParamError {
     /// The FE-derived segment set is malformed.
     #[error("fe_segments: {0}")]
     FeSegments(#[from] SegmentsError),
-    /// A number outside its bound (or not finite).
-    #[error("parameter `{field}` = {value} is out of range: it must be {bound}")]
-    OutOfRange {
-        /// The field's name as in the parameter file (`bm_mass_kg_per_m2.apex`).
-        field: &'static str,
-        /// The offending value.
-        value: f64,
-        /// The bound, in words (`finite and > 0`).
-        bound: &'static str,
-    },
-}
-
-fn check(field: &'static str, value: f64, ok: bool, bound: &'static str) -> Result<(), ParamError> {
-    if ok && value.is_finite() {
-        Ok(())
-    } else {
-        Err(ParamError::OutOfRange { field, value, bound })
-    }
-}
-
-fn positive(field: &'static str, value: f64) -> Result<(), ParamError> {
-    check(field, value, value > 0.0, "finite and > 0")
+    /// A number outside its bound (or not finite); the field as in the parameter file
+    /// (`bm_mass_kg_per_m2.apex`).
+    #[error("parameter {0}")]
+    OutOfRange(#[from] OutOfRange),
 }
 
 fn positive_map(fields: [&'static str; 3], map: &LogQuadratic) -> Result<(), ParamError> {
     positive(fields[0], map.base)?;
     positive(fields[1], map.middle)?;
-    positive(fields[2], map.apex)
+    Ok(positive(fields[2], map.apex)?)
 }
 
 macro_rules! lq_fields {

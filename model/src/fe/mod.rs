@@ -230,7 +230,8 @@ impl FeModel {
             }
         }
         let amp: Vec<f64> = w.iter().map(|z| z.norm()).collect();
-        let (peak_place_m, peak_displacement_m) = parabolic_peak(&bm_x_m, &amp);
+        let (peak_place_m, peak_displacement_m) =
+            crate::place::peak(&bm_x_m, &amp).map_or((bm_x_m[0], 0.0), |p| (p.place_m, p.value));
         let peak_width_m = width_at(&bm_x_m, &amp, peak_displacement_m / std::f64::consts::SQRT_2);
         // Wavenumber scale of the wave: max |dW/dx| / max |W| (a wave `A e^{-iκx}` gives |κ|).
         let dx = m.dx_m();
@@ -273,28 +274,6 @@ impl FeModel {
             solve,
         })
     }
-}
-
-/// Place and height of the maximum of `y(x)`, refined by the parabola through the largest
-/// sample and its two neighbours (uniform or not).
-pub fn parabolic_peak(x: &[f64], y: &[f64]) -> (f64, f64) {
-    let k = y.iter().enumerate().fold(0, |best, (i, &v)| if v > y[best] { i } else { best });
-    if k == 0 || k + 1 >= y.len() {
-        return (x[k], y[k]);
-    }
-    let (x0, x1, x2) = (x[k - 1], x[k], x[k + 1]);
-    let (y0, y1, y2) = (y[k - 1], y[k], y[k + 1]);
-    // Divided differences of the interpolating parabola.
-    let d01 = (y1 - y0) / (x1 - x0);
-    let d12 = (y2 - y1) / (x2 - x1);
-    let a = (d12 - d01) / (x2 - x0);
-    if a >= 0.0 {
-        return (x1, y1);
-    }
-    let b = d01 - a * (x0 + x1);
-    let xp = (-b / (2.0 * a)).clamp(x0, x2);
-    let yp = y0 + d01 * (xp - x0) + a * (xp - x0) * (xp - x1);
-    (xp, yp)
 }
 
 /// Length of the interval around the maximum where `y ≥ level` (linear interpolation at both

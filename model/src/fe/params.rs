@@ -125,29 +125,8 @@ impl Default for MeshParams {
 /// Highest frequency the solver accepts, Hz.
 pub const MAX_FREQUENCY_HZ: f64 = 30_000.0;
 
-/// A value outside its bound.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("`{field}` = {value} is out of range: it must be {bound}")]
-pub struct OutOfRange {
-    /// The field's name as in the parameter file (`chamber_height_m`).
-    pub field: &'static str,
-    /// The offending value.
-    pub value: f64,
-    /// The bound, in words.
-    pub bound: &'static str,
-}
-
-fn check(field: &'static str, value: f64, ok: bool, bound: &'static str) -> Result<(), OutOfRange> {
-    if ok && value.is_finite() {
-        Ok(())
-    } else {
-        Err(OutOfRange { field, value, bound })
-    }
-}
-
-fn positive(field: &'static str, value: f64) -> Result<(), OutOfRange> {
-    check(field, value, value > 0.0, "finite and > 0")
-}
+pub use crate::check::OutOfRange;
+use crate::check::{check, positive};
 
 impl FeParams {
     /// Checks every field; the error names the field, its value and the bound.

@@ -24,6 +24,7 @@ use faer::sparse::{SparseColMat, Triplet};
 use faer::{c64, Mat, Side};
 use serde::{Deserialize, Serialize};
 
+use super::params::OutOfRange;
 use super::params::{FeParams, MeshParams};
 use super::{FeError, FeModel};
 
@@ -124,19 +125,12 @@ pub enum SegmentsError {
         found: String,
     },
     /// A value out of range.
-    #[error("`{field}` = {value} is out of range: it must be {bound}")]
-    OutOfRange {
-        /// The field (`segments[12].k_n_per_m3`).
-        field: String,
-        /// The value.
-        value: f64,
-        /// The bound, in words.
-        bound: &'static str,
-    },
+    #[error(transparent)]
+    OutOfRange(#[from] OutOfRange),
 }
 
 fn bad(field: String, value: f64, bound: &'static str) -> SegmentsError {
-    SegmentsError::OutOfRange { field, value, bound }
+    SegmentsError::OutOfRange(OutOfRange::new(field, value, bound))
 }
 
 impl FeSegments {
@@ -254,7 +248,7 @@ impl FeSegments {
         let w = self.long_wave_response(frequency_hz, 1e-9)?;
         let x: Vec<f64> = self.segments.iter().map(|s| s.x_m).collect();
         let amp: Vec<f64> = w.iter().map(|z| z.norm()).collect();
-        Ok(super::parabolic_peak(&x, &amp).0)
+        Ok(crate::place::peak(&x, &amp).map_or(f64::NAN, |p| p.place_m))
     }
 }
 
@@ -434,7 +428,7 @@ pub fn export(
 /// Rejects a calibration sweep shorter than `min`.
 fn need_frequencies(freqs: &[f64], min: usize, bound: &'static str) -> Result<(), FeError> {
     if freqs.len() < min {
-        return Err(FeError::OutOfRange(super::OutOfRange { field: "freqs", value: freqs.len() as f64, bound }));
+        return Err(FeError::OutOfRange(super::OutOfRange::new("freqs", freqs.len() as f64, bound)));
     }
     Ok(())
 }

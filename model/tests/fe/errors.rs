@@ -7,9 +7,9 @@ fn build(p: FeParams, m: MeshParams) -> Result<FeModel, FeError> {
     FeModel::new(p, m, Ordering::NestedDissection)
 }
 
-fn field_of(e: &FeError) -> &'static str {
+fn field_of(e: &FeError) -> &str {
     match e {
-        FeError::OutOfRange(o) => o.field,
+        FeError::OutOfRange(o) => &o.field,
         FeError::MeshTooCoarse { field, .. } => field,
         FeError::Solve { .. } => "solve",
     }

@@ -5,10 +5,10 @@
 use std::sync::OnceLock;
 
 use corti_model::active::{fe_maps, ActiveParams, Cochlea, CochleaConfig, Met};
-use corti_model::fe::parabolic_peak;
 use corti_model::fe::reduce::{self, FeSegments, SegmentsError, SCHEMA};
 use corti_model::fe::{FeModel, FeParams};
 use corti_model::greenwood::Greenwood;
+use corti_model::place::peak;
 use faer::c64;
 
 use super::common::{model, MESH_40K};
@@ -96,7 +96,7 @@ fn export_round_trips_and_bad_files_are_named() {
     let mut bad = set.clone();
     bad.segments[12].k_n_per_m3 = f64::NAN;
     match bad.validate() {
-        Err(SegmentsError::OutOfRange { field, .. }) => assert_eq!(field, "segments[12].k_n_per_m3"),
+        Err(SegmentsError::OutOfRange(o)) => assert_eq!(o.field, "segments[12].k_n_per_m3"),
         other => panic!("{other:?}"),
     }
     let mut short = set.clone();
@@ -123,7 +123,7 @@ fn the_active_model_loads_the_set_and_its_passive_places_follow_the_fe() {
     for hz in [300.0, 500.0, 1000.0, 2000.0, 5000.0] {
         let r = c.frequency_response(hz, faer::c64::new(1.0, 0.0)).unwrap();
         let amp: Vec<f64> = r.bm_displacement_m.iter().map(|z| z.norm()).collect();
-        let (peak, _) = corti_model::fe::parabolic_peak(&x, &amp);
+        let peak = peak(&x, &amp).expect("a peak").place_m;
         let fe = f.model.solve(hz).unwrap().peak_place_m;
         assert!((peak - fe).abs() <= 0.5e-3, "{hz} Hz: active passive {:.3} mm, FE {:.3} mm", peak * 1e3, fe * 1e3);
     }
@@ -138,7 +138,8 @@ fn the_active_model_loads_the_set_and_its_passive_places_follow_the_fe() {
 fn linear_peak(c: &Cochlea, hz: f64) -> (f64, f64) {
     let r = c.frequency_response(hz, c64::new(1.0, 0.0)).unwrap();
     let amp: Vec<f64> = r.rl_displacement_m.iter().map(|z| z.norm()).collect();
-    parabolic_peak(&c.segment_table().x_m, &amp)
+    let p = peak(&c.segment_table().x_m, &amp).expect("a peak");
+    (p.place_m, p.value)
 }
 
 fn calibrated_model(met: Met, gain_scale: f64) -> Cochlea {

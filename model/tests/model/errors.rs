@@ -61,8 +61,8 @@ fn out_of_range_parameters_name_field_value_and_bound() {
     ];
     for (edit, field, bound) in cases {
         let e = param_error(edit);
-        let ParamError::OutOfRange { field: f, .. } = &e else { panic!("expected OutOfRange, got {e}") };
-        assert_eq!(*f, field);
+        let ParamError::OutOfRange(o) = &e else { panic!("expected OutOfRange, got {e}") };
+        assert_eq!(o.field, field);
         let text = e.to_string();
         assert!(text.contains(field) && text.contains(bound), "{text}");
     }

@@ -19,7 +19,7 @@ fn trapezoidal_agrees_with_rk4() {
                 t.place_m * 1e3,
                 r.place_m * 1e3
             );
-            let d = db(t.amplitude / r.amplitude).abs();
+            let d = db(t.value / r.value).abs();
             assert!(d < 0.5, "{f} Hz {level} dB: amplitude differs by {d:.3} dB");
         }
     }
@@ -31,7 +31,7 @@ fn trapezoidal_agrees_with_rk4() {
 fn input_quantities_agree() {
     let f = 1000.0;
     let reference = run(config(Met::Boltzmann, Integrator::Trapezoidal), f, 40.0);
-    let peak = reference.peak.expect("peak").amplitude;
+    let peak = reference.peak.expect("peak").value;
     for input in [StapesInput::Velocity, StapesInput::Displacement] {
         let cfg = CochleaConfig { input, ..config(Met::Boltzmann, Integrator::Trapezoidal) };
         let mut c = Cochlea::new(cfg).expect("model");

@@ -23,6 +23,6 @@ fn compression_at_one_kilohertz() {
     assert!((0.8e-3..=1.6e-3).contains(&shift), "basal shift 0→60 dB: {:.2} mm", shift * 1e3);
     // Gain below 3 dB at 90 dB.
     let passive = run(config(Met::Off, Integrator::Trapezoidal), 1000.0, 90.0).peak.expect("peak");
-    let gain = db(runs[9].peak.expect("peak").amplitude / passive.amplitude);
+    let gain = db(runs[9].peak.expect("peak").value / passive.value);
     assert!(gain < 3.0, "gain at 90 dB: {gain:.2} dB");
 }

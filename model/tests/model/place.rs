@@ -45,7 +45,7 @@ fn active_gain_and_passive_shift() {
     for f in [500.0, 1000.0, 2000.0, 3000.0] {
         let a = active(f, 0.0).peak.expect("peak");
         let p = run(config(Met::Off, Integrator::Trapezoidal), f, 0.0).peak.expect("peak");
-        let gain = db(a.amplitude / p.amplitude);
+        let gain = db(a.value / p.value);
         let shift = a.place_m - p.place_m;
         if f >= 1000.0 {
             assert!(gain >= 30.0, "{f} Hz: gain {gain:.1} dB");

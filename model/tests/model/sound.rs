@@ -110,11 +110,11 @@ fn cut_gain_loop_and_gate_do_what_they_say() {
 fn bad_sounds_and_settings_are_named() {
     let s = tone(48_000, 1000.0, 0.01, 1.0);
     let field = |r: Result<Playback, SoundError>| match r.unwrap_err() {
-        SoundError::OutOfRange { field, .. } => field.to_string(),
+        SoundError::OutOfRange(o) => o.field.to_string(),
         other => other.to_string(),
     };
-    assert!(matches!(Sound::new(500, vec![0.0; 10]), Err(SoundError::OutOfRange { field: "sample_rate", .. })));
-    assert!(matches!(Sound::new(2_000_000, vec![0.0; 10]), Err(SoundError::OutOfRange { field: "sample_rate", .. })));
+    assert!(matches!(Sound::new(500, vec![0.0; 10]), Err(SoundError::OutOfRange(o)) if o.field == "sample_rate"));
+    assert!(matches!(Sound::new(2_000_000, vec![0.0; 10]), Err(SoundError::OutOfRange(o)) if o.field == "sample_rate"));
     assert!(matches!(Sound::new(48_000, vec![0.0, f32::NAN]), Err(SoundError::NotFinite { index: 1, .. })));
     for (spec, name) in [
         (PlaybackSpec { start_offset_s: -1.0, ..Default::default() }, "start_offset"),

@@ -1,7 +1,7 @@
 //! `corti_readout`: the readout node of Corti (ROS 2). Takes the usual `--ros-args`.
 
 fn main() {
-    if let Err(e) = corti_ros::main_of(corti_ros::Kind::Readout) {
+    if let Err(e) = corti_ros::main_of::<corti_ros::readout::ReadoutParams>() {
         eprintln!("error: {e:#}");
         std::process::exit(1);
     }

@@ -1,7 +1,7 @@
 //! `corti_stimulus`: the stimulus node of Corti (ROS 2). Takes the usual `--ros-args`.
 
 fn main() {
-    if let Err(e) = corti_ros::main_of(corti_ros::Kind::Stimulus) {
+    if let Err(e) = corti_ros::main_of::<corti_ros::stimulus::StimulusParams>() {
         eprintln!("error: {e:#}");
         std::process::exit(1);
     }

@@ -1,0 +1,55 @@
+//! Range checks: the one shape of "out of range" error that every parameter type of the crate
+//! uses (the active model's, the FE model's, the stimuli, sounds and the neural stage). Each
+//! type's own error enum wraps [`OutOfRange`] with its context ("parameter", "stimulus field"),
+//! so a message always names the field, the value and the bound:
+//! `` parameter `gain_scale` = 3 is out of range: it must be >= 0 and <= 2 ``.
+
+use std::borrow::Cow;
+
+/// A value outside its bound (or not finite).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("`{field}` = {value} is out of range: it must be {bound}")]
+pub struct OutOfRange {
+    /// The field's name as the user writes it (`chamber_height_m`, `segments[12].k_n_per_m3`).
+    pub field: Cow<'static, str>,
+    /// The offending value (counts and integers as `f64`).
+    pub value: f64,
+    /// The bound, in words (`finite and > 0`, `> 0 and <= 30000 Hz`).
+    pub bound: Cow<'static, str>,
+}
+
+impl OutOfRange {
+    /// The error for `field` = `value` against `bound`.
+    pub fn new(field: impl Into<Cow<'static, str>>, value: f64, bound: impl Into<Cow<'static, str>>) -> Self {
+        Self { field: field.into(), value, bound: bound.into() }
+    }
+}
+
+/// `Ok` when `ok` holds and `value` is finite, else the error naming `field` and `bound`.
+pub fn check(field: &'static str, value: f64, ok: bool, bound: &'static str) -> Result<(), OutOfRange> {
+    if ok && value.is_finite() {
+        Ok(())
+    } else {
+        Err(OutOfRange::new(field, value, bound))
+    }
+}
+
+/// `value` finite and `> 0`.
+pub fn positive(field: &'static str, value: f64) -> Result<(), OutOfRange> {
+    check(field, value, value > 0.0, "finite and > 0")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_message_names_field_value_and_bound() {
+        let e = positive("dt_s", -1.0).unwrap_err();
+        assert_eq!(e.to_string(), "`dt_s` = -1 is out of range: it must be finite and > 0");
+        assert!(check("x", f64::NAN, true, "finite").is_err(), "NaN is never in range");
+        assert!(check("x", f64::INFINITY, true, "finite").is_err());
+        assert!(check("x", 1.0, true, "finite").is_ok());
+        assert_eq!(OutOfRange::new(format!("segments[{}].k", 3), 0.0, "> 0").field, "segments[3].k");
+    }
+}
