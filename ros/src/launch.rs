@@ -387,9 +387,14 @@ impl Driver {
     }
 }
 
+/// How long the launcher waits for the next window of what it plays before it gives up, s
+/// (the first window included: discovery, a cochlea restart).
+pub const SILENCE_S: f64 = 30.0;
+
 /// Windows of stream `stream_id`, and of the streams that continue it after a cochlea restart
 /// (`stimulus/stream`), until the item's end is reached to within a window (a continuation
-/// need not end on a window's edge), or 30 s pass.
+/// need not end on a window's edge), or nothing of it arrives for [`SILENCE_S`] (a slow
+/// machine takes longer, but keeps sending windows: the launcher waits as long as they come).
 async fn windows(
     places: &mut (impl futures::Stream<Item = ros2_client::ReadResult<(CharacteristicPlace, ros2_client::MessageInfo)>>
               + Unpin),
@@ -399,7 +404,8 @@ async fn windows(
     duration_s: f64,
     played: Instant,
 ) -> Windows {
-    let deadline = Instant::now() + Duration::from_secs(30 + duration_s as u64);
+    let silence = Duration::from_secs_f64(SILENCE_S);
+    let mut deadline = Instant::now() + silence;
     let mut w =
         Windows { last: None, count: 0, reached_s: 0.0, chain: vec![(stream_id, 0.0)], latencies_s: Vec::new() };
     let mut window = 0.0;
@@ -422,6 +428,7 @@ async fn windows(
             },
         };
         let Some(&(_, origin)) = w.chain.iter().find(|c| c.0 == p.stream_id) else { continue };
+        deadline = Instant::now() + silence;
         let end = origin + p.header.stamp.seconds();
         (w.reached_s, window) = (end, p.window);
         w.count += 1;

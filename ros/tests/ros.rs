@@ -662,7 +662,9 @@ fn two_hosts_over_a_veth_pair() {
     std::fs::remove_dir_all(dir).ok();
 }
 
-/// A full disk during `corti record`: two recorders on small tmpfs mounts of their own. The
+/// A full disk during `corti record`: two recorders on small tmpfs mounts of their own, each
+/// recording until Ctrl-C, which comes only after the tone is over (its bytes, not the wall
+/// clock, fill the disks, so a slow machine takes longer but passes). The
 /// first keeps 16 MB free (the default): it stops when the device gets that full, says so,
 /// and leaves a complete bag that `rosbags` reads to the last message its `metadata.yaml`
 /// counts. The second (`--keep-free-mb 0`) writes until the device refuses: it names the file
@@ -676,13 +678,16 @@ fn a_full_disk_stops_the_recording_with_a_readable_bag() {
          $B/corti_stimulus --ros-args -r __ns:=/fd -p pace:=as_fast_as_possible 2>/dev/null & S=$!
          $B/corti_readout --ros-args -r __ns:=/fd 2>/dev/null & R=$!
          unshare -m sh -c \"mount -t tmpfs -o size=22m tmpfs $L/disk1 || exit 98; \
-             $B/corti record --output $L/disk1/bag --ns /fd --duration 30 2>$L/rec1.err; echo \\$? >$L/rec1.rc; \
-             cp -r $L/disk1/bag $L/bag1\" & P1=$!
+             $B/corti record --output $L/disk1/bag --ns /fd 2>$L/rec1.err & echo \\$! >$L/rec1.pid; \
+             wait \\$!; echo \\$? >$L/rec1.rc; cp -r $L/disk1/bag $L/bag1\" & P1=$!
          unshare -m sh -c \"mount -t tmpfs -o size=3m tmpfs $L/disk2 || exit 98; \
-             $B/corti record --output $L/disk2/bag --ns /fd --duration 30 --keep-free-mb 0 2>$L/rec2.err; \
-             echo \\$? >$L/rec2.rc; cp -r $L/disk2/bag $L/bag2\" & P2=$!
+             $B/corti record --output $L/disk2/bag --ns /fd --keep-free-mb 0 2>$L/rec2.err & echo \\$! >$L/rec2.pid; \
+             wait \\$!; echo \\$? >$L/rec2.rc; cp -r $L/disk2/bag $L/bag2\" & P2=$!
          sleep 1
          $B/corti launch --external --ears fd --freqs 1000 --duration 12 --json >/dev/null; rc=$?
+         # 12 s of the suite's output (about 1.3 MB per simulated second) fill both disks, however
+         # slowly they were made: a recorder still running now never met its full disk.
+         kill -INT $(cat $L/rec1.pid) $(cat $L/rec2.pid) 2>/dev/null
          wait $P1; p1=$?; wait $P2; p2=$?
          kill -INT $C $S $R; wait
          echo \"exit $rc $p1 $p2\"",
