@@ -394,9 +394,8 @@ impl ActiveParams {
     ///
     /// With a calibrated set ([`FeSegments::active`], what `corti fe --export` writes) the
     /// micromechanics follow the rule of [`fe_maps`](super::fe_maps), and the boundaries are
-    /// this model's in the box's units: the stapes loaded by the calibrated `R_me` with the
-    /// same `M_me / R_me` as here, and the fluid losses at the same rates, `R_f A / rho` and
-    /// `Rh / Mh` (50 1/s and 250 1/s with the defaults).
+    /// the calibration's: the stapes loaded by its `R_me` with the same `M_me / R_me` as here,
+    /// and its fluid and helicotrema losses.
     ///
     /// A bare set (no calibration) keeps the OHC and MET maps at the FE cells' places, a rigid
     /// stapes and an inviscid fluid: with the reference set the linearised active model is
@@ -404,8 +403,6 @@ impl ActiveParams {
     /// [`Cochlea::stability`](super::Cochlea::stability)).
     pub fn with_fe_segments(mut self, set: FeSegments) -> Self {
         let h = set.chamber_height_m;
-        let friction_rate_per_s = self.fluid_resistance_pa_s_per_m4 * self.scala_area_m2 / self.fluid_density_kg_per_m3;
-        let helicotrema_rate_per_s = self.helicotrema_resistance_pa_s_per_m3 / self.helicotrema_mass_kg_per_m4;
         let me_time_s = self.middle_ear_mass_kg_per_m4 / self.middle_ear_resistance_pa_s_per_m3;
         self.segments = set.segments.len();
         self.length_m = set.length_m;
@@ -415,18 +412,19 @@ impl ActiveParams {
         self.stapes_area_m2 = h;
         self.bm_width_base_m = 1.0;
         self.bm_width_increase_m = 0.0;
-        self.helicotrema_mass_kg_per_m4 = set.fluid_density_kg_per_m3 * set.helicotrema_length_m / self.scala_area_m2;
         match &set.active {
             Some(cal) => {
                 self.stapes = Stapes::MiddleEar;
                 self.middle_ear_resistance_pa_s_per_m3 = cal.middle_ear_resistance_pa_s_per_m3;
                 self.middle_ear_mass_kg_per_m4 = me_time_s * cal.middle_ear_resistance_pa_s_per_m3;
-                self.fluid_resistance_pa_s_per_m4 =
-                    friction_rate_per_s * self.fluid_density_kg_per_m3 / self.scala_area_m2;
-                self.helicotrema_resistance_pa_s_per_m3 = helicotrema_rate_per_s * self.helicotrema_mass_kg_per_m4;
+                self.fluid_resistance_pa_s_per_m4 = cal.fluid_resistance_pa_s_per_m4;
+                self.helicotrema_mass_kg_per_m4 = cal.helicotrema_mass_kg_per_m4;
+                self.helicotrema_resistance_pa_s_per_m3 = cal.helicotrema_resistance_pa_s_per_m3;
             }
             None => {
                 self.stapes = Stapes::Rigid;
+                self.helicotrema_mass_kg_per_m4 =
+                    set.fluid_density_kg_per_m3 * set.helicotrema_length_m / self.scala_area_m2;
                 self.helicotrema_resistance_pa_s_per_m3 = 0.0;
                 self.fluid_resistance_pa_s_per_m4 = 0.0;
             }

@@ -98,27 +98,43 @@ impl Segments {
             .collect();
         let mut out_maps = OhcMaps::at(p, &s);
         let (m, k, r) = match &p.fe_segments {
-            Some(fe) => {
-                let m: Vec<f64> = fe.segments.iter().map(|s| s.m_bm_kg_per_m2 + s.m_nf_kg_per_m2).collect();
-                let k: Vec<f64> = fe.segments.iter().map(|s| s.k_n_per_m3).collect();
-                let mut r: Vec<f64> = fe.segments.iter().map(|s| s.r_pa_s_per_m).collect();
-                if let Some(cal) = &fe.active {
-                    let s_res: Vec<f64> =
-                        k.iter().zip(&m).map(|(&k, &m)| super::fe_maps::resonance_s(p, k, m)).collect();
+            Some(fe) => match &fe.active {
+                // The calibrated rule (`fe_maps`): the BM's own mass, the resonance from the
+                // shifted FE place map, the larger of the FE's and the default's damping
+                // ratio, the default's OHC maps at the place of the same resonance.
+                Some(cal) => {
+                    let mut m = Vec::with_capacity(n);
+                    let mut k = Vec::with_capacity(n);
+                    let mut r = Vec::with_capacity(n);
+                    let mut s_res = Vec::with_capacity(n);
+                    for (seg, &x) in fe.segments.iter().zip(&x_m) {
+                        let w = 2.0 * std::f64::consts::PI * super::fe_maps::resonance_hz(fe, cal, x);
+                        let zeta_fe = seg.r_pa_s_per_m
+                            / (2.0 * (seg.k_n_per_m3 * (seg.m_bm_kg_per_m2 + seg.m_nf_kg_per_m2)).sqrt());
+                        let si = p.greenwood.place_m(w / (2.0 * std::f64::consts::PI)) / p.length_m;
+                        let zeta = zeta_fe.max(super::fe_maps::damping_ratio(p, si));
+                        m.push(seg.m_bm_kg_per_m2);
+                        k.push(seg.m_bm_kg_per_m2 * w * w);
+                        r.push(2.0 * zeta * seg.m_bm_kg_per_m2 * w);
+                        s_res.push(si);
+                    }
                     out_maps = OhcMaps::at(p, &s_res);
-                    for (i, &si) in s_res.iter().enumerate() {
-                        let floor = 2.0 * super::fe_maps::damping_ratio(p, si) * (k[i] * m[i]).sqrt();
-                        r[i] = r[i].max(floor);
+                    for (i, seg) in fe.segments.iter().enumerate() {
+                        let psi = cal.met_sensitivity_scale * crate::fe::reduce::profile_at(&cal.profile, seg.cf_hz);
+                        out_maps.alpha_d[i] *= psi;
+                        out_maps.alpha_v[i] *= psi;
+                        out_maps.imax_a[i] *= cal.met_saturation_scale;
                     }
-                    for v in out_maps.alpha_d.iter_mut().chain(out_maps.alpha_v.iter_mut()) {
-                        *v *= cal.met_sensitivity_scale;
-                    }
-                    for v in &mut out_maps.imax_a {
-                        *v *= cal.met_saturation_scale;
-                    }
+                    (m, k, r)
                 }
-                (m, k, r)
-            }
+                // The bare reduction: the FE's partition with its near-field mass, the
+                // default's OHC maps by place.
+                None => (
+                    fe.segments.iter().map(|s| s.m_bm_kg_per_m2 + s.m_nf_kg_per_m2).collect(),
+                    fe.segments.iter().map(|s| s.k_n_per_m3).collect(),
+                    fe.segments.iter().map(|s| s.r_pa_s_per_m).collect(),
+                ),
+            },
             None => (m, k, map(&p.bm_resistance_pa_s_per_m)),
         };
         let width_m = x_m.iter().map(|&x| p.bm_width_base_m + p.bm_width_increase_m * x / p.length_m).collect();

@@ -29,7 +29,9 @@ use super::params::{FeParams, MeshParams};
 use super::{FeError, FeModel};
 
 /// The schema tag of an exported segment set.
-pub const SCHEMA: &str = "corti.fe_segments/1";
+/// Version 2: the `active` block moves the resonance map (`resonance_shift`) and the partition
+/// is the BM's own mass (version 1's calibration put the near-field mass on it).
+pub const SCHEMA: &str = "corti.fe_segments/2";
 
 /// Where an exported set came from.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -69,14 +71,82 @@ pub struct FeSegment {
     pub r_pa_s_per_m: f64,
 }
 
+/// One knot of the MET profile along the cochlea: the factor on the MET sensitivity, relative
+/// to the 1 kHz one, that gives the segments of characteristic frequency `frequency_hz` the
+/// default model's active gain at that frequency. Between knots it is interpolated linearly in
+/// `ln f` and `ln ψ`; outside the knots the end knot's factor holds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CalibrationKnot {
+    /// The knot's frequency, Hz (the segments' `cf_hz` are interpolated against it).
+    pub frequency_hz: f64,
+    /// The factor on `alpha_d`, `alpha_v` here, relative to [`ActiveCalibration::met_sensitivity_scale`].
+    pub met_sensitivity_rel: f64,
+    /// The default model's active gain at this frequency (the target), dB.
+    pub target_gain_db: f64,
+    /// The calibrated set's active gain at this frequency, dB.
+    pub gain_db: f64,
+}
+
+/// The relative MET sensitivity of `profile` at `frequency_hz` (1 for an empty profile).
+pub fn profile_at(profile: &[CalibrationKnot], frequency_hz: f64) -> f64 {
+    let (Some(first), Some(last)) = (profile.first(), profile.last()) else {
+        return 1.0;
+    };
+    if frequency_hz <= first.frequency_hz {
+        return first.met_sensitivity_rel;
+    }
+    if frequency_hz >= last.frequency_hz {
+        return last.met_sensitivity_rel;
+    }
+    let j = profile.partition_point(|k| k.frequency_hz <= frequency_hz).clamp(1, profile.len() - 1);
+    let (a, b) = (&profile[j - 1], &profile[j]);
+    let t = (frequency_hz / a.frequency_hz).ln() / (b.frequency_hz / a.frequency_hz).ln();
+    (a.met_sensitivity_rel.ln() + t * (b.met_sensitivity_rel.ln() - a.met_sensitivity_rel.ln())).exp()
+}
+
+/// One knot of the resonance shift: the active segment at `place_m` resonates at the FE's
+/// characteristic frequency of the place `place_m + shift_m`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShiftKnot {
+    /// Place along the BM, m from the base.
+    pub place_m: f64,
+    /// Shift, m (negative: the segment resonates at the frequency of a more basal FE place).
+    pub shift_m: f64,
+}
+
+/// The shift of `knots` at `x_m`, m: linear between knots, the end knots' values beyond them,
+/// 0 for no knots.
+pub fn shift_at(knots: &[ShiftKnot], x_m: f64) -> f64 {
+    let (Some(first), Some(last)) = (knots.first(), knots.last()) else {
+        return 0.0;
+    };
+    if x_m <= first.place_m {
+        return first.shift_m;
+    }
+    if x_m >= last.place_m {
+        return last.shift_m;
+    }
+    let j = knots.partition_point(|k| k.place_m <= x_m).clamp(1, knots.len() - 1);
+    let (a, b) = (&knots[j - 1], &knots[j]);
+    a.shift_m + (x_m - a.place_m) / (b.place_m - a.place_m) * (b.shift_m - a.shift_m)
+}
+
 /// How the active model runs on an exported set, calibrated by
 /// [`active::fe_maps::calibrate`](crate::active::fe_maps::calibrate) (`corti fe --export` writes it).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ActiveCalibration {
     /// `R_me`, the middle-ear resistance that the stapes sees, matched to the box's cochlear
     /// input impedance `|Z_c|` at 1 kHz (per unit depth), Pa·s/m³.
     pub middle_ear_resistance_pa_s_per_m3: f64,
+    /// `R_f`, the viscous resistance of the flow along the chambers, Pa·s/m⁴.
+    pub fluid_resistance_pa_s_per_m4: f64,
+    /// `Mh`, the helicotrema's acoustic mass, kg/m⁴ (per unit depth).
+    pub helicotrema_mass_kg_per_m4: f64,
+    /// `Rh`, the helicotrema's resistance, Pa·s/m³ (per unit depth).
+    pub helicotrema_resistance_pa_s_per_m3: f64,
     /// `ψ`, the factor on both MET sensitivities `alpha_d`, `alpha_v`, chosen so that the
     /// linearised model has the default model's active gain at 1 kHz.
     pub met_sensitivity_scale: f64,
@@ -89,6 +159,14 @@ pub struct ActiveCalibration {
     pub gain_1khz_db: f64,
     /// The largest real part of the calibrated linearised model's eigenvalues, 1/s (< 0).
     pub max_real_part_per_s: f64,
+    /// The MET factors along the cochlea, relative to the 1 kHz ones, by characteristic
+    /// frequency (increasing). Empty: the same factors everywhere.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub profile: Vec<CalibrationKnot>,
+    /// Where each active segment takes its resonance from the FE's place map (increasing
+    /// places): chosen so that the linearised active model's peaks land on the FE's peaks.
+    #[serde(default)]
+    pub resonance_shift: Vec<ShiftKnot>,
 }
 
 /// The exported FE-derived parameter set of the active model (per unit depth of the box).
@@ -119,7 +197,7 @@ pub struct FeSegments {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SegmentsError {
     /// The schema tag is not [`SCHEMA`].
-    #[error("schema is `{found}`, expected `{SCHEMA}`")]
+    #[error("schema is `{found}`, expected `{SCHEMA}` (sets of another version: export them again with `corti fe --export`)")]
     Schema {
         /// The tag found.
         found: String,
@@ -179,6 +257,9 @@ impl FeSegments {
         if let Some(c) = &self.active {
             pos("active.middle_ear_resistance_pa_s_per_m3", c.middle_ear_resistance_pa_s_per_m3)?;
             pos("active.met_sensitivity_scale", c.met_sensitivity_scale)?;
+            pos("active.fluid_resistance_pa_s_per_m4", c.fluid_resistance_pa_s_per_m4)?;
+            pos("active.helicotrema_mass_kg_per_m4", c.helicotrema_mass_kg_per_m4)?;
+            pos("active.helicotrema_resistance_pa_s_per_m3", c.helicotrema_resistance_pa_s_per_m3)?;
             pos("active.met_saturation_scale", c.met_saturation_scale)?;
             for (name, v) in [
                 ("active.target_gain_db", c.target_gain_db),
@@ -187,6 +268,31 @@ impl FeSegments {
             ] {
                 if !v.is_finite() {
                     return Err(bad(name.into(), v, "finite"));
+                }
+            }
+            let mut last_x = f64::NEG_INFINITY;
+            for (j, k) in c.resonance_shift.iter().enumerate() {
+                let f = |name: &str| format!("active.resonance_shift[{j}].{name}");
+                if !(k.place_m.is_finite() && k.place_m > last_x) {
+                    return Err(bad(f("place_m"), k.place_m, "finite and increasing"));
+                }
+                last_x = k.place_m;
+                if !(k.shift_m.is_finite() && k.shift_m.abs() < 0.5 * self.length_m) {
+                    return Err(bad(f("shift_m"), k.shift_m, "finite, |shift| < length_m / 2"));
+                }
+            }
+            let mut last_f = 0.0;
+            for (j, k) in c.profile.iter().enumerate() {
+                let f = |name: &str| format!("active.profile[{j}].{name}");
+                if !(k.frequency_hz.is_finite() && k.frequency_hz > last_f) {
+                    return Err(bad(f("frequency_hz"), k.frequency_hz, "finite, > 0 and increasing"));
+                }
+                last_f = k.frequency_hz;
+                pos(&f("met_sensitivity_rel"), k.met_sensitivity_rel)?;
+                for (name, v) in [("target_gain_db", k.target_gain_db), ("gain_db", k.gain_db)] {
+                    if !v.is_finite() {
+                        return Err(bad(f(name), v, "finite"));
+                    }
                 }
             }
         }

@@ -134,6 +134,26 @@ fn the_active_model_loads_the_set_and_its_passive_places_follow_the_fe() {
     assert!(e.to_string().contains("segments"), "{e}");
 }
 
+/// The calibrated partition is the BM's own (no near-field mass on it) and resonates at the
+/// FE place map's frequency of the shifted place, `f(x) = CF_FE(x + s(x))`.
+#[test]
+fn the_calibrated_partition_is_the_bm_on_the_shifted_place_map() {
+    let f = fixture();
+    let cal = f.calibrated.active.clone().expect("calibrated");
+    let c = calibrated_model(Met::Linear, 1.0);
+    let t = c.segment_table();
+    for (i, s) in f.set.segments.iter().enumerate() {
+        assert_eq!(t.m[i], s.m_bm_kg_per_m2);
+        let want = fe_maps::fe_cf_hz(&f.set, s.x_m + reduce::shift_at(&cal.resonance_shift, s.x_m));
+        let got = (t.k[i] / t.m[i]).sqrt() / (2.0 * std::f64::consts::PI);
+        assert!((got / want - 1.0).abs() < 1e-9, "segment {i}: {got} Hz, want {want} Hz");
+    }
+    // The shift is about the default model's own offset of resonance from place (2.1 mm).
+    for k in &cal.resonance_shift {
+        assert!((-3.5e-3..=-0.5e-3).contains(&k.shift_m), "{k:?}");
+    }
+}
+
 /// Peak place (m) and peak `|xi_r|` (m) of the linearised model at `hz`.
 fn linear_peak(c: &Cochlea, hz: f64) -> (f64, f64) {
     let r = c.frequency_response(hz, c64::new(1.0, 0.0)).unwrap();
@@ -149,18 +169,19 @@ fn calibrated_model(met: Met, gain_scale: f64) -> Cochlea {
 }
 
 /// The calibrated FE-derived model (deliverable 3 of the model-fidelity issue, linear part):
-/// stable at gain 1 and under any uniform loss of OHC gain, at least 40 dB of active gain at
-/// 1 kHz (measured here, not read from the file) and 30 dB from 500 Hz to 4 kHz, and active
-/// peaks within 0.5 mm of the FE's own peaks and of Greenwood's place from 250 Hz to 2 kHz.
+/// stable at gain 1 with every mode decaying by 80 dB within 150 ms (61.4 1/s), stable under
+/// a uniform loss of OHC gain, at least 40 dB of active gain at 1 kHz (measured here, not
+/// read from the file) and 30 dB from 500 Hz to 4 kHz, and active peaks within 0.5 mm of the
+/// FE's own peaks (solved here) and of Greenwood's place from 250 Hz to 6 kHz.
 #[test]
 fn the_calibrated_active_model_is_stable_with_40_db_of_gain() {
     let f = fixture();
-    let cal = f.calibrated.active.expect("calibrated");
+    let cal = f.calibrated.active.clone().expect("calibrated");
     assert_eq!(f.calibrated.segments, f.set.segments, "calibration must not touch the FE mechanics");
-    for g in [1.0, 0.5] {
+    for (g, slowest) in [(1.0, -61.4), (0.5, -5.0)] {
         let (s, _) = calibrated_model(Met::Linear, g).stability().unwrap();
         assert_eq!(s.unstable_modes, 0, "gain {g}: {s:?}");
-        assert!(s.max_real_part_per_s < -5.0, "gain {g}: {s:?}");
+        assert!(s.max_real_part_per_s < slowest, "gain {g}: {s:?}");
     }
     let (act, pas) = (calibrated_model(Met::Linear, 1.0), calibrated_model(Met::Off, 1.0));
     for hz in [500.0, 1000.0, 2000.0, 4000.0] {
@@ -169,33 +190,19 @@ fn the_calibrated_active_model_is_stable_with_40_db_of_gain() {
         assert!(gain >= floor, "{hz} Hz: gain {gain:.1} dB (calibrated {:.1} dB at 1 kHz)", cal.gain_1khz_db);
     }
     let gw = Greenwood::HUMAN;
-    for hz in [250.0, 500.0, 1000.0, 1500.0, 2000.0] {
+    let mut bad = Vec::new();
+    for hz in [250.0, 350.0, 500.0, 700.0, 1000.0, 1500.0, 2000.0, 3000.0, 4000.0, 5000.0, 6000.0] {
         let (x, _) = linear_peak(&act, hz);
         let fe = f.model.solve(hz).unwrap().peak_place_m;
         let g = gw.place_m(hz);
-        assert!(
-            (x - fe).abs() <= 0.5e-3 && (x - g).abs() <= 0.5e-3,
-            "{hz} Hz: active {:.3} mm, FE {:.3} mm, Greenwood {:.3} mm",
+        eprintln!(
+            "{hz} Hz: active {:.3} mm, FE {:+.3} mm, Greenwood {:+.3} mm",
             x * 1e3,
-            fe * 1e3,
-            g * 1e3
+            (x - fe) * 1e3,
+            (x - g) * 1e3
         );
-    }
-}
-
-/// The same places at 3–6 kHz. Open: the calibrated model peaks 0.6–0.75 mm apical of the FE
-/// there (docs/active-model.md, "The FE-derived model").
-#[test]
-#[ignore = "open: the FE-derived active peaks lie 0.6-0.75 mm apical of the FE at 3-6 kHz"]
-fn the_calibrated_active_model_peaks_on_the_fe_at_3_to_6_khz() {
-    let f = fixture();
-    let act = calibrated_model(Met::Linear, 1.0);
-    let mut bad = Vec::new();
-    for hz in [3000.0, 4000.0, 6000.0] {
-        let (x, _) = linear_peak(&act, hz);
-        let fe = f.model.solve(hz).unwrap().peak_place_m;
-        if (x - fe).abs() > 0.5e-3 {
-            bad.push(format!("{hz} Hz: {:+.2} mm", (x - fe) * 1e3));
+        if (x - fe).abs() > 0.5e-3 || (x - g).abs() > 0.5e-3 {
+            bad.push(format!("{hz} Hz: active {:.3} mm, FE {:.3} mm, Greenwood {:.3} mm", x * 1e3, fe * 1e3, g * 1e3));
         }
     }
     assert!(bad.is_empty(), "{}", bad.join("; "));
@@ -209,9 +216,17 @@ fn the_repository_set_is_the_calibrated_export() {
     let file: FeSegments = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
     let fresh = &fixture().calibrated;
     assert_eq!(file.segments, fresh.segments);
-    let (a, b) = (file.active.expect("the file is calibrated"), fresh.active.unwrap());
+    let (a, b) = (file.active.expect("the file is calibrated"), fresh.active.clone().unwrap());
     let close = |x: f64, y: f64| (x - y).abs() <= 1e-6 * y.abs().max(1.0);
     assert!(close(a.met_sensitivity_scale, b.met_sensitivity_scale), "{a:?} vs {b:?}");
     assert!(close(a.met_saturation_scale, b.met_saturation_scale), "{a:?} vs {b:?}");
     assert!(close(a.middle_ear_resistance_pa_s_per_m3, b.middle_ear_resistance_pa_s_per_m3), "{a:?} vs {b:?}");
+    assert_eq!(a.resonance_shift.len(), b.resonance_shift.len());
+    for (p, q) in a.resonance_shift.iter().zip(&b.resonance_shift) {
+        assert!(close(p.place_m, q.place_m) && (p.shift_m - q.shift_m).abs() <= 1e-9, "{p:?} vs {q:?}");
+    }
+    assert_eq!(a.profile.len(), b.profile.len());
+    for (p, q) in a.profile.iter().zip(&b.profile) {
+        assert!(close(p.met_sensitivity_rel, q.met_sensitivity_rel), "{p:?} vs {q:?}");
+    }
 }

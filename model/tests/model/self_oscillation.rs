@@ -132,19 +132,63 @@ fn check_grid_of(c: &mut Cochlea, freqs: &[f64], levels: &[f64], duration_s: f64
     assert!(bad.is_empty(), "{integrator:?}: envelope beyond the tone's own or ringing: {}", bad.join("; "));
 }
 
-/// The FE-derived model (calibrated set) on the same kind of grid, both integrators: nothing
-/// sustained beyond the tone, and the ring-down. Open: its linearisation is stable, but once
-/// the MET saturates (from 0 dB SPL at 2 kHz, 20 dB at 1 kHz) an apical oscillation at
-/// 25–33 mm grows up to 46 dB above the tone. Its linearisation turns unstable under a smooth
-/// dip of the OHC gain, as saturation around a tone's peak makes, where the default model's
-/// does not (docs/active-model.md, "The FE-derived model").
+/// The FE-derived model (calibrated set) on the default model's grid, both integrators:
+/// nothing sustained beyond the tone, and the ring-down. Before its partition was the BM's
+/// own mass (the near-field fluid mass on it, `corti.fe_segments/1`), an apical oscillation at
+/// 25–33 mm grew up to 46 dB above the tone once the MET saturated (from 0 dB SPL at 2 kHz,
+/// 20 dB at 1 kHz; docs/active-model.md, "The FE-derived model").
 #[test]
-#[ignore = "open: the FE-derived nonlinear model self-oscillates at the apex once the MET saturates"]
 fn fe_derived_model_never_self_oscillates() {
-    let freqs = [250.0, 500.0, 1000.0, 2000.0, 3000.0, 4000.0, 6000.0, 8000.0];
-    let levels = [0.0, 20.0, 30.0, 40.0, 60.0, 80.0, 100.0];
+    let freqs = [125.0, 250.0, 500.0, 700.0, 1000.0, 1400.0, 2000.0, 2800.0, 4000.0, 5600.0, 8000.0, 10000.0];
+    let levels = [0.0, 10.0, 20.0, 30.0, 40.0, 60.0, 80.0, 100.0];
     check_grid_of(&mut fe_model(Integrator::Trapezoidal), &freqs, &levels, 0.3, true);
-    check_grid_of(&mut fe_model(Integrator::Rk4), &[500.0, 1000.0, 2000.0, 4000.0], &[20.0, 40.0], 0.3, false);
+    check_grid_of(
+        &mut fe_model(Integrator::Rk4),
+        &[500.0, 1000.0, 2000.0, 4000.0],
+        &[10.0, 20.0, 30.0, 40.0],
+        0.3,
+        false,
+    );
+    // Held for a second: where the heavy partition oscillated, and loud low tones.
+    let mut c = fe_model(Integrator::Trapezoidal);
+    check_grid_of(&mut c, &[1000.0, 2000.0, 3000.0], &[20.0, 30.0], 1.0, true);
+    check_grid_of(&mut c, &[125.0, 250.0], &[90.0], 1.0, true);
+}
+
+/// The FE-derived model after loud low tones, clicks, noise and a two-tone complex: down by
+/// 80 dB within 150 ms at every place.
+#[test]
+fn fe_derived_model_rings_down() {
+    let mut c = fe_model(Integrator::Trapezoidal);
+    let mut bad = Vec::new();
+    for f in [125.0, 180.0, 250.0, 350.0, 500.0] {
+        for l in [70.0, 90.0] {
+            let r = run(&mut c, f, l, 0.3);
+            eprintln!("{f} Hz {l} dB: {:.1} dB 150 ms after", r.ring_db);
+            if r.ring_db > -80.0 || !r.ring_db.is_finite() {
+                bad.push(format!("{f} Hz {l} dB: {:.1} dB", r.ring_db));
+            }
+        }
+    }
+    let gate = Gate { duration_s: 0.3, onset_s: RAMP_S, offset_s: RAMP_S };
+    let sounds = [
+        ("click 60 dB", Stimulus::click(60.0, 0.01), 0.0101),
+        ("click 100 dB", Stimulus::click(100.0, 0.01), 0.0101),
+        ("noise 70 dB", Stimulus::Noise { level_db_spl: 70.0, seed: 9, gate }, 0.3),
+        (
+            "1000 + 1200 Hz, 65/55 dB",
+            Stimulus::TwoTone { frequency_hz: [1000.0, 1200.0], level_db_spl: [65.0, 55.0], gate },
+            0.3,
+        ),
+    ];
+    for (name, sound, end_s) in &sounds {
+        let ring = ring_after(&mut c, sound, *end_s);
+        eprintln!("{name}: {ring:.1} dB 150 ms after");
+        if ring > -80.0 || !ring.is_finite() {
+            bad.push(format!("{name}: {ring:.1} dB"));
+        }
+    }
+    assert!(bad.is_empty(), "still ringing 150 ms after the sound: {}", bad.join("; "));
 }
 
 #[test]
