@@ -47,6 +47,11 @@ pub struct Measurement {
     pub real_time_factor: f64,
     /// CPU nanoseconds per segment and step.
     pub ns_per_section_sample: f64,
+    /// CPU nanoseconds per model step (all N segments).
+    pub ns_per_step: f64,
+    /// `ns_per_step` over the latency floor `2 N` FMA latencies ([`Report::floor_ns_per_step`]);
+    /// absent when the CPU has no FMA.
+    pub floor_multiple: Option<f64>,
     /// CPU (or wall) seconds measured.
     pub seconds: f64,
     /// True if `seconds` is thread CPU time, false if wall-clock time.
@@ -56,6 +61,12 @@ pub struct Measurement {
 /// What `corti bench active --json` prints.
 #[derive(Debug, Serialize)]
 pub struct Report {
+    /// The CPU (`/proc/cpuinfo` model name).
+    pub cpu_model: String,
+    /// Latency of one dependent FMA, ns, measured in this run (absent without FMA).
+    pub fma_latency_ns: Option<f64>,
+    /// The floor of one trapezoidal step: two dependent chains of N FMAs, ns.
+    pub floor_ns_per_step: Option<f64>,
     /// Segments N.
     pub segments: usize,
     /// Time step, s.
@@ -106,6 +117,8 @@ pub fn bench_active(args: &BenchArgs) -> Result<()> {
     let steps = (args.seconds / dt).round() as usize;
     let stimuli =
         [("tone_1khz_60db", Stimulus::tone(1000.0, 60.0, args.seconds)), ("click_60db", Stimulus::click(60.0, 1e-3))];
+    let fma = crate::fma::latency_ns();
+    let floor_ns_per_step = fma.map(|(ns, _)| 2.0 * base.params.segments as f64 * ns);
     let mut configurations = Vec::new();
     for (integrator, iname) in [(Integrator::Trapezoidal, "trapezoidal"), (Integrator::Rk4, "rk4")] {
         for (met, mname) in [(Met::Linear, "linear"), (Met::Boltzmann, "boltzmann")] {
@@ -127,6 +140,8 @@ pub fn bench_active(args: &BenchArgs) -> Result<()> {
                         section_samples_per_s: samples / seconds,
                         real_time_factor: steps as f64 * dt / seconds,
                         ns_per_section_sample: seconds * 1e9 / samples,
+                        ns_per_step: seconds * 1e9 / steps as f64,
+                        floor_multiple: floor_ns_per_step.map(|f| seconds * 1e9 / steps as f64 / f),
                         seconds,
                         cpu_time,
                     });
@@ -135,6 +150,9 @@ pub fn bench_active(args: &BenchArgs) -> Result<()> {
         }
     }
     let report = Report {
+        cpu_model: crate::fma::cpu_model(),
+        fma_latency_ns: fma.map(|(ns, _)| ns),
+        floor_ns_per_step,
         segments: base.params.segments,
         dt_s: dt,
         simulated_s: steps as f64 * dt,
@@ -155,22 +173,40 @@ pub fn bench_active(args: &BenchArgs) -> Result<()> {
         report.simulated_s,
         report.block_steps
     )?;
+    match (report.fma_latency_ns, report.floor_ns_per_step) {
+        (Some(fma), Some(floor)) => writeln!(
+            out,
+            "CPU {}: one dependent FMA {fma:.3} ns; floor of a step (2 N FMA latencies) {floor:.0} ns",
+            report.cpu_model
+        )?,
+        _ => writeln!(out, "CPU {}: no hardware FMA, no floor", report.cpu_model)?,
+    }
     writeln!(
         out,
-        "{:<12} {:<10} {:<15} {:<7} {:>20} {:>17} {:>18}",
-        "integrator", "MET", "stimulus", "frames", "section-samples/s", "real-time factor", "ns/section-sample"
+        "{:<12} {:<10} {:<15} {:<7} {:>20} {:>17} {:>18} {:>12} {:>8}",
+        "integrator",
+        "MET",
+        "stimulus",
+        "frames",
+        "section-samples/s",
+        "real-time factor",
+        "ns/section-sample",
+        "ns/step",
+        "x floor"
     )?;
     for m in &report.configurations {
         writeln!(
             out,
-            "{:<12} {:<10} {:<15} {:<7} {:>20.3e} {:>17.2} {:>18.2}",
+            "{:<12} {:<10} {:<15} {:<7} {:>20.3e} {:>17.2} {:>18.2} {:>12.0} {:>8}",
             m.integrator,
             m.met,
             m.stimulus,
             m.frames,
             m.section_samples_per_s,
             m.real_time_factor,
-            m.ns_per_section_sample
+            m.ns_per_section_sample,
+            m.ns_per_step,
+            m.floor_multiple.map_or("-".into(), |x| format!("{x:.2}"))
         )?;
     }
     let cpu = report.configurations.iter().all(|m| m.cpu_time);

@@ -13,5 +13,6 @@
 pub mod active;
 pub mod cpu_time;
 pub mod fe;
+pub mod fma;
 pub mod pipeline;
 pub mod soak;

@@ -229,7 +229,16 @@ fn bench_reports_rates_per_configuration() {
         assert!(rate > 0.0 && rtf > 0.0);
         // Both describe the same measurement: rate = N fs rtf.
         assert!((rate / (700.0 * 1e5 * rtf) - 1.0).abs() < 1e-9);
+        // The step against the machine's floor (2 N dependent FMAs), measured in the same run.
+        if let Some(floor) = v["floor_ns_per_step"].as_f64() {
+            let fma = v["fma_latency_ns"].as_f64().unwrap();
+            assert!(fma > 0.05 && fma < 50.0, "FMA latency {fma} ns");
+            assert!((floor / (2.0 * 700.0 * fma) - 1.0).abs() < 1e-9);
+            let step = c["ns_per_step"].as_f64().unwrap();
+            assert!((c["floor_multiple"].as_f64().unwrap() * floor / step - 1.0).abs() < 1e-9);
+        }
     }
+    assert!(v["cpu_model"].is_string());
 }
 
 #[test]
