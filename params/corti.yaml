@@ -10,6 +10,7 @@ cochlea:
     dt_s: 1.0e-5             # s; the stimulus sample rate must be 1 / dt_s
     met: boltzmann           # boltzmann | linear | off (passive)
     integrator: trapezoidal  # trapezoidal | rk4
+    precision: f64           # f64 | f32 (trapezoidal only; about twice as fast, within 1e-4 of f64)
     profile_rate_hz: 100.0   # cochlea/profile rate, Hz
     status_rate_hz: 100.0    # cochlea/status rate, Hz (the stimulus paces on it)
     max_block_samples: 100000

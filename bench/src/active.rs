@@ -10,7 +10,7 @@ use std::io::Write;
 use anyhow::{bail, Result};
 use serde::Serialize;
 
-use corti_model::active::{Cochlea, CochleaConfig, Frames, Integrator, Met, Sample, StapesInput};
+use corti_model::active::{Cochlea, CochleaConfig, Frames, Integrator, Met, Precision, Sample, StapesInput};
 use corti_model::stimulus::Stimulus;
 
 use crate::cpu_time::CpuTimer;
@@ -35,6 +35,9 @@ pub struct BenchArgs {
 pub struct Measurement {
     /// `trapezoidal` or `rk4`.
     pub integrator: &'static str,
+    /// The kernel's number type: `f64`, or `f32` (the opt-in single-precision trapezoidal
+    /// kernel).
+    pub precision: &'static str,
     /// `linear` or `boltzmann`.
     pub met: &'static str,
     /// `tone_1khz_60db` or `click_60db`.
@@ -81,9 +84,9 @@ pub struct Report {
     pub every_step: Vec<(&'static str, &'static str)>,
 }
 
-const TRAPEZOIDAL_STEP: &str = "one fused sweep over the segments in 4-lane groups, alternating direction: \
-back-substitution of this step's pressure solve (two-step parallel scan + one FMA on the chain per group), \
-local update q = y + (h/2) P b p, output of 5 quantities, Boltzmann remainder (exp + divide) with AB2; \
+const TRAPEZOIDAL_STEP: &str = "one fused sweep over the segments in 256-bit groups (4 f64 or, with precision f32, 8 f32 lanes), alternating direction: \
+back-substitution of this step's pressure solve (log2(lanes)-step parallel scan + one FMA on the chain per group), \
+local update q = y + (h/2) P b p, output of 5 quantities, Boltzmann remainder (exp + divide; in f32 without cancellation, see met::remainder_f32) with AB2; \
 one group behind: the next step's explicit part y = 2P (v/2) - q in the velocity and potential rows \
 (15 FMA; displacements from xi' = u) and its elimination (the other Thomas factorisation)";
 const RK4_STEP: &str = "five fused sweeps over the segments in 4-lane groups, alternating direction: \
@@ -120,10 +123,15 @@ pub fn bench_active(args: &BenchArgs) -> Result<()> {
     let fma = crate::fma::latency_ns();
     let floor_ns_per_step = fma.map(|(ns, _)| 2.0 * base.params.segments as f64 * ns);
     let mut configurations = Vec::new();
-    for (integrator, iname) in [(Integrator::Trapezoidal, "trapezoidal"), (Integrator::Rk4, "rk4")] {
+    let kernels = [
+        (Integrator::Trapezoidal, Precision::F64),
+        (Integrator::Trapezoidal, Precision::F32),
+        (Integrator::Rk4, Precision::F64),
+    ];
+    for (integrator, precision) in kernels {
         for (met, mname) in [(Met::Linear, "linear"), (Met::Boltzmann, "boltzmann")] {
             for (sname, stimulus) in &stimuli {
-                let cfg = CochleaConfig { integrator, met, input: StapesInput::Velocity, ..base.clone() };
+                let cfg = CochleaConfig { integrator, met, precision, input: StapesInput::Velocity, ..base.clone() };
                 let input = stimulus.render(StapesInput::Velocity, dt, steps)?;
                 for frames in ["f64", "f32"] {
                     let (seconds, cpu_time) = if frames == "f64" {
@@ -133,7 +141,8 @@ pub fn bench_active(args: &BenchArgs) -> Result<()> {
                     };
                     let samples = (cfg.params.segments * steps) as f64;
                     configurations.push(Measurement {
-                        integrator: iname,
+                        integrator: integrator.as_str(),
+                        precision: precision.as_str(),
                         met: mname,
                         stimulus: sname,
                         frames,
@@ -183,8 +192,9 @@ pub fn bench_active(args: &BenchArgs) -> Result<()> {
     }
     writeln!(
         out,
-        "{:<12} {:<10} {:<15} {:<7} {:>20} {:>17} {:>18} {:>12} {:>8}",
+        "{:<12} {:<9} {:<10} {:<15} {:<7} {:>20} {:>17} {:>18} {:>12} {:>8}",
         "integrator",
+        "precision",
         "MET",
         "stimulus",
         "frames",
@@ -197,8 +207,9 @@ pub fn bench_active(args: &BenchArgs) -> Result<()> {
     for m in &report.configurations {
         writeln!(
             out,
-            "{:<12} {:<10} {:<15} {:<7} {:>20.3e} {:>17.2} {:>18.2} {:>12.0} {:>8}",
+            "{:<12} {:<9} {:<10} {:<15} {:<7} {:>20.3e} {:>17.2} {:>18.2} {:>12.0} {:>8}",
             m.integrator,
+            m.precision,
             m.met,
             m.stimulus,
             m.frames,

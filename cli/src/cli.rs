@@ -3,7 +3,7 @@
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
-use corti_model::active::Integrator;
+use corti_model::active::{Integrator, Precision};
 
 pub use corti_bench::active::BenchArgs;
 pub use corti_bench::fe::BenchFeArgs;
@@ -174,13 +174,32 @@ impl From<IntegratorArg> for Integrator {
     }
 }
 
+/// `--precision`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PrecisionArg {
+    /// f64 throughout (the model as specified).
+    F64,
+    /// The single-precision trapezoidal kernel (eight segments a SIMD group; within 1e-4 of
+    /// f64, about twice as fast).
+    F32,
+}
+
+impl From<PrecisionArg> for Precision {
+    fn from(a: PrecisionArg) -> Self {
+        match a {
+            PrecisionArg::F64 => Precision::F64,
+            PrecisionArg::F32 => Precision::F32,
+        }
+    }
+}
+
 /// Options shared by everything that builds a model.
 #[derive(Debug, Clone, Args)]
 pub struct ModelArgs {
     /// A JSON model configuration (`{"params": {...}, "met": "boltzmann", "integrator":
     /// "trapezoidal", "input": "acceleration"}`; missing keys take their defaults, unknown keys
     /// are errors). Replaces the other model options.
-    #[arg(long, value_name = "FILE.json", conflicts_with_all = ["passive", "linear", "integrator", "segments", "dt"])]
+    #[arg(long, value_name = "FILE.json", conflicts_with_all = ["passive", "linear", "integrator", "precision", "segments", "dt"])]
     pub config: Option<PathBuf>,
     /// MET current off: the passive cochlea.
     #[arg(long, conflicts_with = "linear")]
@@ -191,6 +210,9 @@ pub struct ModelArgs {
     /// Time integrator.
     #[arg(long, value_enum, default_value = "trapezoidal")]
     pub integrator: IntegratorArg,
+    /// Number type of the trapezoidal kernel.
+    #[arg(long, value_enum, default_value = "f64")]
+    pub precision: PrecisionArg,
     /// Number of segments N (8 to 20000).
     #[arg(long, default_value_t = 700)]
     pub segments: usize,

@@ -45,6 +45,7 @@ pub fn model_config(m: &ModelArgs) -> Result<CochleaConfig> {
             Met::Boltzmann
         },
         integrator: m.integrator.into(),
+        precision: m.precision.into(),
         input: StapesInput::Acceleration,
         ..Default::default()
     };
@@ -82,6 +83,8 @@ pub struct Summary {
     pub dt_s: f64,
     /// `rk4` or `trapezoidal`.
     pub integrator: &'static str,
+    /// Number type of the trapezoidal kernel: `f64` or `f32`.
+    pub precision: &'static str,
     /// `boltzmann`, `linear` or `passive`.
     pub met: &'static str,
     /// Tone duration, s.
@@ -129,6 +132,7 @@ pub fn run_tone(args: &SimulateArgs) -> Result<(Summary, ToneResponse, Cochlea)>
         segments: cochlea.segments(),
         dt_s: cochlea.dt_s(),
         integrator: cfg.integrator.as_str(),
+        precision: cfg.precision.as_str(),
         met: cfg.met.as_str(),
         duration_s: duration,
         window_s: r.window_steps as f64 * cochlea.dt_s(),
@@ -210,6 +214,7 @@ pub fn run_sound(args: &SimulateArgs, path: &Path) -> Result<Summary> {
         segments,
         dt_s: cochlea.dt_s(),
         integrator: cfg.integrator.as_str(),
+        precision: cfg.precision.as_str(),
         met: cfg.met.as_str(),
         duration_s: n as f64 / rate,
         window_s: window_steps as f64 / rate,
@@ -258,10 +263,11 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
     } else {
         writeln!(
             out,
-            "Active cochlea (after Liu & Neely 2010): {} segments, dt = {} µs, {} integrator, {} MET, {} stapes",
+            "Active cochlea (after Liu & Neely 2010): {} segments, dt = {} µs, {} integrator ({}), {} MET, {} stapes",
             s.segments,
             s.dt_s * 1e6,
             s.integrator,
+            s.precision,
             s.met,
             match cochlea.config().params.stapes {
                 corti_model::active::Stapes::MiddleEar => "middle-ear loaded",

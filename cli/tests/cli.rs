@@ -166,7 +166,8 @@ fn bad_arguments_are_errors_that_name_the_field() {
 
 /// `corti levels`: one JSON row per model and tone; at 30 dB SPL the 3 kHz tone lands within
 /// 0.5 mm apical / 1.2 mm basal of Greenwood's place, where Liu & Neely's boundaries put it
-/// 8 mm or more apical (their self-oscillation); the figure is a PNG.
+/// more than 5 mm apical (their self-oscillation, which grows from rounding noise: over
+/// durations of 0.28–0.32 s and 25–35 dB it lands 6.7–13.3 mm apical); the figure is a PNG.
 #[test]
 fn levels_reports_places_and_draws_them() {
     let dir = scratch("levels");
@@ -194,7 +195,7 @@ fn levels_reports_places_and_draws_them() {
     let e = err("default");
     assert!((-1.2e-3..=0.5e-3).contains(&e), "default: {:.3} mm", e * 1e3);
     let ln = err("liu_neely_2010");
-    assert!(ln > 8e-3, "Liu & Neely: {:.3} mm", ln * 1e3);
+    assert!(ln > 5e-3, "Liu & Neely: {:.3} mm", ln * 1e3);
     assert_eq!(png_size(&png), (1100, 1200));
 }
 
@@ -222,7 +223,11 @@ fn levels_compares_the_fe_derived_model() {
 fn bench_reports_rates_per_configuration() {
     let v = json(&["bench", "active", "--seconds", "0.01", "--json"]);
     let configs = v["configurations"].as_array().unwrap();
-    assert_eq!(configs.len(), 16);
+    // trapezoidal f64 and f32, rk4 f64; linear and Boltzmann; tone and click; f64 and f32 frames.
+    assert_eq!(configs.len(), 24);
+    let single = configs.iter().filter(|c| c["precision"] == "f32").count();
+    assert_eq!(single, 8);
+    assert!(configs.iter().filter(|c| c["precision"] == "f32").all(|c| c["integrator"] == "trapezoidal"));
     for c in configs {
         let rate = c["section_samples_per_s"].as_f64().unwrap();
         let rtf = c["real_time_factor"].as_f64().unwrap();

@@ -6,7 +6,7 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use corti_model::active::{Cochlea, CochleaConfig, Frames, Integrator, Met};
+use corti_model::active::{Cochlea, CochleaConfig, Frames, Integrator, Met, Precision};
 use corti_model::stimulus::Stimulus;
 
 /// Counts every allocation of the process (this test binary runs one test).
@@ -38,9 +38,13 @@ static GLOBAL: Counting = Counting;
 #[test]
 fn step_block_allocates_nothing() {
     let input = Stimulus::tone(1000.0, 70.0, 0.01).render(Default::default(), 1e-5, 1000).unwrap();
-    for integrator in [Integrator::Trapezoidal, Integrator::Rk4] {
+    for (integrator, precision) in [
+        (Integrator::Trapezoidal, Precision::F64),
+        (Integrator::Rk4, Precision::F64),
+        (Integrator::Trapezoidal, Precision::F32),
+    ] {
         for met in [Met::Boltzmann, Met::Linear, Met::Off] {
-            let mut c = Cochlea::new(CochleaConfig { integrator, met, ..Default::default() }).unwrap();
+            let mut c = Cochlea::new(CochleaConfig { integrator, met, precision, ..Default::default() }).unwrap();
             let mut f64s = Frames::new(c.segments(), 100);
             let mut f32s = Frames::new_f32(c.segments(), 100);
             let saved = c.state().clone();
@@ -54,7 +58,12 @@ fn step_block_allocates_nothing() {
                 c.step_block(block, &mut f32s).unwrap();
             }
             let after = ALLOCATIONS.load(Ordering::Relaxed);
-            assert_eq!(after - before, 0, "{integrator:?} {met:?}: {} allocations while stepping", after - before);
+            assert_eq!(
+                after - before,
+                0,
+                "{integrator:?} {precision:?} {met:?}: {} allocations while stepping",
+                after - before
+            );
             assert!(f32s.pressure(49).iter().any(|p| *p != 0.0));
         }
     }

@@ -17,6 +17,7 @@ mod model {
     mod level;
     mod neural;
     mod place;
+    mod precision;
     mod self_oscillation;
     mod sound;
     mod speech;

@@ -16,7 +16,7 @@ use anyhow::{anyhow, Result};
 use futures::StreamExt;
 use serde::Deserialize;
 
-use corti_model::active::{Cochlea, CochleaConfig, Frames, Integrator, Met, StapesInput};
+use corti_model::active::{Cochlea, CochleaConfig, Frames, Integrator, Met, Precision, StapesInput};
 use corti_model::greenwood::Greenwood;
 use corti_wire::diagnostics::{Clock, DiagnosticArray, DiagnosticStatus, KeyValue};
 use corti_wire::msg::{CochleaGeometry, CochleaProfile, CochleaStatus, Header, StapesMotion, Time};
@@ -41,6 +41,9 @@ pub struct CochleaParams {
     pub met: Met,
     /// The integrator: `trapezoidal` or `rk4`.
     pub integrator: Integrator,
+    /// The trapezoidal kernel's number type: `f64` (default) or `f32` (about twice as fast,
+    /// within 1e-4 of f64; trapezoidal only).
+    pub precision: Precision,
     /// `cochlea/profile` rate, Hz (1 to 1000).
     pub profile_rate_hz: f64,
     /// `cochlea/status` rate, Hz (1 to 100).
@@ -68,6 +71,7 @@ impl Default for CochleaParams {
             dt_s: 1e-5,
             met: Met::Boltzmann,
             integrator: Integrator::Trapezoidal,
+            precision: Precision::F64,
             profile_rate_hz: 100.0,
             status_rate_hz: 100.0,
             max_block_samples: 100_000,
@@ -87,6 +91,12 @@ impl CochleaParams {
             self.integrator.as_str(),
             matches!(self.integrator, Integrator::Trapezoidal | Integrator::Rk4),
             "trapezoidal or rk4",
+        )?;
+        check(
+            "precision",
+            self.precision.as_str(),
+            self.precision == Precision::F64 || self.integrator == Integrator::Trapezoidal,
+            "f64 with integrator rk4 (f32 is a trapezoidal kernel)",
         )?;
         check(
             "profile_rate_hz",
@@ -112,7 +122,13 @@ impl CochleaParams {
 
     /// The model configuration for stapes input `input`.
     pub fn config(&self, input: StapesInput) -> Result<CochleaConfig> {
-        let mut c = CochleaConfig { met: self.met, integrator: self.integrator, input, ..Default::default() };
+        let mut c = CochleaConfig {
+            met: self.met,
+            integrator: self.integrator,
+            precision: self.precision,
+            input,
+            ..Default::default()
+        };
         c.params.segments = self.segments;
         c.params.dt_s = self.dt_s;
         if !self.fe_params.is_empty() {
@@ -786,6 +802,12 @@ mod tests {
         let euler = parse(&[("integrator", "forward_euler")]).unwrap();
         let e = euler.validate().unwrap_err().to_string();
         assert!(e.contains("integrator") && e.contains("trapezoidal or rk4"), "{e}");
+        let single = parse(&[("precision", "f32")]).unwrap();
+        assert_eq!(single.config(StapesInput::Velocity).unwrap().precision, Precision::F32);
+        let e = parse(&[("precision", "f32"), ("integrator", "rk4")]).unwrap().validate().unwrap_err().to_string();
+        assert!(e.contains("precision") && e.contains("trapezoidal"), "{e}");
+        let e = parse(&[("precision", "f16")]).unwrap_err().to_string();
+        assert!(e.contains("precision") && e.contains("f32"), "{e}");
     }
 
     fn block(stream_id: u32, first: u64, n: usize) -> StapesMotion {

@@ -1,7 +1,5 @@
 //! The caller-owned buffer that [`Cochlea::step_block`](super::Cochlea::step_block) fills.
 
-use super::lanes;
-
 /// The five per-step outputs of the active model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Output {
@@ -28,6 +26,8 @@ impl Output {
 pub trait Sample: Copy + Default + PartialEq + std::fmt::Debug + Send + Sync + 'static {
     /// Converts a model value (rounding to nearest for `f32`).
     fn from_f64(x: f64) -> Self;
+    /// Converts a value of the single-precision kernel (exactly).
+    fn from_f32(x: f32) -> Self;
 }
 
 impl Sample for f64 {
@@ -35,12 +35,20 @@ impl Sample for f64 {
     fn from_f64(x: f64) -> Self {
         x
     }
+    #[inline(always)]
+    fn from_f32(x: f32) -> Self {
+        f64::from(x)
+    }
 }
 
 impl Sample for f32 {
     #[inline(always)]
     fn from_f64(x: f64) -> Self {
         x as f32
+    }
+    #[inline(always)]
+    fn from_f32(x: f32) -> Self {
+        x
     }
 }
 
@@ -75,7 +83,8 @@ impl Frames<f32> {
 impl<T: Sample> Frames<T> {
     /// A buffer for up to `capacity` steps of a `segments`-segment model.
     pub fn with_capacity(segments: usize, capacity: usize) -> Self {
-        let stride = lanes::padded(segments);
+        // Whole groups of either kernel's lane count (4 f64 or 8 f32).
+        let stride = segments.div_ceil(8) * 8;
         Self {
             segments,
             stride,

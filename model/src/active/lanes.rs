@@ -1,10 +1,14 @@
 //! Segments in groups of [`W`] lanes ("array of structures of arrays"), so that one pointer
 //! reaches every coefficient of a group and each arithmetic line of the kernels becomes one
 //! SIMD instruction. Vectors of segment values are padded to a multiple of `W` with zeros.
+//!
+//! [`Simd`] abstracts the group over its number type: four f64 ([`Lane`], the model's own
+//! precision) or eight f32 ([`Lane32`], the opt-in single-precision kernel); both fill one
+//! 256-bit register.
 
 use super::micromechanics::{Local, STATES, U_O, U_R, V, XI_O, XI_R};
 
-/// Lanes per group (four f64 fill one 256-bit register).
+/// Lanes per f64 group (four f64 fill one 256-bit register).
 pub(crate) const W: usize = 4;
 
 /// `W` segment values.
@@ -34,14 +38,6 @@ pub(crate) fn padded(n: usize) -> usize {
     groups(n) * W
 }
 
-/// Lanes `g W .. (g + 1) W` of `v` (which is padded).
-#[inline(always)]
-pub(crate) fn load(v: &[f64], g: usize) -> Lane {
-    let mut out = [0.0; W];
-    out.copy_from_slice(&v[g * W..(g + 1) * W]);
-    out
-}
-
 /// Writes a lane group into an output row chunk of `W` values, converting.
 #[inline(always)]
 pub(crate) fn put<T: super::frames::Sample>(out: &mut [T], x: &Lane) {
@@ -56,18 +52,175 @@ pub(crate) fn fma(a: &Lane, b: &Lane, c: &Lane) -> Lane {
     array!(W, |l| a[l].mul_add(b[l], c[l]))
 }
 
+/// Eight f32 segment values: the group of the single-precision kernel.
+pub(crate) type Lane32 = [f32; 8];
+
+/// A group of segment values in one SIMD register, as the trapezoidal kernel needs it. Every
+/// method is a few lane-by-lane operations that compile to single instructions inside the
+/// kernels' SIMD dispatch.
+pub(crate) trait Simd: Copy + Default + PartialEq + std::fmt::Debug + Send + Sync + 'static {
+    /// Lanes per group.
+    const W: usize;
+    /// `log2(W)`: the steps of a parallel scan over a group.
+    const LOG2_W: usize;
+    /// Magnitudes below this are stored as zero (they would be subnormal, which is slow, or
+    /// are negligible against every value they meet).
+    const TINY: f64;
+    /// The Boltzmann constants of one group.
+    type Met: Copy + Default + std::fmt::Debug + Send + Sync;
+    /// All lanes `x`.
+    fn splat(x: f64) -> Self;
+    /// The group of the first `W` values of `v` (rounded to the lane type; tiny ones zero).
+    fn from_f64s(v: &[f64]) -> Self;
+    /// `self + b`.
+    fn add(self, b: Self) -> Self;
+    /// `self * b`.
+    fn mul(self, b: Self) -> Self;
+    /// `self * b + c`, fused.
+    fn fma(self, b: Self, c: Self) -> Self;
+    /// `|self|`.
+    fn abs(self) -> Self;
+    /// Lanes moved `by` places in the order of a pass (towards the higher lanes if `DOWN`),
+    /// zeros shifted in.
+    fn shift<const DOWN: bool>(self, by: usize) -> Self;
+    /// The last lane in the order of a pass (the highest if `DOWN`), as f64.
+    fn edge<const DOWN: bool>(self) -> f64;
+    /// Sum of the lanes, f64.
+    fn total(self) -> f64;
+    /// Writes the lanes into `W` output values.
+    fn put<T: super::frames::Sample>(self, out: &mut [T]);
+    /// The Boltzmann constants of `locals` in groups (padding lanes zero).
+    fn mets(locals: &[Local]) -> Vec<Self::Met>;
+    /// The Boltzmann remainder `g/Ct (I(z) - z)` (V/s) of the RL displacement `xi_r` (m) and
+    /// velocity `u_r` (m/s).
+    fn remainder(met: &Self::Met, xi_r: Self, u_r: Self) -> Self;
+}
+
+macro_rules! simd_ops {
+    ($t:ty, $w:expr) => {
+        #[inline(always)]
+        fn splat(x: f64) -> Self {
+            [x as $t; $w]
+        }
+        fn from_f64s(v: &[f64]) -> Self {
+            array!($w, |l| if v[l].abs() < Self::TINY { 0.0 } else { v[l] as $t })
+        }
+        #[inline(always)]
+        fn add(self, b: Self) -> Self {
+            array!($w, |l| self[l] + b[l])
+        }
+        #[inline(always)]
+        fn mul(self, b: Self) -> Self {
+            array!($w, |l| self[l] * b[l])
+        }
+        #[inline(always)]
+        fn fma(self, b: Self, c: Self) -> Self {
+            array!($w, |l| self[l].mul_add(b[l], c[l]))
+        }
+        #[inline(always)]
+        fn abs(self) -> Self {
+            array!($w, |l| self[l].abs())
+        }
+        #[inline(always)]
+        fn shift<const DOWN: bool>(self, by: usize) -> Self {
+            if DOWN {
+                array!($w, |l| if l >= by { self[l - by] } else { 0.0 })
+            } else {
+                array!($w, |l| if l + by < $w { self[l + by] } else { 0.0 })
+            }
+        }
+        #[inline(always)]
+        fn edge<const DOWN: bool>(self) -> f64 {
+            f64::from(if DOWN { self[$w - 1] } else { self[0] })
+        }
+        #[inline(always)]
+        fn total(self) -> f64 {
+            self.iter().map(|&x| f64::from(x)).sum()
+        }
+        #[inline(always)]
+        fn put<T: super::frames::Sample>(self, out: &mut [T]) {
+            for (o, v) in out.iter_mut().zip(self) {
+                *o = T::from_f64(f64::from(v));
+            }
+        }
+    };
+}
+
+impl Simd for Lane {
+    const W: usize = 4;
+    const LOG2_W: usize = 2;
+    const TINY: f64 = 1e-280;
+    type Met = MetGroup;
+    simd_ops!(f64, 4);
+    fn mets(locals: &[Local]) -> Vec<MetGroup> {
+        MetGroup::all(locals)
+    }
+    #[inline(always)]
+    fn remainder(met: &MetGroup, xi_r: Self, u_r: Self) -> Self {
+        met.remainder(&xi_r, &u_r)
+    }
+}
+
+/// The Boltzmann of one single-precision group, written so that f32 suffices: the remainder
+/// `g/Ct (I - z) = G2 · ((I - z) / Is)(d)` (V/s) of the deflection `d = z / Is = a1 xi_r +
+/// a2 u_r`, the bracket computed without cancellation by [`super::met::remainder_f32`].
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct MetGroup32 {
+    /// `alpha_d / Is` (1/m) and `alpha_v / Is` (s/m).
+    pub a1: Lane32,
+    pub a2: Lane32,
+    /// `p0` and `1/2 - p0`.
+    pub p0: Lane32,
+    pub half_minus_p0: Lane32,
+    /// `G2 = g Is / Ct` (V/s).
+    pub g2: Lane32,
+}
+
+impl Simd for Lane32 {
+    const W: usize = 8;
+    const LOG2_W: usize = 3;
+    const TINY: f64 = 1e-30;
+    type Met = MetGroup32;
+    simd_ops!(f32, 8);
+    fn mets(locals: &[Local]) -> Vec<MetGroup32> {
+        let mut out = vec![MetGroup32::default(); groups_of::<Self>(locals.len())];
+        for (i, l) in locals.iter().enumerate() {
+            let (g, k) = (&mut out[i / 8], i % 8);
+            let b = &l.boltzmann;
+            g.a1[k] = (l.alpha_d * b.inv_is) as f32;
+            g.a2[k] = (l.alpha_v * b.inv_is) as f32;
+            g.p0[k] = b.p0 as f32;
+            g.half_minus_p0[k] = (0.5 - b.p0) as f32;
+            g.g2[k] = (l.met_gain / b.inv_is) as f32;
+        }
+        out
+    }
+    #[inline(always)]
+    fn remainder(met: &MetGroup32, xi_r: Self, u_r: Self) -> Self {
+        array!(8, |l| {
+            let d = met.a1[l].mul_add(xi_r[l], met.a2[l] * u_r[l]);
+            met.g2[l] * super::met::remainder_f32(d, met.p0[l], met.half_minus_p0[l])
+        })
+    }
+}
+
+/// Groups of `S` needed for `n` segments.
+pub(crate) fn groups_of<S: Simd>(n: usize) -> usize {
+    n.div_ceil(S::W)
+}
+
 /// The dynamic values of one group of segments.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub(crate) struct StateGroup {
+pub(crate) struct StateGroup<S: Simd = Lane> {
     /// `q = (xi_r m, u_r m/s, xi_o m, u_o m/s, V volts)`.
-    pub q: [Lane; STATES],
+    pub q: [S; STATES],
     /// Pressure, Pa.
-    pub p: Lane,
+    pub p: S,
     /// Boltzmann remainder `n = g (I(z) - z) / (C + Cg)` (V/s) now.
-    pub nl: Lane,
+    pub nl: S,
     /// The trapezoidal kernel's extrapolated remainder for the next step,
     /// `(h/2) (3/2 n_n - 1/2 n_{n-1})` (V); zero at rest.
-    pub nstar_h2: Lane,
+    pub nstar_h2: S,
 }
 
 /// The Boltzmann remainder of one group in folded constants:

@@ -92,6 +92,77 @@ pub fn exp(x: f64) -> f64 {
     poly * f64::from_bits(bits)
 }
 
+/// `e^x` in f32 for `|x| ≤ 87` (clamped beyond), branch-free, relative error below 2e-7:
+/// `x = n ln 2 + r`, `|r| ≤ ln 2 / 2`, `e^r` by its Taylor polynomial of degree 7 (truncation
+/// 5e-9), `2^n` built in the exponent bits.
+#[inline(always)]
+pub fn exp_f32(x: f32) -> f32 {
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    const LN2_HI: f32 = 0.693_145_75;
+    const LN2_LO: f32 = 1.428_606_8e-6;
+    // 1.5 · 2^23: adding it rounds to an integer held in the low mantissa bits.
+    const SHIFT: f32 = 12_582_912.0;
+    let x = x.clamp(-87.0, 87.0);
+    let t = x.mul_add(LOG2E, SHIFT);
+    let n = t - SHIFT;
+    let r = (-n).mul_add(LN2_LO, (-n).mul_add(LN2_HI, x));
+    const C: [f32; 8] = [1.0, 1.0, 0.5, 1.0 / 6.0, 1.0 / 24.0, 1.0 / 120.0, 1.0 / 720.0, 1.0 / 5040.0];
+    let r2 = r * r;
+    let r4 = r2 * r2;
+    let q0 = C[3].mul_add(r, C[2]).mul_add(r2, C[1].mul_add(r, C[0]));
+    let q1 = C[7].mul_add(r, C[6]).mul_add(r2, C[5].mul_add(r, C[4]));
+    let poly = q1.mul_add(r4, q0);
+    let bits = (t.to_bits().wrapping_add(127)) << 23;
+    poly * f32::from_bits(bits)
+}
+
+/// The Boltzmann remainder `I(z) - z` over `Is` (dimensionless) of the deflection
+/// `d = z / Is` in f32, without the cancellation of `sig(y0 + d) - p0 - p0 (1 - p0) d`
+/// (a difference of order `d²` between terms of order 1, which f32 would drown in rounding
+/// at low levels). With `E = e^d - 1`:
+///
+/// ```text
+/// (I - z) / Is = E / (1 + p0 E) - d                                (|d| ≥ 1, E from exp)
+///              = d² (1/2 - p0 + d (psi - p0 phi)) / (1 + p0 E)     (|d| < 1)
+/// phi = (E - d) / d² = 1/2 + d psi,   psi = (E - d - d²/2) / d³ = Σ d^k / (k + 3)!
+/// ```
+///
+/// Its error is below 1e-6 of the linear current `d` for every `d`. `half_minus_p0` is
+/// `1/2 - p0`, rounded once.
+#[inline(always)]
+pub fn remainder_f32(d: f32, p0: f32, half_minus_p0: f32) -> f32 {
+    // Below 1e-15 the remainder is under 1e-15 of the linear current: zero, so that `d²` never
+    // becomes subnormal (slow) in the quiet parts of the cochlea.
+    let d = if d.abs() < 1e-15 { 0.0 } else { d };
+    // psi(d) by Estrin on the Taylor series (|d| < 1: truncation below 3e-8 of psi).
+    const C: [f32; 8] = [
+        1.0 / 6.0,
+        1.0 / 24.0,
+        1.0 / 120.0,
+        1.0 / 720.0,
+        1.0 / 5040.0,
+        1.0 / 40_320.0,
+        1.0 / 362_880.0,
+        1.0 / 3_628_800.0,
+    ];
+    let d2 = d * d;
+    let d4 = d2 * d2;
+    let q0 = C[3].mul_add(d, C[2]).mul_add(d2, C[1].mul_add(d, C[0]));
+    let q1 = C[7].mul_add(d, C[6]).mul_add(d2, C[5].mul_add(d, C[4]));
+    let psi = q1.mul_add(d4, q0);
+    let phi = d.mul_add(psi, 0.5);
+    let small = d.abs() < 1.0;
+    let e = if small { d2.mul_add(phi, d) } else { exp_f32(d) - 1.0 };
+    let den = p0.mul_add(e, 1.0);
+    let num = if small { d2 * d.mul_add((-p0).mul_add(phi, psi), half_minus_p0) } else { e };
+    let ratio = num / den;
+    if small {
+        ratio
+    } else {
+        ratio - d
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -107,6 +178,42 @@ mod tests {
         }
         assert!(worst < 2e-15, "worst relative error {worst}");
         assert_eq!(exp(0.0), 1.0);
+    }
+
+    #[test]
+    fn exp_f32_is_accurate() {
+        let mut worst = 0.0f64;
+        let mut x = -87.0f32;
+        while x < 87.0 {
+            let exact = f64::from(x).exp();
+            worst = worst.max((f64::from(exp_f32(x)) - exact).abs() / exact);
+            x += 0.0137;
+        }
+        assert!(worst < 2e-7, "worst relative error {worst}");
+    }
+
+    /// The f32 remainder against the f64 Boltzmann, relative to the linear current `|d|`,
+    /// from the smallest deflections to deep saturation, for symmetric and skewed MET.
+    #[test]
+    fn f32_remainder_matches_the_f64_boltzmann() {
+        for p0 in [0.5f64, 0.3, 0.8] {
+            let b = Boltzmann::new(1.0, p0);
+            let is = 1.0 / b.inv_is;
+            let mut worst = 0.0f64;
+            for k in -400i32..=400 {
+                // d from 1e-8 to 300 on a log scale, both signs.
+                let mag = 10f64.powf(-8.0 + 10.5 * f64::from(k.abs()) / 400.0);
+                let d = (mag * f64::from(k.signum())) as f32;
+                if d == 0.0 {
+                    continue;
+                }
+                let d64 = f64::from(d);
+                let exact = (b.current(d64 * is) - d64 * is) / is;
+                let got = f64::from(remainder_f32(d, p0 as f32, (0.5 - p0) as f32));
+                worst = worst.max((got - exact).abs() / d64.abs());
+            }
+            assert!(worst < 1e-6, "p0 {p0}: worst error {worst:e} of the linear current");
+        }
     }
 
     #[test]

@@ -45,7 +45,7 @@ use serde::{Deserialize, Serialize};
 
 pub use frames::{Frames, Output, Sample};
 pub use params::{
-    ActiveParams, Helicotrema, Integrator, LogQuadratic, Met, ParamError, Stapes, StapesInput, StapesLoad,
+    ActiveParams, Helicotrema, Integrator, LogQuadratic, Met, ParamError, Precision, Stapes, StapesInput, StapesLoad,
 };
 
 use micromechanics::Local;
@@ -61,6 +61,11 @@ pub const DIVERGED_PRESSURE_PA: f64 = 1e9;
 pub const FLUSH_BELOW: f64 = 1e-250;
 /// Steps between two flushes of tiny state values.
 pub const FLUSH_INTERVAL_STEPS: u64 = 256;
+/// The single-precision kernel's [`FLUSH_BELOW`]: below f32's resolution (6e-8) of any value
+/// a 0 dB SPL stimulus gives at its place (about 1e-13 m, 1e-9 m/s, 1e-4 Pa, 1e-7 V), and far
+/// enough above f32's smallest normal number (1.2e-38) that products with the smallest
+/// coefficients (3e-14) stay normal while a tail decays between two flushes.
+pub const FLUSH_BELOW_F32: f32 = 1e-18;
 
 /// Everything that selects a model: parameters, MET, integrator and input quantity.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
@@ -74,6 +79,8 @@ pub struct CochleaConfig {
     pub integrator: Integrator,
     /// What the input samples are: stapes displacement, velocity (default) or acceleration.
     pub input: StapesInput,
+    /// The trapezoidal kernel's number type: f64 (default) or the opt-in f32.
+    pub precision: Precision,
 }
 
 /// Errors of [`Cochlea::new`] and [`Cochlea::restore`].
@@ -92,6 +99,12 @@ pub enum ModelError {
         segment: usize,
         /// The time step in seconds.
         dt_s: f64,
+    },
+    /// The single-precision kernel exists for the trapezoidal integrator only.
+    #[error("precision f32 needs integrator trapezoidal (got {integrator})")]
+    PrecisionNeedsTrapezoidal {
+        /// The configured integrator.
+        integrator: &'static str,
     },
     /// A saved state does not fit this model.
     #[error("saved state has {found} segments, the model has {expected}")]
@@ -240,8 +253,105 @@ impl State {
 }
 
 enum Kernel {
-    Trapezoidal(trapezoidal::Trapezoidal),
+    Trapezoidal(trapezoidal::Trapezoidal<lanes::Lane>),
+    /// The single-precision kernel and its own copy of the segments' state (the model's
+    /// [`State`] is brought up to date at the end of every block).
+    Single(Box<Single>),
     Explicit(rk4::Explicit),
+}
+
+impl Kernel {
+    /// One trapezoidal step (of either precision) of the segments `groups` (the f64 state;
+    /// the single-precision kernel steps its own copy). Returns false on divergence; the
+    /// explicit kernels are stepped elsewhere and report divergence here.
+    fn trapezoidal_step<T: Sample>(
+        &mut self,
+        groups: &mut [lanes::StateGroup],
+        clock: trapezoidal::Clock,
+        boltzmann: bool,
+        source0: f64,
+        out: [&mut [T]; 5],
+    ) -> bool {
+        match self {
+            Kernel::Trapezoidal(t) => t.step(groups, clock, boltzmann, source0, out),
+            Kernel::Single(single) => single.kernel.step(&mut single.groups, clock, boltzmann, source0, out),
+            Kernel::Explicit(_) => false,
+        }
+    }
+
+    /// The pressure of the first segment, Pa.
+    fn base_pressure(&self, groups: &[lanes::StateGroup]) -> f64 {
+        match self {
+            Kernel::Single(single) => single.groups.first().map_or(0.0, |g| f64::from(g.p[0])),
+            _ => groups.first().map_or(0.0, |g| g.p[0]),
+        }
+    }
+}
+
+struct Single {
+    kernel: trapezoidal::Trapezoidal<lanes::Lane32>,
+    groups: Vec<lanes::StateGroup<lanes::Lane32>>,
+    /// `w_i dx` per lane (m²): the RL's volume velocity weights.
+    flow_weights: Vec<lanes::Lane32>,
+}
+
+impl Single {
+    /// Copies the f64 state into the f32 groups (rounding).
+    fn load(&mut self, st: &State) {
+        for (i, g) in self.groups.iter_mut().enumerate() {
+            for l in 0..8 {
+                let seg = 8 * i + l;
+                let Some(src) = st.groups.get(seg / lanes::W) else { continue };
+                let k = seg % lanes::W;
+                for c in 0..micromechanics::STATES {
+                    g.q[c][l] = src.q[c][k] as f32;
+                }
+                g.p[l] = src.p[k] as f32;
+                g.nl[l] = src.nl[k] as f32;
+                g.nstar_h2[l] = src.nstar_h2[k] as f32;
+            }
+        }
+    }
+
+    /// Copies the f32 groups into the f64 state (exactly).
+    fn store(&self, st: &mut State) {
+        for (i, g) in self.groups.iter().enumerate() {
+            for l in 0..8 {
+                let seg = 8 * i + l;
+                let Some(dst) = st.groups.get_mut(seg / lanes::W) else { continue };
+                let k = seg % lanes::W;
+                for c in 0..micromechanics::STATES {
+                    dst.q[c][k] = f64::from(g.q[c][l]);
+                }
+                dst.p[k] = f64::from(g.p[l]);
+                dst.nl[k] = f64::from(g.nl[l]);
+                dst.nstar_h2[k] = f64::from(g.nstar_h2[l]);
+            }
+        }
+    }
+
+    /// `Σ w_i dx u_r,i`, m³/s, accumulated in f64 (unfused: this runs outside the kernels'
+    /// SIMD dispatch, where `mul_add` would be a library call).
+    fn rl_flow(&self) -> f64 {
+        let mut acc = [0.0f64; 8];
+        for (g, w) in self.groups.iter().zip(&self.flow_weights) {
+            for l in 0..8 {
+                acc[l] += f64::from(w[l]) * f64::from(g.q[micromechanics::U_R][l]);
+            }
+        }
+        acc.iter().sum()
+    }
+
+    /// Sets values below [`FLUSH_BELOW_F32`] to zero.
+    fn flush_tiny(&mut self) {
+        for g in &mut self.groups {
+            for x in g.q.iter_mut().chain([&mut g.p, &mut g.nl, &mut g.nstar_h2]).flatten() {
+                if x.abs() < FLUSH_BELOW_F32 {
+                    *x = 0.0;
+                }
+            }
+        }
+    }
 }
 
 /// The active cochlea, ready to step.
@@ -290,6 +400,7 @@ impl Cochlea {
             t.diag[0] -= stapes_source * c1;
             t
         };
+        let flow_weight = |i: usize| segments.width_m.get(i).map_or(0.0, |w| w * p.dx_m());
         let kernel = match config.integrator {
             Integrator::Trapezoidal => {
                 let t = match stapes {
@@ -302,9 +413,31 @@ impl Cochlea {
                     }
                     None => pressure.clone(),
                 };
-                Kernel::Trapezoidal(trapezoidal::Trapezoidal::new(&locals, &t, p.dt_s, apex_weight)?)
+                match config.precision {
+                    Precision::F64 => {
+                        Kernel::Trapezoidal(trapezoidal::Trapezoidal::new(&locals, &t, p.dt_s, apex_weight)?)
+                    }
+                    Precision::F32 => {
+                        let kernel = trapezoidal::Trapezoidal::new(&locals, &t, p.dt_s, apex_weight)?;
+                        let groups = lanes::groups_of::<lanes::Lane32>(segments.len());
+                        let flow_weights = (0..groups)
+                            .map(|g| {
+                                let w: Vec<f64> = (0..8).map(|l| flow_weight(8 * g + l)).collect();
+                                lanes::Simd::from_f64s(&w)
+                            })
+                            .collect();
+                        Kernel::Single(Box::new(Single {
+                            kernel,
+                            groups: vec![lanes::StateGroup::default(); groups],
+                            flow_weights,
+                        }))
+                    }
+                }
             }
             Integrator::Rk4 | Integrator::ForwardEuler => {
+                if config.precision == Precision::F32 {
+                    return Err(ModelError::PrecisionNeedsTrapezoidal { integrator: config.integrator.as_str() });
+                }
                 let t = match stapes {
                     Some(s) => loaded(-s.area_m2 / s.mass_kg),
                     None => pressure.clone(),
@@ -317,10 +450,9 @@ impl Cochlea {
             }
         };
         let state = State::rest(segments.len());
-        let mut flow_weights = vec![[0.0; lanes::W]; lanes::groups(segments.len())];
-        for (i, w) in segments.width_m.iter().enumerate() {
-            flow_weights[i / lanes::W][i % lanes::W] = w * p.dx_m();
-        }
+        let flow_weights = (0..lanes::groups(segments.len()))
+            .map(|g| std::array::from_fn(|l| flow_weight(g * lanes::W + l)))
+            .collect();
         Ok(Self {
             config,
             segments,
@@ -400,6 +532,10 @@ impl Cochlea {
         match &mut self.kernel {
             Kernel::Explicit(_) => {}
             Kernel::Trapezoidal(t) => t.invalidate(),
+            Kernel::Single(single) => {
+                single.kernel.invalidate();
+                single.load(&self.state);
+            }
         }
     }
 
@@ -407,11 +543,20 @@ impl Cochlea {
     /// stapes pushes in and the reticular lamina does not take up,
     /// `U = Ast v_st + Σ w_i u_r,i dx` (the fluid is driven by the RL).
     fn helicotrema_flow(&self) -> f64 {
-        let mut acc = [0.0; lanes::W];
-        for (g, w) in self.state.groups.iter().zip(&self.flow_weights) {
-            acc = lanes::fma(w, &g.q[micromechanics::U_R], &acc);
-        }
-        self.config.params.stapes_area_m2.mul_add(self.state.stapes_v, acc.iter().sum::<f64>())
+        let rl = match &self.kernel {
+            Kernel::Single(single) => single.rl_flow(),
+            _ => {
+                // Unfused: outside the kernels' SIMD dispatch `mul_add` is a library call.
+                let mut acc = [0.0; lanes::W];
+                for (g, w) in self.state.groups.iter().zip(&self.flow_weights) {
+                    for l in 0..lanes::W {
+                        acc[l] += w[l] * g.q[micromechanics::U_R][l];
+                    }
+                }
+                acc.iter().sum::<f64>()
+            }
+        };
+        self.config.params.stapes_area_m2.mul_add(self.state.stapes_v, rl)
     }
 
     /// Converts one raw input sample to the input velocity (m/s) and acceleration (m/s²),
@@ -456,30 +601,13 @@ impl Cochlea {
             let v_prev = self.state.v_in;
             let (v_next, a_in) = self.input_motion(sample);
             self.state.v_in = v_next;
+            let clock = trapezoidal::Clock {
+                steps: self.state.steps,
+                flow: self.state.helicotrema_u,
+                flow_prev: self.state.helicotrema_u_prev,
+            };
+            let groups = &mut self.state.groups;
             let ok = match (&mut self.kernel, &self.stapes) {
-                (Kernel::Trapezoidal(t), None) => {
-                    let s0 = self.stapes_source.mul_add(a_in, self.viscous_source * v_next);
-                    let ok = t.step(&mut self.state, boltzmann, s0, out.rows_mut(j));
-                    self.state.a_st = a_in;
-                    self.state.stapes_v = v_next;
-                    ok
-                }
-                (Kernel::Trapezoidal(t), Some(s)) => {
-                    // v_{n+1} = d0 + d1 p0_{n+1} and a_{n+1} = c0 + c1 p0_{n+1} (trapezoidal).
-                    let (alpha, c1, d1) = stapes_trapezoidal(s, h);
-                    let (m, r, ast) = (s.mass_kg, s.resistance_n_s_per_m, s.area_m2);
-                    let beta = 0.5 * h / m;
-                    let p0 = self.state.groups[0].p[0];
-                    let d0 = (self.state.stapes_v * (1.0 - alpha) + beta * (2.0 * r * (v_prev + v_next) - ast * p0))
-                        / (1.0 + alpha);
-                    let c0 = (2.0 * r * v_next - r * d0) / m;
-                    let s0 = self.stapes_source.mul_add(c0, self.viscous_source * d0);
-                    let ok = t.step(&mut self.state, boltzmann, s0, out.rows_mut(j));
-                    let p0 = self.state.groups[0].p[0];
-                    self.state.stapes_v = d0 + d1 * p0;
-                    self.state.a_st = c0 + c1 * p0;
-                    ok
-                }
                 (Kernel::Explicit(e), stapes) => {
                     let drive = rk4::Drive {
                         source: self.stapes_source,
@@ -490,6 +618,29 @@ impl Cochlea {
                         h,
                     };
                     e.step(&mut self.state, boltzmann, &drive, stapes.as_ref(), out.rows_mut(j))
+                }
+                (kernel, None) => {
+                    let s0 = self.stapes_source.mul_add(a_in, self.viscous_source * v_next);
+                    let ok = kernel.trapezoidal_step(groups, clock, boltzmann, s0, out.rows_mut(j));
+                    self.state.a_st = a_in;
+                    self.state.stapes_v = v_next;
+                    ok
+                }
+                (kernel, Some(s)) => {
+                    // v_{n+1} = d0 + d1 p0_{n+1} and a_{n+1} = c0 + c1 p0_{n+1} (trapezoidal).
+                    let (alpha, c1, d1) = stapes_trapezoidal(s, h);
+                    let (m, r, ast) = (s.mass_kg, s.resistance_n_s_per_m, s.area_m2);
+                    let beta = 0.5 * h / m;
+                    let p0 = kernel.base_pressure(groups);
+                    let d0 = (self.state.stapes_v * (1.0 - alpha) + beta * (2.0 * r * (v_prev + v_next) - ast * p0))
+                        / (1.0 + alpha);
+                    let c0 = (2.0 * r * v_next - r * d0) / m;
+                    let s0 = self.stapes_source.mul_add(c0, self.viscous_source * d0);
+                    let ok = kernel.trapezoidal_step(groups, clock, boltzmann, s0, out.rows_mut(j));
+                    let p0 = kernel.base_pressure(groups);
+                    self.state.stapes_v = d0 + d1 * p0;
+                    self.state.a_st = c0 + c1 * p0;
+                    ok
                 }
             };
             if self.helicotrema.is_some() {
@@ -502,8 +653,14 @@ impl Cochlea {
                 return Err(StepError::Diverged { step: j });
             }
             if self.state.steps % FLUSH_INTERVAL_STEPS == 0 {
-                self.state.flush_tiny();
+                match &mut self.kernel {
+                    Kernel::Single(single) => single.flush_tiny(),
+                    _ => self.state.flush_tiny(),
+                }
             }
+        }
+        if let Kernel::Single(single) = &self.kernel {
+            single.store(&mut self.state);
         }
         if !self.state.is_sane() {
             self.reset();
@@ -547,5 +704,28 @@ mod tests {
                 assert!(!x.is_subnormal());
             }
         }
+    }
+
+    /// The same for the single-precision kernel, with its own bound [`FLUSH_BELOW_F32`].
+    #[test]
+    fn single_precision_tails_are_flushed_before_they_become_subnormal() {
+        let cfg = CochleaConfig { precision: Precision::F32, ..Default::default() };
+        let mut c = Cochlea::new(cfg).unwrap();
+        let mut s = c.state().clone();
+        for g in &mut s.groups {
+            g.q = [[1e-22; lanes::W]; 5];
+        }
+        c.restore(&s).unwrap();
+        let mut frames = Frames::new_f32(c.segments(), FLUSH_INTERVAL_STEPS as usize);
+        c.step_block(&vec![0.0; FLUSH_INTERVAL_STEPS as usize], &mut frames).unwrap();
+        let all = c.state().groups.iter().flat_map(|g| g.q.iter().chain([&g.p, &g.nl, &g.nstar_h2]).flatten().copied());
+        let mut zeros = 0;
+        for x in all {
+            let single = x as f32;
+            assert!(single == 0.0 || single.abs() >= FLUSH_BELOW_F32, "{x:e} survived the flush");
+            assert!(!single.is_subnormal());
+            zeros += usize::from(x == 0.0);
+        }
+        assert!(zeros > 0);
     }
 }

@@ -105,6 +105,31 @@ impl Integrator {
     }
 }
 
+/// The number type the trapezoidal kernel computes in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Precision {
+    /// f64 throughout, four segments a 256-bit group: the model as specified (the default).
+    #[default]
+    F64,
+    /// The opt-in single-precision kernel: state, coefficients and pressure solve in f32,
+    /// eight segments a 256-bit group, the Boltzmann remainder in f64 (it is a small
+    /// difference of large terms). Trapezoidal integrator only. It matches the f64 model
+    /// within 0.5 % in amplitude and 0.02 mm in place from 0 to 100 dB SPL (the model tests
+    /// check this).
+    F32,
+}
+
+impl Precision {
+    /// The name as configuration files spell it: `f64` or `f32`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::F64 => "f64",
+            Self::F32 => "f32",
+        }
+    }
+}
+
 /// How the stapes meets the cochlear fluid.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]

@@ -17,7 +17,7 @@
 //! The matrix is constant, symmetric and strictly diagonally dominant, so it is solved by the
 //! Thomas recurrence without pivoting, its factors computed once.
 
-use super::lanes::{array, fma, load, Lane, W};
+use super::lanes::{Lane, Simd};
 use super::params::ActiveParams;
 use super::segments::Segments;
 
@@ -156,59 +156,55 @@ impl Thomas {
 // The same Thomas factors, arranged for the fused sweeps of the integrators: both directions,
 // in lane groups, with each recurrence as a parallel scan.
 
-const _: () = assert!(W == 4, "the scans are written for four lanes");
-
-/// A first-order recurrence `x_k = a_k + b_k x_{k-1}` over the four rows of a group, in the
-/// order of a pass, as a two-step parallel scan plus one fused multiply-add with the value
-/// carried in from the previous group: `x = scan(a) + beta x_prev`. Only that last FMA (and a
-/// broadcast) lies on the serial chain, so a group of four rows costs one FMA latency.
+/// A first-order recurrence `x_k = a_k + b_k x_{k-1}` over the rows of a group, in the order of
+/// a pass, as a `log2(W)`-step parallel scan (Hillis–Steele: step `j` adds
+/// `b_k b_{k-1} … b_{k-2^j+1} x_{k-2^j}`) plus one fused multiply-add with the value carried in
+/// from the previous group: `x = scan(a) + beta x_prev`. Only that last FMA (and a broadcast)
+/// lies on the serial chain, so a group of rows costs one FMA latency.
 #[derive(Debug, Clone, Copy, Default)]
-pub(crate) struct Scan {
-    /// `b_k` where row k has a predecessor in the group, else 0.
-    s1: Lane,
-    /// `b_k b_{k-1}` where row k has two predecessors in the group, else 0.
-    s2: Lane,
+pub(crate) struct Scan<S: Simd = Lane> {
+    /// Step `j`'s weights: the product of `b` over the `2^j` rows ending at row k where row k
+    /// has that many predecessors in the group, else 0 (steps beyond `log2(W)` unused).
+    steps: [S; 3],
     /// `b_k b_{k-1} … b_first`: the weight of the carried-in value.
-    beta: Lane,
+    beta: S,
 }
 
-impl Scan {
-    /// The scan of coefficients `b` (lane order), run base → apex if `down`.
-    pub(crate) fn new(b: Lane, down: bool) -> Self {
-        let ord: [usize; W] = if down { [0, 1, 2, 3] } else { [3, 2, 1, 0] };
-        let mut s = Self::default();
+impl<S: Simd> Scan<S> {
+    /// The scan of coefficients `b` (`W` values in lane order), run base → apex if `down`.
+    pub(crate) fn new(b: &[f64], down: bool) -> Self {
+        let w = S::W;
+        let ord: Vec<usize> = if down { (0..w).collect() } else { (0..w).rev().collect() };
+        let mut steps = [vec![0.0; w], vec![0.0; w], vec![0.0; w]];
+        let mut beta = vec![0.0; w];
         let mut prod = 1.0;
         for (j, &k) in ord.iter().enumerate() {
             prod *= b[k];
-            s.beta[k] = if prod.abs() < 1e-280 { 0.0 } else { prod };
-            if j >= 1 {
-                s.s1[k] = b[k];
-            }
-            if j >= 2 {
-                s.s2[k] = b[k] * b[ord[j - 1]];
+            beta[k] = prod;
+            for (step, weights) in steps.iter_mut().enumerate().take(S::LOG2_W) {
+                let span = 1 << step;
+                if j >= span {
+                    weights[k] = ord[j + 1 - span..=j].iter().map(|&i| b[i]).product();
+                }
             }
         }
-        s
+        Self { steps: [0, 1, 2].map(|j| S::from_f64s(&steps[j])), beta: S::from_f64s(&beta) }
     }
 
     /// `x` for inputs `a` and the carried-in `prev`.
     #[inline(always)]
-    pub(crate) fn run<const DOWN: bool>(&self, a: &Lane, prev: f64) -> Lane {
-        let sh1 = if DOWN { [0.0, a[0], a[1], a[2]] } else { [a[1], a[2], a[3], 0.0] };
-        let x = fma(&self.s1, &sh1, a);
-        let sh2 = if DOWN { [0.0, 0.0, x[0], x[1]] } else { [x[2], x[3], 0.0, 0.0] };
-        let x = fma(&self.s2, &sh2, &x);
-        fma(&self.beta, &[prev; W], &x)
+    pub(crate) fn run<const DOWN: bool>(&self, a: &S, prev: f64) -> S {
+        let mut x = *a;
+        for (j, weights) in self.steps.iter().enumerate().take(S::LOG2_W) {
+            x = weights.fma(x.shift::<DOWN>(1 << j), x);
+        }
+        self.beta.fma(S::splat(prev), x)
     }
 
     /// The value to carry into the next group.
     #[inline(always)]
-    pub(crate) fn last<const DOWN: bool>(x: &Lane) -> f64 {
-        if DOWN {
-            x[W - 1]
-        } else {
-            x[0]
-        }
+    pub(crate) fn last<const DOWN: bool>(x: &S) -> f64 {
+        x.edge::<DOWN>()
     }
 }
 
@@ -222,19 +218,23 @@ impl Scan {
 /// pass substitutes with LU and eliminates with UL. The stapes source of row 0 enters the
 /// substitution as `(z_i + s_0 zeta_i) / u_i`, `zeta` being the eliminated unit vector `e_0`.
 #[derive(Debug, Clone, Copy, Default)]
-pub(crate) struct DirGroup {
+pub(crate) struct DirGroup<S: Simd = Lane> {
     /// The substitution recurrence.
-    pub substitute: Scan,
+    pub substitute: Scan<S>,
     /// `1 / u_i`.
-    pub inv: Lane,
+    pub inv: S,
     /// The eliminated unit source of row 0.
-    pub zeta: Lane,
+    pub zeta: S,
     /// The next elimination's recurrence.
-    pub eliminate: Scan,
+    pub eliminate: Scan<S>,
 }
 
-/// The data of the base → apex passes and of the apex → base passes. `None` on a zero pivot.
-pub(crate) fn chains(t: &Tridiagonal, padded: usize) -> Option<(Vec<DirGroup>, Vec<DirGroup>)> {
+/// The Thomas data of the base → apex passes and of the apex → base passes.
+pub(crate) type Chains<S> = (Vec<DirGroup<S>>, Vec<DirGroup<S>>);
+
+/// The data of the base → apex passes and of the apex → base passes, in groups of `S`, for
+/// `t` padded to `padded` rows (a multiple of `S::W`). `None` on a zero pivot.
+pub(crate) fn chains<S: Simd>(t: &Tridiagonal, padded: usize) -> Option<Chains<S>> {
     let n = t.len();
     let mut sub = vec![0.0; padded];
     let mut sup = vec![0.0; padded];
@@ -256,7 +256,7 @@ pub(crate) fn chains(t: &Tridiagonal, padded: usize) -> Option<(Vec<DirGroup>, V
             return None;
         }
         zeta *= if i == 0 { 1.0 } else { -l };
-        if zeta.abs() < 1e-280 {
+        if zeta.abs() < S::TINY {
             zeta = 0.0;
         }
         (lu_l[i], lu_inv[i], lu_c[i], lu_zeta[i]) = (l, 1.0 / u, sup[i] / u, zeta);
@@ -274,24 +274,23 @@ pub(crate) fn chains(t: &Tridiagonal, padded: usize) -> Option<(Vec<DirGroup>, V
         (ul_l[i], ul_inv[i], ul_c[i]) = (l, 1.0 / u, sub[i] / u);
         u_next = u;
     }
-    let neg = |v: &[f64], g: usize| -> Lane {
-        let x = load(v, g);
-        array!(W, |k| -x[k])
-    };
-    let down = (0..padded / W)
+    let w = S::W;
+    let rows = |v: &[f64], g: usize| v[g * w..(g + 1) * w].to_vec();
+    let neg = |v: &[f64], g: usize| -> Vec<f64> { rows(v, g).iter().map(|x| -x).collect() };
+    let down = (0..padded / w)
         .map(|g| DirGroup {
-            substitute: Scan::new(neg(&ul_c, g), true),
-            inv: load(&ul_inv, g),
-            zeta: load(&ul_zeta, g),
-            eliminate: Scan::new(neg(&lu_l, g), true),
+            substitute: Scan::new(&neg(&ul_c, g), true),
+            inv: S::from_f64s(&rows(&ul_inv, g)),
+            zeta: S::from_f64s(&rows(&ul_zeta, g)),
+            eliminate: Scan::new(&neg(&lu_l, g), true),
         })
         .collect();
-    let up = (0..padded / W)
+    let up = (0..padded / w)
         .map(|g| DirGroup {
-            substitute: Scan::new(neg(&lu_c, g), false),
-            inv: load(&lu_inv, g),
-            zeta: load(&lu_zeta, g),
-            eliminate: Scan::new(neg(&ul_l, g), false),
+            substitute: Scan::new(&neg(&lu_c, g), false),
+            inv: S::from_f64s(&rows(&lu_inv, g)),
+            zeta: S::from_f64s(&rows(&lu_zeta, g)),
+            eliminate: Scan::new(&neg(&ul_l, g), false),
         })
         .collect();
     Some((down, up))

@@ -19,16 +19,22 @@
 //! the `LU` factors (eliminate base → apex, substitute apex → base) and the `UL` factors
 //! (eliminate apex → base, substitute base → apex). The two recurrences are independent chains
 //! that the CPU overlaps with the vector work of the segments.
+//!
+//! The kernel is generic over its lane group ([`Simd`]): four f64 (the model's precision) or
+//! eight f32 (the opt-in single-precision kernel: state, coefficients and both recurrences in
+//! f32, the Boltzmann remainder in a cancellation-free form). `y` is formed in increment form,
+//! `y = v/2 + [(v/2 - q) + (2P - 2I) v/2]`, so that rounding the coefficients (to f32 in
+//! the single kernel) perturbs the step's change, not the state it is added to.
 
 use faer::linalg::solvers::DenseSolveCore;
 use faer::prelude::*;
 use faer::traits::pulp::Arch;
 
 use super::frames::Sample;
-use super::lanes::{self, array, fma, put, Lane, MetGroup, StateGroup, W};
+use super::lanes::{groups_of, Simd, StateGroup};
 use super::micromechanics::{Local, STATES, U_O, U_R, V, XI_O, XI_R};
 use super::pressure::{chains, DirGroup, Scan, Tridiagonal};
-use super::{ModelError, State, DIVERGED_PRESSURE_PA};
+use super::{ModelError, DIVERGED_PRESSURE_PA};
 
 /// The rows of `P` the update needs: the velocities and the potential. The displacement rows
 /// follow from `xi' = u` exactly: the trapezoidal rule gives `xi_{n+1} = xi_n + h/2 (u_n +
@@ -37,69 +43,72 @@ const DYNAMIC: [usize; 3] = [U_R, U_O, V];
 
 /// The trapezoidal update of one group of segments.
 #[derive(Debug, Clone, Copy, Default)]
-struct UpdateGroup {
-    /// Rows `DYNAMIC` of `2P`, `P = (I - h/2 A)⁻¹`: `p2[k][c]`.
-    p2: [[Lane; STATES]; 3],
+struct UpdateGroup<S: Simd> {
+    /// Rows `DYNAMIC` of `D = 2P - 2I`, `P = (I - h/2 A)⁻¹`: `d2[k][c]`.
+    d2: [[S; STATES]; 3],
     /// Column `u_r` of those rows of `P` times `-h / (2 m)`: the new pressure's weight.
-    pb: [Lane; 3],
+    pb: [S; 3],
     /// `-h / (4 m)`: the pressure's weight in `v_ur / 2`.
-    hb2: Lane,
+    hb2: S,
     /// Fluid row `ell`.
-    ell: [Lane; STATES],
-    /// Weight of the helicotrema flow `U` in the right-hand side (only the last segment's).
-    apex: Lane,
+    ell: [S; STATES],
     /// The Boltzmann remainder.
-    met: MetGroup,
+    met: S::Met,
 }
 
-impl UpdateGroup {
+impl<S: Simd> UpdateGroup<S> {
     /// The explicit part `y` (`P v - q` in the velocity and potential rows,
-    /// `v = 2q + hb p e_ur + h n* e_V`, computed as `(2P) (v / 2) - q`; `xi + h/2 (u + y_u)` in
-    /// the displacement rows) and its fluid row `ell · y` (plus the helicotrema flow `flow`'s
-    /// term). `h2 = h / 2`; `nstar_h2` is `(h/2) n*`.
+    /// `v = 2q + hb p e_ur + h n* e_V`; `xi + h/2 (u + y_u)` in the displacement rows) and its
+    /// fluid row `ell · y`. `h2 = h / 2`; `nstar_h2` is `(h/2) n*`.
+    ///
+    /// In increment form, with `w = v / 2` and `D = 2P - 2I` (of order `h A`):
+    /// `y = w + [(w - q) + D w]`. The bracket is the step's change, small against `q`, so the
+    /// rounding of `D` (f32: 6e-8 of `h A`, not of 1) barely moves the model's eigenvalues.
     #[inline(always)]
-    fn explicit(&self, x: &[Lane; STATES], p: &Lane, nstar_h2: &Lane, h2: f64, flow: f64) -> ([Lane; STATES], Lane) {
-        let mut v = *x;
-        v[U_R] = fma(&self.hb2, p, &v[U_R]);
-        v[V] = array!(W, |l| v[V][l] + nstar_h2[l]);
+    fn explicit(&self, x: &[S; STATES], p: S, nstar_h2: S, h2: S) -> ([S; STATES], S) {
+        let mut w = *x;
+        w[U_R] = self.hb2.fma(p, w[U_R]);
+        w[V] = w[V].add(nstar_h2);
+        // w - q: exactly the pressure and remainder terms, zero in the u_o row.
+        let own = [self.hb2.mul(p), S::default(), nstar_h2];
         // Pairwise sums: short dependency chains (this sits on the path to the recurrence).
-        let mut y = [[0.0; W]; STATES];
+        let mut y = [S::default(); STATES];
         for (k, &r) in DYNAMIC.iter().enumerate() {
-            let pk = &self.p2[k];
-            let a = fma(&pk[0], &v[0], &array!(W, |l| -x[r][l]));
-            let b = fma(&pk[2], &v[2], &array!(W, |l| pk[1][l] * v[1][l]));
-            let c = fma(&pk[4], &v[4], &array!(W, |l| pk[3][l] * v[3][l]));
-            y[r] = array!(W, |l| (a[l] + b[l]) + c[l]);
+            let dk = &self.d2[k];
+            let a = dk[0].fma(w[0], own[k]);
+            let b = dk[2].fma(w[2], dk[1].mul(w[1]));
+            let c = dk[4].fma(w[4], dk[3].mul(w[3]));
+            y[r] = w[r].add(a.add(b).add(c));
         }
-        y[XI_R] = array!(W, |l| h2.mul_add(x[U_R][l] + y[U_R][l], x[XI_R][l]));
-        y[XI_O] = array!(W, |l| h2.mul_add(x[U_O][l] + y[U_O][l], x[XI_O][l]));
-        let e01 = fma(&self.ell[1], &y[1], &array!(W, |l| self.ell[0][l] * y[0][l]));
-        let e23 = fma(&self.ell[3], &y[3], &array!(W, |l| self.ell[2][l] * y[2][l]));
-        let e4 = fma(&self.apex, &[flow; W], &array!(W, |l| e01[l] + e23[l]));
-        let r = fma(&self.ell[4], &y[4], &e4);
+        y[XI_R] = h2.fma(x[U_R].add(y[U_R]), x[XI_R]);
+        y[XI_O] = h2.fma(x[U_O].add(y[U_O]), x[XI_O]);
+        let e01 = self.ell[1].fma(y[1], self.ell[0].mul(y[0]));
+        let e23 = self.ell[3].fma(y[3], self.ell[2].mul(y[2]));
+        let r = self.ell[4].fma(y[4], e01.add(e23));
         (y, r)
     }
 
     /// `q_{n+1} = y + (h/2) P b p_{n+1}`: `hb P[r][ur] p` in the velocity and potential rows,
     /// `h/2` times the velocity's in the displacement rows.
     #[inline(always)]
-    fn implicit(&self, y: &[Lane; STATES], p: &Lane, h2: f64) -> [Lane; STATES] {
-        let d: [Lane; 3] = array!(3, |k| array!(W, |l| self.pb[k][l] * p[l]));
-        let mut q = [[0.0; W]; STATES];
+    fn implicit(&self, y: &[S; STATES], p: S, h2: S) -> [S; STATES] {
+        let mut q = [S::default(); STATES];
+        let mut d = [S::default(); 3];
         for (k, &r) in DYNAMIC.iter().enumerate() {
-            q[r] = array!(W, |l| y[r][l] + d[k][l]);
+            d[k] = self.pb[k].mul(p);
+            q[r] = y[r].add(d[k]);
         }
-        q[XI_R] = array!(W, |l| h2.mul_add(d[0][l], y[XI_R][l]));
-        q[XI_O] = array!(W, |l| h2.mul_add(d[1][l], y[XI_O][l]));
+        q[XI_R] = h2.fma(d[0], y[XI_R]);
+        q[XI_O] = h2.fma(d[1], y[XI_O]);
         q
     }
 }
 
 /// The explicit part `y` of the pending step of one group and its eliminated fluid row `z`.
 #[derive(Debug, Clone, Copy, Default)]
-struct PendingGroup {
-    y: [Lane; STATES],
-    z: Lane,
+struct PendingGroup<S: Simd> {
+    y: [S; STATES],
+    z: S,
 }
 
 /// Which factorisation the pending right-hand side was eliminated with.
@@ -113,65 +122,95 @@ enum Pending {
     Up,
 }
 
-pub(crate) struct Trapezoidal {
-    update: Vec<UpdateGroup>,
+/// What a step needs of the model's state besides the segments' groups.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Clock {
+    /// Steps taken since rest.
+    pub steps: u64,
+    /// The helicotrema flow of the current time, m³/s (the next right-hand side's).
+    pub flow: f64,
+    /// The flow one step earlier, m³/s (what the pending right-hand side used).
+    pub flow_prev: f64,
+}
+
+/// The trapezoidal kernel with groups of `S`: `[f64; 4]` (the model's precision) or
+/// `[f32; 8]` (the opt-in single-precision kernel).
+pub(crate) struct Trapezoidal<S: Simd> {
+    update: Vec<UpdateGroup<S>>,
     /// Thomas data of the base → apex and the apex → base passes.
-    down: Vec<DirGroup>,
-    up: Vec<DirGroup>,
-    pending_groups: Vec<PendingGroup>,
+    down: Vec<DirGroup<S>>,
+    up: Vec<DirGroup<S>>,
+    pending_groups: Vec<PendingGroup<S>>,
     pending: Pending,
     /// `h`, s.
     h: f64,
+    /// Weight of the helicotrema flow in the last fluid row, and that row's index.
+    apex_weight: f64,
+    apex_row: usize,
     arch: Arch,
 }
 
-impl Trapezoidal {
+impl<S: Simd> Trapezoidal<S> {
     /// `apex_weight`: the weight of the helicotrema flow in the last fluid row (0: none).
     pub(crate) fn new(locals: &[Local], t: &Tridiagonal, h: f64, apex_weight: f64) -> Result<Self, ModelError> {
         let n = locals.len();
-        let mut update = vec![UpdateGroup::default(); lanes::groups(n)];
-        update[(n - 1) / W].apex[(n - 1) % W] = apex_weight;
-        for (g, m) in update.iter_mut().zip(MetGroup::all(locals)) {
-            g.met = m;
-        }
+        let w = S::W;
+        let groups = groups_of::<S>(n);
+        let np = groups * w;
+        let mets = S::mets(locals);
         let mut modified = t.clone();
         let eye = |r: usize, c: usize| f64::from(u8::from(r == c));
+        // Per coefficient, its padded column of segment values (f64), grouped at the end.
+        let mut d2 = vec![vec![vec![0.0; np]; STATES]; 3];
+        let mut pbs = vec![vec![0.0; np]; 3];
+        let mut hb2 = vec![0.0; np];
+        let mut ell = vec![vec![0.0; np]; STATES];
         for (i, l) in locals.iter().enumerate() {
             let lhs = Mat::<f64>::from_fn(STATES, STATES, |r, c| eye(r, c) - 0.5 * h * l.a[r][c]);
             let p_inv = lhs.partial_piv_lu().inverse();
             if !p_inv.col_iter().all(|c| c.iter().all(|x| x.is_finite())) {
                 return Err(ModelError::SingularUpdate { segment: i, dt_s: h });
             }
-            let (g, k) = (&mut update[i / W], i % W);
             let hb = 0.5 * h * l.b[U_R];
-            g.hb2[k] = 0.5 * hb;
+            hb2[i] = 0.5 * hb;
             // (h/2) P b, with the displacement rows from the trapezoidal identity.
             let mut pb = [0.0; STATES];
             for (row, &r) in DYNAMIC.iter().enumerate() {
                 for c in 0..STATES {
-                    g.p2[row][c][k] = 2.0 * p_inv[(r, c)];
+                    d2[row][c][i] = 2.0 * p_inv[(r, c)] - 2.0 * eye(r, c);
                 }
                 pb[r] = hb * p_inv[(r, U_R)];
-                g.pb[row][k] = pb[r];
+                pbs[row][i] = pb[r];
             }
             pb[XI_R] = 0.5 * h * pb[U_R];
             pb[XI_O] = 0.5 * h * pb[U_O];
             let mut ell_pb = 0.0;
-            for ((ell, &e), b) in g.ell.iter_mut().zip(&l.ell).zip(&pb) {
-                ell[k] = e;
+            for ((column, &e), b) in ell.iter_mut().zip(&l.ell).zip(&pb) {
+                column[i] = e;
                 ell_pb += e * b;
             }
             modified.diag[i] -= ell_pb;
         }
-        let np = lanes::padded(n);
-        let (down, up) = chains(&modified, np).ok_or(ModelError::SingularPressure)?;
+        let lanes = |v: &[f64], g: usize| S::from_f64s(&v[g * w..(g + 1) * w]);
+        let update = (0..groups)
+            .map(|g| UpdateGroup {
+                d2: [0, 1, 2].map(|k| [0, 1, 2, 3, 4].map(|c| lanes(&d2[k][c], g))),
+                pb: [0, 1, 2].map(|k| lanes(&pbs[k], g)),
+                hb2: lanes(&hb2, g),
+                ell: [0, 1, 2, 3, 4].map(|c| lanes(&ell[c], g)),
+                met: mets[g],
+            })
+            .collect();
+        let (down, up) = chains::<S>(&modified, np).ok_or(ModelError::SingularPressure)?;
         Ok(Self {
             update,
             down,
             up,
-            pending_groups: vec![PendingGroup::default(); np / W],
+            pending_groups: vec![PendingGroup::default(); groups],
             pending: Pending::None,
             h,
+            apex_weight,
+            apex_row: n - 1,
             arch: Arch::new(),
         })
     }
@@ -181,203 +220,273 @@ impl Trapezoidal {
         self.pending = Pending::None;
     }
 
-    /// One step; `source0` is the stapes term `s_0` of fluid row 0 at the new time (Pa/m²).
-    /// Returns false if the new pressure is not finite or beyond [`DIVERGED_PRESSURE_PA`].
+    /// One step of `groups` (the segments' state in this kernel's groups); `source0` is the
+    /// stapes term `s_0` of fluid row 0 at the new time (Pa/m²). Returns false if the new
+    /// pressure is not finite or beyond [`DIVERGED_PRESSURE_PA`].
     pub(crate) fn step<T: Sample>(
         &mut self,
-        st: &mut State,
+        groups: &mut [StateGroup<S>],
+        clock: Clock,
         boltzmann: bool,
         source0: f64,
         out: [&mut [T]; 5],
     ) -> bool {
-        let Self { update, down, up, pending_groups, pending, h, arch } = self;
+        let Self { update, down, up, pending_groups, pending, h, apex_weight, apex_row, arch } = self;
         let h = *h;
+        let apex = Apex { weight: *apex_weight, group: *apex_row / S::W, lane: *apex_row % S::W };
         arch.dispatch(
             #[inline(always)]
             || {
                 if *pending == Pending::None {
-                    if st.steps % 2 == 0 {
-                        prepare::<true>(update, down, st, boltzmann, h, pending_groups);
+                    let first = clock.steps == 0;
+                    if clock.steps % 2 == 0 {
+                        prepare::<S, true>(
+                            update,
+                            down,
+                            groups,
+                            boltzmann,
+                            first,
+                            h,
+                            apex.term(clock.flow_prev),
+                            pending_groups,
+                        );
                         *pending = Pending::Down;
                     } else {
-                        prepare::<false>(update, up, st, boltzmann, h, pending_groups);
+                        prepare::<S, false>(
+                            update,
+                            up,
+                            groups,
+                            boltzmann,
+                            first,
+                            h,
+                            apex.term(clock.flow_prev),
+                            pending_groups,
+                        );
                         *pending = Pending::Up;
                     }
                 }
                 let was_down = *pending == Pending::Down;
                 *pending = if was_down { Pending::Up } else { Pending::Down };
                 let (dir, top_down) = if was_down { (&up[..], false) } else { (&down[..], true) };
-                let pass = Pass { update, dir, source0, h, flow: st.helicotrema_u };
+                let pass = Pass { update, dir, source0, h, apex: apex.term(clock.flow) };
                 match (top_down, boltzmann) {
-                    (true, true) => pass.run::<T, true, true>(st, pending_groups, out),
-                    (true, false) => pass.run::<T, true, false>(st, pending_groups, out),
-                    (false, true) => pass.run::<T, false, true>(st, pending_groups, out),
-                    (false, false) => pass.run::<T, false, false>(st, pending_groups, out),
+                    (true, true) => pass.run::<T, true, true>(groups, pending_groups, out),
+                    (true, false) => pass.run::<T, true, false>(groups, pending_groups, out),
+                    (false, true) => pass.run::<T, false, true>(groups, pending_groups, out),
+                    (false, false) => pass.run::<T, false, false>(groups, pending_groups, out),
                 }
             },
         )
     }
 }
 
-/// The explicit part and the elimination from the state alone (first step, or after a reset
-/// or restore). It eliminates in the direction an uninterrupted run would have used at this
-/// step count (LU after an even number of steps), so that a restored state continues
-/// bit-identically.
-#[inline(always)]
-fn prepare<const TOP_DOWN: bool>(
-    update: &[UpdateGroup],
-    dir: &[DirGroup],
-    st: &State,
-    boltzmann: bool,
-    h: f64,
-    pending: &mut [PendingGroup],
-) {
-    // The first step has no history: n* = n_0 (first-order); later ones use the stored AB2
-    // extrapolation, so a restored state continues exactly.
-    let first = st.steps == 0;
-    // The flow an uninterrupted run would have used for this step (one step behind).
-    let flow = st.helicotrema_u_prev;
-    let mut z_prev = 0.0;
-    let mut one = |u: &UpdateGroup, d: &DirGroup, s: &StateGroup, pg: &mut PendingGroup| {
-        let nstar_h2: Lane = match (boltzmann, first) {
-            (false, _) => [0.0; W],
-            (true, true) => array!(W, |l| 0.5 * h * s.nl[l]),
-            (true, false) => s.nstar_h2,
-        };
-        let (y, r) = u.explicit(&s.q, &s.p, &nstar_h2, 0.5 * h, flow);
-        pg.y = y;
-        pg.z = d.eliminate.run::<TOP_DOWN>(&r, z_prev);
-        z_prev = Scan::last::<TOP_DOWN>(&pg.z);
-    };
-    let groups = update.iter().zip(dir).zip(&st.groups).zip(pending.iter_mut());
-    if TOP_DOWN {
-        for (((u, d), s), pg) in groups {
-            one(u, d, s, pg);
-        }
-    } else {
-        for (((u, d), s), pg) in groups.rev() {
-            one(u, d, s, pg);
+/// Where the helicotrema flow enters the fluid rows: one lane of one group.
+#[derive(Debug, Clone, Copy)]
+struct Apex {
+    weight: f64,
+    group: usize,
+    lane: usize,
+}
+
+impl Apex {
+    /// The term `weight · flow` of the last fluid row, at its group and lane.
+    fn term(&self, flow: f64) -> ApexTerm {
+        ApexTerm { value: self.weight * flow, group: self.group, lane: self.lane }
+    }
+}
+
+/// The helicotrema term of one right-hand side.
+#[derive(Debug, Clone, Copy)]
+struct ApexTerm {
+    value: f64,
+    group: usize,
+    lane: usize,
+}
+
+impl ApexTerm {
+    /// Adds the term to the fluid row `r` of group `g`.
+    #[inline(always)]
+    fn add<S: Simd>(&self, g: usize, r: S) -> S {
+        if g == self.group && self.value != 0.0 {
+            let mut e = [0.0; 8];
+            e[self.lane] = self.value;
+            r.add(S::from_f64s(&e[..S::W]))
+        } else {
+            r
         }
     }
 }
 
-/// One fused pass: finish the pending step and prepare the next.
-struct Pass<'a> {
-    update: &'a [UpdateGroup],
-    dir: &'a [DirGroup],
-    source0: f64,
+/// The explicit part and the elimination from the state alone (first step, or after a reset
+/// or restore). It eliminates in the direction an uninterrupted run would have used at this
+/// step count (LU after an even number of steps), so that a restored state continues
+/// bit-identically. `apex` holds the flow an uninterrupted run would have used for this step
+/// (one step behind).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn prepare<S: Simd, const TOP_DOWN: bool>(
+    update: &[UpdateGroup<S>],
+    dir: &[DirGroup<S>],
+    groups: &[StateGroup<S>],
+    boltzmann: bool,
+    first: bool,
     h: f64,
-    /// The helicotrema flow for the next step's right-hand side, m³/s.
-    flow: f64,
+    apex: ApexTerm,
+    pending: &mut [PendingGroup<S>],
+) {
+    // The first step has no history: n* = n_0 (first-order); later ones use the stored AB2
+    // extrapolation, so a restored state continues exactly.
+    let mut z_prev = 0.0;
+    let mut one = |g: usize| {
+        let s = &groups[g];
+        let nstar_h2 = match (boltzmann, first) {
+            (false, _) => S::default(),
+            (true, true) => S::splat(0.5 * h).mul(s.nl),
+            (true, false) => s.nstar_h2,
+        };
+        let (y, r) = update[g].explicit(&s.q, s.p, nstar_h2, S::splat(0.5 * h));
+        let pg = &mut pending[g];
+        pg.y = y;
+        pg.z = dir[g].eliminate.run::<TOP_DOWN>(&apex.add(g, r), z_prev);
+        z_prev = Scan::last::<TOP_DOWN>(&pg.z);
+    };
+    let n = update.len();
+    for j in 0..n {
+        one(if TOP_DOWN { j } else { n - 1 - j });
+    }
 }
 
-/// Output rows of one group: `xi_r`, `xi_b`, `u_r`, `V`, `p`.
-type OutGroup<'a, T> = [&'a mut [T]; 5];
+/// One fused pass: finish the pending step and prepare the next.
+struct Pass<'a, S: Simd> {
+    update: &'a [UpdateGroup<S>],
+    dir: &'a [DirGroup<S>],
+    source0: f64,
+    h: f64,
+    /// The helicotrema flow's term for the next step's right-hand side.
+    apex: ApexTerm,
+}
 
-impl Pass<'_> {
+/// What a pass carries from group to group: the last pressure and eliminated value, and the
+/// running sum of `|p|` (the divergence check).
+struct Carry<S: Simd> {
+    p: f64,
+    z: f64,
+    abs_sum: S,
+}
+
+impl<'a, S: Simd> Pass<'a, S> {
     /// `TOP_DOWN`: base → apex; otherwise apex → base.
     ///
     /// The next step's explicit part of a group runs one group behind its update (software
-    /// pipelining): the Boltzmann remainder's long latency then overlaps with the next group's
+    /// pipelining): the Boltzmann remainder's latency then overlaps with the next group's
     /// update instead of holding up the elimination chain.
     #[inline(always)]
     fn run<T: Sample, const TOP_DOWN: bool, const BOLTZMANN: bool>(
         &self,
-        st: &mut State,
-        pending: &mut [PendingGroup],
-        out: [&mut [T]; 5],
+        groups: &'a mut [StateGroup<S>],
+        pending: &'a mut [PendingGroup<S>],
+        out: [&'a mut [T]; 5],
     ) -> bool {
+        let w = S::W;
         let [o_xr, o_xb, o_ur, o_v, o_p] = out;
-        let mut carry = Carry::default();
+        let mut carry = Carry { p: 0.0, z: 0.0, abs_sum: S::default() };
         let rows = o_xr
-            .chunks_exact_mut(W)
-            .zip(o_xb.chunks_exact_mut(W))
-            .zip(o_ur.chunks_exact_mut(W))
-            .zip(o_v.chunks_exact_mut(W))
-            .zip(o_p.chunks_exact_mut(W));
-        let groups = self.update.iter().zip(self.dir).zip(st.groups.iter_mut()).zip(pending.iter_mut()).zip(rows);
-        let mut behind: Option<Behind<'_>> = None;
+            .chunks_exact_mut(w)
+            .zip(o_xb.chunks_exact_mut(w))
+            .zip(o_ur.chunks_exact_mut(w))
+            .zip(o_v.chunks_exact_mut(w))
+            .zip(o_p.chunks_exact_mut(w));
+        let groups = self.update.iter().zip(self.dir).zip(groups.iter_mut()).zip(pending.iter_mut()).zip(rows);
+        let mut behind: Option<Behind<'a, S>> = None;
         if TOP_DOWN {
-            for ((((u, d), s), pg), ((((a, b), c), e), f)) in groups {
-                self.update_group::<T, TOP_DOWN, BOLTZMANN>(u, d, s, pg, [a, b, c, e, f], &mut carry);
-                if let Some(prev) = behind.replace(Behind { u, d, s, pg }) {
-                    self.next_step::<TOP_DOWN, BOLTZMANN>(prev, &mut carry);
-                }
+            for (g, group) in groups.enumerate() {
+                self.visit::<T, TOP_DOWN, BOLTZMANN>(group, g, &mut behind, &mut carry);
             }
         } else {
-            for ((((u, d), s), pg), ((((a, b), c), e), f)) in groups.rev() {
-                self.update_group::<T, TOP_DOWN, BOLTZMANN>(u, d, s, pg, [a, b, c, e, f], &mut carry);
-                if let Some(prev) = behind.replace(Behind { u, d, s, pg }) {
-                    self.next_step::<TOP_DOWN, BOLTZMANN>(prev, &mut carry);
-                }
+            let n = self.update.len();
+            for (j, group) in groups.rev().enumerate() {
+                self.visit::<T, TOP_DOWN, BOLTZMANN>(group, n - 1 - j, &mut behind, &mut carry);
             }
         }
         if let Some(prev) = behind {
             self.next_step::<TOP_DOWN, BOLTZMANN>(prev, &mut carry);
         }
         // A sum of magnitudes: NaN and infinity stick, and any |p| beyond the bound shows.
-        let total: f64 = carry.abs_sum.iter().sum();
-        total < DIVERGED_PRESSURE_PA
+        carry.abs_sum.total() < DIVERGED_PRESSURE_PA
     }
 
-    /// The pending step of one group: back-substitution, local update, output, remainder.
+    /// Group `g` of a pass: its update, then the next step of the group before it.
+    #[inline(always)]
+    fn visit<T: Sample, const TOP_DOWN: bool, const BOLTZMANN: bool>(
+        &self,
+        item: Item<'a, S, T>,
+        g: usize,
+        behind: &mut Option<Behind<'a, S>>,
+        carry: &mut Carry<S>,
+    ) {
+        let ((((u, d), s), pg), ((((a, b), c), e), f)) = item;
+        self.update_group::<T, TOP_DOWN, BOLTZMANN>(u, d, s, pg, [a, b, c, e, f], carry);
+        if let Some(prev) = behind.replace(Behind { u, d, s, pg, g }) {
+            self.next_step::<TOP_DOWN, BOLTZMANN>(prev, carry);
+        }
+    }
+
+    /// The pending step of group `g`: back-substitution, local update, output, remainder.
     #[inline(always)]
     fn update_group<T: Sample, const TOP_DOWN: bool, const BOLTZMANN: bool>(
         &self,
-        u: &UpdateGroup,
-        d: &DirGroup,
-        s: &mut StateGroup,
-        pg: &PendingGroup,
-        out: OutGroup<'_, T>,
-        carry: &mut Carry,
+        u: &UpdateGroup<S>,
+        d: &DirGroup<S>,
+        s: &mut StateGroup<S>,
+        pg: &PendingGroup<S>,
+        out: [&mut [T]; 5],
+        carry: &mut Carry<S>,
     ) {
-        let s0 = self.source0;
-        let a: Lane = array!(W, |k| s0.mul_add(d.zeta[k], pg.z[k]) * d.inv[k]);
+        let a = S::splat(self.source0).fma(d.zeta, pg.z).mul(d.inv);
         let pn = d.substitute.run::<TOP_DOWN>(&a, carry.p);
         carry.p = Scan::last::<TOP_DOWN>(&pn);
-        carry.abs_sum = array!(W, |l| carry.abs_sum[l] + pn[l].abs());
-        let x = u.implicit(&pg.y, &pn, 0.5 * self.h);
+        carry.abs_sum = carry.abs_sum.add(pn.abs());
+        let x = u.implicit(&pg.y, pn, S::splat(0.5 * self.h));
         s.q = x;
         s.p = pn;
         let [o_xr, o_xb, o_ur, o_v, o_p] = out;
-        put(o_xr, &x[XI_R]);
-        put(o_xb, &array!(W, |l| x[XI_R][l] + x[XI_O][l]));
-        put(o_ur, &x[U_R]);
-        put(o_v, &x[V]);
-        put(o_p, &pn);
+        x[XI_R].put(o_xr);
+        x[XI_R].add(x[XI_O]).put(o_xb);
+        x[U_R].put(o_ur);
+        x[V].put(o_v);
+        pn.put(o_p);
         if BOLTZMANN {
-            let now = u.met.remainder(&x[XI_R], &x[U_R]);
-            let (w_now, w_prev) = (0.75 * self.h, -0.25 * self.h);
-            s.nstar_h2 = array!(W, |l| w_now.mul_add(now[l], w_prev * s.nl[l]));
+            let now = S::remainder(&u.met, x[XI_R], x[U_R]);
+            let (w_now, w_prev) = (S::splat(0.75 * self.h), S::splat(-0.25 * self.h));
+            s.nstar_h2 = w_now.fma(now, w_prev.mul(s.nl));
             s.nl = now;
         }
     }
 
-    /// The next step's explicit part and elimination of a group whose update is done.
+    /// The next step's explicit part and elimination of group `g`, whose update is done.
     #[inline(always)]
-    fn next_step<const TOP_DOWN: bool, const BOLTZMANN: bool>(&self, b: Behind<'_>, carry: &mut Carry) {
-        let Behind { u, d, s, pg } = b;
-        let nstar_h2 = if BOLTZMANN { s.nstar_h2 } else { [0.0; W] };
-        let (y, r) = u.explicit(&s.q, &s.p, &nstar_h2, 0.5 * self.h, self.flow);
+    fn next_step<const TOP_DOWN: bool, const BOLTZMANN: bool>(&self, b: Behind<'_, S>, carry: &mut Carry<S>) {
+        let Behind { u, d, s, pg, g } = b;
+        let nstar_h2 = if BOLTZMANN { s.nstar_h2 } else { S::default() };
+        let (y, r) = u.explicit(&s.q, s.p, nstar_h2, S::splat(0.5 * self.h));
         pg.y = y;
-        pg.z = d.eliminate.run::<TOP_DOWN>(&r, carry.z);
+        pg.z = d.eliminate.run::<TOP_DOWN>(&self.apex.add(g, r), carry.z);
         carry.z = Scan::last::<TOP_DOWN>(&pg.z);
     }
 }
 
-/// A group one behind in a pass: updated, its next step not yet prepared.
-struct Behind<'a> {
-    u: &'a UpdateGroup,
-    d: &'a DirGroup,
-    s: &'a mut StateGroup,
-    pg: &'a mut PendingGroup,
-}
+/// One group of a pass: its coefficients, state, pending step and output rows.
+type Item<'a, S, T> = (
+    (((&'a UpdateGroup<S>, &'a DirGroup<S>), &'a mut StateGroup<S>), &'a mut PendingGroup<S>),
+    ((((&'a mut [T], &'a mut [T]), &'a mut [T]), &'a mut [T]), &'a mut [T]),
+);
 
-/// What a pass carries from group to group: the last pressure and eliminated value, and the
-/// running sum of `|p|` (the divergence check).
-#[derive(Default)]
-struct Carry {
-    p: f64,
-    z: f64,
-    abs_sum: Lane,
+/// A group one behind in a pass: updated, its next step not yet prepared.
+struct Behind<'a, S: Simd> {
+    u: &'a UpdateGroup<S>,
+    d: &'a DirGroup<S>,
+    s: &'a mut StateGroup<S>,
+    pg: &'a mut PendingGroup<S>,
+    /// Its index.
+    g: usize,
 }

@@ -1,6 +1,6 @@
 //! Same parameters and stimulus give bit-identical frames; save, restore and reset are exact.
 
-use corti_model::active::{Cochlea, CochleaConfig, Frames, Integrator, Met, Output};
+use corti_model::active::{Cochlea, CochleaConfig, Frames, Integrator, Met, Output, Precision};
 use corti_model::stimulus::Stimulus;
 
 fn frames_of(c: &mut Cochlea, input: &[f64]) -> Vec<Vec<f64>> {
@@ -18,10 +18,18 @@ fn first_difference(a: &[Vec<f64>], b: &[Vec<f64>]) -> Option<usize> {
 }
 
 fn configs() -> Vec<CochleaConfig> {
-    [Integrator::Trapezoidal, Integrator::Rk4]
-        .into_iter()
-        .map(|integrator| CochleaConfig { integrator, met: Met::Boltzmann, ..Default::default() })
-        .collect()
+    [
+        (Integrator::Trapezoidal, Precision::F64),
+        (Integrator::Rk4, Precision::F64),
+        (Integrator::Trapezoidal, Precision::F32),
+    ]
+    .into_iter()
+    .map(|(integrator, precision)| CochleaConfig { integrator, precision, met: Met::Boltzmann, ..Default::default() })
+    .collect()
+}
+
+fn name(cfg: &CochleaConfig) -> String {
+    format!("{} {}", cfg.integrator.as_str(), cfg.precision.as_str())
 }
 
 #[test]
@@ -54,22 +62,17 @@ fn blocks_save_restore_and_reset_are_exact() {
         let saved = c.state().clone();
         let tail = frames_of(&mut c, &input[400..]);
         pieces.extend(tail.clone());
-        assert_eq!(first_difference(&pieces, &reference), None, "{:?}: blocked run differs", cfg.integrator);
+        assert_eq!(first_difference(&pieces, &reference), None, "{}: blocked run differs", name(&cfg));
         c.restore(&saved).expect("same model");
         let again = frames_of(&mut c, &input[400..]);
-        assert_eq!(first_difference(&again, &tail), None, "{:?}: restored run differs", cfg.integrator);
+        assert_eq!(first_difference(&again, &tail), None, "{}: restored run differs", name(&cfg));
         // A state saved after an odd number of steps (the fused sweeps alternate direction).
         c.restore(&odd.expect("saved at step 333")).expect("same model");
         let from_odd = frames_of(&mut c, &input[333..]);
-        assert_eq!(
-            first_difference(&from_odd, &reference[333 * 5..]),
-            None,
-            "{:?}: odd restore differs",
-            cfg.integrator
-        );
+        assert_eq!(first_difference(&from_odd, &reference[333 * 5..]), None, "{}: odd restore differs", name(&cfg));
         c.reset();
         let fresh = frames_of(&mut c, &input);
-        assert_eq!(first_difference(&fresh, &reference), None, "{:?}: reset run differs", cfg.integrator);
+        assert_eq!(first_difference(&fresh, &reference), None, "{}: reset run differs", name(&cfg));
     }
 }
 
@@ -90,8 +93,8 @@ fn f32_frames_are_the_rounded_f64_frames() {
                 assert_eq!(x.len(), y.len());
                 assert!(
                     x.iter().zip(y).all(|(x, y)| (*x as f32).to_bits() == y.to_bits()),
-                    "{:?} {o:?} frame {j}",
-                    cfg.integrator
+                    "{} {o:?} frame {j}",
+                    name(&cfg)
                 );
             }
         }

@@ -45,7 +45,7 @@ fn spoken() -> &'static (u32, Vec<f64>) {
 }
 
 /// The sentence in pascals at `level_db_spl` (RMS over the whole file).
-fn sentence(level_db_spl: f64) -> Sound {
+pub(super) fn sentence(level_db_spl: f64) -> Sound {
     let (rate, unit) = spoken();
     let scale = 20e-6 * 10f64.powf(level_db_spl / 20.0);
     Sound::new(*rate, unit.iter().map(|&s| (s * scale) as f32).collect()).unwrap()
