@@ -18,13 +18,14 @@ cochlea:
     frames: true             # full-rate frames on iceoryx2
     publish_clock: false     # /clock from solver time (with every profile)
     stream_timeout_s: 1.0    # s without StapesMotion that end a running stream (0 = never)
+    max_backlog_s: 0.06      # behind a real-time source, keep the newest 0.06 s and shed the rest (0 = never)
 
 stimulus:
   ros__parameters:
     pace: realtime           # realtime | as_fast_as_possible
     sample_rate_hz: 100000.0
     block_samples: 100       # 1 ms blocks
-    credit_s: 0.05           # as_fast_as_possible: how far ahead of the cochlea, s
+    credit_s: 0.05           # as_fast_as_possible: how far ahead of the cochlea, s (below its max_backlog_s)
     seed: 1
     audio_channel: 0         # channel of multi-channel sound (WAV, bags, audio_in)
     audio_in_sample_rate_hz: 16000  # stimulus/audio_in (ros-drivers AudioDataStamped)

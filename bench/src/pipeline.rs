@@ -65,6 +65,37 @@ pub struct PipelineReport {
     pub latency_p99_s: f64,
     /// Windows the latency figures come from.
     pub latency_windows: usize,
+    /// What the `as_fast_as_possible` run delivered and lost.
+    pub fast: RunCounts,
+    /// What the `realtime` run delivered and lost.
+    pub realtime: RunCounts,
+}
+
+/// Windows and losses of one run.
+#[derive(Debug, Serialize)]
+pub struct RunCounts {
+    /// `characteristic_place` windows received.
+    pub windows: usize,
+    /// Windows the tone spans.
+    pub windows_expected: usize,
+    /// Samples the cochlea never stepped (`cochlea/status` `samples_lost`).
+    pub samples_lost: u64,
+    /// Gaps the cochlea found in `stapes_motion`.
+    pub gaps_detected: u64,
+    /// Blocks it rejected.
+    pub samples_rejected: u64,
+}
+
+impl RunCounts {
+    fn of(row: &corti_ros::launch::Row) -> Self {
+        Self {
+            windows: row.windows,
+            windows_expected: row.windows_expected,
+            samples_lost: row.samples_lost,
+            gaps_detected: row.gaps_detected,
+            samples_rejected: row.samples_rejected,
+        }
+    }
 }
 
 fn percentile(sorted: &[f64], q: f64) -> f64 {
@@ -110,6 +141,8 @@ pub fn pipeline(duration_s: f64, frequency_hz: f64) -> Result<PipelineReport> {
         latency_p50_s: percentile(&lat, 0.5),
         latency_p99_s: percentile(&lat, 0.99),
         latency_windows: lat.len(),
+        fast: RunCounts::of(fast),
+        realtime: RunCounts::of(real),
     })
 }
 
@@ -198,6 +231,12 @@ pub fn from_cli_pipeline(a: &BenchPipelineArgs) -> Result<()> {
             r.latency_p99_s * 1e3,
             r.latency_windows
         );
+        for (name, c) in [("as_fast_as_possible", &r.fast), ("realtime", &r.realtime)] {
+            println!(
+                "  {name:<20} {:>5} of {:>5} windows   samples lost {:>7}   gaps {:>3}   rejected {:>3}",
+                c.windows, c.windows_expected, c.samples_lost, c.gaps_detected, c.samples_rejected
+            );
+        }
     }
     Ok(())
 }

@@ -43,7 +43,7 @@ def main():
     node.create_subscription(
         CochleaStatus, "cochlea/status",
         lambda s: print(f"cochlea {s.state}: step {s.step_index}, x{s.real_time_factor:.2f} real time, "
-                        f"{s.samples_rejected} rejected, {s.gaps_detected} gaps"),
+                        f"{s.samples_rejected} rejected, {s.gaps_detected} gaps, {s.samples_lost} samples lost"),
         10)
     try:
         rclpy.spin(node)

@@ -99,6 +99,7 @@ impl Example for CochleaStatus {
             real_time_factor: 2.05,
             samples_rejected: 2,
             gaps_detected: 1,
+            samples_lost: 700,
             state: "running".into(),
         }
     }

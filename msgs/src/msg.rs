@@ -169,7 +169,7 @@ pub struct CochleaStatus {
     pub header: Header,
     /// Stream.
     pub stream_id: u32,
-    /// Steps done.
+    /// The stream's position: index of its next sample (stepped, or skipped in gaps and shed).
     pub step_index: u64,
     /// s.
     pub sim_time: f64,
@@ -179,6 +179,9 @@ pub struct CochleaStatus {
     pub samples_rejected: u64,
     /// Gaps or overlaps seen.
     pub gaps_detected: u64,
+    /// Samples never stepped: shed when the cochlea fell behind, missing in gaps, or refused
+    /// on a full queue.
+    pub samples_lost: u64,
     /// "idle", "running", "ended", ...
     pub state: String,
 }

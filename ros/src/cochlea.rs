@@ -8,9 +8,21 @@
 //! `first_sample_index` must continue where the last block ended (a gap is counted and
 //! stepped over, an overlap rejected), except that index 0 starts the stream again from rest.
 //! A running stream without blocks for `stream_timeout_s` is ended. Rejections are counted in `CochleaStatus` and logged.
+//!
+//! The model steps on its own thread (`cochlea-model`), so that the DDS reader is always
+//! drained at once. Blocks wait for it in a [`backlog::Backlog`]; when the model falls behind a
+//! real-time source (a slow or shared CPU, a stall), the queue keeps the newest
+//! `max_backlog_s` of the stream and sheds the oldest blocks, and the stream continues from
+//! the new position: the latency stays bounded and every sample never stepped is counted in
+//! `samples_lost` (`cochlea/status`), `/diagnostics` (WARN) and `/rosout` (at most once a
+//! second).
+
+mod backlog;
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
+
+use self::backlog::{Backlog, Job, Pushed};
 
 use anyhow::{anyhow, Result};
 use futures::StreamExt;
@@ -61,6 +73,13 @@ pub struct CochleaParams {
     /// `ended`, said on `/rosout` and `/diagnostics`): its stimulus has gone. 0 = never
     /// (0 or 0.01 to 3600).
     pub stream_timeout_s: f64,
+    /// When the model falls behind its source, the queue keeps the newest this-many seconds of
+    /// the stream and sheds the oldest blocks (counted in `samples_lost`), s; the wait of a
+    /// sample is at most this over the real-time factor. 0 = never shed (the queue then holds
+    /// up to 10 s and refuses what comes beyond). A source paced by the cochlea (the stimulus
+    /// node's `as_fast_as_possible`) queues at most its `credit_s` (0.05 s) and loses nothing
+    /// while that is smaller. (0 or 0.001 to 10; default 0.06.)
+    pub max_backlog_s: f64,
 }
 
 impl Default for CochleaParams {
@@ -79,6 +98,7 @@ impl Default for CochleaParams {
             frames: true,
             publish_clock: false,
             stream_timeout_s: 1.0,
+            max_backlog_s: 0.06,
         }
     }
 }
@@ -117,7 +137,24 @@ impl CochleaParams {
             self.stream_timeout_s == 0.0 || (0.01..=3600.0).contains(&self.stream_timeout_s),
             "0 (never) or in 0.01..=3600 s",
         )?;
+        check(
+            "max_backlog_s",
+            self.max_backlog_s,
+            self.max_backlog_s == 0.0 || (0.001..=10.0).contains(&self.max_backlog_s),
+            "0 (never shed) or in 0.001..=10 s",
+        )?;
         Ok(())
+    }
+
+    /// The samples the input queue keeps behind its front block (0: never shed).
+    fn backlog_samples(&self) -> u64 {
+        (self.max_backlog_s / self.dt_s).round() as u64
+    }
+
+    /// The most samples the input queue holds: 10 s of stream, and room for two of the largest
+    /// blocks.
+    fn queue_cap_samples(&self) -> u64 {
+        ((10.0 / self.dt_s).round() as u64).max(2 * self.max_block_samples as u64).max(self.backlog_samples() * 2)
     }
 
     /// The model configuration for stapes input `input`.
@@ -199,16 +236,19 @@ pub enum Rejection {
 #[derive(Debug, Clone, Default)]
 struct Counters {
     stream_id: u32,
+    /// The stream's position: the index of its next sample (samples stepped, plus those
+    /// skipped in gaps or shed).
     step_index: u64,
+    /// Samples stepped since the stream started (the real-time factor).
+    stepped: u64,
     samples_rejected: u64,
     gaps_detected: u64,
+    /// Samples missing in the gaps of the streams.
+    samples_missing: u64,
     state: StreamState,
     started: Option<std::time::Instant>,
-    sim_at_start: f64,
     /// Streams ended by `stream_timeout_s`.
     timeouts: u64,
-    /// Messages DDS refused to take (status, diagnostics, profiles, clock, reset replies).
-    publish_failures: u64,
 }
 
 struct Model {
@@ -285,64 +325,223 @@ pub async fn run(
     let mut first = Model::new(params.clone(), StapesInput::Velocity)?;
     let (bulk_service, frames_dropped) = start_frames(&params, &id, &mut first);
     let geometry = geometry(&first, bulk_service)?;
-    let model = Arc::new(Mutex::new(first));
     let counters = Arc::new(Mutex::new(Counters::default()));
+    let failures = Arc::new(AtomicU64::new(0));
+    let backlog = Arc::new(Backlog::new(params.backlog_samples(), params.queue_cap_samples()));
     let geometry_pub = crate::publisher(&mut node, &id, topics::COCHLEA_GEOMETRY)?;
     let profile_pub = crate::publisher(&mut node, &id, topics::COCHLEA_PROFILE)?;
-    let motion_sub = crate::subscription(&mut node, &id, topics::STAPES_MOTION)?;
+    let (motion_tx, mut motion_rx) = tokio::sync::mpsc::channel::<StapesMotion>(MOTION_IN_FLIGHT);
+    let listener = listen(crate::subscription(&mut node, &id, topics::STAPES_MOTION)?, motion_tx);
     let clock_pub = if params.publish_clock { Some(crate::publisher(&mut node, &id, topics::CLOCK)?) } else { None };
-    let status_task = spawn_status(&mut node, &id, &params, counters.clone(), frames_dropped, shutdown.clone())?;
-    let reset_task = spawn_reset(&mut node, &id, model.clone(), counters.clone())?;
+    let shared = Shared { counters: counters.clone(), backlog: backlog.clone(), failures: failures.clone() };
+    let status_task = spawn_status(&mut node, &id, &params, shared.clone(), frames_dropped, shutdown.clone())?;
+    let reset_task = spawn_reset(&mut node, &id, backlog.clone(), failures.clone())?;
     let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
     tokio::spawn(spinner.spin());
     geometry_pub.async_publish(geometry).await.map_err(|e| anyhow!("publishing geometry: {e:?}"))?;
 
-    let mut clock_s = 0.0;
-    let mut stream = Box::pin(motion_sub.async_stream());
+    let (log_tx, mut log_rx) = tokio::sync::mpsc::channel::<String>(LOG_LINES);
+    let outputs = Outputs { profile: profile_pub, clock: clock_pub, log: log_tx, failures };
+    let worker = {
+        let shared = shared.clone();
+        std::thread::Builder::new()
+            .name("cochlea-model".into())
+            .spawn(move || model_thread(first, &shared, &outputs))
+            .map_err(|e| anyhow!("starting the model thread: {e}"))?
+    };
     let timeout = std::time::Duration::from_secs_f64(params.stream_timeout_s);
     let mut last_block = tokio::time::Instant::now();
+    let mut overload = OverloadLog::default();
     loop {
         let running = params.stream_timeout_s > 0.0 && counters.lock().is_ok_and(|c| c.state == StreamState::Running);
-        let msg = tokio::select! {
-            m = stream.next() => m,
-            _ = tokio::time::sleep_until(last_block + timeout), if running => {
-                if let Some(line) = time_out(&model, &counters, params.stream_timeout_s) {
+        tokio::select! {
+            biased;
+            _ = shutdown.changed() => break,
+            m = motion_rx.recv() => {
+                let Some(m) = m else { break };
+                last_block = tokio::time::Instant::now();
+                let stream_id = m.stream_id;
+                let pushed = backlog.push_block(m);
+                if let Some(line) = overload.note(stream_id, pushed, params.max_backlog_s) {
                     say!(node, Warn, "cochlea", "{line}");
                 }
-                continue;
             }
-            _ = shutdown.changed() => None,
-        };
-        last_block = tokio::time::Instant::now();
-        let Some(msg) = msg else { break };
-        let Ok((m, _info)) = msg else { continue };
-        let (profiles, log) = handle(&model, &counters, &m);
-        for line in log {
-            say!(node, Warn, "cochlea", "{line}");
-        }
-        for p in profiles {
-            if let Some(c) = &clock_pub {
-                clock_s += p.window;
-                let sent = c.async_publish(Clock { clock: Time::from_seconds(clock_s) }).await;
-                count_failure(&counters, sent.is_err());
+            line = log_rx.recv() => {
+                if let Some(line) = line {
+                    say!(node, Warn, "cochlea", "{line}");
+                }
             }
-            if let Err(e) = profile_pub.async_publish(p).await {
-                count_failure(&counters, true);
-                eprintln!("cochlea: publishing a profile failed: {e:?}");
+            _ = tokio::time::sleep_until(last_block + timeout), if running => {
+                let now = tokio::time::Instant::now();
+                if now > last_block + timeout + STALL {
+                    // This process was stalled (SIGSTOP, a suspended VM): what the source sent
+                    // meanwhile may be on its way. Look again shortly instead.
+                    last_block = now - timeout + STALL;
+                    continue;
+                }
+                // The model thread ends the stream after what is queued (if still running).
+                backlog.push(Job::TimeOut);
+                last_block = now;
             }
         }
     }
+    listener.abort();
+    backlog.push(Job::Stop);
+    // The model (and its iceoryx2 publisher) is dropped on its thread: wait for it.
+    let _ = tokio::task::spawn_blocking(move || worker.join()).await;
     status_task.abort();
     reset_task.abort();
     Ok(())
 }
 
-/// Counts a message DDS refused (`failed`) in the status counters.
-fn count_failure(counters: &Mutex<Counters>, failed: bool) {
-    if failed {
-        if let Ok(mut c) = counters.lock() {
-            c.publish_failures += 1;
+/// `stapes_motion` messages on their way from the DDS reader to the queue.
+const MOTION_IN_FLIGHT: usize = 64;
+
+/// Hands what `sub` receives to `tx` (a task that owns the reader: aborting it drops the
+/// reader). Messages that do not decode are skipped.
+fn listen(
+    sub: ros2_client::Subscription<StapesMotion>,
+    tx: tokio::sync::mpsc::Sender<StapesMotion>,
+) -> tokio::task::JoinHandle<()> {
+    tokio::spawn(async move {
+        let mut stream = Box::pin(sub.async_stream());
+        while let Some(m) = stream.next().await {
+            let Ok((m, _info)) = m else { continue };
+            if tx.send(m).await.is_err() {
+                break;
+            }
         }
+    })
+}
+
+/// A stream timeout that fires this late means the process itself did not run (a stall): it
+/// is given this long again for blocks to arrive.
+const STALL: std::time::Duration = std::time::Duration::from_millis(250);
+
+/// Lines the model thread may have waiting for `/rosout` (beyond them, stderr only).
+const LOG_LINES: usize = 256;
+
+/// What the model thread, the status task and the DDS loop share.
+#[derive(Clone)]
+struct Shared {
+    /// The model thread's counters, copied after every chunk.
+    counters: Arc<Mutex<Counters>>,
+    /// The input queue (its losses go in the status).
+    backlog: Arc<Backlog>,
+    /// Messages DDS refused to take (status, diagnostics, profiles, clock, reset replies).
+    failures: Arc<AtomicU64>,
+}
+
+/// Where the model thread's results go.
+struct Outputs {
+    profile: ros2_client::Publisher<CochleaProfile>,
+    clock: Option<ros2_client::Publisher<Clock>>,
+    log: tokio::sync::mpsc::Sender<String>,
+    failures: Arc<AtomicU64>,
+}
+
+/// The model thread: steps the queued blocks in order, publishes their profiles (and `/clock`),
+/// ends timed-out streams and serves resets, until `Stop`.
+fn model_thread(mut md: Model, shared: &Shared, out: &Outputs) {
+    let mut c = Counters::default();
+    let mut clock_s = 0.0;
+    let mut log = Vec::new();
+    loop {
+        match shared.backlog.pop() {
+            Job::Stop => break,
+            Job::Block { msg, shed_before } => {
+                let profiles = step_block(&mut md, &mut c, &msg, shed_before, &mut log, Some(&shared.counters));
+                for p in profiles {
+                    if let Some(clock) = &out.clock {
+                        clock_s += p.window;
+                        let sent = clock.publish(Clock { clock: Time::from_seconds(clock_s) });
+                        count_failure(&out.failures, sent.is_err());
+                    }
+                    if let Err(e) = out.profile.publish(p) {
+                        count_failure(&out.failures, true);
+                        eprintln!("cochlea: publishing a profile failed: {e:?}");
+                    }
+                }
+            }
+            Job::TimeOut => {
+                if let Some(line) = time_out(&mut md, &mut c) {
+                    log.push(line);
+                }
+            }
+            Job::Reset(reply) => {
+                reset(&mut md, &mut c);
+                let _ = reply.send(());
+            }
+        }
+        snapshot(&shared.counters, &c);
+        for line in log.drain(..) {
+            if let Err(e) = out.log.try_send(line) {
+                eprintln!("cochlea: {}", e.into_inner());
+            }
+        }
+    }
+}
+
+/// Copies the model thread's counters where the status task reads them.
+fn snapshot(shared: &Mutex<Counters>, c: &Counters) {
+    if let Ok(mut s) = shared.lock() {
+        s.clone_from(c);
+    }
+}
+
+/// The model at rest and the stream state idle (the `reset` service).
+fn reset(md: &mut Model, c: &mut Counters) {
+    md.cochlea.reset();
+    md.expected_index = None;
+    md.in_window = 0;
+    md.envelope.iter_mut().for_each(|e| *e = [0.0; 3]);
+    c.step_index = 0;
+    c.state = StreamState::Idle;
+}
+
+/// Says what the input queue shed or refused, at most once a second (the counts in between
+/// are summed into the next line).
+#[derive(Debug, Default)]
+struct OverloadLog {
+    last: Option<std::time::Instant>,
+    shed: u64,
+    refused: u64,
+}
+
+impl OverloadLog {
+    /// Notes what pushing a block of `stream_id` did; a line to log when one is due.
+    fn note(&mut self, stream_id: u32, p: Pushed, max_backlog_s: f64) -> Option<String> {
+        self.shed += p.shed_samples;
+        self.refused += u64::from(p.refused);
+        if self.shed == 0 && self.refused == 0 {
+            return None;
+        }
+        let now = std::time::Instant::now();
+        if self.last.is_some_and(|t| now.duration_since(t) < std::time::Duration::from_secs(1)) {
+            return None;
+        }
+        let line = if self.refused > 0 {
+            format!(
+                "input queue full: refused {} StapesMotion blocks and shed {} samples (stream {stream_id}); \
+                 the samples are counted in samples_lost",
+                self.refused, self.shed
+            )
+        } else {
+            format!(
+                "the model is behind its source: shed the oldest {} samples of stream {stream_id}, keeping the \
+                 newest max_backlog_s = {max_backlog_s} s (counted in samples_lost)",
+                self.shed
+            )
+        };
+        (self.last, self.shed, self.refused) = (Some(now), 0, 0);
+        Some(line)
+    }
+}
+
+/// Counts a message DDS refused (`failed`).
+fn count_failure(failures: &AtomicU64, failed: bool) {
+    if failed {
+        failures.fetch_add(1, Ordering::Relaxed);
     }
 }
 
@@ -394,7 +593,7 @@ fn spawn_status(
     node: &mut Node,
     id: &Identity,
     params: &CochleaParams,
-    counters: Arc<Mutex<Counters>>,
+    shared: Shared,
     frames_dropped: Arc<AtomicU64>,
     mut shutdown: tokio::sync::watch::Receiver<bool>,
 ) -> Result<tokio::task::JoinHandle<()>> {
@@ -407,38 +606,48 @@ fn spawn_status(
     let per_report = params.status_rate_hz.round().max(1.0) as u64;
     Ok(tokio::spawn(async move {
         let mut tick = tokio::time::interval(period);
-        let (mut ticks, mut reported) = (0u64, (0u64, 0u64, 0u64));
+        let (mut ticks, mut reported) = (0u64, Fresh::default());
         loop {
             tokio::select! {
                 _ = tick.tick() => {}
                 _ = shutdown.changed() => break,
             }
-            let Some((status, timeouts, publish_failures)) = status_of(&counters, dt) else { break };
+            let Some((status, timeouts)) = status_of(&shared, dt) else { break };
             ticks += 1;
             if ticks % per_report == 1 || per_report == 1 {
-                let fresh = Fresh {
-                    rejected: status.samples_rejected - reported.0.min(status.samples_rejected),
-                    gaps: status.gaps_detected - reported.1.min(status.gaps_detected),
-                    timeouts: timeouts - reported.2.min(timeouts),
+                let now = Fresh {
+                    rejected: status.samples_rejected,
+                    gaps: status.gaps_detected,
+                    timeouts,
+                    lost: status.samples_lost,
                 };
-                reported = (status.samples_rejected, status.gaps_detected, timeouts);
-                let totals =
-                    Totals { timeouts, frames_dropped: frames_dropped.load(Ordering::Relaxed), publish_failures };
+                let fresh = now.since(reported);
+                reported = now;
+                let losses = shared.backlog.losses();
+                let totals = Totals {
+                    timeouts,
+                    frames_dropped: frames_dropped.load(Ordering::Relaxed),
+                    publish_failures: shared.failures.load(Ordering::Relaxed),
+                    samples_shed: losses.shed_samples,
+                    samples_refused: losses.refused_samples,
+                    samples_queued: shared.backlog.queued_samples(),
+                };
                 let sent = diagnostics_pub.async_publish(diagnostics(&name, &status, fresh, totals)).await;
-                count_failure(&counters, sent.is_err());
+                count_failure(&shared.failures, sent.is_err());
             }
             let sent = status_pub.async_publish(status).await;
-            count_failure(&counters, sent.is_err());
+            count_failure(&shared.failures, sent.is_err());
         }
     }))
 }
 
-/// The status message and the totals of timeouts and failed publishes, or `None` when the
-/// counters are poisoned.
-fn status_of(counters: &Mutex<Counters>, dt: f64) -> Option<(CochleaStatus, u64, u64)> {
-    let c = counters.lock().ok()?;
+/// The status message and the total of timeouts, or `None` when the counters are poisoned.
+fn status_of(shared: &Shared, dt: f64) -> Option<(CochleaStatus, u64)> {
+    let lost_in_queue = shared.backlog.losses().samples();
+    let c = shared.counters.lock().ok()?;
     let sim = c.step_index as f64 * dt;
-    let rtf = c.started.map_or(0.0, |t| (sim - c.sim_at_start) / t.elapsed().as_secs_f64().max(1e-9));
+    let stepped_s = c.stepped as f64 * dt;
+    let rtf = c.started.map_or(0.0, |t| stepped_s / t.elapsed().as_secs_f64().max(1e-9));
     let status = CochleaStatus {
         header: Header { stamp: Time::from_seconds(sim), frame_id: String::new() },
         stream_id: c.stream_id,
@@ -447,65 +656,75 @@ fn status_of(counters: &Mutex<Counters>, dt: f64) -> Option<(CochleaStatus, u64,
         real_time_factor: rtf,
         samples_rejected: c.samples_rejected,
         gaps_detected: c.gaps_detected,
+        samples_lost: c.samples_missing + lost_in_queue,
         state: c.state.as_str().into(),
     };
-    Some((status, c.timeouts, c.publish_failures))
+    Some((status, c.timeouts))
 }
 
-/// The `reset` service: the model at rest, the stream state idle.
+/// The `reset` service: the model at rest, the stream state idle (after the blocks queued
+/// before the request).
 fn spawn_reset(
     node: &mut Node,
     id: &Identity,
-    model: Arc<Mutex<Model>>,
-    counters: Arc<Mutex<Counters>>,
+    backlog: Arc<Backlog>,
+    failures: Arc<AtomicU64>,
 ) -> Result<tokio::task::JoinHandle<()>> {
     let reset_srv = crate::server::<TriggerRequest, TriggerResponse>(node, id, names::RESET, "std_srvs", "Trigger")?;
     Ok(tokio::spawn(async move {
         let mut requests = Box::pin(reset_srv.receive_request_stream());
         while let Some(r) = requests.next().await {
             let Ok((req_id, _)) = r else { continue };
-            if let Ok(mut m) = model.lock() {
-                m.cochlea.reset();
-                m.expected_index = None;
-                m.in_window = 0;
-            }
-            if let Ok(mut c) = counters.lock() {
-                c.step_index = 0;
-                c.state = StreamState::Idle;
-            }
-            let reply = TriggerResponse { success: true, message: "cochlea at rest".into() };
+            let (done, reset) = tokio::sync::oneshot::channel();
+            backlog.push(Job::Reset(done));
+            let reply = match reset.await {
+                Ok(()) => TriggerResponse { success: true, message: "cochlea at rest".into() },
+                Err(_) => TriggerResponse { success: false, message: "the model thread has stopped".into() },
+            };
             let sent = reset_srv.async_send_response(req_id, reply).await;
-            count_failure(&counters, sent.is_err());
+            count_failure(&failures, sent.is_err());
         }
     }))
 }
 
 /// Steps one block; returns the profiles it completed and what to log (why a block was
 /// rejected, gaps).
-fn handle(model: &Mutex<Model>, counters: &Mutex<Counters>, m: &StapesMotion) -> (Vec<CochleaProfile>, Vec<String>) {
+#[cfg(test)]
+fn handle(md: &mut Model, c: &mut Counters, m: &StapesMotion) -> (Vec<CochleaProfile>, Vec<String>) {
     let mut log = Vec::new();
-    let out = step_block(model, counters, m, &mut log);
+    let out = step_block(md, c, m, 0, &mut log, None);
     (out, log)
 }
 
-/// Steps one block; returns the profiles it completed, and pushes onto `log` what to say.
+/// Steps one block that comes after `shed_before` samples of its stream were shed; returns the
+/// profiles it completed, pushes onto `log` what to say, and copies the counters to `shared`
+/// after every chunk (the status reports progress within a long block).
 fn step_block(
-    model: &Mutex<Model>,
-    counters: &Mutex<Counters>,
+    md: &mut Model,
+    c: &mut Counters,
     m: &StapesMotion,
+    shed_before: u64,
     log: &mut Vec<String>,
+    shared: Option<&Mutex<Counters>>,
 ) -> Vec<CochleaProfile> {
-    let (Ok(mut md), Ok(mut c)) = (model.lock(), counters.lock()) else { return Vec::new() };
-    let (md, c) = (&mut *md, &mut *c);
     if let Err(why) = md.check(m) {
         c.samples_rejected += 1;
         log.push(format!("rejected StapesMotion (stream {}, index {}): {why}", m.stream_id, m.first_sample_index));
         return Vec::new();
     }
     let Some(input) = input_of(m.quantity) else { return Vec::new() };
-    if !begin(md, c, m, input, log) || !in_sequence(md, c, m, log) {
-        return Vec::new();
-    }
+    let shed = match begin(md, c, m, input, log) {
+        None => return Vec::new(),
+        // Continuing: what the queue shed is not a gap.
+        Some(false) => {
+            md.expected_index = md.expected_index.map(|e| e + shed_before);
+            shed_before
+        }
+        Some(true) => 0,
+    };
+    let Some(gap) = in_sequence(md, c, m, log) else { return Vec::new() };
+    // The stream's position moves over what was never stepped.
+    c.step_index += shed + gap;
     md.expected_index = Some(m.first_sample_index + m.samples.len() as u64);
     let mut out = Vec::new();
     for chunk in m.samples.chunks(CHUNK_STEPS) {
@@ -513,6 +732,9 @@ fn step_block(
             c.samples_rejected += 1;
             log.push(e.to_string());
             return out;
+        }
+        if let Some(s) = shared {
+            snapshot(s, c);
         }
     }
     if m.end_of_stream {
@@ -524,17 +746,24 @@ fn step_block(
 
 /// Starts a new stream from rest when `m` begins one (a new stream id, the first block, or a
 /// block at index 0 of the running stream: a restarted stimulus node numbers its streams from
-/// 1 again), rebuilding the model for the input quantity it brings. Returns false when the
-/// block is rejected (the quantity changed within a stream, or the model cannot be rebuilt).
-fn begin(md: &mut Model, c: &mut Counters, m: &StapesMotion, input: StapesInput, log: &mut Vec<String>) -> bool {
+/// 1 again), rebuilding the model for the input quantity it brings. Returns `Some(true)` for a
+/// new stream, `Some(false)` when `m` continues the running one, `None` when it is rejected
+/// (the quantity changed within a stream, or the model cannot be rebuilt).
+fn begin(
+    md: &mut Model,
+    c: &mut Counters,
+    m: &StapesMotion,
+    input: StapesInput,
+    log: &mut Vec<String>,
+) -> Option<bool> {
     let restarted = m.first_sample_index == 0 && md.expected_index.is_some_and(|e| e > 0);
     if m.stream_id == c.stream_id && md.expected_index.is_some() && !restarted {
         if input != md.input {
             c.samples_rejected += 1;
             log.push(format!("rejected StapesMotion: quantity changed within stream {}", m.stream_id));
-            return false;
+            return None;
         }
-        return true;
+        return Some(false);
     }
     if restarted && m.stream_id == c.stream_id {
         log.push(format!("stream {} started again at sample 0: stepping it from rest", m.stream_id));
@@ -548,7 +777,7 @@ fn begin(md: &mut Model, c: &mut Counters, m: &StapesMotion, input: StapesInput,
             Err(e) => {
                 c.samples_rejected += 1;
                 log.push(format!("cannot switch input to {input:?}: {e:#}"));
-                return false;
+                return None;
             }
         }
     }
@@ -557,28 +786,32 @@ fn begin(md: &mut Model, c: &mut Counters, m: &StapesMotion, input: StapesInput,
     md.envelope.iter_mut().for_each(|e| *e = [0.0; 3]);
     md.expected_index = Some(m.first_sample_index);
     c.stream_id = m.stream_id;
-    c.step_index = 0;
+    // Profiles and the status count in the stream's own sample index (a stream joined after
+    // its start, e.g. after a timeout, starts at its block's index).
+    c.step_index = m.first_sample_index;
+    c.stepped = 0;
     c.started = Some(std::time::Instant::now());
-    c.sim_at_start = 0.0;
     c.state = StreamState::Running;
-    true
+    Some(true)
 }
 
-/// Checks the block's index against the one expected: an overlap is rejected (false), a gap
-/// is counted and stepped over.
-fn in_sequence(md: &Model, c: &mut Counters, m: &StapesMotion, log: &mut Vec<String>) -> bool {
+/// Checks the block's index against the one expected: an overlap is rejected (`None`), a gap
+/// is counted and stepped over (its length in samples is returned; 0 in sequence).
+fn in_sequence(md: &Model, c: &mut Counters, m: &StapesMotion, log: &mut Vec<String>) -> Option<u64> {
     let expected = md.expected_index.unwrap_or(m.first_sample_index);
     if m.first_sample_index < expected {
         c.samples_rejected += 1;
         c.gaps_detected += 1;
         log.push(format!("rejected an overlap: index {} < expected {expected}", m.first_sample_index));
-        return false;
+        return None;
     }
-    if m.first_sample_index > expected {
+    let gap = m.first_sample_index - expected;
+    if gap > 0 {
         c.gaps_detected += 1;
-        log.push(format!("gap of {} samples in stream {}", m.first_sample_index - expected, m.stream_id));
+        c.samples_missing += gap;
+        log.push(format!("gap of {gap} samples in stream {}", m.stream_id));
     }
-    true
+    Some(gap)
 }
 
 impl Model {
@@ -606,6 +839,7 @@ impl Model {
             }
             self.in_window += 1;
             c.step_index += 1;
+            c.stepped += 1;
             if self.in_window >= self.window_steps {
                 out.push(CochleaProfile {
                     header: Header { stamp: Time::from_seconds(c.step_index as f64 * dt), frame_id: String::new() },
@@ -647,11 +881,10 @@ impl Model {
     }
 }
 
-/// Ends the running stream because no `StapesMotion` came for `timeout_s` (its stimulus has
-/// gone): the state becomes `ended` and the next block starts from rest. Returns what to log,
-/// or `None` if no stream was running.
-fn time_out(model: &Mutex<Model>, counters: &Mutex<Counters>, timeout_s: f64) -> Option<String> {
-    let (Ok(mut md), Ok(mut c)) = (model.lock(), counters.lock()) else { return None };
+/// Ends the running stream because no `StapesMotion` came for `stream_timeout_s` (its
+/// stimulus has gone): the state becomes `ended` and the next block starts from rest. Returns
+/// what to log, or `None` if no stream was running.
+fn time_out(md: &mut Model, c: &mut Counters) -> Option<String> {
     if c.state != StreamState::Running {
         return None;
     }
@@ -659,14 +892,16 @@ fn time_out(model: &Mutex<Model>, counters: &Mutex<Counters>, timeout_s: f64) ->
     c.state = StreamState::Ended;
     c.timeouts += 1;
     Some(format!(
-        "stream {} ended: no StapesMotion for {timeout_s} s (stream_timeout_s), after {} steps ({:.3} s simulated)",
+        "stream {} ended: no StapesMotion for {} s (stream_timeout_s), after {} steps (at {:.3} s of the stream)",
         c.stream_id,
-        c.step_index,
+        md.params.stream_timeout_s,
+        c.stepped,
         c.step_index as f64 * md.params.dt_s
     ))
 }
 
-/// What happened since the last `/diagnostics` report.
+/// What happened since the last `/diagnostics` report (or, as [`Fresh::since`]'s
+/// arguments, the totals at a report).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Fresh {
     /// Blocks rejected.
@@ -675,6 +910,20 @@ pub struct Fresh {
     pub gaps: u64,
     /// Streams ended by `stream_timeout_s`.
     pub timeouts: u64,
+    /// Samples never stepped (shed, refused, missing in gaps).
+    pub lost: u64,
+}
+
+impl Fresh {
+    /// What these totals added since the `earlier` ones.
+    pub fn since(self, earlier: Fresh) -> Fresh {
+        Fresh {
+            rejected: self.rejected.saturating_sub(earlier.rejected),
+            gaps: self.gaps.saturating_sub(earlier.gaps),
+            timeouts: self.timeouts.saturating_sub(earlier.timeouts),
+            lost: self.lost.saturating_sub(earlier.lost),
+        }
+    }
 }
 
 /// Totals so far that the cochlea's `/diagnostics` reports.
@@ -686,22 +935,32 @@ pub struct Totals {
     pub frames_dropped: u64,
     /// Messages DDS refused to take.
     pub publish_failures: u64,
+    /// Samples the input queue shed because the model was behind.
+    pub samples_shed: u64,
+    /// Samples the input queue refused because it was full.
+    pub samples_refused: u64,
+    /// Samples waiting in the input queue now.
+    pub samples_queued: u64,
 }
 
-/// The cochlea's `/diagnostics` entry: WARN while blocks are being rejected, gaps found or
-/// streams timed out (`fresh`: since the last report), else OK; the status figures and the
-/// `totals` (`streams_timed_out`, `frames_dropped`, `publish_failures`) as key–value pairs.
+/// The cochlea's `/diagnostics` entry: WARN while samples are lost (shed behind a faster
+/// source, refused, missing in gaps), blocks rejected or streams timed out (`fresh`: since
+/// the last report), else OK; the status figures and the `totals` as key–value pairs.
 pub fn diagnostics(name: &str, st: &CochleaStatus, fresh: Fresh, totals: Totals) -> DiagnosticArray {
     let (level, message) = match fresh {
-        Fresh { rejected: 0, gaps: 0, timeouts: 0 } => {
+        Fresh { rejected: 0, gaps: 0, timeouts: 0, lost: 0 } => {
             (DiagnosticStatus::OK, format!("{} at {:.3} s simulated", st.state, st.sim_time))
         }
-        Fresh { rejected: 0, gaps: 0, .. } => {
+        Fresh { rejected: 0, gaps: 0, lost: 0, .. } => {
             (DiagnosticStatus::WARN, format!("stream {} ended: no StapesMotion within stream_timeout_s", st.stream_id))
         }
-        Fresh { rejected, gaps, .. } => (
+        Fresh { rejected: 0, gaps: 0, lost, .. } => (
             DiagnosticStatus::WARN,
-            format!("{rejected} StapesMotion blocks rejected and {gaps} gaps in the last second"),
+            format!("{lost} samples lost in the last second: the model is behind its source (shed, max_backlog_s)"),
+        ),
+        Fresh { rejected, gaps, lost, .. } => (
+            DiagnosticStatus::WARN,
+            format!("{rejected} StapesMotion blocks rejected, {gaps} gaps and {lost} samples lost in the last second"),
         ),
     };
     let kv = |key: &str, value: String| KeyValue { key: key.into(), value };
@@ -719,6 +978,10 @@ pub fn diagnostics(name: &str, st: &CochleaStatus, fresh: Fresh, totals: Totals)
                 kv("real_time_factor", format!("{:.3}", st.real_time_factor)),
                 kv("samples_rejected", st.samples_rejected.to_string()),
                 kv("gaps_detected", st.gaps_detected.to_string()),
+                kv("samples_lost", st.samples_lost.to_string()),
+                kv("samples_shed", totals.samples_shed.to_string()),
+                kv("samples_refused", totals.samples_refused.to_string()),
+                kv("samples_queued", totals.samples_queued.to_string()),
                 kv("streams_timed_out", totals.timeouts.to_string()),
                 kv("frames_dropped", totals.frames_dropped.to_string()),
                 kv("publish_failures", totals.publish_failures.to_string()),
@@ -738,7 +1001,7 @@ mod tests {
         let quiet = diagnostics("/ear/cochlea: model", &st, Fresh::default(), Totals::default());
         assert_eq!(quiet.status[0].level, DiagnosticStatus::OK);
         let totals = Totals { frames_dropped: 7, publish_failures: 2, ..Totals::default() };
-        let busy = diagnostics("/ear/cochlea: model", &st, Fresh { rejected: 2, gaps: 1, timeouts: 0 }, totals);
+        let busy = diagnostics("/ear/cochlea: model", &st, Fresh { rejected: 2, gaps: 1, ..Fresh::default() }, totals);
         assert_eq!(busy.status[0].level, DiagnosticStatus::WARN);
         assert!(busy.status[0].message.contains("2 StapesMotion blocks rejected"));
         let v = &busy.status[0].values;
@@ -762,18 +1025,17 @@ mod tests {
     #[test]
     fn a_stream_without_blocks_times_out_once() {
         let params = CochleaParams { frames: false, segments: 100, ..Default::default() };
-        let model = Mutex::new(Model::new(params, StapesInput::Velocity).unwrap());
-        let counters = Mutex::new(Counters::default());
-        assert_eq!(time_out(&model, &counters, 1.0), None, "nothing running");
-        let _ = handle(&model, &counters, &block(4, 0, 300));
-        let line = time_out(&model, &counters, 1.0).unwrap();
+        let (mut md, mut c) = (Model::new(params, StapesInput::Velocity).unwrap(), Counters::default());
+        assert_eq!(time_out(&mut md, &mut c), None, "nothing running");
+        let _ = handle(&mut md, &mut c, &block(4, 0, 300));
+        let line = time_out(&mut md, &mut c).unwrap();
         assert!(line.contains("stream 4 ended") && line.contains("300 steps"), "{line}");
-        assert_eq!(counters.lock().unwrap().state, StreamState::Ended);
-        assert_eq!(time_out(&model, &counters, 1.0), None, "ended once");
-        assert_eq!(counters.lock().unwrap().timeouts, 1);
-        let _ = handle(&model, &counters, &block(4, 300, 100));
-        let c = counters.lock().unwrap();
-        assert_eq!((c.state, c.step_index, c.gaps_detected), (StreamState::Running, 100, 0));
+        assert_eq!(c.state, StreamState::Ended);
+        assert_eq!(time_out(&mut md, &mut c), None, "ended once");
+        assert_eq!(c.timeouts, 1);
+        // From rest, at the stream's own index.
+        let _ = handle(&mut md, &mut c, &block(4, 300, 100));
+        assert_eq!((c.state, c.step_index, c.stepped, c.gaps_detected), (StreamState::Running, 400, 100, 0));
     }
 
     /// `met` and `integrator` are the model's enums: one spelling of "MET off" (`off`, the
@@ -826,11 +1088,9 @@ mod tests {
     #[test]
     fn blocks_are_checked_counted_and_stepped() {
         let params = CochleaParams { frames: false, segments: 100, ..Default::default() };
-        let model = Mutex::new(Model::new(params, StapesInput::Velocity).unwrap());
-        let counters = Mutex::new(Counters::default());
-        let rejected = |c: &Mutex<Counters>| c.lock().unwrap().samples_rejected;
-        let _ = handle(&model, &counters, &block(1, 0, 100));
-        assert_eq!(counters.lock().unwrap().step_index, 100);
+        let (mut md, mut c) = (Model::new(params, StapesInput::Velocity).unwrap(), Counters::default());
+        let _ = handle(&mut md, &mut c, &block(1, 0, 100));
+        assert_eq!(c.step_index, 100);
         // NaN, wrong rate, empty, oversized, unknown quantity: rejected, state unchanged.
         let mut nan = block(1, 100, 10);
         nan.samples[3] = f64::NAN;
@@ -841,25 +1101,30 @@ mod tests {
         let mut q = block(1, 100, 10);
         q.quantity = 9;
         for (k, b) in [nan, rate, empty, huge, q].iter().enumerate() {
-            let (_, log) = handle(&model, &counters, b);
+            let (_, log) = handle(&mut md, &mut c, b);
             assert_eq!(log.len(), 1, "{log:?}");
-            assert_eq!(rejected(&counters), k as u64 + 1);
-            assert_eq!(counters.lock().unwrap().step_index, 100);
+            assert_eq!(c.samples_rejected, k as u64 + 1);
+            assert_eq!(c.step_index, 100);
         }
-        // A gap is counted and stepped over; an overlap is refused.
-        let _ = handle(&model, &counters, &block(1, 150, 50));
-        assert_eq!(counters.lock().unwrap().gaps_detected, 1);
-        assert_eq!(counters.lock().unwrap().step_index, 150);
-        let _ = handle(&model, &counters, &block(1, 120, 50));
-        assert_eq!(counters.lock().unwrap().gaps_detected, 2);
-        assert_eq!(rejected(&counters), 6);
+        // A gap is counted (and its samples) and stepped over; an overlap is refused.
+        let _ = handle(&mut md, &mut c, &block(1, 150, 50));
+        assert_eq!((c.gaps_detected, c.samples_missing), (1, 50));
+        assert_eq!((c.step_index, c.stepped), (200, 150));
+        let _ = handle(&mut md, &mut c, &block(1, 120, 50));
+        assert_eq!(c.gaps_detected, 2);
+        assert_eq!(c.samples_rejected, 6);
+        // What the queue shed before a block is no gap: the stream continues after it.
+        let mut log = Vec::new();
+        let _ = step_block(&mut md, &mut c, &block(1, 400, 50), 200, &mut log, None);
+        assert!(log.is_empty(), "{log:?}");
+        assert_eq!((c.gaps_detected, c.samples_missing, c.step_index, c.stepped), (2, 50, 450, 200));
         // Index 0 again (a restarted stimulus reuses stream 1): from rest, not an overlap.
-        let (_, log) = handle(&model, &counters, &block(1, 0, 30));
+        let (_, log) = handle(&mut md, &mut c, &block(1, 0, 30));
         assert!(log[0].contains("started again"), "{log:?}");
-        assert_eq!(counters.lock().unwrap().step_index, 30);
-        assert_eq!((rejected(&counters), counters.lock().unwrap().gaps_detected), (6, 2));
+        assert_eq!(c.step_index, 30);
+        assert_eq!((c.samples_rejected, c.gaps_detected), (6, 2));
         // A profile every 10 ms (1000 steps): none yet; a new stream starts from rest.
-        let (profiles, _) = handle(&model, &counters, &block(2, 0, 1000));
+        let (profiles, _) = handle(&mut md, &mut c, &block(2, 0, 1000));
         assert_eq!(profiles.len(), 1);
         assert_eq!(profiles[0].stream_id, 2);
         assert_eq!(profiles[0].rl_displacement.len(), 100);

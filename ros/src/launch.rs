@@ -13,7 +13,7 @@ use serde::Serialize;
 
 use corti_io::source::SoundSource;
 use corti_model::greenwood::Greenwood;
-use corti_wire::msg::{CharacteristicPlace, NeuralDrive, StimulusSpec, StimulusStream};
+use corti_wire::msg::{CharacteristicPlace, CochleaStatus, NeuralDrive, StimulusSpec, StimulusStream};
 use corti_wire::srv::{PlayStimulusRequest, PlayStimulusResponse};
 use corti_wire::{names, qos as wire_qos, topics};
 use ros2_client::{ServiceMapping, ServiceTypeName};
@@ -121,6 +121,15 @@ pub struct Row {
     pub reported_place_error_m: Option<f64>,
     /// Windows received for the tone.
     pub windows: usize,
+    /// Windows the tone spans (its duration over the readout's window).
+    pub windows_expected: usize,
+    /// Samples the cochlea never stepped while the tone played (`cochlea/status`
+    /// `samples_lost`: shed behind a faster source, refused, missing in gaps).
+    pub samples_lost: u64,
+    /// Gaps the cochlea found meanwhile.
+    pub gaps_detected: u64,
+    /// StapesMotion blocks the cochlea rejected meanwhile.
+    pub samples_rejected: u64,
     /// Place of the neural channel with the highest mean rate after 20 ms (m), if neural
     /// drive arrived.
     pub best_channel_position_m: Option<f64>,
@@ -274,6 +283,47 @@ struct Driver {
     places: ros2_client::Subscription<CharacteristicPlace>,
     drives: ros2_client::Subscription<NeuralDrive>,
     streams: ros2_client::Subscription<StimulusStream>,
+    status: ros2_client::Subscription<CochleaStatus>,
+}
+
+/// A counter of `cochlea/status` over an item: what it added since the first value seen,
+/// across cochlea restarts (a counter that falls started again from 0).
+#[derive(Debug, Clone, Copy, Default)]
+struct Tally {
+    base: Option<u64>,
+    last: u64,
+    done: u64,
+}
+
+impl Tally {
+    fn see(&mut self, v: u64) {
+        let base = *self.base.get_or_insert(v);
+        if v < self.last {
+            self.done += self.last - base;
+            self.base = Some(0);
+        }
+        self.last = v;
+    }
+
+    fn total(&self) -> u64 {
+        self.done + self.last.saturating_sub(self.base.unwrap_or(self.last))
+    }
+}
+
+/// `samples_lost`, `gaps_detected` and `samples_rejected` over an item.
+#[derive(Debug, Clone, Copy, Default)]
+struct Losses {
+    lost: Tally,
+    gaps: Tally,
+    rejected: Tally,
+}
+
+impl Losses {
+    fn see(&mut self, st: &CochleaStatus) {
+        self.lost.see(st.samples_lost);
+        self.gaps.see(st.gaps_detected);
+        self.rejected.see(st.samples_rejected);
+    }
 }
 
 /// The place windows of one played item.
@@ -287,6 +337,10 @@ struct Windows {
     chain: Vec<(u32, f64)>,
     /// Wall time from the request to each window, minus the window's simulated end, s.
     latencies_s: Vec<f64>,
+    /// What the cochlea lost meanwhile.
+    losses: Losses,
+    /// The item's duration, s.
+    duration_s: f64,
 }
 
 /// The neural drive of one played item, summed per channel.
@@ -308,7 +362,8 @@ impl Driver {
         tokio::spawn(spinner.spin());
         let drives = crate::subscription(&mut node, lid, topics::NEURAL_DRIVE)?;
         let streams = crate::subscription(&mut node, lid, topics::STIMULUS_STREAM)?;
-        Ok(Self { ns, node, client, places, drives, streams })
+        let status = crate::subscription(&mut node, lid, topics::COCHLEA_STATUS)?;
+        Ok(Self { ns, node, client, places, drives, streams, status })
     }
 
     /// Plays `items` one after another, pushing (and printing) a row for each.
@@ -321,6 +376,7 @@ impl Driver {
         let mut place_stream = Box::pin(self.places.async_stream());
         let mut drive_stream = Box::pin(self.drives.async_stream());
         let mut announced = Box::pin(self.streams.async_stream());
+        let mut status = Box::pin(self.status.async_stream());
         for (f, spec) in items {
             let uri = matches!(spec.kind, StimulusSpec::WAV_FILE | StimulusSpec::BAG).then(|| spec.uri.clone());
             let reply = play(&self.client, spec, &self.ns).await?;
@@ -329,7 +385,8 @@ impl Driver {
                 bail!("{}: {what} rejected: {}", self.ns, reply.message);
             }
             let played = Instant::now();
-            let w = windows(&mut place_stream, &mut announced, reply.stream_id, spec.duration, played).await;
+            let w =
+                windows(&mut place_stream, &mut announced, &mut status, reply.stream_id, spec.duration, played).await;
             let wall_s = played.elapsed().as_secs_f64();
             let Some(p) = w.last.clone() else {
                 bail!("{}: no characteristic place arrived for stream {}", self.ns, reply.stream_id);
@@ -381,6 +438,10 @@ impl Driver {
             reported_stimulus_frequency_hz: Some(f64::from(p.stimulus_frequency)).filter(|v| v.is_finite()),
             reported_place_error_m: Some(f64::from(p.place_error)).filter(|v| v.is_finite()),
             windows: w.count,
+            windows_expected: w.last.as_ref().map_or(0, |p| (w.duration_s / p.window.max(1e-9)).round() as usize),
+            samples_lost: w.losses.lost.total(),
+            gaps_detected: w.losses.gaps.total(),
+            samples_rejected: w.losses.rejected.total(),
             wall_s,
             latencies_s: w.latencies_s.clone(),
         }
@@ -400,19 +461,33 @@ async fn windows(
               + Unpin),
     announced: &mut (impl futures::Stream<Item = ros2_client::ReadResult<(StimulusStream, ros2_client::MessageInfo)>>
               + Unpin),
+    status: &mut (impl futures::Stream<Item = ros2_client::ReadResult<(CochleaStatus, ros2_client::MessageInfo)>> + Unpin),
     stream_id: u32,
     duration_s: f64,
     played: Instant,
 ) -> Windows {
     let silence = Duration::from_secs_f64(SILENCE_S);
     let mut deadline = Instant::now() + silence;
-    let mut w =
-        Windows { last: None, count: 0, reached_s: 0.0, chain: vec![(stream_id, 0.0)], latencies_s: Vec::new() };
+    let mut w = Windows {
+        last: None,
+        count: 0,
+        reached_s: 0.0,
+        chain: vec![(stream_id, 0.0)],
+        latencies_s: Vec::new(),
+        losses: Losses::default(),
+        duration_s,
+    };
     let mut window = 0.0;
     while w.reached_s + window <= duration_s + 1e-9 {
         let left = deadline.saturating_duration_since(Instant::now());
         let p = tokio::select! {
             _ = tokio::time::sleep(left) => break,
+            st = status.next() => {
+                if let Some(Ok((st, _))) = st {
+                    w.losses.see(&st);
+                }
+                continue;
+            }
             a = announced.next() => {
                 if let Some(Ok((a, _))) = a {
                     if a.continues_stream_id != 0 && w.chain.iter().any(|c| c.0 == a.continues_stream_id) {
@@ -484,6 +559,12 @@ fn print_row(opts: &Launch, row: &Row) -> Result<()> {
             row.greenwood_place_m * 1e3,
             row.place_error_m * 1e3,
             row.characteristic_frequency_hz
+        );
+    }
+    if !opts.json && (row.samples_lost > 0 || row.gaps_detected > 0 || row.samples_rejected > 0) {
+        println!(
+            "{:>8}  the cochlea lost {} samples ({} gaps, {} blocks rejected) meanwhile; {} of {} windows arrived",
+            row.ear, row.samples_lost, row.gaps_detected, row.samples_rejected, row.windows, row.windows_expected
         );
     }
     Ok(())

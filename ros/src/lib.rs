@@ -147,20 +147,58 @@ pub fn main_of<P: NodeMain>() -> Result<()> {
     p.prepare()?;
     domain_id()?;
     rt.block_on(async move {
-        let ctx = context()?;
-        let (tx, rx) = tokio::sync::watch::channel(false);
-        let node = id.node_with_params::<P>(&ctx)?;
-        let task = tokio::spawn(P::run(node, id, p, rx));
-        tokio::select! {
-            r = task => return r.map_err(|e| anyhow!("node task: {e}"))?,
-            _ = tokio::signal::ctrl_c() => {}
+        let mut ctrl_c = std::pin::pin!(tokio::signal::ctrl_c());
+        loop {
+            let ctx = context()?;
+            let (tx, rx) = tokio::sync::watch::channel(false);
+            let node = id.node_with_params::<P>(&ctx)?;
+            let mut task = tokio::spawn(P::run(node, id.clone(), p.clone(), rx));
+            let mut tick = tokio::time::interval(WATCHDOG_PERIOD);
+            let mut last = std::time::Instant::now();
+            let stalled = loop {
+                tokio::select! {
+                    r = &mut task => return r.map_err(|e| anyhow!("node task: {e}"))?,
+                    _ = &mut ctrl_c => break None,
+                    _ = tick.tick() => {
+                        let now = std::time::Instant::now();
+                        let late = now.duration_since(last);
+                        last = now;
+                        if late > STALL && ctx.domain_participant().assert_liveliness().is_err() {
+                            break Some(late);
+                        }
+                    }
+                }
+            };
+            let _ = tx.send(true);
+            let Some(late) = stalled else {
+                tokio::time::sleep(std::time::Duration::from_millis(200)).await;
+                drop(ctx);
+                return Ok(());
+            };
+            eprintln!(
+                "{}: this process did not run for {:.1} s (a stall: SIGSTOP, a suspended VM) and its DDS \
+                 participant did not survive it; starting the node again on a new one",
+                id.name,
+                late.as_secs_f64()
+            );
+            // The node's own resources (the cochlea's model thread and iceoryx2 service) go first.
+            match tokio::time::timeout(std::time::Duration::from_secs(10), task).await {
+                Ok(r) => r.map_err(|e| anyhow!("node task: {e}"))??,
+                Err(_) => anyhow::bail!("the node did not stop within 10 s after a stall"),
+            }
+            drop(ctx);
         }
-        let _ = tx.send(true);
-        tokio::time::sleep(std::time::Duration::from_millis(200)).await;
-        drop(ctx);
-        Ok(())
     })
 }
+
+/// How often [`main_of`] looks at the clock to notice a stall of its own process.
+const WATCHDOG_PERIOD: std::time::Duration = std::time::Duration::from_millis(100);
+
+/// A watchdog tick this late means the process did not run (stopped, suspended): then the DDS
+/// participant is checked. RustDDS ends its event loops when `epoll_wait` is interrupted, and
+/// on Linux a stop and continue (SIGSTOP, SIGCONT) interrupts it even without a signal
+/// handler; a node whose participant is gone would otherwise serve nothing for ever.
+const STALL: std::time::Duration = std::time::Duration::from_secs(1);
 
 /// A publisher of `T` on `topic` (resolved under `id`) with the table's QoS.
 pub fn publisher<T>(node: &mut Node, id: &Identity, topic: Topic<T>) -> Result<ros2_client::Publisher<T>>
@@ -223,7 +261,7 @@ pub trait NodeParams: serde::de::DeserializeOwned {
 }
 
 /// A node a binary runs ([`main_of`]): its parameters, its default name and its body.
-pub trait NodeMain: NodeParams + Send + Sized + 'static {
+pub trait NodeMain: NodeParams + Clone + Send + Sized + 'static {
     /// The node's name unless `-r __node:=` renames it.
     const DEFAULT_NAME: &'static str;
 

@@ -468,7 +468,8 @@ impl StimulusNode {
 
     /// The cochlea restarted (`why`): what played goes on as a new stream from where the
     /// cochlea was, live sound starts a new stream with its next chunk.
-    async fn on_restart(&mut self, why: String) -> String {
+    async fn on_restart(&mut self, restart: Restart) -> String {
+        let Restart { why, last } = restart;
         self.counters.add("cochlea_restarts", 1);
         let live_was = self.live.take().map(|l| l.stream_id);
         let going = self.playing.take().filter(|p| !p.handle.is_finished());
@@ -480,9 +481,16 @@ impl StimulusNode {
                 if plan.stream_samples() == 0 {
                     return format!("{why}; stream {} had ended", p.stream_id);
                 }
+                // What the old cochlea had not stepped when it last said where it was is lost.
+                let lost = match last {
+                    Some((stream, step)) if stream == p.stream_id => played.saturating_sub(step),
+                    _ => 0,
+                };
+                self.counters.add("samples_lost_in_restarts", lost);
                 let stream_id = self.start_stream(plan, p.spec, Some((p.stream_id, played))).await;
                 format!(
-                    "{why}: stream {} goes on as stream {stream_id} from its sample {played} ({:.3} s), the cochlea from rest",
+                    "{why}: stream {} goes on as stream {stream_id} from its sample {played} ({:.3} s), the cochlea from rest; \
+                     {lost} samples sent to the old cochlea after its last status were never stepped",
                     p.stream_id,
                     played as f64 / self.params.sample_rate_hz
                 )
@@ -608,13 +616,15 @@ pub async fn run(
         "PlayStimulus",
     )?;
     let stop = crate::server::<TriggerRequest, TriggerResponse>(&mut node, &id, names::STOP, "std_srvs", "Trigger")?;
-    let (restart_tx, mut restarts) = tokio::sync::mpsc::channel::<String>(16);
+    let (restart_tx, mut restarts) = tokio::sync::mpsc::channel::<Restart>(16);
     let mut me = StimulusNode::new(params.clone(), motion_pub, stream_pub, sim_clock);
     let status_task = spawn_status_watch(&mut node, &id, &me, restart_tx)?;
-    for key in ["streams_started", "requests_rejected", "publish_failures", "cochlea_restarts"] {
+    for key in
+        ["streams_started", "requests_rejected", "publish_failures", "cochlea_restarts", "samples_lost_in_restarts"]
+    {
         me.counters.set(key, 0);
     }
-    let warn_on = &["requests_rejected", "publish_failures"];
+    let warn_on = &["requests_rejected", "publish_failures", "samples_lost_in_restarts"];
     let diagnostics =
         crate::spawn_diagnostics(&mut node, &id, "stimulus", me.counters.clone(), warn_on, shutdown.clone())?;
     let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
@@ -692,7 +702,7 @@ fn spawn_status_watch(
     node: &mut Node,
     id: &Identity,
     me: &StimulusNode,
-    restarts: tokio::sync::mpsc::Sender<String>,
+    restarts: tokio::sync::mpsc::Sender<Restart>,
 ) -> Result<tokio::task::JoinHandle<()>> {
     let status_sub = crate::subscription(node, id, topics::COCHLEA_STATUS)?;
     let (consumed, last_status_ms, t0) = (me.consumed.clone(), me.last_status_ms.clone(), me.t0);
@@ -704,9 +714,10 @@ fn spawn_status_watch(
             consumed.0.store(st.stream_id, Ordering::Relaxed);
             consumed.1.store(st.step_index, Ordering::Relaxed);
             last_status_ms.store(t0.elapsed().as_millis().max(1) as u64, Ordering::Relaxed);
+            let last = watch.last;
             if let Some(why) = watch.see(info.publisher_gid(), &st) {
                 // A full queue drops the word: the restarts already queued handle it.
-                let _ = restarts.try_send(why);
+                let _ = restarts.try_send(Restart { why, last });
             }
         }
     }))
@@ -765,6 +776,13 @@ impl Playing {
         );
         Self { handle: tokio::spawn(task), plan, spec, stream_id, progress }
     }
+}
+
+/// Word of a cochlea restart: why, and the stream and step the old cochlea last reported.
+#[derive(Debug)]
+struct Restart {
+    why: String,
+    last: Option<(u32, u64)>,
 }
 
 /// Tells from `cochlea/status` when the cochlea restarted: a publisher never seen before takes

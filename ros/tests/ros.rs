@@ -478,10 +478,12 @@ fn live_audio_follows_the_audio_info_topic() {
     live_audio(domains::LIVE_AUDIO_INFO, "--info 48000 2");
 }
 
+/// The cochlea never sheds here (`max_backlog_s: 0`): what is tested is the sound's format
+/// and place, and a loaded machine must cost time, not windows.
 fn live_audio(domain: u16, peer_args: &str) {
     let peer = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/cyclone_audio.py");
     let script = format!(
-        "$B/corti_cochlea --ros-args -r __ns:=/mic 2>/dev/null & C=$!
+        "$B/corti_cochlea --ros-args -r __ns:=/mic -p max_backlog_s:=0 2>/dev/null & C=$!
          $B/corti_stimulus --ros-args -r __ns:=/mic -p audio_in_gain_db:=-78 & S=$!
          $B/corti_readout --ros-args -r __ns:=/mic 2>/dev/null & R=$!
          python3 {peer} /mic 1200 {peer_args}; rc=$?
@@ -568,6 +570,83 @@ fn a_restarted_cochlea_gets_a_new_stream_and_the_tone_goes_on() {
     // Neural drive of the continued stream, from the new cochlea's shared-memory frames.
     assert_eq!((v["neural_stream_id"].as_u64(), v["neural_source"].as_str()), (Some(2), Some("iceoryx2")), "{v}");
     std::fs::remove_dir_all(dir).ok();
+}
+
+/// Faults: the cochlea stalls (SIGSTOP) for 3 s in a tone played in real time, and is let go
+/// (SIGCONT). RustDDS's event loops end when a stop interrupts `epoll_wait`, so the node sees
+/// that its participant is gone and starts again on a new one: survived like a restart. The
+/// stimulus goes on with the tone as stream 2, the launcher follows it to the tone's end and
+/// its place is Greenwood's, and the samples the stall cost (sent to the stopped cochlea and
+/// never stepped) are counted and said by the stimulus node.
+#[test]
+fn a_stalled_cochlea_continues_the_stream() {
+    let dir = log_dir("cochlea-stall");
+    let script = format!(
+        "L={d}; NS=/n{domain}
+         $B/corti_cochlea --ros-args -r __ns:=$NS 2>$L/c & C=$!
+         $B/corti_stimulus --ros-args -r __ns:=$NS 2>$L/s & S=$!
+         $B/corti_readout --ros-args -r __ns:=$NS 2>/dev/null & R=$!
+         $B/corti launch --external --ears n{domain} --freqs 1000 --duration 8 --json & LA=$!
+         {WAIT_FOR_PLAY}; sleep 1; kill -STOP $C; sleep 3; kill -CONT $C
+         wait $LA; rc=$?
+         kill -INT $C $S $R; wait
+         exit $rc",
+        d = dir.display(),
+        domain = domains::COCHLEA_STALL
+    );
+    let out = in_private_netns(domains::COCHLEA_STALL, &script);
+    let log = |f: &str| std::fs::read_to_string(dir.join(f)).unwrap_or_default();
+    let v = last_json(&out);
+    let context = format!("{v}\ncochlea: {}\nstimulus: {}", log("c"), log("s"));
+    assert!(log("c").contains("did not survive it; starting the node again"), "{context}");
+    let ids: Vec<u64> =
+        v["stream_ids"].as_array().map(|a| a.iter().filter_map(|x| x.as_u64()).collect()).unwrap_or_default();
+    assert_eq!(ids, [1, 2], "{context}");
+    assert!(v["end_s"].as_f64().unwrap_or(0.0) >= 8.0 - 0.0101, "the tone's end was not reached: {context}");
+    let gw = corti_model::greenwood::Greenwood::HUMAN.place_m(1000.0);
+    assert!((v["peak_position_m"].as_f64().unwrap_or(f64::NAN) - gw).abs() <= 0.5e-3, "{context}");
+    // At least the 3 s of the stall were sent to a cochlea that never stepped them.
+    let s = log("s");
+    let lost: u64 = s
+        .split(" samples sent to the old cochlea")
+        .next()
+        .and_then(|t| t.rsplit(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or(0);
+    assert!((300_000..800_000).contains(&lost), "lost {lost}: {context}");
+    std::fs::remove_dir_all(dir).ok();
+}
+
+/// Overload: a Cyclone DDS peer floods `stapes_motion` with two 5 s streams as fast as it can
+/// write, far faster than the cochlea steps. The cochlea keeps up with the source by shedding
+/// the oldest blocks: each stream's end is reached at its own position, most samples are
+/// shed and every one is counted (`samples_lost`, WARN on `/diagnostics`, a line on
+/// `/rosout`), and the cochlea's memory does not grow from the first flood to the second.
+#[test]
+fn a_flood_is_shed_counted_and_memory_stays_flat() {
+    let peer = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/cyclone_flood.py");
+    let script = format!(
+        "$B/corti_cochlea --ros-args -r __ns:=/flood 2>/dev/null & C=$!
+         python3 {peer} /flood 5 $C; rc=$?
+         kill -INT $C; wait
+         exit $rc"
+    );
+    let out = in_private_netns(domains::FLOOD, &script);
+    assert!(out.status.success(), "peer failed:\n{}", String::from_utf8_lossy(&out.stderr));
+    let line = String::from_utf8_lossy(&out.stdout);
+    let v: serde_json::Value = serde_json::from_str(line.lines().last().unwrap_or("{}")).unwrap();
+    for s in v["streams"].as_array().unwrap() {
+        let sent = s["samples_sent"].as_u64().unwrap();
+        assert_eq!(s["step_index"].as_u64(), Some(sent), "the stream's end was not reached: {v}");
+        let lost = s["samples_lost"].as_u64().unwrap();
+        // The flood outpaces the model many times over (printed: flood_s against 5 s).
+        assert!(lost >= sent / 2 && lost < sent, "{v}");
+        assert_eq!(s["samples_rejected"], 0, "{v}");
+    }
+    let rss: Vec<i64> = v["rss_kb"].as_array().unwrap().iter().map(|x| x.as_i64().unwrap()).collect();
+    assert!(rss[1] - rss[0] < 10_000, "the cochlea grew from {} to {} kB: {v}", rss[0], rss[1]);
+    assert_eq!(v["rosout_shed"], true, "{v}");
+    assert_eq!(v["diagnostics_level_max"], 1, "{v}");
 }
 
 /// Faults: the stimulus node is killed mid-tone. The cochlea ends the stream after

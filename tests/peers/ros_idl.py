@@ -128,6 +128,7 @@ class CochleaStatus(IdlStruct, typename="corti_msgs::msg::dds_::CochleaStatus_")
     real_time_factor: float64
     samples_rejected: uint64
     gaps_detected: uint64
+    samples_lost: uint64
     state: str
 
 

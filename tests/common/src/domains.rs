@@ -44,11 +44,16 @@ pub const LIVE_AUDIO_INFO: u16 = 40;
 /// `moderate_levels_land_near_greenwood`, one per level (20, 30, 40 dB SPL).
 pub const MODERATE_LEVELS: [u16; 3] = [41, 42, 43];
 
+/// `a_stalled_cochlea_continues_the_stream`.
+pub const COCHLEA_STALL: u16 = 44;
+/// `a_flood_is_shed_counted_and_memory_stays_flat`.
+pub const FLOOD: u16 = 45;
+
 /// A domain id the nodes must refuse (above ROS 2's range).
 pub const INVALID: u16 = 999;
 
 /// Every domain above that a test runs nodes in.
-pub const ALL: [u16; 22] = [
+pub const ALL: [u16; 24] = [
     PLAY_TONES,
     BAD_PARAMETERS,
     TWO_NAMESPACES,
@@ -71,6 +76,8 @@ pub const ALL: [u16; 22] = [
     MODERATE_LEVELS[0],
     MODERATE_LEVELS[1],
     MODERATE_LEVELS[2],
+    COCHLEA_STALL,
+    FLOOD,
 ];
 
 #[cfg(test)]
