@@ -30,6 +30,9 @@ pub struct BenchPipelineArgs {
     /// Tone frequency, Hz.
     #[arg(long, default_value_t = 1000.0)]
     pub frequency: f64,
+    /// The cochlea's trapezoidal kernel: `f64` (default) or `f32` (the node's `precision`).
+    #[arg(long, default_value = "f64", value_parser = ["f64", "f32"])]
+    pub precision: String,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -57,6 +60,8 @@ pub struct BenchFramesArgs {
 pub struct PipelineReport {
     /// Tone duration, s (simulated).
     pub duration_s: f64,
+    /// The cochlea's kernel precision (`f64` or `f32`).
+    pub precision: String,
     /// Simulated seconds per wall second, `as_fast_as_possible`.
     pub real_time_factor: f64,
     /// Median stapes → place latency in real-time pace, s.
@@ -105,11 +110,22 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
     sorted[((q * (sorted.len() - 1) as f64).round() as usize).min(sorted.len() - 1)]
 }
 
-/// Runs the pipeline figures for a tone of `duration_s`.
-pub fn pipeline(duration_s: f64, frequency_hz: f64) -> Result<PipelineReport> {
+/// Runs the pipeline figures for a tone of `duration_s`, the cochlea in `precision`.
+pub fn pipeline(duration_s: f64, frequency_hz: f64, precision: &str) -> Result<PipelineReport> {
     if !(duration_s.is_finite() && (0.1..=600.0).contains(&duration_s)) {
         bail!("--duration {duration_s} is out of range: it must be in 0.1..=600 s");
     }
+    // The cochlea's precision through a parameter file of its own (a `-p` would reach every node).
+    let params = std::env::temp_dir().join(format!("corti-bench-pipeline-{}.yaml", std::process::id()));
+    std::fs::write(&params, format!("cochlea:\n  ros__parameters:\n    precision: {precision}\n"))
+        .with_context(|| format!("writing {}", params.display()))?;
+    let ros = RosArgs { params_files: vec![params.clone()], ..RosArgs::default() };
+    let report = pipeline_with(duration_s, frequency_hz, precision, &ros);
+    let _ = std::fs::remove_file(&params);
+    report
+}
+
+fn pipeline_with(duration_s: f64, frequency_hz: f64, precision: &str, ros: &RosArgs) -> Result<PipelineReport> {
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().context("starting tokio")?;
     let run = |pace: &str| {
         let opts = Launch {
@@ -117,7 +133,7 @@ pub fn pipeline(duration_s: f64, frequency_hz: f64) -> Result<PipelineReport> {
             freqs: vec![frequency_hz],
             level_db_spl: 10.0,
             duration_s,
-            ros: RosArgs::default(),
+            ros: ros.clone(),
             pace: pace.into(),
             json: true,
             external: false,
@@ -137,6 +153,7 @@ pub fn pipeline(duration_s: f64, frequency_hz: f64) -> Result<PipelineReport> {
     lat.sort_by(f64::total_cmp);
     Ok(PipelineReport {
         duration_s,
+        precision: precision.to_string(),
         real_time_factor: duration_s / fast.wall_s,
         latency_p50_s: percentile(&lat, 0.5),
         latency_p99_s: percentile(&lat, 0.99),
@@ -219,11 +236,14 @@ pub fn frames(frames: u64, segments: usize, steps: usize) -> Result<FramesReport
 
 /// `corti bench pipeline`.
 pub fn from_cli_pipeline(a: &BenchPipelineArgs) -> Result<()> {
-    let r = pipeline(a.duration, a.frequency)?;
+    let r = pipeline(a.duration, a.frequency, &a.precision)?;
     if a.json {
         println!("{}", serde_json::to_string(&r)?);
     } else {
-        println!("pipeline, {} s tone at {} Hz, three nodes in one process:", r.duration_s, a.frequency);
+        println!(
+            "pipeline, {} s tone at {} Hz, three nodes in one process, cochlea kernel {}:",
+            r.duration_s, a.frequency, r.precision
+        );
         println!("  real-time factor (as_fast_as_possible)   {:>8.2}", r.real_time_factor);
         println!(
             "  stapes -> place latency (realtime)       p50 {:>6.1} ms   p99 {:>6.1} ms   ({} windows)",

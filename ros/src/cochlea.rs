@@ -256,11 +256,43 @@ struct Model {
     cochlea: Cochlea,
     input: StapesInput,
     frames: Frames,
-    envelope: Vec<[f32; 3]>,
+    envelope: Envelope,
     window_steps: u64,
     in_window: u64,
     expected_index: Option<u64>,
     frames_out: Option<crate::frames::FramePublisher>,
+}
+
+/// The largest |value| of every segment over the current profile window.
+struct Envelope {
+    /// RL displacement, m.
+    rl: Vec<f64>,
+    /// BM displacement, m.
+    bm: Vec<f64>,
+    /// OHC potential, V.
+    v: Vec<f64>,
+}
+
+impl Envelope {
+    fn new(n: usize) -> Self {
+        Self { rl: vec![0.0; n], bm: vec![0.0; n], v: vec![0.0; n] }
+    }
+
+    fn clear(&mut self) {
+        for e in [&mut self.rl, &mut self.bm, &mut self.v] {
+            e.fill(0.0);
+        }
+    }
+}
+
+/// `acc[i] = max(acc[i], |x[i]|)` (written as a select so that it vectorises).
+fn max_abs(acc: &mut [f64], x: &[f64]) {
+    for (a, &v) in acc.iter_mut().zip(x) {
+        let v = v.abs();
+        if v > *a {
+            *a = v;
+        }
+    }
 }
 
 /// Steps per call of the model (the frame buffer holds this many).
@@ -286,7 +318,7 @@ impl Model {
             cochlea,
             input,
             frames,
-            envelope: vec![[0.0; 3]; n],
+            envelope: Envelope::new(n),
             window_steps,
             in_window: 0,
             expected_index: None,
@@ -494,7 +526,7 @@ fn reset(md: &mut Model, c: &mut Counters) {
     md.cochlea.reset();
     md.expected_index = None;
     md.in_window = 0;
-    md.envelope.iter_mut().for_each(|e| *e = [0.0; 3]);
+    md.envelope.clear();
     c.step_index = 0;
     c.state = StreamState::Idle;
 }
@@ -783,7 +815,7 @@ fn begin(
     }
     md.cochlea.reset();
     md.in_window = 0;
-    md.envelope.iter_mut().for_each(|e| *e = [0.0; 3]);
+    md.envelope.clear();
     md.expected_index = Some(m.first_sample_index);
     c.stream_id = m.stream_id;
     // Profiles and the status count in the stream's own sample index (a stream joined after
@@ -830,13 +862,9 @@ impl Model {
         }
         let dt = self.params.dt_s;
         for s in 0..chunk.len() {
-            let (rl, bm, v) =
-                (self.frames.rl_displacement(s), self.frames.bm_displacement(s), self.frames.ohc_potential(s));
-            for (i, e) in self.envelope.iter_mut().enumerate() {
-                e[0] = e[0].max(rl[i].abs() as f32);
-                e[1] = e[1].max(bm[i].abs() as f32);
-                e[2] = e[2].max(v[i].abs() as f32);
-            }
+            max_abs(&mut self.envelope.rl, self.frames.rl_displacement(s));
+            max_abs(&mut self.envelope.bm, self.frames.bm_displacement(s));
+            max_abs(&mut self.envelope.v, self.frames.ohc_potential(s));
             self.in_window += 1;
             c.step_index += 1;
             c.stepped += 1;
@@ -847,11 +875,11 @@ impl Model {
                     step_index: c.step_index,
                     reduction: CochleaProfile::PEAK_ABS,
                     window: self.window_steps as f64 * dt,
-                    rl_displacement: self.envelope.iter().map(|e| e[0]).collect(),
-                    bm_displacement: self.envelope.iter().map(|e| e[1]).collect(),
-                    ohc_potential: self.envelope.iter().map(|e| e[2]).collect(),
+                    rl_displacement: self.envelope.rl.iter().map(|&e| e as f32).collect(),
+                    bm_displacement: self.envelope.bm.iter().map(|&e| e as f32).collect(),
+                    ohc_potential: self.envelope.v.iter().map(|&e| e as f32).collect(),
                 });
-                self.envelope.iter_mut().for_each(|e| *e = [0.0; 3]);
+                self.envelope.clear();
                 self.in_window = 0;
             }
         }
@@ -860,7 +888,7 @@ impl Model {
 
     /// Offers the chunk's `steps` RL displacements and velocities as one full-rate frame.
     fn offer_frame(&mut self, steps: usize, c: &Counters) {
-        let n_seg = self.envelope.len();
+        let n_seg = self.envelope.rl.len();
         let mut data = Vec::with_capacity(steps * crate::frames::OUTPUTS * n_seg);
         for s in 0..steps {
             data.extend(self.frames.rl_displacement(s).iter().map(|&v| v as f32));
