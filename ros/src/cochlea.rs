@@ -249,6 +249,14 @@ struct Counters {
     started: Option<std::time::Instant>,
     /// Streams ended by `stream_timeout_s`.
     timeouts: u64,
+    /// Running streams cut off by a block of another stream (the cochlea steps one stream at
+    /// a time).
+    interrupted: u64,
+    /// When an interruption was last said, and how many since then were not.
+    interrupt_said: Option<std::time::Instant>,
+    interrupts_unsaid: u64,
+    /// The stream stepped before the current one.
+    previous_stream: Option<u32>,
 }
 
 struct Model {
@@ -644,7 +652,7 @@ fn spawn_status(
                 _ = tick.tick() => {}
                 _ = shutdown.changed() => break,
             }
-            let Some((status, timeouts)) = status_of(&shared, dt) else { break };
+            let Some((status, timeouts, interrupted)) = status_of(&shared, dt) else { break };
             ticks += 1;
             if ticks % per_report == 1 || per_report == 1 {
                 let now = Fresh {
@@ -658,6 +666,7 @@ fn spawn_status(
                 let losses = shared.backlog.losses();
                 let totals = Totals {
                     timeouts,
+                    interrupted,
                     frames_dropped: frames_dropped.load(Ordering::Relaxed),
                     publish_failures: shared.failures.load(Ordering::Relaxed),
                     samples_shed: losses.shed_samples,
@@ -673,8 +682,9 @@ fn spawn_status(
     }))
 }
 
-/// The status message and the total of timeouts, or `None` when the counters are poisoned.
-fn status_of(shared: &Shared, dt: f64) -> Option<(CochleaStatus, u64)> {
+/// The status message and the totals of timeouts and interrupted streams, or `None` when the
+/// counters are poisoned.
+fn status_of(shared: &Shared, dt: f64) -> Option<(CochleaStatus, u64, u64)> {
     let lost_in_queue = shared.backlog.losses().samples();
     let c = shared.counters.lock().ok()?;
     let sim = c.step_index as f64 * dt;
@@ -691,7 +701,7 @@ fn status_of(shared: &Shared, dt: f64) -> Option<(CochleaStatus, u64)> {
         samples_lost: c.samples_missing + lost_in_queue,
         state: c.state.as_str().into(),
     };
-    Some((status, c.timeouts))
+    Some((status, c.timeouts, c.interrupted))
 }
 
 /// The `reset` service: the model at rest, the stream state idle (after the blocks queued
@@ -800,6 +810,9 @@ fn begin(
     if restarted && m.stream_id == c.stream_id {
         log.push(format!("stream {} started again at sample 0: stepping it from rest", m.stream_id));
     }
+    if m.stream_id != c.stream_id && c.state == StreamState::Running && md.expected_index.is_some() {
+        interrupted(c, m, log);
+    }
     if input != md.input {
         match Model::new(md.params.clone(), input) {
             Ok(mut new) => {
@@ -817,6 +830,9 @@ fn begin(
     md.in_window = 0;
     md.envelope.clear();
     md.expected_index = Some(m.first_sample_index);
+    if m.stream_id != c.stream_id {
+        c.previous_stream = Some(c.stream_id);
+    }
     c.stream_id = m.stream_id;
     // Profiles and the status count in the stream's own sample index (a stream joined after
     // its start, e.g. after a timeout, starts at its block's index).
@@ -825,6 +841,29 @@ fn begin(
     c.started = Some(std::time::Instant::now());
     c.state = StreamState::Running;
     Some(true)
+}
+
+/// Counts a running stream cut off by a block of another stream, and says so at most once a
+/// second (two sources on one `stapes_motion` would otherwise flood the log).
+fn interrupted(c: &mut Counters, m: &StapesMotion, log: &mut Vec<String>) {
+    c.interrupted += 1;
+    let now = std::time::Instant::now();
+    if c.interrupt_said.is_some_and(|t| now.duration_since(t) < std::time::Duration::from_secs(1)) {
+        c.interrupts_unsaid += 1;
+        return;
+    }
+    let more = match c.interrupts_unsaid {
+        0 => String::new(),
+        k => format!(" ({k} more since the last such line)"),
+    };
+    // Back to the stream before: two sources take turns.
+    let hint = if c.previous_stream == Some(m.stream_id) { "; are two sources publishing stapes_motion?" } else { "" };
+    log.push(format!(
+        "stream {} (at sample {}) interrupts running stream {} at sample {}: the cochlea steps one stream at a \
+         time, from rest at each change{more}{hint}",
+        m.stream_id, m.first_sample_index, c.stream_id, c.step_index
+    ));
+    (c.interrupt_said, c.interrupts_unsaid) = (Some(now), 0);
 }
 
 /// Checks the block's index against the one expected: an overlap is rejected (`None`), a gap
@@ -959,6 +998,8 @@ impl Fresh {
 pub struct Totals {
     /// Streams ended by `stream_timeout_s`.
     pub timeouts: u64,
+    /// Running streams cut off by a block of another stream.
+    pub interrupted: u64,
     /// iceoryx2 frames the publishing thread could not take.
     pub frames_dropped: u64,
     /// Messages DDS refused to take.
@@ -1011,6 +1052,7 @@ pub fn diagnostics(name: &str, st: &CochleaStatus, fresh: Fresh, totals: Totals)
                 kv("samples_refused", totals.samples_refused.to_string()),
                 kv("samples_queued", totals.samples_queued.to_string()),
                 kv("streams_timed_out", totals.timeouts.to_string()),
+                kv("streams_interrupted", totals.interrupted.to_string()),
                 kv("frames_dropped", totals.frames_dropped.to_string()),
                 kv("publish_failures", totals.publish_failures.to_string()),
                 kv("state", st.state.clone()),
@@ -1100,6 +1142,28 @@ mod tests {
         assert!(e.contains("precision") && e.contains("f32"), "{e}");
     }
 
+    /// Two sources alternating on one `stapes_motion`: every switch is counted, and said once
+    /// a second, not once a block.
+    #[test]
+    fn alternating_streams_are_counted_and_said_once_a_second() {
+        let params = CochleaParams { frames: false, segments: 100, ..Default::default() };
+        let (mut md, mut c) = (Model::new(params, StapesInput::Velocity).unwrap(), Counters::default());
+        let mut lines = Vec::new();
+        for k in 0..10u64 {
+            let (_, log) = handle(&mut md, &mut c, &block(1 + (k % 2) as u32, k * 10, 10));
+            lines.extend(log.into_iter().filter(|l| l.contains("interrupts")));
+        }
+        assert_eq!(c.interrupted, 9);
+        assert_eq!(lines.len(), 1, "{lines:?}");
+        // One change of stream is ordinary (a new sound): no hint of two sources yet.
+        assert!(!lines[0].contains("two sources"), "{lines:?}");
+        assert_eq!(c.interrupts_unsaid, 8);
+        // A second later (here: the rate limit cleared), going back to the stream before is.
+        c.interrupt_said = None;
+        let (_, log) = handle(&mut md, &mut c, &block(1, 100, 10));
+        assert!(log.iter().any(|l| l.contains("8 more since") && l.contains("two sources")), "{log:?}");
+    }
+
     fn block(stream_id: u32, first: u64, n: usize) -> StapesMotion {
         StapesMotion {
             stream_id,
@@ -1151,8 +1215,11 @@ mod tests {
         assert!(log[0].contains("started again"), "{log:?}");
         assert_eq!(c.step_index, 30);
         assert_eq!((c.samples_rejected, c.gaps_detected), (6, 2));
-        // A profile every 10 ms (1000 steps): none yet; a new stream starts from rest.
-        let (profiles, _) = handle(&mut md, &mut c, &block(2, 0, 1000));
+        // A profile every 10 ms (1000 steps): none yet; a new stream starts from rest, and
+        // cutting off the running one is said and counted.
+        let (profiles, log) = handle(&mut md, &mut c, &block(2, 0, 1000));
+        assert!(log.iter().any(|l| l.contains("stream 2 (at sample 0) interrupts running stream 1")), "{log:?}");
+        assert_eq!(c.interrupted, 1);
         assert_eq!(profiles.len(), 1);
         assert_eq!(profiles[0].stream_id, 2);
         assert_eq!(profiles[0].rl_displacement.len(), 100);
