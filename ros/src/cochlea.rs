@@ -363,7 +363,7 @@ pub async fn run(
 ) -> Result<()> {
     params.validate()?;
     let mut first = Model::new(params.clone(), StapesInput::Velocity)?;
-    let (bulk_service, frames_dropped) = start_frames(&params, &id, &mut first);
+    let (bulk_service, frames_dropped, frames_warning) = start_frames(&params, &id, &mut first);
     let geometry = geometry(&first, bulk_service)?;
     let counters = Arc::new(Mutex::new(Counters::default()));
     let failures = Arc::new(AtomicU64::new(0));
@@ -379,6 +379,9 @@ pub async fn run(
     let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
     tokio::spawn(spinner.spin());
     geometry_pub.async_publish(geometry).await.map_err(|e| anyhow!("publishing geometry: {e:?}"))?;
+    if let Some(line) = frames_warning {
+        say!(node, Warn, "cochlea", "{line}");
+    }
 
     let (log_tx, mut log_rx) = tokio::sync::mpsc::channel::<String>(LOG_LINES);
     let outputs = Outputs { profile: profile_pub, clock: clock_pub, log: log_tx, failures };
@@ -586,13 +589,13 @@ fn count_failure(failures: &AtomicU64, failed: bool) {
 }
 
 /// Starts the full-rate iceoryx2 frames when `params.frames` asks for them: the service name
-/// for `cochlea/geometry` (empty without frames) and the publisher's drop counter (reported in
+/// for `cochlea/geometry` (empty without frames), the publisher's drop counter (reported in
 /// `/diagnostics`; the publisher moves with the model when it is rebuilt, and so does this
-/// counter).
-fn start_frames(params: &CochleaParams, id: &Identity, model: &mut Model) -> (String, Arc<AtomicU64>) {
+/// counter), and a warning to log when the frames are off or serve fewer readers.
+fn start_frames(params: &CochleaParams, id: &Identity, model: &mut Model) -> (String, Arc<AtomicU64>, Option<String>) {
     let dropped = Arc::new(AtomicU64::new(0));
     if !params.frames {
-        return (String::new(), dropped);
+        return (String::new(), dropped, None);
     }
     match crate::frames::FramePublisher::start(&id.namespace, model.cochlea.segments(), CHUNK_STEPS) {
         Ok(p) => {
@@ -602,13 +605,20 @@ fn start_frames(params: &CochleaParams, id: &Identity, model: &mut Model) -> (St
                     p.cleaned_dead_nodes
                 );
             }
+            let warning = (p.subscribers < crate::frames::MAX_SUBSCRIBERS).then(|| {
+                format!(
+                    "full-rate frames for {} reader(s) at most, not {}: {} is small",
+                    p.subscribers,
+                    crate::frames::MAX_SUBSCRIBERS,
+                    crate::frames::SHM_DIR
+                )
+            });
             let dropped = p.dropped.clone();
             model.frames_out = Some(p);
-            (crate::frames::service_name(&id.namespace), dropped)
+            (crate::frames::service_name(&id.namespace), dropped, warning)
         }
         Err(e) => {
-            eprintln!("cochlea: no full-rate frames: {e:#}");
-            (String::new(), dropped)
+            (String::new(), dropped, Some(format!("no full-rate frames (the readout takes the profiles): {e:#}")))
         }
     }
 }

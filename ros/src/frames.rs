@@ -13,6 +13,12 @@
 //! `sequence` counts frames from 0 for each publisher; a subscriber detects lost frames from
 //! it. Up to 8 subscribers, each buffering 16 frames (16 ms of a real-time cochlea; with 8
 //! frames the readout lost a few frames a minute to scheduling stalls on a 2-core machine).
+//! The service's data segment holds a slot for every frame that can be in flight
+//! ([`segment_bytes`]: 82 MB for 8 subscribers of 700 × 100 × 2 floats). It is mapped from
+//! `/dev/shm` and filled as frames go out, so a mount too small for it would end the cochlea
+//! with SIGBUS: the publisher first looks at the mount's free space and serves as many
+//! subscribers as fit ([`subscribers_for`]), or refuses to start with the sizes named (the
+//! cochlea then runs without frames and the readout takes the profiles).
 //! The publisher never blocks the solver: a subscriber's buffer overflows by dropping its
 //! oldest frame (iceoryx2's safe overflow), and the cochlea hands frames to the publishing
 //! thread through a bounded queue that drops, and counts, when full. The iceoryx2 nodes leave
@@ -31,6 +37,38 @@ use std::time::Duration;
 use anyhow::{anyhow, Result};
 pub use corti_wire::frames::{FrameHeader, OUTPUTS};
 use iceoryx2::prelude::*;
+
+/// Frames each subscriber buffers.
+const SUBSCRIBER_BUFFER: usize = 16;
+/// Subscribers at most.
+pub const MAX_SUBSCRIBERS: usize = 8;
+/// The mount iceoryx2 maps its shared memory from (Linux).
+pub const SHM_DIR: &str = "/dev/shm";
+/// Free space left on [`SHM_DIR`] for everything else, bytes.
+const SHM_SPARE: u64 = 4 << 20;
+
+/// Bytes of shared memory the frame service's data segment takes, for frames of `max_len`
+/// floats and `subscribers` subscribers: one slot (the payload rounded up to 4 KiB) for each
+/// frame that can be in flight, a subscriber's buffer and 2 it may hold, and 2 the publisher
+/// may loan. (Measured: 81.8 MB, 146 slots, for 8 subscribers of 700 × 100 × 2 floats;
+/// this gives 81.9 MB.)
+pub fn segment_bytes(max_len: usize, subscribers: usize) -> u64 {
+    let slot = ((max_len * 4 + HEADER * 8).div_ceil(4096) * 4096) as u64;
+    (subscribers * (SUBSCRIBER_BUFFER + 2) + 2) as u64 * slot
+}
+
+/// How many subscribers (at most [`MAX_SUBSCRIBERS`]) the frame service for frames of
+/// `max_len` floats can serve with `free` bytes free on the shared-memory mount, keeping a few
+/// MB for everything else; `None` when not even one fits.
+pub fn subscribers_for(free: u64, max_len: usize) -> Option<usize> {
+    (1..=MAX_SUBSCRIBERS).rev().find(|&k| segment_bytes(max_len, k) + SHM_SPARE <= free)
+}
+
+/// Free bytes on [`SHM_DIR`] (`None` where it cannot be read: then no limit is assumed).
+fn shm_free() -> Option<u64> {
+    let st = rustix::fs::statvfs(SHM_DIR).ok()?;
+    Some(st.f_bavail.saturating_mul(st.f_frsize))
+}
 
 /// Header words.
 pub const HEADER: usize = FrameHeader::WORDS;
@@ -79,23 +117,41 @@ pub struct FramePublisher {
     /// Dead iceoryx2 nodes (of processes killed without cleaning up, e.g. a cochlea before a
     /// restart) whose stale shared-memory resources this publisher removed when it started.
     pub cleaned_dead_nodes: u64,
+    /// Subscribers the service serves at most (fewer than [`MAX_SUBSCRIBERS`] when the
+    /// shared-memory mount is small).
+    pub subscribers: usize,
     next: u64,
 }
 
 impl FramePublisher {
-    /// Opens or creates the service for frames of `segments × steps` and starts the thread.
+    /// Opens or creates the service for frames of `segments × steps` and starts the thread;
+    /// refuses, naming the sizes, when the shared-memory mount cannot hold it for one reader.
     pub fn start(namespace: &str, segments: usize, steps: usize) -> Result<Self> {
+        let max_len = segments * steps * OUTPUTS;
+        let subscribers = match shm_free() {
+            None => MAX_SUBSCRIBERS,
+            Some(free) => subscribers_for(free, max_len).ok_or_else(|| {
+                anyhow!(
+                    "{SHM_DIR} has {:.1} MB free; frames of {segments} segments × {steps} steps need {:.1} MB for \
+                     one reader ({:.1} MB for {MAX_SUBSCRIBERS}) and {:.0} MB to spare (enlarge it, e.g. docker run \
+                     --shm-size=128m)",
+                    free as f64 / 1e6,
+                    segment_bytes(max_len, 1) as f64 / 1e6,
+                    segment_bytes(max_len, MAX_SUBSCRIBERS) as f64 / 1e6,
+                    SHM_SPARE as f64 / 1e6
+                )
+            })?,
+        };
         let (tx, rx) = sync_channel::<Frame>(8);
         let name = service_name(namespace);
         let (ready_tx, ready_rx) = sync_channel::<Result<u64, String>>(1);
-        let max_len = segments * steps * OUTPUTS;
         std::thread::Builder::new()
             .name("corti-frames-pub".into())
-            .spawn(move || publish_loop(&name, max_len, rx, ready_tx))
+            .spawn(move || publish_loop(&name, max_len, subscribers, rx, ready_tx))
             .map_err(|e| anyhow!("starting the frame thread: {e}"))?;
         match ready_rx.recv_timeout(Duration::from_secs(10)) {
             Ok(Ok(cleaned)) => {
-                Ok(Self { tx, dropped: Arc::new(AtomicU64::new(0)), cleaned_dead_nodes: cleaned, next: 0 })
+                Ok(Self { tx, dropped: Arc::new(AtomicU64::new(0)), cleaned_dead_nodes: cleaned, subscribers, next: 0 })
             }
             Ok(Err(e)) => Err(anyhow!("iceoryx2 frames: {e}")),
             Err(_) => Err(anyhow!("iceoryx2 frames: the publisher did not start")),
@@ -137,7 +193,13 @@ pub fn remove_dead_nodes() -> u64 {
     removed
 }
 
-fn publish_loop(name: &str, max_len: usize, rx: Receiver<Frame>, ready: SyncSender<Result<u64, String>>) {
+fn publish_loop(
+    name: &str,
+    max_len: usize,
+    subscribers: usize,
+    rx: Receiver<Frame>,
+    ready: SyncSender<Result<u64, String>>,
+) {
     quiet();
     let setup = || -> Result<_, String> {
         // Before opening the service: a publisher of a killed cochlea would otherwise stay
@@ -153,9 +215,9 @@ fn publish_loop(name: &str, max_len: usize, rx: Receiver<Frame>, ready: SyncSend
             .publish_subscribe::<[f32]>()
             .user_header::<[u64; HEADER]>()
             .enable_safe_overflow(true)
-            .subscriber_max_buffer_size(16)
+            .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
             .history_size(0)
-            .max_subscribers(8)
+            .max_subscribers(subscribers)
             .open_or_create()
             .map_err(|e| format!("{name}: {e:?}"))?;
         let publisher =
@@ -274,5 +336,26 @@ fn subscribe_loop(name: &str, tx: tokio::sync::mpsc::Sender<Frame>, lost: Arc<At
                 Err(tokio::sync::mpsc::error::TrySendError::Closed(_)) => return,
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The data segment grows with the readers served; a mount serves as many as fit, keeping
+    /// a few MB spare, and none when one does not fit.
+    #[test]
+    fn readers_are_sized_to_the_shared_memory_mount() {
+        let len = 700 * 100 * OUTPUTS;
+        // 146 slots of 548 KiB for 8 readers: the 81.8 MB iceoryx2 maps (measured).
+        let full = segment_bytes(len, MAX_SUBSCRIBERS) as f64;
+        assert!((full - 81.78e6).abs() < 0.01 * 81.78e6, "{full}");
+        assert_eq!(subscribers_for(24 << 30, len), Some(MAX_SUBSCRIBERS));
+        assert_eq!(subscribers_for(64_000_000, len), Some(5), "Docker's default /dev/shm");
+        assert_eq!(subscribers_for(30_000_000, len), Some(2));
+        assert_eq!(subscribers_for(5_000_000, len), None);
+        assert_eq!(subscribers_for(segment_bytes(len, 1) + SHM_SPARE, len), Some(1));
+        assert_eq!(subscribers_for(segment_bytes(len, 1) + SHM_SPARE - 1, len), None);
     }
 }

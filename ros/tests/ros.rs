@@ -742,6 +742,54 @@ fn two_hosts_over_a_veth_pair() {
     std::fs::remove_dir_all(dir).ok();
 }
 
+/// A small `/dev/shm` (a container's): the cochlea never maps more shared memory than the mount
+/// holds. With 5 MB there is no room for the frame service even for one reader: the cochlea
+/// says so, with the sizes, and runs without frames; the readout takes the neural drive from
+/// the profiles. With 30 MB it serves 2 readers, and the data segment iceoryx2 makes is the
+/// size `frames::segment_bytes` says (the file in the mount, within 1 %). Both tones land on
+/// Greenwood's place and nothing crashes (SIGBUS was the failure).
+#[test]
+fn a_small_dev_shm_limits_the_frames_and_never_crashes() {
+    let dir = log_dir("small-shm");
+    let run = |size_mb: u32| {
+        format!(
+            "unshare -m sh -c \"mount -t tmpfs -o size={size_mb}m tmpfs /dev/shm || exit 98; \
+               $B/corti_cochlea --ros-args -r __ns:=/shm{size_mb} 2>$L/c{size_mb} & C=\\$!; \
+               $B/corti_stimulus --ros-args -r __ns:=/shm{size_mb} -p pace:=as_fast_as_possible 2>/dev/null & S=\\$!; \
+               $B/corti_readout --ros-args -r __ns:=/shm{size_mb} 2>/dev/null & R=\\$!; \
+               $B/corti launch --external --ears shm{size_mb} --freqs 1000 --duration 0.5 --json >$L/l{size_mb}; \
+               ls -l /dev/shm | awk '/[.]data$/ {{print \\$5}}' >$L/data{size_mb}; \
+               kill -INT \\$C \\$S \\$R; wait\""
+        )
+    };
+    let script = format!("L={d}\n{}\n{}", run(5), run(30), d = dir.display());
+    let out = in_private_netns(domains::SMALL_SHM, &script);
+    let file = |f: &str| std::fs::read_to_string(dir.join(f)).unwrap_or_default();
+    let row = |f: &str| -> serde_json::Value {
+        serde_json::from_str(file(f).lines().rev().find(|l| l.starts_with('{')).unwrap_or("{}")).unwrap()
+    };
+    let context = format!(
+        "{}\n5 MB: {} {}\n30 MB: {} {}",
+        String::from_utf8_lossy(&out.stderr),
+        file("c5"),
+        file("l5"),
+        file("c30"),
+        file("l30")
+    );
+    let gw = corti_model::greenwood::Greenwood::HUMAN.place_m(1000.0);
+    for (f, source) in [("l5", "cochlea/profile"), ("l30", "iceoryx2")] {
+        let v = row(f);
+        assert!((v["peak_position_m"].as_f64().unwrap_or(f64::NAN) - gw).abs() <= 0.5e-3, "{f}: {context}");
+        assert_eq!(v["neural_source"].as_str(), Some(source), "{f}: {context}");
+    }
+    assert!(file("c5").contains("no full-rate frames") && file("c5").contains("/dev/shm has"), "{context}");
+    assert!(file("c30").contains("for 2 reader(s) at most"), "{context}");
+    let made: f64 = file("data30").trim().parse().unwrap_or(0.0);
+    let said = corti_ros::frames::segment_bytes(700 * 100 * corti_ros::frames::OUTPUTS, 2) as f64;
+    assert!((made - said).abs() <= 0.01 * said, "iceoryx2 made {made} B, segment_bytes says {said}: {context}");
+    std::fs::remove_dir_all(dir).ok();
+}
+
 /// A full disk during `corti record`: two recorders on small tmpfs mounts of their own, each
 /// recording until Ctrl-C, which comes only after the tone is over (its bytes, not the wall
 /// clock, fill the disks, so a slow machine takes longer but passes). The

@@ -49,11 +49,14 @@ pub const COCHLEA_STALL: u16 = 44;
 /// `a_flood_is_shed_counted_and_memory_stays_flat`.
 pub const FLOOD: u16 = 45;
 
+/// `a_small_dev_shm_limits_the_frames_and_never_crashes`.
+pub const SMALL_SHM: u16 = 46;
+
 /// A domain id the nodes must refuse (above ROS 2's range).
 pub const INVALID: u16 = 999;
 
 /// Every domain above that a test runs nodes in.
-pub const ALL: [u16; 24] = [
+pub const ALL: [u16; 25] = [
     PLAY_TONES,
     BAD_PARAMETERS,
     TWO_NAMESPACES,
@@ -78,6 +81,7 @@ pub const ALL: [u16; 24] = [
     MODERATE_LEVELS[2],
     COCHLEA_STALL,
     FLOOD,
+    SMALL_SHM,
 ];
 
 #[cfg(test)]
