@@ -47,7 +47,7 @@ pub struct CochleaParams {
     pub use_sim_time: bool,
     /// Segments (8 to 20 000).
     pub segments: usize,
-    /// Time step, s (> 0, ≤ 1e-3).
+    /// Time step, s (1e-8 to 1e-3).
     pub dt_s: f64,
     /// The MET: `boltzmann`, `linear` or `off` (the passive cochlea; `passive` is still read).
     pub met: Met,
@@ -106,6 +106,7 @@ impl Default for CochleaParams {
 impl CochleaParams {
     /// Checks the ranges; the model checks its own.
     pub fn validate(&self) -> Result<(), ParamsError> {
+        check("dt_s", self.dt_s, (1e-8..=1e-3).contains(&self.dt_s), "in 1e-8..=1e-3 s")?;
         check(
             "integrator",
             self.integrator.as_str(),

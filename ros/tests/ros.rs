@@ -150,6 +150,9 @@ fn bad_parameters_name_the_key() {
     let out = in_private_netns(domains::BAD_PARAMETERS, "$B/corti_cochlea --ros-args -p profile_rate_hz:=5000");
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("profile_rate_hz") && err.contains("1..=1000"), "{err}");
+    let out = in_private_netns(domains::BAD_PARAMETERS, "$B/corti_cochlea --ros-args -p dt_s:=1e-300");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("dt_s") && err.contains("1e-8..=1e-3"), "{err}");
     let out = in_private_netns(domains::BAD_PARAMETERS, "$B/corti_readout --ros-args -p windw_s:=0.01");
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("windw_s"), "{err}");
