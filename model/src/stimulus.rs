@@ -186,7 +186,9 @@ impl Stimulus {
 
     /// Checks every field; the error names field, value and bound.
     pub fn validate(&self) -> Result<(), StimulusError> {
-        let level = |v: f64| check("level_db_spl", v, v <= 200.0, "finite and <= 200 dB SPL");
+        // Below -100 dB SPL a tone is under 2e-10 Pa: nothing the model resolves, and a typo
+        // more likely than a stimulus.
+        let level = |v: f64| check("level_db_spl", v, (-100.0..=200.0).contains(&v), "in -100..=200 dB SPL");
         let freq = |v: f64| check("frequency_hz", v, v > 0.0 && v <= 1e6, "> 0 and <= 1e6 Hz");
         match self {
             Self::Tone { frequency_hz, level_db_spl, phase_rad, gate } => {
@@ -399,5 +401,9 @@ mod tests {
         assert!(e.to_string().contains("frequency_hz"), "{e}");
         let e = Stimulus::tone(1000.0, f64::NAN, 0.01).validate().unwrap_err();
         assert!(e.to_string().contains("level_db_spl"), "{e}");
+        let e = Stimulus::tone(1000.0, -300.0, 0.01).validate().unwrap_err();
+        assert!(e.to_string().contains("level_db_spl") && e.to_string().contains("-100..=200"), "{e}");
+        let e = Stimulus::click(218.0, 0.0).validate().unwrap_err();
+        assert!(e.to_string().contains("218"), "{e}");
     }
 }

@@ -163,8 +163,15 @@ pub fn main_of<P: NodeMain>() -> Result<()> {
                         let now = std::time::Instant::now();
                         let late = now.duration_since(last);
                         last = now;
-                        if late > STALL && ctx.domain_participant().assert_liveliness().is_err() {
-                            break Some(late);
+                        if late > STALL {
+                            if !participant_alive(&ctx) {
+                                break Some(late);
+                            }
+                            eprintln!(
+                                "{}: this process did not run for {:.1} s; its DDS participant still runs",
+                                id.name,
+                                late.as_secs_f64()
+                            );
                         }
                     }
                 }
@@ -189,6 +196,25 @@ pub fn main_of<P: NodeMain>() -> Result<()> {
             drop(ctx);
         }
     })
+}
+
+/// Whether the participant's threads still run. Discovery takes commands through a channel
+/// (`assert_liveliness`), and a data writer can only be created through the event loop's: a
+/// writer on a probe topic (not a ROS topic: no `rt/` prefix) is made and dropped at once.
+/// Either thread may have ended alone, depending on where the stop caught it.
+fn participant_alive(ctx: &Context) -> bool {
+    use ros2_client::dds::rustdds::{QosPolicyBuilder, TopicKind};
+    let dp = ctx.domain_participant();
+    if dp.assert_liveliness().is_err() {
+        return false;
+    }
+    let qos = QosPolicyBuilder::new().build();
+    let Ok(topic) = dp.create_topic("corti_stall_probe".into(), "corti::StallProbe".into(), &qos, TopicKind::NoKey)
+    else {
+        return false;
+    };
+    let Ok(publisher) = dp.create_publisher(&qos) else { return false };
+    publisher.create_datawriter_no_key_cdr::<u8>(&topic, None).is_ok()
 }
 
 /// How often [`main_of`] looks at the clock to notice a stall of its own process.
