@@ -352,7 +352,8 @@ mod tests {
         let full = segment_bytes(len, MAX_SUBSCRIBERS) as f64;
         assert!((full - 81.78e6).abs() < 0.01 * 81.78e6, "{full}");
         assert_eq!(subscribers_for(24 << 30, len), Some(MAX_SUBSCRIBERS));
-        assert_eq!(subscribers_for(64_000_000, len), Some(5), "Docker's default /dev/shm");
+        assert_eq!(subscribers_for(64 << 20, len), Some(6), "Docker's default /dev/shm, 64 MiB");
+        assert_eq!(subscribers_for(64_000_000, len), Some(5));
         assert_eq!(subscribers_for(30_000_000, len), Some(2));
         assert_eq!(subscribers_for(5_000_000, len), None);
         assert_eq!(subscribers_for(segment_bytes(len, 1) + SHM_SPARE, len), Some(1));
