@@ -417,10 +417,10 @@ pub async fn run(
             }
             _ = tokio::time::sleep_until(last_block + timeout), if running => {
                 let now = tokio::time::Instant::now();
-                if now > last_block + timeout + STALL {
+                if now > last_block + timeout + STALL_GRACE {
                     // This process was stalled (SIGSTOP, a suspended VM): what the source sent
                     // meanwhile may be on its way. Look again shortly instead.
-                    last_block = now - timeout + STALL;
+                    last_block = now - timeout + STALL_GRACE;
                     continue;
                 }
                 // The model thread ends the stream after what is queued (if still running).
@@ -460,7 +460,7 @@ fn listen(
 
 /// A stream timeout that fires this late means the process itself did not run (a stall): it
 /// is given this long again for blocks to arrive.
-const STALL: std::time::Duration = std::time::Duration::from_millis(250);
+const STALL_GRACE: std::time::Duration = std::time::Duration::from_millis(250);
 
 /// Lines the model thread may have waiting for `/rosout` (beyond them, stderr only).
 const LOG_LINES: usize = 256;

@@ -651,3 +651,24 @@ pub fn from_cli(a: &LaunchArgs) -> Result<()> {
         }
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::Tally;
+
+    /// A status counter over an item: its rise since the first value seen, summed across a
+    /// cochlea restart (the counter falls and starts again from 0).
+    #[test]
+    fn a_tally_counts_the_rise_across_restarts() {
+        let mut t = Tally::default();
+        assert_eq!(t.total(), 0);
+        for v in [40, 40, 55, 70] {
+            t.see(v);
+        }
+        assert_eq!(t.total(), 30);
+        for v in [0, 5, 12] {
+            t.see(v);
+        }
+        assert_eq!(t.total(), 42);
+    }
+}
