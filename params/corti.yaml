@@ -32,6 +32,7 @@ stimulus:
     audio_in_format: S16LE   # S16LE | S32LE | F32LE
     audio_in_channels: 1
     audio_in_gain_db: 0.0
+    sound_roots: []          # absolute folders (or files) stimulus/play may read sound files from; empty: none
 
 readout:
   ros__parameters:

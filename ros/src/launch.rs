@@ -221,6 +221,14 @@ impl Nodes {
         cp.validate()?;
         let mut sros = ros.clone();
         sros.params.push(("pace".into(), opts.pace.clone()));
+        // The sound the demo plays is the one file the stimulus node may open on request.
+        if let Some(path) = opts.wav.as_ref().or(opts.bag.as_ref()) {
+            let flag = if opts.wav.is_some() { "--wav" } else { "--bag" };
+            std::fs::metadata(path).with_context(|| format!("{flag} {}: cannot open", path.display()))?;
+            let root = std::path::absolute(path).with_context(|| format!("{flag} {}", path.display()))?;
+            let quoted = serde_yaml_ng::to_string(&root.display().to_string())?;
+            sros.params.push(("sound_roots".into(), format!("[{}]", quoted.trim())));
+        }
         let sid = Identity::new(&sros, "stimulus", ns)?;
         let sp: stimulus::StimulusParams = params::typed("stimulus", &sid.params)?;
         sp.validate()?;

@@ -282,6 +282,10 @@ where
 
 /// A node's typed parameters, checked as a whole.
 pub trait NodeParams: serde::de::DeserializeOwned {
+    /// The parameters the node reads while it runs (`ros2 param set` changes what it does);
+    /// every other one is read once at start-up, and a set of it is refused.
+    const LIVE: &'static [&'static str] = &[];
+
     /// Ranges and consistency.
     fn check(&self) -> Result<(), params::ParamsError>;
 }
@@ -308,8 +312,10 @@ pub trait NodeMain: NodeParams + Clone + Send + Sized + 'static {
 /// The [`NodeParams`] and [`NodeMain`] of a node's parameter type: its `validate`, its
 /// default name, its body, and (optionally) a check that needs more than the ranges.
 macro_rules! node_main {
-    ($params:ty, $name:literal, $run:path $(, prepare = $prepare:expr)?) => {
+    ($params:ty, $name:literal, $run:path $(, prepare = $prepare:expr)? $(, live = $live:expr)?) => {
         impl NodeParams for $params {
+            $(const LIVE: &'static [&'static str] = $live;)?
+
             fn check(&self) -> Result<(), params::ParamsError> {
                 self.validate()
             }
@@ -342,7 +348,7 @@ node_main!(
     prepare = |p: &cochlea::CochleaParams| { p.config(corti_model::active::StapesInput::Velocity).map(|_| ()) }
 );
 node_main!(stimulus::StimulusParams, "stimulus", stimulus::run);
-node_main!(readout::ReadoutParams, "readout", readout::run);
+node_main!(readout::ReadoutParams, "readout", readout::run, live = &["window_s", "peak_threshold_db"]);
 
 /// A YAML parameter value as a ROS parameter value.
 pub fn to_ros(v: &serde_yaml_ng::Value) -> ros2_client::ParameterValue {
@@ -390,9 +396,12 @@ pub fn from_ros(p: &ros2_client::ParameterValue) -> serde_yaml_ng::Value {
 
 impl Identity {
     /// Creates the node with `/rosout` and the ROS parameter services: every merged parameter
-    /// is declared with its value, `ros2 param set` is checked against the whole typed set `T`
-    /// (a wrong type or a value out of range is refused with the key and the bound), and
-    /// undeclared names are refused.
+    /// is declared with its value; `ros2 param set` of one of the node's live parameters
+    /// ([`NodeParams::LIVE`]) is checked against the whole typed set `T` (a wrong type or a
+    /// value out of range is refused with the key and the bound); a set of any other
+    /// parameter is refused as start-up only (it would be read back but never used, and the
+    /// stimulus node's `sound_roots` must not be widened over the network), and undeclared
+    /// names are refused.
     pub fn node_with_params<T: NodeParams + 'static>(&self, ctx: &Context) -> Result<Node> {
         let nn = NodeName::new(&self.namespace, &self.name).map_err(|e| anyhow!("node name {}: {e:?}", self.name))?;
         let current = std::sync::Arc::new(std::sync::Mutex::new(self.params.clone()));
@@ -403,10 +412,20 @@ impl Identity {
             opts = opts.declare_parameter(k, to_ros(v));
         }
         let for_check = current.clone();
+        // The declarations at node creation pass through the validator too.
+        let created = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let running = created.clone();
         let validator = move |name: &str, value: &ros2_client::ParameterValue| -> Result<(), String> {
             let mut m = for_check.lock().map_err(|_| "parameter lock".to_string())?.clone();
             if !m.contains_key(name) {
                 return Err(format!("unknown parameter `{name}`"));
+            }
+            if running.load(std::sync::atomic::Ordering::Acquire) && !T::LIVE.contains(&name) {
+                return Err(format!(
+                    "parameter `{name}` is read once at start-up and cannot change while the node runs: \
+                     restart it with -p {name}:=VALUE (live: {})",
+                    if T::LIVE.is_empty() { "none".to_string() } else { T::LIVE.join(", ") }
+                ));
             }
             m.insert(name.to_string(), from_ros(value));
             let typed: T = params::typed(&node_name, &m).map_err(|e| e.to_string())?;
@@ -420,7 +439,9 @@ impl Identity {
             Ok(())
         };
         opts = opts.parameter_validator(Box::new(validator)).parameter_set_action(Box::new(set_action));
-        ctx.new_node(nn, opts).map_err(|e| anyhow!("creating node {}: {e:?}", self.name))
+        let node = ctx.new_node(nn, opts).map_err(|e| anyhow!("creating node {}: {e:?}", self.name))?;
+        created.store(true, std::sync::atomic::Ordering::Release);
+        Ok(node)
     }
 }
 

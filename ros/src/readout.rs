@@ -86,7 +86,7 @@ impl Default for ReadoutParams {
 impl ReadoutParams {
     /// Checks the ranges.
     pub fn validate(&self) -> Result<(), ParamsError> {
-        check("window_s", self.window_s, self.window_s > 0.0 && self.window_s <= 10.0, "> 0 and <= 10 s")?;
+        check("window_s", self.window_s, (0.001..=10.0).contains(&self.window_s), "in 0.001..=10 s")?;
         check(
             "peak_threshold_db",
             self.peak_threshold_db,

@@ -11,6 +11,8 @@
 //! `loop`, resampled to `sample_rate_hz` ([`corti_model::sound`]); the file is read off the
 //! DDS threads, and a missing or bad file is refused in the reply with the file and the reason.
 
+mod roots;
+
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 use std::sync::Arc;
@@ -82,6 +84,9 @@ pub struct StimulusParams {
     pub audio_in_channels: usize,
     /// Its gain, dB.
     pub audio_in_gain_db: f64,
+    /// Absolute folders (or single files) that `stimulus/play` may read sound files from;
+    /// empty (the default): no file is played on request ([`roots`]).
+    pub sound_roots: Vec<PathBuf>,
 }
 
 impl Default for StimulusParams {
@@ -98,6 +103,7 @@ impl Default for StimulusParams {
             audio_in_format: PcmFormat::S16le,
             audio_in_channels: 1,
             audio_in_gain_db: 0.0,
+            sound_roots: Vec::new(),
         }
     }
 }
@@ -128,6 +134,15 @@ impl StimulusParams {
             (-120.0..=120.0).contains(&self.audio_in_gain_db),
             "in -120..=120 dB",
         )?;
+        check("sound_roots", self.sound_roots.len(), self.sound_roots.len() <= 64, "at most 64 paths")?;
+        for root in &self.sound_roots {
+            check(
+                "sound_roots",
+                root.display(),
+                root.is_absolute() && root.exists(),
+                "absolute paths of existing folders or files",
+            )?;
+        }
         Ok(())
     }
 }
@@ -241,9 +256,33 @@ pub enum PlanError {
     /// The file or bag cannot be played.
     #[error(transparent)]
     Source(#[from] corti_io::source::SourceError),
-    /// The task that reads the file failed (it panicked or was cancelled).
-    #[error("reading the file failed: {0}")]
+    /// The file lies outside the node's `sound_roots` (the reply says only that; the reason
+    /// is for the local log).
+    #[error("{}", roots::REFUSED)]
+    NotPermitted(roots::Refusal),
+    /// The task that reads the file failed (it panicked or was cancelled); the detail is for
+    /// the local log, the reply says only this.
+    #[error("reading the file failed (an internal error of the stimulus node; its log has the detail)")]
     Reader(String),
+}
+
+impl PlanError {
+    /// What the node's own log adds to the reply's message (nothing for most errors).
+    fn detail(&self) -> Option<String> {
+        match self {
+            Self::NotPermitted(why) => Some(why.to_string()),
+            Self::Reader(why) => Some(why.clone()),
+            _ => None,
+        }
+    }
+}
+
+/// The plan with its file's path resolved under `roots`, or refused (other plans pass).
+pub fn confine(mut plan: Plan, roots: &roots::SoundRoots) -> Result<Plan, PlanError> {
+    if let Source::Wav { path, .. } | Source::Bag { path, .. } = &mut plan.source {
+        *path = roots.resolve(path).map_err(PlanError::NotPermitted)?;
+    }
+    Ok(plan)
 }
 
 fn field(name: &'static str, value: f64, ok: bool, bound: &'static str) -> Result<(), PlanError> {
@@ -392,6 +431,8 @@ struct StimulusNode {
     /// The parameters of live sound: `params`, with the format of the last good AudioInfo.
     live_params: StimulusParams,
     silent_said: bool,
+    /// Where play requests may read files.
+    roots: roots::SoundRoots,
 }
 
 /// A line for the operator, at a level.
@@ -421,6 +462,7 @@ impl StimulusNode {
             playing: None,
             live: None,
             silent_said: false,
+            roots: roots::SoundRoots::default(),
         }
     }
 
@@ -570,18 +612,27 @@ impl StimulusNode {
     /// replaces what plays.
     async fn on_play(&mut self, spec: StimulusSpec) -> (PlayStimulusResponse, Say) {
         let planned = match plan(&spec, self.params.sample_rate_hz, self.params.seed) {
-            Ok(p @ Plan { source: Source::Wav { .. } | Source::Bag { .. }, .. }) => {
-                let (rate, channel) = (self.params.sample_rate_hz, self.params.audio_channel);
-                tokio::task::spawn_blocking(move || load(p, rate, channel))
-                    .await
-                    .unwrap_or_else(|e| Err(PlanError::Reader(e.to_string())))
-            }
+            Ok(p @ Plan { source: Source::Wav { .. } | Source::Bag { .. }, .. }) => match confine(p, &self.roots) {
+                Ok(p) => {
+                    let (rate, channel) = (self.params.sample_rate_hz, self.params.audio_channel);
+                    tokio::task::spawn_blocking(move || load(p, rate, channel))
+                        .await
+                        .unwrap_or_else(|e| Err(PlanError::Reader(e.to_string())))
+                }
+                Err(why) => {
+                    self.counters.add("files_refused", 1);
+                    Err(why)
+                }
+            },
             other => other,
         };
         match planned {
             Err(why) => {
                 self.counters.add("requests_rejected", 1);
-                let say = Say::Warn(format!("rejected play request: {why}"));
+                let say = Say::Warn(match why.detail() {
+                    Some(detail) => format!("rejected play request: {why} ({detail})"),
+                    None => format!("rejected play request: {why}"),
+                });
                 (PlayStimulusResponse { accepted: false, message: why.to_string(), stream_id: 0 }, say)
             }
             Ok(plan) => {
@@ -618,10 +669,16 @@ pub async fn run(
     let stop = crate::server::<TriggerRequest, TriggerResponse>(&mut node, &id, names::STOP, "std_srvs", "Trigger")?;
     let (restart_tx, mut restarts) = tokio::sync::mpsc::channel::<Restart>(16);
     let mut me = StimulusNode::new(params.clone(), motion_pub, stream_pub, sim_clock);
+    me.roots = roots::SoundRoots::new(&params.sound_roots)?;
     let status_task = spawn_status_watch(&mut node, &id, &me, restart_tx)?;
-    for key in
-        ["streams_started", "requests_rejected", "publish_failures", "cochlea_restarts", "samples_lost_in_restarts"]
-    {
+    for key in [
+        "streams_started",
+        "requests_rejected",
+        "files_refused",
+        "publish_failures",
+        "cochlea_restarts",
+        "samples_lost_in_restarts",
+    ] {
         me.counters.set(key, 0);
     }
     let warn_on = &["requests_rejected", "publish_failures", "samples_lost_in_restarts"];
@@ -632,6 +689,12 @@ pub async fn run(
     let (mut audio_stream, mut info_stream) = (Box::pin(audio_sub.async_stream()), Box::pin(info_sub.async_stream()));
     let (mut plays, mut stops) = (Box::pin(play.receive_request_stream()), Box::pin(stop.receive_request_stream()));
     let mut watchdog = tokio::time::interval(std::time::Duration::from_millis(250));
+    if me.roots.is_empty() {
+        say!(node, Info, "stimulus", "sound files: none on request (parameter sound_roots is empty)");
+    } else {
+        let shown: Vec<String> = params.sound_roots.iter().map(|r| r.display().to_string()).collect();
+        say!(node, Info, "stimulus", "sound files on request: under {}", shown.join(", "));
+    }
     loop {
         let said = tokio::select! {
             _ = shutdown.changed() => break,

@@ -202,8 +202,8 @@ fn a_cyclone_dds_peer_drives_the_cochlea() {
 }
 
 /// `ros2 param get/set` as rmw_fastrtps does it, from Cyclone DDS: the rcl_interfaces
-/// services of a node read its parameter, set it, and refuse a wrong type or an out-of-range
-/// value (naming the bound) without changing it.
+/// services of a node read its parameter, set a live one, and refuse a wrong type, an
+/// out-of-range value (naming the bound) or a start-up-only parameter without changing it.
 #[test]
 fn parameters_are_read_and_set_over_the_ros_services() {
     let peer = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/cyclone_params.py");
@@ -223,8 +223,13 @@ fn parameters_are_read_and_set_over_the_ros_services() {
     assert_eq!(v["wrong_type"]["successful"], false, "{v}");
     assert_eq!(v["out_of_range"]["successful"], false, "{v}");
     let reason = v["out_of_range"]["reason"].as_str().unwrap_or("");
-    assert!(reason.contains("window_s") && reason.contains("> 0"), "{v}");
+    assert!(reason.contains("window_s") && reason.contains("0.001..=10 s"), "{v}");
     assert_eq!(v["after_bad"], 0.02, "{v}");
+    // A start-up parameter is refused, named, and keeps its value.
+    assert_eq!(v["start_up_only"]["successful"], false, "{v}");
+    let reason = v["start_up_only"]["reason"].as_str().unwrap_or("");
+    assert!(reason.contains("frame_rate_hz") && reason.contains("start-up"), "{v}");
+    assert_eq!(v["frame_rate_after"], 1000.0, "{v}");
 }
 
 #[derive(Debug, serde::Deserialize)]
@@ -329,6 +334,62 @@ fn a_wav_file_through_the_play_service_lands_on_greenwood() {
         stderr.contains("tone.wav.missing") && stderr.contains("cannot open") && stderr.contains("rc=1"),
         "{stderr}"
     );
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[derive(Debug, serde::Deserialize)]
+struct PlayReply {
+    uri: String,
+    accepted: bool,
+    message: String,
+}
+
+/// `stimulus/play` from another participant opens sound files under the node's `sound_roots`
+/// only: a file there plays; one outside, a missing one outside, a symlink out of the root
+/// and a `..` path all get the same generic refusal (the service tells nothing about files
+/// outside), with the reason in the node's own log; a missing file under the root is named.
+/// Without roots (the default) no file plays.
+#[test]
+fn the_play_service_opens_files_under_sound_roots_only() {
+    let dir = corti_testkit::scratch::fresh("ros", "roots");
+    let (sounds, private) = (dir.join("sounds"), dir.join("private"));
+    std::fs::create_dir_all(&sounds).unwrap();
+    std::fs::create_dir_all(&private).unwrap();
+    let make = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/make_wav.py");
+    for wav in [sounds.join("tone.wav"), private.join("secret.wav")] {
+        let st = std::process::Command::new("python3")
+            .args([make, wav.to_str().unwrap(), "--rate", "16000", "--freqs", "1000", "--seconds", "0.05"])
+            .status()
+            .unwrap();
+        assert!(st.success());
+    }
+    std::os::unix::fs::symlink(private.join("secret.wav"), sounds.join("link.wav")).unwrap();
+    let peer = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/cyclone_play.py");
+    let (s, p) = (sounds.display(), private.display());
+    let script = format!(
+        "$B/corti_stimulus --ros-args -r __ns:=/open -p pace:=as_fast_as_possible -p \"sound_roots:=['{s}']\" & A=$!
+         $B/corti_stimulus --ros-args -r __ns:=/shut -p pace:=as_fast_as_possible & C=$!
+         python3 {peer} /open {s}/tone.wav tone.wav {p}/secret.wav {p}/none.wav {s}/link.wav {s}/../private/secret.wav /dev/zero {s}/missing.wav
+         python3 {peer} /shut {s}/tone.wav
+         kill -INT $A $C; wait"
+    );
+    let out = in_private_netns(domains::SOUND_ROOTS, &script);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let replies: Vec<PlayReply> =
+        stdout.lines().filter(|l| l.starts_with('{')).map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(replies.len(), 9, "{stdout}\n{stderr}");
+    assert!(replies[0].accepted && replies[1].accepted, "{replies:?}");
+    let refused = &replies[2].message;
+    assert!(refused.contains("sound_roots") && !refused.contains("secret"), "{replies:?}");
+    for r in &replies[2..7] {
+        assert!(!r.accepted && &r.message == refused, "{} told apart: {replies:?}", r.uri);
+    }
+    assert!(!replies[7].accepted && replies[7].message.contains("missing.wav"), "{replies:?}");
+    assert!(!replies[8].accepted && &replies[8].message == refused, "{replies:?}");
+    // The reasons stay in the node's log.
+    assert!(stderr.contains("resolves to") && stderr.contains("not under any of the sound_roots"), "{stderr}");
+    assert!(stderr.contains("no sound_roots are configured"), "{stderr}");
     std::fs::remove_dir_all(dir).ok();
 }
 

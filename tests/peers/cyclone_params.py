@@ -4,8 +4,8 @@
 Usage: cyclone_params.py NODE_FQN NAME NEW_DOUBLE
 
 Prints one JSON object: the value before, whether the set succeeded (and why not), the value
-after, and the result of setting the same parameter to a string (a wrong type) and of setting
-an undeclared one. Run it only inside a private network namespace.
+after, the result of setting the same parameter to a string (a wrong type) and out of range,
+and of setting `frame_rate_hz` (read at start-up only). Run it only inside a private network namespace.
 """
 
 import json
@@ -73,6 +73,9 @@ def main():
     out["wrong_type"] = set_(dp, node, name, "wide")
     out["out_of_range"] = set_(dp, node, name, -1.0)
     out["after_bad"] = get(dp, node, name)
+    # A parameter the node reads only at start-up.
+    out["start_up_only"] = set_(dp, node, "frame_rate_hz", 500.0)
+    out["frame_rate_after"] = get(dp, node, "frame_rate_hz")
     print(json.dumps(out))
 
 

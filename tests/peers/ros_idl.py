@@ -133,6 +133,35 @@ class CochleaStatus(IdlStruct, typename="corti_msgs::msg::dds_::CochleaStatus_")
 
 
 @dataclass
+class StimulusSpec(IdlStruct, typename="corti_msgs::msg::dds_::StimulusSpec_"):
+    kind: uint8
+    frequency: float64
+    frequency2: float64
+    level_db_spl: float64
+    phase: float64
+    duration: float64
+    ramp_duration: float64
+    delay: float64
+    uri: str
+    bag_topic: str
+    start_offset: float64
+    gain_db: float64
+    loop: bool
+
+
+@dataclass
+class PlayRequest(IdlStruct, typename="corti_msgs::srv::dds_::PlayStimulus_Request_"):
+    stimulus: StimulusSpec
+
+
+@dataclass
+class PlayResponse(IdlStruct, typename="corti_msgs::srv::dds_::PlayStimulus_Response_"):
+    accepted: bool
+    message: str
+    stream_id: uint32
+
+
+@dataclass
 class ParameterValue(IdlStruct, typename="rcl_interfaces::msg::dds_::ParameterValue_"):
     type: uint8
     bool_value: bool

@@ -51,12 +51,14 @@ pub const FLOOD: u16 = 45;
 
 /// `a_small_dev_shm_limits_the_frames_and_never_crashes`.
 pub const SMALL_SHM: u16 = 46;
+/// `stimulus/play` opens files under `sound_roots` only.
+pub const SOUND_ROOTS: u16 = 47;
 
 /// A domain id the nodes must refuse (above ROS 2's range).
 pub const INVALID: u16 = 999;
 
 /// Every domain above that a test runs nodes in.
-pub const ALL: [u16; 25] = [
+pub const ALL: [u16; 26] = [
     PLAY_TONES,
     BAD_PARAMETERS,
     TWO_NAMESPACES,
@@ -82,6 +84,7 @@ pub const ALL: [u16; 25] = [
     COCHLEA_STALL,
     FLOOD,
     SMALL_SHM,
+    SOUND_ROOTS,
 ];
 
 #[cfg(test)]
