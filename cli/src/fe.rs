@@ -56,7 +56,7 @@ struct FeReport {
 
 fn fe_params(config: Option<&Path>) -> Result<FeParams> {
     let Some(path) = config else { return Ok(FeParams::default()) };
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading --config {}", path.display()))?;
+    let text = corti_io::file::read_text(path).with_context(|| format!("reading --config {}", path.display()))?;
     let p: FeParams = serde_json::from_str(&text).with_context(|| format!("parsing --config {}", path.display()))?;
     p.validate().with_context(|| format!("checking --config {}", path.display()))?;
     Ok(p)

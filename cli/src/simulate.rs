@@ -21,7 +21,7 @@ const WINDOW_S: f64 = 5e-3;
 /// stapes with their exact acceleration unless the file says otherwise.
 pub fn model_config(m: &ModelArgs) -> Result<CochleaConfig> {
     if let Some(path) = &m.config {
-        let text = std::fs::read_to_string(path).with_context(|| format!("reading --config {}", path.display()))?;
+        let text = corti_io::file::read_text(path).with_context(|| format!("reading --config {}", path.display()))?;
         let value: serde_json::Value =
             serde_json::from_str(&text).with_context(|| format!("parsing --config {}", path.display()))?;
         let names_input = value.get("input").is_some();

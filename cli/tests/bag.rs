@@ -128,6 +128,35 @@ fn bad_bags_say_what_is_wrong() {
     let other = d.join("notes.txt");
     std::fs::write(&other, b"hello").unwrap();
     expect(&other, &[], &["a bag is a folder with metadata.yaml"]);
+    // metadata.yaml may name only files inside the bag folder, each once.
+    let storage = std::fs::read_dir(&ok)
+        .unwrap()
+        .filter_map(|e| e.ok()?.file_name().into_string().ok())
+        .find(|n| n.ends_with(".mcap") || n.ends_with(".db3"))
+        .unwrap();
+    let id = if storage.ends_with(".mcap") { "mcap" } else { "sqlite3" };
+    let outside = d.join("outside.mcap");
+    std::fs::copy(ok.join(&storage), &outside).unwrap();
+    for (name, files, words) in [
+        ("climbs", "[\"../outside.mcap\"]".to_string(), vec!["relative_file_paths", "../outside.mcap", "no `..`"]),
+        ("absolute", format!("[\"{}\"]", outside.display()), vec!["relative_file_paths", "no absolute path"]),
+        ("twice", format!("[\"{storage}\", \"{storage}\"]"), vec!["relative_file_paths", "twice"]),
+        ("linked", "[\"link.mcap\"]".to_string(), vec!["link.mcap", "leads out of the bag folder"]),
+    ] {
+        let bag = d.join(name);
+        std::fs::create_dir_all(&bag).unwrap();
+        std::fs::copy(ok.join(&storage), bag.join(&storage)).unwrap();
+        std::os::unix::fs::symlink(&outside, bag.join("link.mcap")).unwrap();
+        let yaml =
+            format!("rosbag2_bagfile_information:\n  storage_identifier: {id}\n  relative_file_paths: {files}\n");
+        std::fs::write(bag.join("metadata.yaml"), yaml).unwrap();
+        expect(&bag, &[], &words);
+    }
+    // A metadata.yaml that is a device (or a FIFO) is refused at once, by name.
+    let zero = d.join("zero");
+    std::fs::create_dir_all(&zero).unwrap();
+    std::os::unix::fs::symlink("/dev/zero", zero.join("metadata.yaml")).unwrap();
+    expect(&zero, &[], &["metadata.yaml", "a device, not a regular file"]);
     std::fs::remove_dir_all(d).ok();
 }
 

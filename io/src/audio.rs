@@ -5,7 +5,7 @@
 //! (94 dB SPL peak); float samples are pascals. `gain_db` in the playback sets any other
 //! calibration.
 
-use std::io::Read;
+use std::io::{Read, Seek};
 use std::path::{Path, PathBuf};
 
 use corti_model::check::OutOfRange;
@@ -14,6 +14,9 @@ use corti_model::sound::{Sound, SoundError};
 /// Why a sound file cannot be played.
 #[derive(Debug, thiserror::Error)]
 pub enum AudioError {
+    /// Not a regular file (a FIFO, a device, a folder), or it cannot be opened.
+    #[error(transparent)]
+    File(#[from] crate::file::FileError),
     /// The file cannot be opened.
     #[error("cannot open {path}: {why}")]
     Open {
@@ -87,13 +90,14 @@ fn sniff(head: &[u8]) -> Option<&'static str> {
 fn open_wav(path: &Path) -> Result<hound::WavReader<std::io::BufReader<std::fs::File>>, AudioError> {
     let open = |e| AudioError::Open { path: path.to_path_buf(), why: e };
     let mut head = [0u8; 12];
-    let mut f = std::fs::File::open(path).map_err(open)?;
+    let (mut f, _) = crate::file::open_regular(path)?;
     let got = f.read(&mut head).map_err(open)?;
     if let Some(format) = sniff(&head[..got]) {
         return Err(AudioError::NotWav { path: path.to_path_buf(), format });
     }
-    drop(f);
-    hound::WavReader::open(path).map_err(|e| AudioError::Malformed { path: path.to_path_buf(), why: e.to_string() })
+    f.rewind().map_err(open)?;
+    hound::WavReader::new(std::io::BufReader::new(f))
+        .map_err(|e| AudioError::Malformed { path: path.to_path_buf(), why: e.to_string() })
 }
 
 /// The duration of the WAV file at `path`, s, from its header (nothing is decoded).

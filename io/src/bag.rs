@@ -25,6 +25,9 @@ use corti_wire::dynamic::{Schema, Value};
 /// Why a bag cannot be played.
 #[derive(Debug, thiserror::Error)]
 pub enum BagError {
+    /// A file of the bag is missing, not a regular file, or too large.
+    #[error(transparent)]
+    File(#[from] crate::file::FileError),
     /// Cannot read the file or folder.
     #[error("cannot read {path}: {why}")]
     Io {
@@ -105,7 +108,7 @@ impl Bag {
         let meta = std::fs::metadata(path).map_err(io)?;
         let files: Vec<(Storage, PathBuf)> = if meta.is_dir() {
             let yaml = path.join("metadata.yaml");
-            let text = std::fs::read_to_string(&yaml).map_err(|e| BagError::Io { path: yaml.clone(), why: e })?;
+            let text = crate::file::read_text(&yaml)?;
             let doc: serde_yaml_ng::Value =
                 serde_yaml_ng::from_str(&text).map_err(|e| bad(format!("metadata.yaml: {e}")))?;
             let info = &doc["rosbag2_bagfile_information"];
@@ -117,7 +120,15 @@ impl Bag {
                 }
             };
             let rel = info["relative_file_paths"].as_sequence().cloned().unwrap_or_default();
-            let files: Vec<_> = rel.iter().filter_map(|v| v.as_str()).map(|f| (storage, path.join(f))).collect();
+            let mut files: Vec<(Storage, PathBuf)> = Vec::new();
+            for f in rel.iter().filter_map(|v| v.as_str()) {
+                let file =
+                    inside(path, f).map_err(|why| bad(format!("metadata.yaml: relative_file_paths {f:?} {why}")))?;
+                if files.iter().any(|(_, k)| *k == file) {
+                    return Err(bad(format!("metadata.yaml: relative_file_paths lists {f:?} twice")));
+                }
+                files.push((storage, file));
+            }
             if files.is_empty() {
                 return Err(bad("metadata.yaml lists no relative_file_paths".into()));
             }
@@ -166,8 +177,26 @@ impl Bag {
     }
 }
 
+/// The file `rel` of the bag folder `folder`: a relative path that stays inside the folder
+/// (no `..`, no absolute path, no symlink out of it), or why not.
+fn inside(folder: &Path, rel: &str) -> Result<PathBuf, &'static str> {
+    use std::path::Component;
+    let r = Path::new(rel);
+    if !r.components().all(|c| matches!(c, Component::Normal(_) | Component::CurDir)) || rel.is_empty() {
+        return Err("must be a file name inside the bag folder (no absolute path, no `..`)");
+    }
+    let file = folder.join(r);
+    // A symlink may not lead out of the folder (a missing file is named when it is read).
+    if let (Ok(real), Ok(root)) = (file.canonicalize(), folder.canonicalize()) {
+        if !real.starts_with(root) {
+            return Err("leads out of the bag folder (a symlink)");
+        }
+    }
+    Ok(file)
+}
+
 fn read_all(file: &Path) -> Result<Vec<u8>, BagError> {
-    std::fs::read(file).map_err(|e| BagError::Io { path: file.to_path_buf(), why: e })
+    Ok(crate::file::read_capped(file, crate::file::MAX_BAG_FILE_BYTES)?)
 }
 
 /// The MCAP magic, at both ends of a complete file.
@@ -236,9 +265,7 @@ fn mcap_messages(file: &Path, topic: &str, out: &mut Vec<(u64, Vec<u8>)>) -> Res
 }
 
 fn sqlite(file: &Path) -> Result<rusqlite::Connection, BagError> {
-    if !file.exists() {
-        return Err(BagError::Io { path: file.to_path_buf(), why: std::io::Error::from(std::io::ErrorKind::NotFound) });
-    }
+    crate::file::check_regular(file)?;
     rusqlite::Connection::open_with_flags(file, rusqlite::OpenFlags::SQLITE_OPEN_READ_ONLY)
         .map_err(|e| BagError::Malformed { path: file.to_path_buf(), why: e.to_string() })
 }

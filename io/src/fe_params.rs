@@ -8,14 +8,9 @@ use corti_model::fe::reduce::{FeSegments, SegmentsError};
 /// Why an FE parameter set cannot be used.
 #[derive(Debug, thiserror::Error)]
 pub enum FeParamsError {
-    /// The file cannot be read.
-    #[error("reading FE parameter set {path}: {why}")]
-    Read {
-        /// The file.
-        path: PathBuf,
-        /// The reason.
-        why: std::io::Error,
-    },
+    /// The file cannot be read (missing, not a regular file, too large).
+    #[error("reading FE parameter set: {0}")]
+    Read(#[from] crate::file::FileError),
     /// The file is not a parameter set.
     #[error("parsing FE parameter set {path}: {why}")]
     Parse {
@@ -36,7 +31,7 @@ pub enum FeParamsError {
 
 /// Reads and validates an exported FE segment set, naming the file in every error.
 pub fn read_segments(path: &Path) -> Result<FeSegments, FeParamsError> {
-    let text = std::fs::read_to_string(path).map_err(|why| FeParamsError::Read { path: path.to_path_buf(), why })?;
+    let text = crate::file::read_text(path)?;
     let set: FeSegments =
         serde_json::from_str(&text).map_err(|why| FeParamsError::Parse { path: path.to_path_buf(), why })?;
     set.validate().map_err(|why| FeParamsError::Invalid { path: path.to_path_buf(), why })?;

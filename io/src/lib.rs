@@ -6,6 +6,8 @@
 //!   and raw PCM sample formats.
 //! - [`bag`]: rosbag2 bags (MCAP, sqlite3) in: audio and stapes-motion topics as pressure.
 //! - [`fe_params`]: the FE-derived parameter sets that `corti fe --export` writes.
+//! - [`file`]: regular files only, read whole only up to a size cap (every file named from
+//!   outside goes through it).
 //! - [`source`]: one loader of recorded sound (WAV or bag) into a playback.
 //!
 //! No ROS, no async: the command line, the stimulus node and the launcher all load sound
@@ -14,4 +16,5 @@
 pub mod audio;
 pub mod bag;
 pub mod fe_params;
+pub mod file;
 pub mod source;

@@ -81,6 +81,15 @@ fn bad_files_say_what_is_wrong() {
     assert!(e.contains("truncated") && e.contains("4410 frames"), "{e}");
     let slow = make("bad", "slow.wav", &["--rate", "800", "--freqs", "100"]);
     assert!(message(&slow).contains("sample_rate"));
+    // Not regular files: refused at once (a FIFO would block a reader forever, a device never
+    // ends), also behind a symlink.
+    let fifo = d.join("pipe.wav");
+    assert!(std::process::Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    assert!(message(&fifo).contains("a FIFO (named pipe), not a regular file"));
+    let zero = d.join("zero.wav");
+    std::os::unix::fs::symlink("/dev/zero", &zero).unwrap();
+    assert!(message(&zero).contains("a device, not a regular file"));
+    assert!(message(&d).contains("a folder, not a regular file"));
     std::fs::remove_dir_all(d).ok();
 }
 

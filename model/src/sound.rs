@@ -30,6 +30,14 @@ pub const MAX_CLIP_S: f64 = 600.0;
 /// Longest playback (looped or padded), s.
 pub const MAX_PLAYBACK_S: f64 = 3600.0;
 
+/// Largest sample magnitude a sound may hold, Pa: far beyond any sound (the played level is
+/// bounded by [`MAX_PEAK_PA`]), but small enough that the resampler's f32 sums cannot overflow.
+pub const MAX_SAMPLE_PA: f32 = 1e30;
+
+/// Largest peak pressure a playback may reach after its gain, Pa: the peak of a 200 dB SPL
+/// sine (`20e-6 · 10^(200/20) · √2`), the stimuli's own upper level.
+pub const MAX_PEAK_PA: f64 = 2.828_427e5;
+
 /// Bad sound or playback settings.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SoundError {
@@ -43,6 +51,24 @@ pub enum SoundError {
         index: usize,
         /// The value.
         value: f32,
+    },
+    /// A sample beyond [`MAX_SAMPLE_PA`].
+    #[error("sample {index} of the sound is {value:e} Pa: it must be within ±1e30 Pa")]
+    Huge {
+        /// Sample index in the clip.
+        index: usize,
+        /// The value, Pa.
+        value: f32,
+    },
+    /// The playback would be louder than [`MAX_PEAK_PA`].
+    #[error("the sound peaks at {peak_pa:.4e} Pa after gain_db = {gain_db} dB ({level_db_spl:.1} dB SPL as a sine): it must peak at most at 2.83e5 Pa (200 dB SPL); lower gain_db")]
+    TooLoud {
+        /// Peak of the clip after the gain, Pa.
+        peak_pa: f64,
+        /// The gain, dB.
+        gain_db: f64,
+        /// The level of a sine with that peak, dB SPL.
+        level_db_spl: f64,
     },
     /// Nothing left to play after the cut.
     #[error("the sound has no samples after `start_offset` = {start_offset_s} s (it is {length_s} s long)")]
@@ -88,6 +114,9 @@ impl Sound {
         }
         if let Some((index, &value)) = pressure_pa.iter().enumerate().find(|(_, v)| !v.is_finite()) {
             return Err(SoundError::NotFinite { index, value });
+        }
+        if let Some((index, &value)) = pressure_pa.iter().enumerate().find(|(_, v)| v.abs() > MAX_SAMPLE_PA) {
+            return Err(SoundError::Huge { index, value });
         }
         Ok(Self { sample_rate_hz, pressure_pa })
     }
@@ -221,8 +250,14 @@ impl Playback {
             ));
         }
         let cut = Sound { sample_rate_hz: sound.sample_rate_hz, pressure_pa: sound.pressure_pa[first..last].to_vec() };
+        let gain = 10f64.powf(spec.gain_db / 20.0);
+        let peak_pa = gain * f64::from(cut.pressure_pa.iter().fold(0.0_f32, |m, v| m.max(v.abs())));
+        if peak_pa > MAX_PEAK_PA {
+            let level_db_spl = 20.0 * (peak_pa / std::f64::consts::SQRT_2 / 20e-6).log10();
+            return Err(SoundError::TooLoud { peak_pa, gain_db: spec.gain_db, level_db_spl });
+        }
         let resampled = cut.resampled(to_hz)?;
-        let scale = (STAPES_VELOCITY_PER_PA * 10f64.powf(spec.gain_db / 20.0)) as f32;
+        let scale = (STAPES_VELOCITY_PER_PA * gain) as f32;
         let mut velocity_m_per_s = resampled.pressure_pa;
         // Exactly the clip's length at the new rate (the resampler rounds up).
         velocity_m_per_s.truncate(((last - first) as f64 * f64::from(to_hz) / rate_in).round().max(1.0) as usize);
@@ -350,7 +385,9 @@ impl StreamResampler {
             self.out.extend_from_slice(pressure_pa);
             return &self.out;
         };
-        self.pending.extend(pressure_pa.iter().map(|v| if v.is_finite() { *v } else { 0.0 }));
+        // Non-finite or absurd samples (beyond ±1e30 Pa, which would overflow the FFT) are
+        // silence; the caller checks levels before it pushes.
+        self.pending.extend(pressure_pa.iter().map(|v| if v.abs() <= MAX_SAMPLE_PA { *v } else { 0.0 }));
         loop {
             let need = fft.input_frames_next();
             if self.pending.len() < need {

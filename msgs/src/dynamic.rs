@@ -9,6 +9,9 @@
 
 use std::collections::HashMap;
 
+/// Most elements of a type with no data (no bytes in the payload) in one sequence or array.
+const MAX_EMPTY_ELEMENTS: usize = 1024;
+
 /// A decoding or schema error.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DynamicError {
@@ -215,8 +218,15 @@ impl Schema {
                         Value::Bytes(r.take(n)?.to_vec())
                     } else {
                         let mut list = Vec::with_capacity(n.min(1 << 20));
-                        for _ in 0..n {
+                        for k in 0..n {
+                            let at = r.at;
                             list.push(self.read_one(&f.ty, r, depth)?);
+                            // Elements of a type that occupies no bytes (a message without
+                            // fields) cost work but no payload: a count of 2^32 from four
+                            // bytes would loop for minutes and fill memory.
+                            if k == 0 && r.at == at && n > MAX_EMPTY_ELEMENTS {
+                                return Err(r.fail("sequence of more than 1024 elements of a type with no data"));
+                            }
                         }
                         Value::List(list)
                     }
@@ -307,5 +317,28 @@ mod tests {
         for cut in [3, 10, bytes.len() - 1] {
             assert!(Schema::parse("corti_msgs/StapesMotion", STAPES).unwrap().decode(&bytes[..cut]).is_err());
         }
+    }
+
+    /// A count from four bytes cannot buy unbounded work: sequences and fixed arrays of a type
+    /// with no data are refused past 1024 elements, at once; every other element costs bytes.
+    #[test]
+    fn elements_without_data_are_capped() {
+        let empty = "pkg/Empty[] items\n================\nMSG: pkg/Empty\n";
+        let nested = "pkg/Outer[] items\n===\nMSG: pkg/Outer\npkg/Empty[3] none\n===\nMSG: pkg/Empty\n";
+        let fixed = "pkg/Empty[4000000000] items\n===\nMSG: pkg/Empty\n";
+        let strings = "string[] items\n";
+        let count = |n: u32| [&[0u8, 1, 0, 0][..], &n.to_le_bytes()].concat();
+        for (schema, payload) in
+            [(empty, count(u32::MAX)), (nested, count(u32::MAX)), (fixed, vec![0, 1, 0, 0]), (empty, count(1025))]
+        {
+            let e = Schema::parse("pkg/Root", schema).unwrap().decode(&payload).unwrap_err();
+            assert!(e.to_string().contains("type with no data"), "{e}");
+        }
+        // Strings cost at least their 4-byte length: a huge count simply ends early.
+        let e = Schema::parse("pkg/Root", strings).unwrap().decode(&count(u32::MAX)).unwrap_err();
+        assert!(e.to_string().contains("ends early"), "{e}");
+        // Up to the cap, empty elements decode.
+        let v = Schema::parse("pkg/Root", empty).unwrap().decode(&count(1024)).unwrap();
+        assert!(matches!(v.field("items"), Some(Value::List(l)) if l.len() == 1024));
     }
 }

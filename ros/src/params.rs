@@ -27,14 +27,9 @@ pub type ParamMap = BTreeMap<String, Value>;
 /// Why parameters could not be loaded.
 #[derive(Debug, thiserror::Error)]
 pub enum ParamsError {
-    /// The file could not be read.
-    #[error("parameter file {path}: {source}")]
-    Read {
-        /// The file.
-        path: String,
-        /// Why.
-        source: std::io::Error,
-    },
+    /// The file could not be read (missing, not a regular file, over 16 MiB, not text).
+    #[error("parameter file: {0}")]
+    Read(#[from] corti_io::file::FileError),
     /// The file is not YAML in the ROS layout.
     #[error("parameter file {path}: {message}")]
     Layout {
@@ -104,7 +99,7 @@ fn selects(key: &str, node: &str, namespace: &str) -> Option<bool> {
 /// Loads one file's entries for the node, wildcard entries first.
 pub fn load_file(path: &Path, node: &str, namespace: &str, out: &mut ParamMap) -> Result<(), ParamsError> {
     let shown = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| ParamsError::Read { path: shown.clone(), source })?;
+    let text = corti_io::file::read_text(path)?;
     load_text(&text, &shown, node, namespace, out)
 }
 

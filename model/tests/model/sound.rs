@@ -130,6 +130,29 @@ fn bad_sounds_and_settings_are_named() {
     assert!(matches!(Playback::new(&s, MODEL_HZ, &past), Err(SoundError::Empty { .. })));
 }
 
+/// Finite but absurd samples (a float WAV of ±3e38) are refused with their index before the
+/// resampler could overflow; a playback louder than 200 dB SPL after its gain is refused with
+/// its peak; the streamed resampler turns such samples into silence instead of failing.
+#[test]
+fn absurd_and_too_loud_sounds_are_refused() {
+    let mut x = vec![0.1_f32; 4410];
+    x[7] = 3e38;
+    let e = Sound::new(44_100, x).unwrap_err();
+    assert!(matches!(e, SoundError::Huge { index: 7, .. }), "{e}");
+    // A 1 Pa peak sine is 90.97 dB SPL (0.707 Pa rms); +112 dB makes it 202.97 dB SPL.
+    let s = tone(44_100, 1000.0, 0.05, 1.0);
+    let loud = PlaybackSpec { gain_db: 112.0, ..Default::default() };
+    match Playback::new(&s, MODEL_HZ, &loud).unwrap_err() {
+        SoundError::TooLoud { level_db_spl, .. } => assert!((level_db_spl - 202.97).abs() < 0.02, "{level_db_spl}"),
+        other => panic!("{other}"),
+    }
+    assert!(Playback::new(&s, MODEL_HZ, &PlaybackSpec { gain_db: 108.0, ..Default::default() }).is_ok());
+    let mut r = corti_model::sound::StreamResampler::new(44_100, 100_000).unwrap();
+    let wild: Vec<f32> = (0..44_100).map(|i| if i % 2 == 0 { 3e38 } else { -3e38 }).collect();
+    let out = r.push(&wild);
+    assert!(!out.is_empty() && out.iter().all(|v| v.is_finite() && v.abs() < 1e-3), "{:?}", &out[..4]);
+}
+
 #[test]
 fn the_dominant_frequency_of_tones_and_mixtures() {
     use corti_model::sound::dominant_frequency_hz;
