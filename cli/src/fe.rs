@@ -62,6 +62,38 @@ fn fe_params(config: Option<&Path>) -> Result<FeParams> {
     Ok(p)
 }
 
+/// Memory this machine can give now, bytes (`MemAvailable` of `/proc/meminfo`), if known.
+fn available_bytes() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
+/// Refuses a mesh whose model would not fit in the memory available, before anything of it
+/// is allocated (an allocation failure aborts the process without a word).
+fn check_memory(params: &FeParams, mesh: &MeshParams, threads: usize) -> Result<()> {
+    mesh.validate().context("the mesh")?;
+    let e = corti_model::fe::MemoryEstimate::of(params, mesh);
+    let need = e.total_bytes(threads);
+    let gb = |b: u64| b as f64 / 1e9;
+    if let Some(free) = available_bytes() {
+        if need > free {
+            bail!(
+                "--nx {} --ny {}: the FE model needs at least {:.1} GB ({} unknowns: assembly {:.1} GB, {threads} factor(s) of at least {:.1} GB each), more than the {:.1} GB available; use a coarser mesh or fewer --threads",
+                mesh.nx,
+                mesh.ny,
+                gb(need),
+                e.unknowns,
+                gb(e.assembly_bytes),
+                gb(e.factor_bytes),
+                gb(free)
+            );
+        }
+    }
+    Ok(())
+}
+
 /// `corti fe`.
 pub fn run(args: &FeArgs) -> Result<()> {
     let params = fe_params(args.config.as_deref())?;
@@ -74,6 +106,7 @@ pub fn run(args: &FeArgs) -> Result<()> {
     let mesh = MeshParams { nx: args.nx, ny: args.ny, grading: args.grading };
     let t0 = Instant::now();
     let n_threads = threads(args.threads);
+    check_memory(&params, &mesh, n_threads)?;
     let params = match args.calibrate {
         None => params,
         Some(CalibrateArg::PowerLaw) => {

@@ -69,10 +69,12 @@ pub struct Summary {
     pub stapes_velocity_m_per_s: f64,
     /// Interpolated place of the |xi_r| peak, m from the base.
     pub peak_place_m: f64,
-    /// Greenwood's place of the tone frequency, m from the base.
-    pub greenwood_place_m: f64,
-    /// `peak_place_m - greenwood_place_m`, m (negative: basal of Greenwood).
-    pub place_error_m: f64,
+    /// Greenwood's place of the tone frequency, m from the base (null when it lies outside the
+    /// cochlea: a frequency above the base's characteristic frequency).
+    pub greenwood_place_m: Option<f64>,
+    /// `peak_place_m - greenwood_place_m`, m (negative: basal of Greenwood; null without a
+    /// Greenwood place).
+    pub place_error_m: Option<f64>,
     /// Peak |xi_r| amplitude, m.
     pub peak_amplitude_m: f64,
     /// Peak |xi_b| amplitude, m.
@@ -118,7 +120,10 @@ pub fn run_tone(args: &SimulateArgs) -> Result<(Summary, ToneResponse, Cochlea)>
     let r = tone_response(&mut cochlea, &stimulus, f, duration, WINDOW_S).context("simulating the tone")?;
     let (compute_s, _) = timer.elapsed_s();
     let Some(peak) = r.peak else { bail!("the response has no peak (all zero?)") };
-    let gw = cfg.params.greenwood.place_m(f);
+    let gw = cfg.params.greenwood.place_on_cochlea_m(f);
+    if gw.is_none() {
+        eprintln!("warning: {}; the place error is not defined", cfg.params.greenwood.outside_words(f));
+    }
     let bm_peak = r.bm_displacement_m.iter().cloned().fold(0.0, f64::max);
     let summary = Summary {
         frequency_hz: f,
@@ -126,7 +131,7 @@ pub fn run_tone(args: &SimulateArgs) -> Result<(Summary, ToneResponse, Cochlea)>
         stapes_velocity_m_per_s: db_spl_to_stapes_velocity(args.level_db_spl),
         peak_place_m: peak.place_m,
         greenwood_place_m: gw,
-        place_error_m: peak.place_m - gw,
+        place_error_m: gw.map(|g| peak.place_m - g),
         peak_amplitude_m: peak.value,
         bm_peak_amplitude_m: bm_peak,
         segments: cochlea.segments(),
@@ -201,14 +206,14 @@ pub fn run_sound(args: &SimulateArgs, path: &Path) -> Result<Summary> {
     let clip = playback.clip_velocity_m_per_s();
     let f = dominant_frequency_hz(clip, rate).unwrap_or(f64::NAN);
     let peak_v = clip.iter().fold(0.0f64, |m, v| m.max(f64::from(v.abs())));
-    let greenwood_place_m = gw.place_m(f);
+    let greenwood_place_m = gw.place_on_cochlea_m(f);
     Ok(Summary {
         frequency_hz: f,
         level_db_spl: corti_model::stimulus::stapes_velocity_to_db_spl(peak_v),
         stapes_velocity_m_per_s: peak_v,
         peak_place_m: found.peak.place_m,
         greenwood_place_m,
-        place_error_m: found.peak.place_m - greenwood_place_m,
+        place_error_m: greenwood_place_m.map(|g| found.peak.place_m - g),
         peak_amplitude_m: found.peak.value,
         bm_peak_amplitude_m: bm.take().into_iter().fold(0.0, f64::max),
         segments,
@@ -238,13 +243,15 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
             println!("{}", serde_json::to_string(&s)?);
         } else {
             println!(
-                "{}: dominant frequency {:.1} Hz, peak {:.3} dB SPL; place {:.3} mm (Greenwood {:.3} mm, error {:+.3} mm) over the last {:.0} ms",
+                "{}: dominant frequency {:.1} Hz, peak {:.3} dB SPL; place {:.3} mm ({}) over the last {:.0} ms",
                 path.display(),
                 s.frequency_hz,
                 s.level_db_spl,
                 s.peak_place_m * 1e3,
-                s.greenwood_place_m * 1e3,
-                s.place_error_m * 1e3,
+                match (s.greenwood_place_m, s.place_error_m) {
+                    (Some(g), Some(e)) => format!("Greenwood {:.3} mm, error {:+.3} mm", g * 1e3, e * 1e3),
+                    _ => "no Greenwood place: the frequency lies outside the cochlea".to_string(),
+                },
                 s.window_s * 1e3
             );
         }
@@ -289,12 +296,14 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
             s.peak_amplitude_m,
             s.peak_place_m * 1e3
         )?;
-        writeln!(
-            out,
-            "Greenwood place:  {:.3} mm (peak error {:+.3} mm)",
-            s.greenwood_place_m * 1e3,
-            s.place_error_m * 1e3
-        )?;
+        match (s.greenwood_place_m, s.place_error_m) {
+            (Some(g), Some(e)) => writeln!(out, "Greenwood place:  {:.3} mm (peak error {:+.3} mm)", g * 1e3, e * 1e3)?,
+            _ => writeln!(
+                out,
+                "Greenwood place:  none ({})",
+                cochlea.config().params.greenwood.outside_words(s.frequency_hz)
+            )?,
+        }
         writeln!(out, "Peak |xi_b|:      {:.4e} m", s.bm_peak_amplitude_m)?;
         let rate = (s.segments * s.steps) as f64 / s.compute_s.max(1e-9);
         writeln!(out, "Computed {} steps in {:.3} s ({:.2e} section-samples/s)", s.steps, s.compute_s, rate)?;
@@ -342,7 +351,11 @@ fn plot_profile(path: &Path, s: &Summary, cochlea: &Cochlea, r: &ToneResponse) -
                 thin: true,
             },
         ],
-        markers: vec![(s.greenwood_place_m * 1e3, format!("Greenwood place {:.2} mm", s.greenwood_place_m * 1e3))],
+        markers: s
+            .greenwood_place_m
+            .map(|g| (g * 1e3, format!("Greenwood place {:.2} mm", g * 1e3)))
+            .into_iter()
+            .collect(),
     };
     line_plot(path, (1000, 620), &plot)
 }

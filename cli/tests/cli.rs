@@ -65,6 +65,29 @@ fn simulate_json_has_the_documented_keys_and_greenwood_place() {
     }
 }
 
+/// A tone above the base's characteristic frequency (20.7 kHz on the human map) has no
+/// Greenwood place: the JSON says null (not a negative place) and stderr says why; the
+/// model still runs and its peak lies on the cochlea.
+#[test]
+fn a_tone_outside_the_cochlea_has_no_greenwood_place() {
+    for f in ["25000", "45000"] {
+        let out = corti(&["simulate", "--tone", f, "--duration", "0.01", "--json"]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert!(v["greenwood_place_m"].is_null() && v["place_error_m"].is_null(), "{v}");
+        let x = v["peak_place_m"].as_f64().unwrap();
+        assert!((0.0..=0.035).contains(&x), "{v}");
+        let why = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            why.contains("above the base's characteristic frequency") && why.contains("outside the cochlea"),
+            "{why}"
+        );
+    }
+    // Just inside the base, the place is there and small.
+    let v = json(&["simulate", "--tone", "20000", "--duration", "0.01", "--json"]);
+    assert!(v["greenwood_place_m"].as_f64().is_some_and(|g| g > 0.0 && g < 0.5e-3), "{v}");
+}
+
 #[test]
 fn simulate_options_change_the_model() {
     let active = json(&["simulate", "--tone", "1000", "--json"]);
@@ -305,6 +328,20 @@ fn fe_bad_input_is_named() {
     let out = corti(&["fe", "--config", bad.to_str().unwrap()]);
     let err = String::from_utf8_lossy(&out.stderr).to_string();
     assert!(!out.status.success() && err.contains("chamber_height_m"), "{err}");
+    // A mesh inside the documented bounds whose model needs ~150 GB is refused with the
+    // estimate, before it allocates (which aborted the process). Only where the machine does
+    // not have that much free, which is every machine this runs on.
+    let free_gb = std::fs::read_to_string("/proc/meminfo")
+        .ok()
+        .and_then(|t| {
+            t.lines().find(|l| l.starts_with("MemAvailable:"))?.split_whitespace().nth(1)?.parse::<f64>().ok()
+        })
+        .map_or(0.0, |kib| kib * 1024.0 / 1e9);
+    if free_gb < 100.0 {
+        let out = corti(&["fe", "--freqs", "1000", "--nx", "20000", "--ny", "1000"]);
+        let err = String::from_utf8_lossy(&out.stderr).to_string();
+        assert!(!out.status.success() && err.contains("needs at least") && err.contains("GB available"), "{err}");
+    }
 }
 
 /// `corti simulate --wav`: a WAV of a tone (written by Python, 44.1 and 48 kHz, 16 bit) gives the

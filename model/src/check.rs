@@ -8,7 +8,7 @@ use std::borrow::Cow;
 
 /// A value outside its bound (or not finite).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("`{field}` = {value} is out of range: it must be {bound}")]
+#[error("`{field}` = {} is out of range: it must be {bound}", Shown(*value))]
 pub struct OutOfRange {
     /// The field's name as the user writes it (`chamber_height_m`, `segments[12].k_n_per_m3`).
     pub field: Cow<'static, str>,
@@ -16,6 +16,20 @@ pub struct OutOfRange {
     pub value: f64,
     /// The bound, in words (`finite and > 0`, `> 0 and <= 30000 Hz`).
     pub bound: Cow<'static, str>,
+}
+
+/// A value as people write it: `1e-300`, not three hundred zeros.
+struct Shown(f64);
+
+impl std::fmt::Display for Shown {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let v = self.0;
+        if v != 0.0 && v.is_finite() && !(1e-4..1e15).contains(&v.abs()) {
+            write!(f, "{v:e}")
+        } else {
+            write!(f, "{v}")
+        }
+    }
 }
 
 impl OutOfRange {
@@ -51,5 +65,9 @@ mod tests {
         assert!(check("x", f64::INFINITY, true, "finite").is_err());
         assert!(check("x", 1.0, true, "finite").is_ok());
         assert_eq!(OutOfRange::new(format!("segments[{}].k", 3), 0.0, "> 0").field, "segments[3].k");
+        let tiny = check("dt_s", 1e-300, false, "in 1e-8..=1e-3 s").unwrap_err().to_string();
+        assert_eq!(tiny, "`dt_s` = 1e-300 is out of range: it must be in 1e-8..=1e-3 s");
+        assert!(OutOfRange::new("n", 2f64.powi(62), "").to_string().contains("= 4.611686018427388e18 "));
+        assert!(OutOfRange::new("x", 0.5, "").to_string().contains("= 0.5 "));
     }
 }

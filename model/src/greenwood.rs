@@ -41,6 +41,43 @@ impl Greenwood {
     pub fn place_m(&self, freq_hz: f64) -> f64 {
         self.length_m - self.length_m / self.slope * (freq_hz / self.scale_hz + self.offset).log10()
     }
+
+    /// The place of `freq_hz` when it lies on the cochlea (`0..=length_m`), else `None`: a
+    /// frequency above the base's characteristic frequency ([`Self::base_cf_hz`], 20.7 kHz on
+    /// the human map) or below the apex's (20 Hz) has no place, and callers say so instead of
+    /// reporting a place outside the cochlea.
+    pub fn place_on_cochlea_m(&self, freq_hz: f64) -> Option<f64> {
+        let x = self.place_m(freq_hz);
+        (0.0..=self.length_m).contains(&x).then_some(x)
+    }
+
+    /// The characteristic frequency of the base (`x = 0`), Hz: the highest frequency with a
+    /// place.
+    pub fn base_cf_hz(&self) -> f64 {
+        self.frequency_hz(0.0)
+    }
+
+    /// The characteristic frequency of the apex (`x = length_m`), Hz: the lowest frequency
+    /// with a place.
+    pub fn apex_cf_hz(&self) -> f64 {
+        self.frequency_hz(self.length_m)
+    }
+
+    /// Why `freq_hz` has no place, in words (for a frequency [`Self::place_on_cochlea_m`]
+    /// refuses).
+    pub fn outside_words(&self, freq_hz: f64) -> String {
+        if freq_hz > self.base_cf_hz() {
+            format!(
+                "{freq_hz} Hz is above the base's characteristic frequency ({:.0} Hz): outside the cochlea",
+                self.base_cf_hz()
+            )
+        } else {
+            format!(
+                "{freq_hz} Hz is below the apex's characteristic frequency ({:.1} Hz): outside the cochlea",
+                self.apex_cf_hz()
+            )
+        }
+    }
 }
 
 impl Default for Greenwood {
@@ -52,6 +89,22 @@ impl Default for Greenwood {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The map's ends: 20.7 kHz at the base and 20 Hz at the apex (Greenwood 1990, human);
+    /// beyond them there is no place.
+    #[test]
+    fn frequencies_beyond_the_ends_have_no_place() {
+        let g = Greenwood::HUMAN;
+        assert!((g.base_cf_hz() - 165.4 * (10f64.powf(2.1) - 0.88)).abs() < 1e-9);
+        assert!((g.apex_cf_hz() - 165.4 * 0.12).abs() < 1e-9);
+        assert_eq!(g.place_on_cochlea_m(g.base_cf_hz() * 1.01), None);
+        assert_eq!(g.place_on_cochlea_m(g.apex_cf_hz() * 0.99), None);
+        assert_eq!(g.place_on_cochlea_m(1e9), None);
+        let x = g.place_on_cochlea_m(1000.0).unwrap();
+        assert!((x - g.place_m(1000.0)).abs() < 1e-15 && x > 0.0 && x < 0.035);
+        assert!(g.outside_words(30_000.0).contains("above the base"));
+        assert!(g.outside_words(10.0).contains("below the apex"));
+    }
 
     /// Other species through their (A, a, k, L): Greenwood's cat map (A = 456 Hz, a = 2.1,
     /// k = 0.8, L = 25 mm) runs from 57 kHz at the base to 91 Hz at the apex.

@@ -618,9 +618,11 @@ fn start_frames(params: &CochleaParams, id: &Identity, model: &mut Model) -> (St
             model.frames_out = Some(p);
             (crate::frames::service_name(&id.namespace), dropped, warning)
         }
-        Err(e) => {
-            (String::new(), dropped, Some(format!("no full-rate frames (the readout takes the profiles): {e:#}")))
-        }
+        Err(e) => (
+            String::new(),
+            dropped,
+            Some(format!("no full-rate frames (the readout takes the profiles): {}", crate::explain(&e))),
+        ),
     }
 }
 
@@ -832,7 +834,7 @@ fn begin(
             }
             Err(e) => {
                 c.samples_rejected += 1;
-                log.push(format!("cannot switch input to {input:?}: {e:#}"));
+                log.push(format!("cannot switch input to {input:?}: {}", crate::explain(&e)));
                 return None;
             }
         }

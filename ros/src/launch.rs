@@ -157,6 +157,16 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
     if opts.freqs.is_empty() {
         bail!("--freqs: give at least one frequency");
     }
+    // The demo reports each tone's place error against Greenwood: a tone needs a place.
+    let gw = corti_model::greenwood::Greenwood::HUMAN;
+    if let Some(&f) = opts.freqs.iter().find(|&&f| gw.place_on_cochlea_m(f).is_none()) {
+        bail!(
+            "--freqs {f}: {} (give frequencies in {:.0}..={:.0} Hz)",
+            gw.outside_words(f),
+            gw.apex_cf_hz().ceil(),
+            gw.base_cf_hz().floor()
+        );
+    }
     let items = demo_items(&opts)?;
     let ears: Vec<String> = if opts.ears.is_empty() { vec!["/".into()] } else { opts.ears.clone() };
     // One DDS participant per node, as if each ran in its own process (ros2-client's graph
@@ -192,7 +202,7 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
     let _ = stop_tx.send(true);
     for t in nodes.tasks {
         match tokio::time::timeout(Duration::from_secs(5), t).await {
-            Ok(Ok(Err(e))) => eprintln!("a node stopped with an error: {e:#}"),
+            Ok(Ok(Err(e))) => eprintln!("a node stopped with an error: {}", crate::explain(&e)),
             Ok(Err(e)) => eprintln!("a node task failed: {e}"),
             _ => {}
         }

@@ -350,6 +350,22 @@ node_main!(
 node_main!(stimulus::StimulusParams, "stimulus", stimulus::run);
 node_main!(readout::ReadoutParams, "readout", readout::run, live = &["window_s", "peak_threshold_db"]);
 
+/// An error and its causes on one line, `outer: cause: cause`, leaving out a cause whose
+/// words the line already holds (typed errors that quote their source would otherwise say
+/// the same thing twice).
+pub fn explain(e: &anyhow::Error) -> String {
+    let mut line = String::new();
+    for cause in e.chain() {
+        let words = cause.to_string();
+        if line.is_empty() {
+            line = words;
+        } else if !line.contains(&words) {
+            line = format!("{line}: {words}");
+        }
+    }
+    line
+}
+
 /// A YAML parameter value as a ROS parameter value.
 pub fn to_ros(v: &serde_yaml_ng::Value) -> ros2_client::ParameterValue {
     use ros2_client::ParameterValue as P;

@@ -220,7 +220,11 @@ impl Readout {
                 .find(|(id, _)| *id == self.stream_id)
                 .and_then(|(_, spec)| stimulus_frequency(spec, centre_s, found.peak.place_m, &self.greenwood));
             let (stimulus_frequency, place_error) = match stim_f {
-                Some(f) => (f as f32, (found.peak.place_m - self.greenwood.place_m(f)) as f32),
+                // A stimulus above the base's CF has no Greenwood place: no error either.
+                Some(f) => (
+                    f as f32,
+                    self.greenwood.place_on_cochlea_m(f).map_or(f32::NAN, |gw| (found.peak.place_m - gw) as f32),
+                ),
                 None => (f32::NAN, f32::NAN),
             };
             CharacteristicPlace {
@@ -345,7 +349,7 @@ fn frame_subscriber(params: &ReadoutParams, namespace: &str) -> Option<crate::fr
     match crate::frames::FrameSubscriber::start(namespace) {
         Ok(f) => Some(f),
         Err(e) => {
-            eprintln!("readout: no full-rate frames, so no neural drive: {e:#}");
+            eprintln!("readout: no full-rate frames, so no neural drive: {}", crate::explain(&e));
             None
         }
     }

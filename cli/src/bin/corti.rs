@@ -24,7 +24,7 @@ fn run(cli: &Cli) -> Result<()> {
 fn main() {
     let cli = Cli::parse();
     if let Err(e) = run(&cli) {
-        eprintln!("error: {e:#}");
+        eprintln!("error: {}", corti_ros::explain(&e));
         std::process::exit(1);
     }
 }

@@ -349,7 +349,7 @@ impl ActiveParams {
         check("segments", n, (8..=20_000).contains(&self.segments), "an integer in 8..=20000")?;
         // Below 1e-8 s (100 MHz) a second of sound is beyond 1e8 steps: hours, for nothing
         // the model resolves.
-        check("dt_s", self.dt_s, (1e-8..=1e-3).contains(&self.dt_s), "in 1e-8..=1e-3 s (> 0)")?;
+        check("dt_s", self.dt_s, (1e-8..=1e-3).contains(&self.dt_s), "in 1e-8..=1e-3 s")?;
         check("length_m", self.length_m, self.length_m > 0.0 && self.length_m <= 1.0, "> 0 and <= 1 m")?;
         positive("fluid_density_kg_per_m3", self.fluid_density_kg_per_m3)?;
         positive("scala_area_m2", self.scala_area_m2)?;

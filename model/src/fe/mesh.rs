@@ -140,6 +140,23 @@ impl Mesh {
 mod tests {
     use super::*;
 
+    /// The memory estimate counts the unknowns the mesh really has, and reserves at least what
+    /// the assembly reserves (40 triplets per unknown).
+    #[test]
+    fn the_memory_estimate_counts_the_real_unknowns() {
+        let fe = FeParams::default();
+        for (nx, ny, grading) in [(70, 4, 3.0), (500, 40, 1.0), (1200, 25, 8.0)] {
+            let mp = MeshParams { nx, ny, grading };
+            let m = Mesh::new(&fe, &mp);
+            let e = crate::fe::MemoryEstimate::of(&fe, &mp);
+            let real = m.unknowns() as f64;
+            assert!((e.unknowns as f64 - real).abs() <= 0.01 * real + 2.0 * (ny as f64 + 1.0), "{e:?} vs {real}");
+            let triplets = 40 * m.unknowns() * std::mem::size_of::<(usize, usize, [f64; crate::fe::assemble::PARTS])>();
+            assert!(e.assembly_bytes as usize >= triplets, "{e:?}");
+            assert_eq!(e.total_bytes(2), e.assembly_bytes + 2 * e.factor_bytes);
+        }
+    }
+
     #[test]
     fn numbering_covers_every_free_node_once() {
         let fe = FeParams::default();

@@ -121,6 +121,38 @@ pub struct FeModel {
     solver: Solver,
 }
 
+/// What a model of a mesh will need in memory, estimated from the mesh size alone (nothing
+/// is allocated), in bytes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MemoryEstimate {
+    /// Unknowns (pressure nodes of both chambers and BM nodes), about.
+    pub unknowns: u64,
+    /// Assembly: the triplets (40 per unknown, reserved at once) and the compressed matrix.
+    pub assembly_bytes: u64,
+    /// One complex factor, a lower bound: `n log2 n` entries of 16 bytes (nested dissection
+    /// of a 2-D grid fills at least that much; measured fill is a few times more).
+    pub factor_bytes: u64,
+}
+
+impl MemoryEstimate {
+    /// The estimate for `mesh` (valid parameters).
+    pub fn of(params: &FeParams, mesh: &MeshParams) -> Self {
+        let dx = params.length_m / mesh.nx as f64;
+        let gap = ((params.helicotrema_gap_m / dx).round() as u64).max(1);
+        let (nx, ny) = (mesh.nx as u64, mesh.ny as u64);
+        let unknowns = 2 * (nx + gap + 1) * (ny + 1) + nx;
+        let triplet = (2 * std::mem::size_of::<usize>() + 8 * assemble::PARTS) as u64;
+        let assembly_bytes = unknowns * (40 * triplet + 10 * (8 + 8 * assemble::PARTS as u64));
+        let factor_bytes = 16 * unknowns * (unknowns.max(2) as f64).log2().ceil() as u64;
+        Self { unknowns, assembly_bytes, factor_bytes }
+    }
+
+    /// Assembly plus `factors` factors (one per solver thread), bytes.
+    pub fn total_bytes(&self, factors: usize) -> u64 {
+        self.assembly_bytes + self.factor_bytes * factors.max(1) as u64
+    }
+}
+
 impl FeModel {
     /// Validates the parameters, builds the mesh, assembles and orders the system and
     /// factorises it symbolically.

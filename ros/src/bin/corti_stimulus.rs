@@ -2,7 +2,7 @@
 
 fn main() {
     if let Err(e) = corti_ros::main_of::<corti_ros::stimulus::StimulusParams>() {
-        eprintln!("error: {e:#}");
+        eprintln!("error: {}", corti_ros::explain(&e));
         std::process::exit(1);
     }
 }

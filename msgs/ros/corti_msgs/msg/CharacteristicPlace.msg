@@ -13,7 +13,8 @@ float32 peak_value
 float32 characteristic_frequency
 # Hz, NaN if unknown.
 float32 stimulus_frequency
-# m, peak minus the Greenwood place of the stimulus, NaN if unknown.
+# m, peak minus the Greenwood place of the stimulus, NaN if unknown or if that place lies
+# outside the cochlea (a stimulus above the base's characteristic frequency, 20.7 kHz).
 float32 place_error
 # Secondary peaks within peak_threshold_db of the largest, largest first:
 # m from the base, m, and Hz (Greenwood's map at each).
