@@ -152,6 +152,31 @@ fn bad_bags_say_what_is_wrong() {
         std::fs::write(bag.join("metadata.yaml"), yaml).unwrap();
         expect(&bag, &[], &words);
     }
+    // Chunk CRCs: a bag whose chunks carry their true CRC plays; one whose CRC does not match
+    // its records (bytes changed after writing) is refused, naming the file.
+    for (name, mode) in [("crc-good", "good"), ("crc-bad", "bad")] {
+        let bag = d.join(name);
+        make_bag(&bag, &["--storage", "mcap"]);
+        let file = std::fs::read_dir(&bag)
+            .unwrap()
+            .filter_map(|e| Some(e.ok()?.path()))
+            .find(|p| p.extension().is_some_and(|x| x == "mcap"))
+            .unwrap();
+        let st = Command::new("python3").arg(peer("set_mcap_crc.py")).arg(&file).arg(mode).status().unwrap();
+        assert!(st.success());
+        if mode == "good" {
+            assert!(simulate(&["--bag", bag.to_str().unwrap()]).is_ok(), "{name}");
+        } else {
+            expect(&bag, &[], &[".mcap", "CRC"]);
+        }
+    }
+    // An info that says 0 channels (or 200) is refused, naming the field, for both variants.
+    for (name, kind, said) in [("zero-ch", "drivers", "0"), ("many-ch", "drivers", "200"), ("zero-typed", "typed", "0")]
+    {
+        let bag = d.join(name);
+        make_bag(&bag, &["--type", kind, "--info-channels", said]);
+        expect(&bag, &[], &[&format!("channels = {said} is out of range"), "1..=64"]);
+    }
     // A metadata.yaml that is a device (or a FIFO) is refused at once, by name.
     let zero = d.join("zero");
     std::fs::create_dir_all(&zero).unwrap();

@@ -203,9 +203,20 @@ fn read_all(file: &Path) -> Result<Vec<u8>, BagError> {
 const MCAP_MAGIC: &[u8] = b"\x89MCAP0\r\n";
 
 /// Messages of an MCAP file in file order, also of one cut short (no end magic): the stream
-/// ends with an error at the damage.
+/// ends with an error at the damage. Chunk CRCs are checked: a chunk whose bytes changed
+/// after it was written is an error ([`mcap_damage`]), not sound.
 fn mcap_stream(bytes: &[u8]) -> mcap::McapResult<mcap::MessageStream<'_>> {
-    mcap::MessageStream::new_with_options(bytes, mcap::read::Options::IgnoreEndMagic.into())
+    mcap::MessageStream::new_with_options(
+        bytes,
+        mcap::read::Options::IgnoreEndMagic | mcap::read::Options::ValidateChunkCrcs,
+    )
+}
+
+/// Whether an error of the message stream is damage to refuse (a CRC mismatch: the bytes
+/// are there but wrong) rather than the end of a file cut short (whose complete records
+/// play).
+fn mcap_damage(e: &mcap::McapError) -> bool {
+    matches!(e, mcap::McapError::BadChunkCrc { .. } | mcap::McapError::BadDataCrc { .. })
 }
 
 fn mcap_topics(file: &Path) -> Result<Vec<Topic>, BagError> {
@@ -229,7 +240,7 @@ fn mcap_topics(file: &Path) -> Result<Vec<Topic>, BagError> {
                 let m = match m {
                     Ok(m) => m,
                     // Damage before the first message: not a bag at all.
-                    Err(e) if k == 0 => return Err(bad(e)),
+                    Err(e) if k == 0 || mcap_damage(&e) => return Err(bad(e)),
                     Err(_) => break,
                 };
                 if !seen.iter().any(|c| c.id == m.channel.id) {
@@ -256,7 +267,12 @@ fn mcap_messages(file: &Path, topic: &str, out: &mut Vec<(u64, Vec<u8>)>) -> Res
     let bad = |e: mcap::McapError| BagError::Malformed { path: file.to_path_buf(), why: e.to_string() };
     for m in mcap_stream(&bytes).map_err(bad)? {
         // A truncated file ends the stream with an error: keep what came before it.
-        let Ok(m) = m else { break };
+        let m = match m {
+            Ok(m) => m,
+            Err(e) if mcap_damage(&e) => return Err(bad(e)),
+            // A file cut short: keep what came before the cut.
+            Err(_) => break,
+        };
         if m.channel.topic == topic {
             out.push((m.log_time, m.data.into_owned()));
         }
@@ -414,7 +430,7 @@ pub fn read_sound(path: &Path, topic: Option<&str>, channel: usize) -> Result<So
             };
             if let Some(info) = info {
                 r = r.or(info.field("rate").and_then(Value::as_f64));
-                channels = info.field("channels").and_then(Value::as_f64).unwrap_or(1.0).max(1.0) as usize;
+                channels = channels_of(info).map_err(unsupported)?;
             }
             let interleaved = typed_samples(data);
             out.extend(interleaved.iter().skip(channel).step_by(channels).copied());
@@ -446,7 +462,7 @@ pub fn read_sound(path: &Path, topic: Option<&str>, channel: usize) -> Result<So
             )));
         }
         let format = info.field("sample_format").and_then(Value::as_str).unwrap_or("").to_ascii_uppercase();
-        let channels = info.field("channels").and_then(Value::as_f64).unwrap_or(1.0).max(1.0) as usize;
+        let channels = channels_of(&info).map_err(unsupported)?;
         if channel >= channels {
             return Err(unsupported(format!("channel {channel} is out of range: the audio has {channels} channel(s)")));
         }
@@ -468,6 +484,18 @@ pub fn read_sound(path: &Path, topic: Option<&str>, channel: usize) -> Result<So
         return Err(unsupported(format!("sample rate {rate} Hz is not a whole number of Hz")));
     }
     Sound::new(whole as u32, out).map_err(|e| unsupported(e.to_string()))
+}
+
+/// Most interleaved channels an audio format may declare.
+const MAX_CHANNELS: f64 = 64.0;
+
+/// The `channels` of an audio info message: 1 when absent, else a whole number in 1..=64.
+fn channels_of(info: &Value) -> Result<usize, String> {
+    match info.field("channels").and_then(Value::as_f64) {
+        None => Ok(1),
+        Some(c) if c.fract() == 0.0 && (1.0..=MAX_CHANNELS).contains(&c) => Ok(c as usize),
+        Some(c) => Err(format!("channels = {c} is out of range: it must be 1..=64")),
+    }
 }
 
 /// The samples of the typed variant's first non-empty array, as full-scale fractions (floats

@@ -49,6 +49,7 @@ def main():
     p.add_argument("--chunk", type=int, default=480)
     p.add_argument("--no-info", action="store_true")
     p.add_argument("--coding", default="wave")
+    p.add_argument("--info-channels", type=int, help="the channel count the info says (default: the true one)")
     p.add_argument("--package", default=str(pathlib.Path(__file__).parents[2] / "msgs/ros/corti_msgs"))
     p.add_argument("--from-wav", help="record this 16-bit WAV file instead of a tone (its rate and channels)")
     a = p.parse_args()
@@ -90,7 +91,8 @@ def main():
             conn = w.add_connection("/audio/audio", mtype, typestore=store)
             if not a.no_info:
                 info_conn = w.add_connection("/audio/audio_info", "audio_common_msgs/msg/AudioInfo", typestore=store)
-                info = T["audio_common_msgs/msg/AudioInfo"](channels=len(freqs), sample_rate=a.rate,
+                said = len(freqs) if a.info_channels is None else a.info_channels
+                info = T["audio_common_msgs/msg/AudioInfo"](channels=said, sample_rate=a.rate,
                                                             sample_format=a.format, bitrate=0, coding_format=a.coding)
                 w.write(info_conn, 0, store.serialize_cdr(info, "audio_common_msgs/msg/AudioInfo"))
             for k in range(0, n, a.chunk):
@@ -115,7 +117,8 @@ def main():
                 arrays = dict(empty)
                 arrays["int16_data"] = np.round(block.reshape(-1) * 32767).astype(np.int16)
                 data = T["audio_common_msgs/msg/AudioData"](**arrays)
-                info = T["audio_common_msgs/msg/AudioInfo"](format=8, channels=len(freqs), rate=a.rate, chunk=len(block))
+                said = len(freqs) if a.info_channels is None else a.info_channels
+                info = T["audio_common_msgs/msg/AudioInfo"](format=8, channels=said, rate=a.rate, chunk=len(block))
                 msg = T[mtype](header=header(k), audio=T["audio_common_msgs/msg/Audio"](audio=data, info=info))
                 w.write(conn, 1 + k * 1_000_000_000 // a.rate, store.serialize_cdr(msg, mtype))
         else:
