@@ -118,6 +118,8 @@ pub fn read_wav(path: &Path, channel: usize, start_offset_s: f64, duration_s: f6
     let rate = spec.sample_rate;
     let frames = u64::from(reader.duration());
     let sound_err = |why| AudioError::Sound { path: path.to_path_buf(), why };
+    // The rate first: every length below is measured in it (a rate of 0 made them infinite).
+    Sound::new(rate, Vec::new()).map_err(sound_err)?;
     if !(start_offset_s.is_finite() && start_offset_s >= 0.0) {
         return Err(sound_err(OutOfRange::new("start_offset", start_offset_s, ">= 0 s").into()));
     }

@@ -81,6 +81,13 @@ fn bad_files_say_what_is_wrong() {
     assert!(e.contains("truncated") && e.contains("4410 frames"), "{e}");
     let slow = make("bad", "slow.wav", &["--rate", "800", "--freqs", "100"]);
     assert!(message(&slow).contains("sample_rate"));
+    // A header with a rate of 0 is named as such (it was a duration of inf).
+    let mut bytes = std::fs::read(&slow).unwrap();
+    bytes[24..32].copy_from_slice(&[0; 8]); // sample rate and byte rate
+    let zero = d.join("zero-rate.wav");
+    std::fs::write(&zero, bytes).unwrap();
+    let e = message(&zero);
+    assert!(e.contains("`sample_rate` = 0 is out of range"), "{e}");
     // Not regular files: refused at once (a FIFO would block a reader forever, a device never
     // ends), also behind a symlink.
     let fifo = d.join("pipe.wav");

@@ -159,8 +159,23 @@ pub fn typed<T: DeserializeOwned>(node: &str, map: &ParamMap) -> Result<T, Param
     let mut text = String::new();
     let mut keys = Vec::with_capacity(map.len());
     for (k, v) in map {
-        // JSON is YAML on one line, whatever the value.
-        let (key, value) = match (serde_json::to_string(k), serde_json::to_string(v)) {
+        // JSON is YAML on one line, whatever the value; but JSON writes NaN and infinities as
+        // null ("invalid type: unit value"), so those keep their YAML spelling and reach the
+        // range checks as numbers.
+        let yaml_special = v.as_f64().filter(|x| !x.is_finite()).map(|x| {
+            if x.is_nan() {
+                ".nan".to_string()
+            } else if x > 0.0 {
+                ".inf".to_string()
+            } else {
+                "-.inf".to_string()
+            }
+        });
+        let value = match yaml_special {
+            Some(s) => Ok(s),
+            None => serde_json::to_string(v),
+        };
+        let (key, value) = match (serde_json::to_string(k), value) {
             (Ok(a), Ok(b)) => (a, b),
             _ => return Err(ParamsError::Typed { node: node.into(), message: format!("`{k}`: not representable") }),
         };
@@ -236,6 +251,12 @@ mod tests {
         let ros = RosArgs { params: vec![("segments".into(), "many".into())], ..Default::default() };
         let e = typed::<P>("cochlea", &collect(&ros, "cochlea", "/").unwrap()).unwrap_err().to_string();
         assert!(e.contains("segments"), "{e}");
+        // NaN and infinities arrive as numbers (for the range checks to name), not as null.
+        for (text, nan) in [(".nan", true), (".inf", false), ("-.inf", false)] {
+            let ros = RosArgs { params: vec![("window_s".into(), text.into())], ..Default::default() };
+            let p: P = typed("cochlea", &collect(&ros, "cochlea", "/").unwrap()).unwrap();
+            assert!(if nan { p.window_s.is_nan() } else { p.window_s.is_infinite() }, "{text}: {p:?}");
+        }
         // Missing and malformed files name the file.
         let ros = RosArgs { params_files: vec![dir.join("missing.yaml")], ..Default::default() };
         assert!(collect(&ros, "cochlea", "/").unwrap_err().to_string().contains("missing.yaml"));

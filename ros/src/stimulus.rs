@@ -150,6 +150,12 @@ impl StimulusParams {
 /// Longest stimulus accepted, s.
 pub const MAX_DURATION_S: f64 = 3600.0;
 
+/// Longest `uri`, bytes (Linux's PATH_MAX).
+pub const MAX_URI_BYTES: usize = 4096;
+
+/// Longest `bag_topic`, bytes.
+pub const MAX_TOPIC_BYTES: usize = 1024;
+
 /// What a stream plays.
 #[derive(Debug, Clone)]
 pub enum Source {
@@ -244,6 +250,16 @@ pub enum PlanError {
     /// A WAV or bag request without a file.
     #[error("uri is empty: it must name a WAV file or a bag (a path or file:// URI)")]
     EmptyUri,
+    /// A text field longer than its bound (a path longer than Linux's PATH_MAX, say).
+    #[error("{name} is {bytes} bytes long: it must be at most {limit} bytes")]
+    TooLong {
+        /// The `StimulusSpec` field.
+        name: &'static str,
+        /// Its length, bytes.
+        bytes: usize,
+        /// The bound, bytes.
+        limit: usize,
+    },
     /// A looped file with no end.
     #[error("duration = 0 with loop = true: a looped file needs a duration > 0 s")]
     EndlessLoop,
@@ -295,6 +311,12 @@ fn field(name: &'static str, value: f64, ok: bool, bound: &'static str) -> Resul
 
 /// Checks a `StimulusSpec` and turns it into a [`Plan`] at `sample_rate_hz`.
 pub fn plan(spec: &StimulusSpec, sample_rate_hz: f64, seed: u64) -> Result<Plan, PlanError> {
+    // Replies and the stream announcement carry these: keep every packet small.
+    for (name, text, limit) in [("uri", &spec.uri, MAX_URI_BYTES), ("bag_topic", &spec.bag_topic, MAX_TOPIC_BYTES)] {
+        if text.len() > limit {
+            return Err(PlanError::TooLong { name, bytes: text.len(), limit });
+        }
+    }
     let nyquist = 0.5 * sample_rate_hz;
     field("delay", spec.delay, spec.delay >= 0.0 && spec.delay <= MAX_DURATION_S, ">= 0 and <= 3600 s")?;
     let delay_samples = (spec.delay * sample_rate_hz).round() as u64;
@@ -1082,6 +1104,12 @@ mod tests {
             (StimulusSpec { kind: StimulusSpec::TWO_TONE, frequency2: -5.0, ..tone() }, "frequency2"),
             (StimulusSpec { kind: 42, ..tone() }, "kind"),
             (StimulusSpec { kind: StimulusSpec::BAG, ..tone() }, "uri"),
+            (StimulusSpec { kind: StimulusSpec::WAV_FILE, uri: "a".repeat(1 << 20), ..tone() }, "uri is 1048576 bytes"),
+            (StimulusSpec { uri: "/".repeat(5000), ..tone() }, "uri is 5000 bytes"),
+            (
+                StimulusSpec { kind: StimulusSpec::BAG, uri: "b".into(), bag_topic: "t".repeat(2000), ..tone() },
+                "bag_topic is 2000 bytes",
+            ),
             (StimulusSpec { kind: StimulusSpec::WAV_FILE, ..tone() }, "uri"),
             (StimulusSpec { kind: StimulusSpec::WAV_FILE, uri: "a.wav".into(), gain_db: 1e9, ..tone() }, "`gain_db`"),
             (
