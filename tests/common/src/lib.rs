@@ -6,9 +6,11 @@
 //! - [`scratch`]: a fresh folder per test under the system's temporary folder.
 //! - [`domains`]: the `ROS_DOMAIN_ID` of every DDS test, in one table, so that tests that
 //!   share a namespace (all of them, under `scripts/test.sh`) never meet.
+//! - [`fuzz`]: deterministic mutation fuzzing of decoders and parsers, run by every test run.
 
 #![allow(clippy::expect_used, reason = "test support: a failure here is a failed test")]
 
 pub mod domains;
+pub mod fuzz;
 pub mod netns;
 pub mod scratch;
