@@ -99,11 +99,28 @@ pub struct Summary {
     pub compute_s: f64,
 }
 
+/// Most model steps one `corti simulate` takes: 2e7 (200 s of sound at the default 10 µs, a
+/// few minutes of computing), so that a tiny `dt` cannot ask for hours.
+const MAX_STEPS: f64 = 2e7;
+
+/// Refuses a run of `duration_s` at `dt_s` beyond [`MAX_STEPS`], naming both.
+fn check_steps(duration_s: f64, dt_s: f64) -> Result<()> {
+    let steps = (duration_s / dt_s).ceil();
+    if steps > MAX_STEPS {
+        bail!(
+            "{duration_s} s at dt_s = {dt_s:e} s is {steps:e} steps: at most 2e7 per run (shorten --duration or raise dt_s)"
+        );
+    }
+    Ok(())
+}
+
 /// Runs the tone of `args`; returns the summary and the response.
 pub fn run_tone(args: &SimulateArgs) -> Result<(Summary, ToneResponse, Cochlea)> {
     let Some(f) = args.tone else { bail!("--tone is required (or --wav FILE, or --figure 5)") };
     let duration = args.duration.unwrap_or(0.025);
     let cfg = model_config(&args.model)?;
+    // The model's own bounds first: the tone's bound below is measured in its dt.
+    cfg.params.validate().context("the model")?;
     let nyquist = 0.5 / cfg.params.dt_s;
     if !(f.is_finite() && f > 0.0 && f < nyquist) {
         bail!("--tone {f} is out of range: it must be > 0 and < {nyquist} Hz (half the sampling rate 1/dt)");
@@ -111,6 +128,7 @@ pub fn run_tone(args: &SimulateArgs) -> Result<(Summary, ToneResponse, Cochlea)>
     if !(duration.is_finite() && duration > 0.0 && duration <= 60.0) {
         bail!("--duration {} is out of range: it must be > 0 and <= 60 s", duration);
     }
+    check_steps(duration, cfg.params.dt_s)?;
     if !(args.level_db_spl.is_finite() && args.level_db_spl <= 160.0) {
         bail!("--level-db-spl {} is out of range: it must be finite and <= 160 dB SPL", args.level_db_spl);
     }
@@ -175,8 +193,9 @@ pub fn run_sound(args: &SimulateArgs, path: &Path) -> Result<Summary> {
     let playback = source.playback(args.channel, rate, &spec).with_context(|| source.flag())?;
     let n = playback.samples() as usize;
     if n as f64 / rate > 600.0 {
-        bail!("--wav {}: {} s is out of range: at most 600 s", path.display(), n as f64 / rate);
+        bail!("{} {}: {} s is out of range: at most 600 s", source.flag(), path.display(), n as f64 / rate);
     }
+    check_steps(n as f64 / rate, cfg.params.dt_s)?;
     let mut cochlea = Cochlea::new(cfg.clone()).context("building the model")?;
     let segments = cochlea.segments();
     let mut frames = corti_model::active::Frames::new(segments, 1000);

@@ -172,6 +172,11 @@ fn bad_arguments_are_errors_that_name_the_field() {
         (vec!["simulate", "--tone", "80000"], "--tone"),
         (vec!["simulate", "--tone", "1000", "--segments", "3"], "segments"),
         (vec!["simulate", "--tone", "1000", "--dt", "0"], "dt_s"),
+        // A bad dt is named as dt (its Nyquist bound would have blamed the tone), in short form.
+        (vec!["simulate", "--tone", "1000", "--dt", "1e-2"], "`dt_s` = 0.01 is out of range"),
+        (vec!["simulate", "--tone", "1000", "--dt", "1e-300"], "`dt_s` = 1e-300 is out of range"),
+        // Steps are bounded: a small dt cannot ask for hours.
+        (vec!["simulate", "--tone", "1000", "--dt", "1e-7", "--duration", "5"], "5e7 steps: at most 2e7"),
         (vec!["simulate", "--tone", "1000", "--duration", "0.001"], "duration"),
         (vec!["simulate", "--figure", "7"], "--figure"),
         (vec!["bench", "active", "--seconds", "-1"], "--seconds"),
