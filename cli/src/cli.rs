@@ -265,11 +265,11 @@ pub struct SimulateArgs {
     /// Print one JSON object instead of the summary.
     #[arg(long)]
     pub json: bool,
-    /// Write a PNG of the amplitude profile along the cochlea.
-    #[arg(long, value_name = "FILE.png")]
+    /// Write a PNG of the amplitude profile along the cochlea (tones only).
+    #[arg(long, value_name = "FILE.png", conflicts_with_all = ["wav", "bag"])]
     pub plot: Option<PathBuf>,
-    /// Write the profile as CSV.
-    #[arg(long, value_name = "FILE")]
+    /// Write the profile as CSV (tones only).
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["wav", "bag"])]
     pub csv: Option<PathBuf>,
     /// Draw a figure of Liu & Neely (2010) instead (only 5).
     #[arg(long, value_name = "N", conflicts_with = "tone")]

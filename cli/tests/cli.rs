@@ -179,6 +179,9 @@ fn bad_arguments_are_errors_that_name_the_field() {
         (vec!["simulate", "--tone", "1000", "--dt", "1e-7", "--duration", "5"], "5e7 steps: at most 2e7"),
         (vec!["simulate", "--tone", "1000", "--duration", "0.001"], "duration"),
         (vec!["simulate", "--figure", "7"], "--figure"),
+        // Sound files draw nothing yet: refused, not silently ignored.
+        (vec!["simulate", "--wav", "x.wav", "--plot", "x.png"], "--plot"),
+        (vec!["simulate", "--bag", "b", "--csv", "x.csv"], "--csv"),
         (vec!["bench", "active", "--seconds", "-1"], "--seconds"),
         (vec!["levels", "--duration", "0.001"], "--duration"),
         (vec!["levels", "--freqs", "0"], "--freqs"),
