@@ -376,7 +376,10 @@ pub fn to_ros(v: &serde_yaml_ng::Value) -> ros2_client::ParameterValue {
         V::Number(n) => P::Double(n.as_f64().unwrap_or(f64::NAN)),
         V::String(s) => P::String(s.clone()),
         V::Sequence(items) => {
-            if items.iter().all(|i| matches!(i, V::Bool(_))) {
+            // An empty list (the default `sound_roots`) is a list of strings, not of booleans.
+            if items.is_empty() {
+                P::StringArray(Vec::new())
+            } else if items.iter().all(|i| matches!(i, V::Bool(_))) {
                 P::BooleanArray(items.iter().filter_map(V::as_bool).collect())
             } else if items.iter().all(|i| i.as_i64().is_some()) {
                 P::IntegerArray(items.iter().filter_map(V::as_i64).collect())
