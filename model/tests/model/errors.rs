@@ -50,8 +50,8 @@ fn out_of_range_parameters_name_field_value_and_bound() {
     type Edit = Box<dyn Fn(&mut ActiveParams)>;
     let cases: Vec<(Edit, &str, &str)> = vec![
         (Box::new(|p| p.segments = 3), "segments", "8..=20000"),
-        (Box::new(|p| p.dt_s = -1e-5), "dt_s", "> 0"),
-        (Box::new(|p| p.dt_s = f64::NAN), "dt_s", "> 0"),
+        (Box::new(|p| p.dt_s = -1e-5), "dt_s", "1e-8..=1e-3 s"),
+        (Box::new(|p| p.dt_s = f64::NAN), "dt_s", "1e-8..=1e-3 s"),
         (Box::new(|p| p.dt_s = 1e-300), "dt_s", "1e-8..=1e-3 s"),
         (Box::new(|p| p.met_resting_open_probability = 1.5), "met_resting_open_probability", "< 1"),
         (Box::new(|p| p.bm_mass_kg_per_m2.apex = -2.0), "bm_mass_kg_per_m2.apex", "> 0"),
