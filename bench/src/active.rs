@@ -87,7 +87,7 @@ pub struct Report {
 const TRAPEZOIDAL_STEP: &str = "one fused sweep over the segments in 256-bit groups (4 f64 or, with precision f32, 8 f32 lanes), alternating direction: \
 back-substitution of this step's pressure solve (log2(lanes)-step parallel scan + one FMA on the chain per group), \
 local update q = y + (h/2) P b p, output of 5 quantities, Boltzmann remainder (exp + divide; in f32 without cancellation, see met::remainder_f32) with AB2; \
-one group behind: the next step's explicit part y = 2P (v/2) - q in the velocity and potential rows \
+one group (f64) or two (f32) behind: the next step's explicit part y = 2P (v/2) - q in the velocity and potential rows \
 (15 FMA; displacements from xi' = u) and its elimination (the other Thomas factorisation)";
 const RK4_STEP: &str = "five fused sweeps over the segments in 4-lane groups, alternating direction: \
 stage 1 derivative at the known pressure; stages 2-4 each substitute their pressure (a parallel-scan \

@@ -66,6 +66,12 @@ pub(crate) trait Simd: Copy + Default + PartialEq + std::fmt::Debug + Send + Syn
     /// Magnitudes below this are stored as zero (they would be subnormal, which is slow, or
     /// are negligible against every value they meet).
     const TINY: f64;
+    /// How many groups the trapezoidal kernel's next-step part (explicit part, Boltzmann
+    /// extrapolation, elimination) runs behind the update, 1 or 2: the deeper pipeline hides
+    /// more of the Boltzmann's latency but holds more groups in registers. Measured with
+    /// `corti bench active` on a Zen 3 core (ns per step, alternating runs): f32 is 5–15 %
+    /// faster with 2, f64 5–10 % slower (its groups are twice the size).
+    const LAG: usize;
     /// The Boltzmann constants of one group.
     type Met: Copy + Default + std::fmt::Debug + Send + Sync;
     /// All lanes `x`.
@@ -150,6 +156,7 @@ impl Simd for Lane {
     const W: usize = 4;
     const LOG2_W: usize = 2;
     const TINY: f64 = 1e-280;
+    const LAG: usize = 1;
     type Met = MetGroup;
     simd_ops!(f64, 4);
     fn mets(locals: &[Local]) -> Vec<MetGroup> {
@@ -180,6 +187,7 @@ impl Simd for Lane32 {
     const W: usize = 8;
     const LOG2_W: usize = 3;
     const TINY: f64 = 1e-30;
+    const LAG: usize = 2;
     type Met = MetGroup32;
     simd_ops!(f32, 8);
     fn mets(locals: &[Local]) -> Vec<MetGroup32> {

@@ -377,9 +377,9 @@ struct Carry<S: Simd> {
 impl<'a, S: Simd> Pass<'a, S> {
     /// `TOP_DOWN`: base → apex; otherwise apex → base.
     ///
-    /// The next step's explicit part of a group runs one group behind its update (software
-    /// pipelining): the Boltzmann remainder's latency then overlaps with the next group's
-    /// update instead of holding up the elimination chain.
+    /// The next step's explicit part of a group runs `S::LAG` groups behind its update
+    /// (software pipelining): the Boltzmann remainder's latency then overlaps with the next
+    /// groups' updates instead of holding up the elimination chain.
     #[inline(always)]
     fn run<T: Sample, const TOP_DOWN: bool, const BOLTZMANN: bool>(
         &self,
@@ -397,7 +397,7 @@ impl<'a, S: Simd> Pass<'a, S> {
             .zip(o_v.chunks_exact_mut(w))
             .zip(o_p.chunks_exact_mut(w));
         let groups = self.update.iter().zip(self.dir).zip(groups.iter_mut()).zip(pending.iter_mut()).zip(rows);
-        let mut behind: Option<Behind<'a, S>> = None;
+        let mut behind: Lag<'a, S> = [None, None];
         if TOP_DOWN {
             for (g, group) in groups.enumerate() {
                 self.visit::<T, TOP_DOWN, BOLTZMANN>(group, g, &mut behind, &mut carry);
@@ -408,25 +408,33 @@ impl<'a, S: Simd> Pass<'a, S> {
                 self.visit::<T, TOP_DOWN, BOLTZMANN>(group, n - 1 - j, &mut behind, &mut carry);
             }
         }
-        if let Some(prev) = behind {
+        for prev in behind.into_iter().flatten() {
             self.next_step::<TOP_DOWN, BOLTZMANN>(prev, &mut carry);
         }
         // A sum of magnitudes: NaN and infinity stick, and any |p| beyond the bound shows.
         carry.abs_sum.total() < DIVERGED_PRESSURE_PA
     }
 
-    /// Group `g` of a pass: its update, then the next step of the group before it.
+    /// Group `g` of a pass: its update, then the next step of the group `S::LAG` before it.
     #[inline(always)]
     fn visit<T: Sample, const TOP_DOWN: bool, const BOLTZMANN: bool>(
         &self,
         item: Item<'a, S, T>,
         g: usize,
-        behind: &mut Option<Behind<'a, S>>,
+        behind: &mut Lag<'a, S>,
         carry: &mut Carry<S>,
     ) {
         let ((((u, d), s), pg), ((((a, b), c), e), f)) = item;
         self.update_group::<T, TOP_DOWN, BOLTZMANN>(u, d, s, pg, [a, b, c, e, f], carry);
-        if let Some(prev) = behind.replace(Behind { u, d, s, pg, g }) {
+        let new = Some(Behind { u, d, s, pg, g });
+        let oldest = if S::LAG >= 2 {
+            let o = behind[0].take();
+            behind[0] = std::mem::replace(&mut behind[1], new);
+            o
+        } else {
+            std::mem::replace(&mut behind[1], new)
+        };
+        if let Some(prev) = oldest {
             self.next_step::<TOP_DOWN, BOLTZMANN>(prev, carry);
         }
     }
@@ -481,7 +489,11 @@ type Item<'a, S, T> = (
     ((((&'a mut [T], &'a mut [T]), &'a mut [T]), &'a mut [T]), &'a mut [T]),
 );
 
-/// A group one behind in a pass: updated, its next step not yet prepared.
+/// The groups a pass has updated but not yet prepared, oldest first (the first slot is used
+/// only with `S::LAG = 2`).
+type Lag<'a, S> = [Option<Behind<'a, S>>; 2];
+
+/// A group behind in a pass: updated, its next step not yet prepared.
 struct Behind<'a, S: Simd> {
     u: &'a UpdateGroup<S>,
     d: &'a DirGroup<S>,
