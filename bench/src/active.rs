@@ -55,6 +55,11 @@ pub struct Measurement {
     /// `ns_per_step` over the latency floor `2 N` FMA latencies ([`Report::floor_ns_per_step`]);
     /// absent when the CPU has no FMA.
     pub floor_multiple: Option<f64>,
+    /// Bytes one step streams through the caches (coefficients, state, pending step, outputs;
+    /// trapezoidal only).
+    pub streamed_bytes_per_step: Option<usize>,
+    /// Those bytes over `ns_per_step`: the cache bandwidth the kernel uses, GB/s.
+    pub streamed_gb_per_s: Option<f64>,
     /// CPU (or wall) seconds measured.
     pub seconds: f64,
     /// True if `seconds` is thread CPU time, false if wall-clock time.
@@ -95,16 +100,18 @@ recurrence), evaluate the derivative with the Boltzmann MET, form the next stage
 fluid rows one group behind; the fifth sweep substitutes the new pressure and writes the output (four \
 pressure solves a step)";
 
-/// Steps a fresh model through `input` in blocks; returns the seconds and whether they are CPU
-/// seconds.
-fn measure<T: Sample>(cfg: &CochleaConfig, input: &[f64], block: usize) -> Result<(f64, bool)> {
+/// Steps a fresh model through `input` in blocks; returns the seconds, whether they are CPU
+/// seconds, and the bytes a step streams (trapezoidal only).
+fn measure<T: Sample>(cfg: &CochleaConfig, input: &[f64], block: usize) -> Result<(f64, bool, Option<usize>)> {
     let mut cochlea = Cochlea::new(cfg.clone())?;
     let mut frames = Frames::<T>::with_capacity(cochlea.segments(), block);
+    let bytes = cochlea.streamed_bytes_per_step::<T>();
     let timer = CpuTimer::start();
     for chunk in input.chunks(block) {
         cochlea.step_block(chunk, &mut frames)?;
     }
-    Ok(timer.elapsed_s())
+    let (seconds, cpu) = timer.elapsed_s();
+    Ok((seconds, cpu, bytes))
 }
 
 /// Runs the benchmark.
@@ -134,7 +141,7 @@ pub fn bench_active(args: &BenchArgs) -> Result<()> {
                 let cfg = CochleaConfig { integrator, met, precision, input: StapesInput::Velocity, ..base.clone() };
                 let input = stimulus.render(StapesInput::Velocity, dt, steps)?;
                 for frames in ["f64", "f32"] {
-                    let (seconds, cpu_time) = if frames == "f64" {
+                    let (seconds, cpu_time, bytes) = if frames == "f64" {
                         measure::<f64>(&cfg, &input, args.block)?
                     } else {
                         measure::<f32>(&cfg, &input, args.block)?
@@ -151,6 +158,8 @@ pub fn bench_active(args: &BenchArgs) -> Result<()> {
                         ns_per_section_sample: seconds * 1e9 / samples,
                         ns_per_step: seconds * 1e9 / steps as f64,
                         floor_multiple: floor_ns_per_step.map(|f| seconds * 1e9 / steps as f64 / f),
+                        streamed_bytes_per_step: bytes,
+                        streamed_gb_per_s: bytes.map(|b| b as f64 * steps as f64 / (seconds * 1e9)),
                         seconds,
                         cpu_time,
                     });
@@ -192,7 +201,7 @@ pub fn bench_active(args: &BenchArgs) -> Result<()> {
     }
     writeln!(
         out,
-        "{:<12} {:<9} {:<10} {:<15} {:<7} {:>20} {:>17} {:>18} {:>12} {:>8}",
+        "{:<12} {:<9} {:<10} {:<15} {:<7} {:>20} {:>17} {:>18} {:>12} {:>8} {:>8} {:>6}",
         "integrator",
         "precision",
         "MET",
@@ -202,12 +211,14 @@ pub fn bench_active(args: &BenchArgs) -> Result<()> {
         "real-time factor",
         "ns/section-sample",
         "ns/step",
-        "x floor"
+        "x floor",
+        "KB/step",
+        "GB/s"
     )?;
     for m in &report.configurations {
         writeln!(
             out,
-            "{:<12} {:<9} {:<10} {:<15} {:<7} {:>20.3e} {:>17.2} {:>18.2} {:>12.0} {:>8}",
+            "{:<12} {:<9} {:<10} {:<15} {:<7} {:>20.3e} {:>17.2} {:>18.2} {:>12.0} {:>8} {:>8} {:>6}",
             m.integrator,
             m.precision,
             m.met,
@@ -217,11 +228,18 @@ pub fn bench_active(args: &BenchArgs) -> Result<()> {
             m.real_time_factor,
             m.ns_per_section_sample,
             m.ns_per_step,
-            m.floor_multiple.map_or("-".into(), |x| format!("{x:.2}"))
+            m.floor_multiple.map_or("-".into(), |x| format!("{x:.2}")),
+            m.streamed_bytes_per_step.map_or("-".into(), |b| format!("{:.0}", b as f64 / 1e3)),
+            m.streamed_gb_per_s.map_or("-".into(), |g| format!("{g:.1}"))
         )?;
     }
     let cpu = report.configurations.iter().all(|m| m.cpu_time);
     writeln!(out, "(times are {} seconds)", if cpu { "thread CPU" } else { "wall-clock" })?;
+    writeln!(
+        out,
+        "KB/step: what one trapezoidal step streams through the caches (coefficients, state and pending step in and out, the outputs); \
+         GB/s: that rate. Both exceed L1, so every step comes from L2: where L2 gives about 32 bytes a cycle (Zen 3), a kernel near that rate is bound by it, not by the FMA chains."
+    )?;
     writeln!(out, "Every step, trapezoidal: {TRAPEZOIDAL_STEP}.")?;
     writeln!(out, "Every step, rk4: {RK4_STEP}.")?;
     Ok(())

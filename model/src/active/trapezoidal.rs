@@ -215,6 +215,18 @@ impl<S: Simd> Trapezoidal<S> {
         })
     }
 
+    /// Bytes one step's sweep moves between the core and its caches: each group's update
+    /// coefficients and one direction's Thomas data read once, its state and pending step
+    /// read and written, and `5 · W` output values of `out_bytes` each written.
+    pub(crate) fn bytes_per_step(&self, out_bytes: usize) -> usize {
+        let per_group = std::mem::size_of::<UpdateGroup<S>>()
+            + std::mem::size_of::<DirGroup<S>>()
+            + 2 * std::mem::size_of::<StateGroup<S>>()
+            + 2 * std::mem::size_of::<PendingGroup<S>>()
+            + 5 * S::W * out_bytes;
+        self.update.len() * per_group
+    }
+
     /// Forgets the pending step (after the state was replaced).
     pub(crate) fn invalidate(&mut self) {
         self.pending = Pending::None;
