@@ -941,7 +941,8 @@ impl Model {
     /// Offers the chunk's `steps` RL displacements and velocities as one full-rate frame.
     fn offer_frame(&mut self, steps: usize, c: &Counters) {
         let n_seg = self.envelope.rl.len();
-        let mut data = Vec::with_capacity(steps * crate::frames::OUTPUTS * n_seg);
+        let Some(publisher) = self.frames_out.as_mut() else { return };
+        let mut data = publisher.buffer(steps * crate::frames::OUTPUTS * n_seg);
         for s in 0..steps {
             data.extend(self.frames.rl_displacement(s).iter().map(|&v| v as f32));
             data.extend(self.frames.rl_velocity(s).iter().map(|&v| v as f32));
@@ -955,9 +956,7 @@ impl Model {
             dt_ns: (self.params.dt_s * 1e9).round() as u64,
             data,
         };
-        if let Some(p) = self.frames_out.as_mut() {
-            p.offer(frame);
-        }
+        publisher.offer(frame);
     }
 }
 

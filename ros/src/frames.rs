@@ -112,6 +112,10 @@ pub fn service_name(namespace: &str) -> String {
 #[derive(Debug)]
 pub struct FramePublisher {
     tx: SyncSender<Frame>,
+    /// Payload buffers the thread has copied out and handed back, for the next frames (a
+    /// frame of 700 × 100 × 2 floats is 560 KB: allocating one per chunk cost page faults on
+    /// the model's thread).
+    spare: Receiver<Vec<f32>>,
     /// Frames dropped because the publishing thread fell behind.
     pub dropped: Arc<AtomicU64>,
     /// Dead iceoryx2 nodes (of processes killed without cleaning up, e.g. a cochlea before a
@@ -143,19 +147,34 @@ impl FramePublisher {
             })?,
         };
         let (tx, rx) = sync_channel::<Frame>(8);
+        let (spare_tx, spare) = sync_channel::<Vec<f32>>(10);
         let name = service_name(namespace);
         let (ready_tx, ready_rx) = sync_channel::<Result<u64, String>>(1);
         std::thread::Builder::new()
             .name("corti-frames-pub".into())
-            .spawn(move || publish_loop(&name, max_len, subscribers, rx, ready_tx))
+            .spawn(move || publish_loop(&name, max_len, subscribers, rx, spare_tx, ready_tx))
             .map_err(|e| anyhow!("starting the frame thread: {e}"))?;
         match ready_rx.recv_timeout(Duration::from_secs(10)) {
-            Ok(Ok(cleaned)) => {
-                Ok(Self { tx, dropped: Arc::new(AtomicU64::new(0)), cleaned_dead_nodes: cleaned, subscribers, next: 0 })
-            }
+            Ok(Ok(cleaned)) => Ok(Self {
+                tx,
+                spare,
+                dropped: Arc::new(AtomicU64::new(0)),
+                cleaned_dead_nodes: cleaned,
+                subscribers,
+                next: 0,
+            }),
             Ok(Err(e)) => Err(anyhow!("iceoryx2 frames: {e}")),
             Err(_) => Err(anyhow!("iceoryx2 frames: the publisher did not start")),
         }
+    }
+
+    /// An empty payload buffer of at least `capacity` floats: one the thread handed back, or
+    /// a new one while none is back yet (the first few frames).
+    pub fn buffer(&mut self, capacity: usize) -> Vec<f32> {
+        let mut data = self.spare.try_recv().unwrap_or_default();
+        data.clear();
+        data.reserve(capacity);
+        data
     }
 
     /// Hands a frame over without waiting (dropped and counted if the thread is behind).
@@ -198,6 +217,7 @@ fn publish_loop(
     max_len: usize,
     subscribers: usize,
     rx: Receiver<Frame>,
+    spare: SyncSender<Vec<f32>>,
     ready: SyncSender<Result<u64, String>>,
 ) {
     quiet();
@@ -247,6 +267,8 @@ fn publish_loop(
         .to_words();
         let sample = sample.write_from_fn(|i| frame.data[i]);
         let _ = sample.send();
+        // Back to the model's thread for a later frame (dropped if it has enough).
+        let _ = spare.try_send(frame.data);
     }
 }
 
