@@ -16,13 +16,21 @@ fn threads(requested: Option<usize>) -> usize {
     requested.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1)
 }
 
+/// A Greenwood place if it lies on the cochlea (`0..=length_m` of the model's map), else
+/// `None`: a frequency above the base's characteristic frequency has no place, and is not
+/// reported as a negative one.
+fn on_map(model: &FeModel, place_m: f64) -> Option<f64> {
+    (0.0..=model.params().greenwood.length_m).contains(&place_m).then_some(place_m)
+}
+
 /// One row of `corti fe --json`.
 #[derive(Debug, Serialize)]
 struct ResultRow {
     frequency_hz: f64,
     peak_place_m: f64,
-    greenwood_place_m: f64,
-    place_error_m: f64,
+    /// Null when the frequency has no place on the map (above the base's CF).
+    greenwood_place_m: Option<f64>,
+    place_error_m: Option<f64>,
     w_max_over_us: f64,
     peak_width_m: f64,
     relative_residual: f64,
@@ -165,8 +173,8 @@ pub fn run(args: &FeArgs) -> Result<()> {
             .map(|r| ResultRow {
                 frequency_hz: r.frequency_hz,
                 peak_place_m: r.peak_place_m,
-                greenwood_place_m: r.greenwood_place_m,
-                place_error_m: r.peak_place_m - r.greenwood_place_m,
+                greenwood_place_m: on_map(&model, r.greenwood_place_m),
+                place_error_m: on_map(&model, r.greenwood_place_m).map(|g| r.peak_place_m - g),
                 w_max_over_us: r.w_max_over_us,
                 peak_width_m: r.peak_width_m,
                 relative_residual: r.solve.relative_residual,
@@ -198,13 +206,18 @@ pub fn run(args: &FeArgs) -> Result<()> {
         "{:>9}  {:>9}  {:>9}  {:>8}  {:>7}  {:>8}  {:>9}",
         "f (Hz)", "peak (mm)", "GW (mm)", "Δ (mm)", "|W|/Us", "-3dB (mm)", "residual"
     );
+    let mm = |v: Option<f64>, signed: bool| match (v, signed) {
+        (Some(x), false) => format!("{:.3}", x * 1e3),
+        (Some(x), true) => format!("{:+.3}", x * 1e3),
+        (None, _) => "outside".to_string(),
+    };
     for r in &report.results {
         println!(
-            "{:>9.1}  {:>9.3}  {:>9.3}  {:>+8.3}  {:>7.3}  {:>8.3}  {:>9.1e}",
+            "{:>9.1}  {:>9.3}  {:>9}  {:>8}  {:>7.3}  {:>8.3}  {:>9.1e}",
             r.frequency_hz,
             r.peak_place_m * 1e3,
-            r.greenwood_place_m * 1e3,
-            r.place_error_m * 1e3,
+            mm(r.greenwood_place_m, false),
+            mm(r.place_error_m, true),
             r.w_max_over_us,
             r.peak_width_m * 1e3,
             r.relative_residual
@@ -232,8 +245,10 @@ fn plots(model: &FeModel, results: &[FeResponse], dir: &Path) -> Result<()> {
             }
         })
         .collect();
-    let markers =
-        results.iter().map(|r| (r.greenwood_place_m * 1e3, format!("Greenwood {} Hz", r.frequency_hz))).collect();
+    let markers = results
+        .iter()
+        .filter_map(|r| Some((on_map(model, r.greenwood_place_m)? * 1e3, format!("Greenwood {} Hz", r.frequency_hz))))
+        .collect();
     figures::line_plot(
         &dir.join("fig1_bm_envelopes.png"),
         (1100, 650),

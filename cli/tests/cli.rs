@@ -86,6 +86,11 @@ fn a_tone_outside_the_cochlea_has_no_greenwood_place() {
     // Just inside the base, the place is there and small.
     let v = json(&["simulate", "--tone", "20000", "--duration", "0.01", "--json"]);
     assert!(v["greenwood_place_m"].as_f64().is_some_and(|g| g > 0.0 && g < 0.5e-3), "{v}");
+    // The FE box model likewise (it solves up to 30 kHz).
+    let v = json(&["fe", "--freqs", "1000,25000", "--nx", "400", "--ny", "20", "--json"]);
+    let rows = v["results"].as_array().unwrap();
+    assert!(rows[0]["greenwood_place_m"].as_f64().is_some() && rows[0]["place_error_m"].as_f64().is_some(), "{v}");
+    assert!(rows[1]["greenwood_place_m"].is_null() && rows[1]["place_error_m"].is_null(), "{v}");
 }
 
 #[test]
