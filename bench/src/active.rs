@@ -183,11 +183,17 @@ pub fn bench_active(args: &BenchArgs) -> Result<()> {
         writeln!(out, "{}", serde_json::to_string_pretty(&report)?)?;
         return Ok(());
     }
+    print_table(&mut out, &report)
+}
+
+/// The plain-text form of the report: the setup, the machine's floor, one line per
+/// configuration, and what the columns and a step mean.
+fn print_table(out: &mut impl Write, report: &Report) -> Result<()> {
     writeln!(
         out,
         "corti bench active: one thread, N = {}, dt = {} µs, {} s simulated per configuration, blocks of {} steps, all outputs written every step",
         report.segments,
-        dt * 1e6,
+        report.dt_s * 1e6,
         report.simulated_s,
         report.block_steps
     )?;

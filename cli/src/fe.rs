@@ -188,9 +188,15 @@ pub fn run(args: &FeArgs) -> Result<()> {
     };
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
-        return Ok(());
+    } else {
+        print_table(&report);
     }
-    let mi = &report.mesh;
+    Ok(())
+}
+
+/// The plain-text form of `corti fe`: the mesh, then one line per frequency.
+fn print_table(report: &FeReport) {
+    let (mi, n_threads, wall_s) = (&report.mesh, report.threads, report.wall_s);
     println!(
         "FE box model: {} × {} elements (+{} in the helicotrema gap), {} unknowns ({} pressure, {} BM); {} threads, {:.2} s",
         mi.nx,
@@ -226,7 +232,6 @@ pub fn run(args: &FeArgs) -> Result<()> {
     if let Some(path) = &report.export {
         println!("exported the active-model parameter set to {path}");
     }
-    Ok(())
 }
 
 /// Figs. 1–3: normalised |W| of every frequency; displacement and velocity at 1 kHz (or the

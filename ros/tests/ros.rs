@@ -46,11 +46,22 @@ fn rows(out: &Output) -> Vec<Row> {
         String::from_utf8_lossy(&out.stdout),
         String::from_utf8_lossy(&out.stderr)
     );
-    String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .filter(|l| l.starts_with('{'))
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect()
+    json_lines(&String::from_utf8_lossy(&out.stdout))
+}
+
+/// The JSON objects among the lines of `stdout`.
+fn json_lines<T: serde::de::DeserializeOwned>(stdout: &str) -> Vec<T> {
+    stdout.lines().filter(|l| l.starts_with('{')).map(|l| serde_json::from_str(l).unwrap()).collect()
+}
+
+/// Writes a WAV tone with `tests/peers/make_wav.py` (16 bit).
+fn make_wav(path: &std::path::Path, rate: &str, freqs: &str, seconds: &str) {
+    let make = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/make_wav.py");
+    let st = std::process::Command::new("python3")
+        .args([make, path.to_str().unwrap(), "--rate", rate, "--freqs", freqs, "--seconds", seconds])
+        .status()
+        .unwrap();
+    assert!(st.success(), "make_wav.py {path:?}");
 }
 
 fn check_places(rows: &[Row], ears: &[&str], freqs: &[f64]) {
@@ -309,12 +320,7 @@ struct WavRow {
 fn a_wav_file_through_the_play_service_lands_on_greenwood() {
     let dir = corti_testkit::scratch::fresh("ros", "wav");
     let wav = dir.join("tone.wav");
-    let make = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/make_wav.py");
-    let st = std::process::Command::new("python3")
-        .args([make, wav.to_str().unwrap(), "--rate", "44100", "--freqs", "1500", "--seconds", "0.08"])
-        .status()
-        .unwrap();
-    assert!(st.success());
+    make_wav(&wav, "44100", "1500", "0.08");
     // 0.5 of full scale = 0.5 Pa = 88 dB SPL; -78 dB brings it to the demo's 10 dB.
     let script = format!(
         "$B/corti launch --wav {w} --gain-db -78 --json && \
@@ -324,8 +330,7 @@ fn a_wav_file_through_the_play_service_lands_on_greenwood() {
     let out = in_private_netns(domains::WAV_PLAY, &script);
     let stdout = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);
-    let rows: Vec<WavRow> =
-        stdout.lines().filter(|l| l.starts_with('{')).map(|l| serde_json::from_str(l).unwrap()).collect();
+    let rows: Vec<WavRow> = json_lines(&stdout);
     assert_eq!(rows.len(), 1, "{stdout}\n{stderr}");
     assert_eq!(rows[0].uri.as_deref(), Some(wav.to_str().unwrap()));
     let gw = corti_model::greenwood::Greenwood::HUMAN.place_m(1500.0);
@@ -355,13 +360,8 @@ fn the_play_service_opens_files_under_sound_roots_only() {
     let (sounds, private) = (dir.join("sounds"), dir.join("private"));
     std::fs::create_dir_all(&sounds).unwrap();
     std::fs::create_dir_all(&private).unwrap();
-    let make = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/make_wav.py");
     for wav in [sounds.join("tone.wav"), private.join("secret.wav")] {
-        let st = std::process::Command::new("python3")
-            .args([make, wav.to_str().unwrap(), "--rate", "16000", "--freqs", "1000", "--seconds", "0.05"])
-            .status()
-            .unwrap();
-        assert!(st.success());
+        make_wav(&wav, "16000", "1000", "0.05");
     }
     std::os::unix::fs::symlink(private.join("secret.wav"), sounds.join("link.wav")).unwrap();
     let peer = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/cyclone_play.py");
@@ -376,8 +376,7 @@ fn the_play_service_opens_files_under_sound_roots_only() {
     let out = in_private_netns(domains::SOUND_ROOTS, &script);
     let stdout = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);
-    let replies: Vec<PlayReply> =
-        stdout.lines().filter(|l| l.starts_with('{')).map(|l| serde_json::from_str(l).unwrap()).collect();
+    let replies: Vec<PlayReply> = json_lines(&stdout);
     assert_eq!(replies.len(), 9, "{stdout}\n{stderr}");
     assert!(replies[0].accepted && replies[1].accepted, "{replies:?}");
     let refused = &replies[2].message;
@@ -451,8 +450,7 @@ fn a_bag_made_from_a_wav_replays_to_the_same_place() {
     );
     let out = in_private_netns(domains::BAG_REPLAY, &script);
     let stdout = String::from_utf8_lossy(&out.stdout);
-    let rows: Vec<WavRow> =
-        stdout.lines().filter(|l| l.starts_with('{')).map(|l| serde_json::from_str(l).unwrap()).collect();
+    let rows: Vec<WavRow> = json_lines(&stdout);
     assert_eq!(rows.len(), 3, "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
     let gw = corti_model::greenwood::Greenwood::HUMAN.place_m(2000.0);
     assert!((rows[0].peak_position_m - gw).abs() <= 0.5e-3, "{rows:?}");
