@@ -74,6 +74,11 @@ pub(crate) trait Simd: Copy + Default + PartialEq + std::fmt::Debug + Send + Syn
     const LAG: usize;
     /// The Boltzmann constants of one group.
     type Met: Copy + Default + std::fmt::Debug + Send + Sync;
+    /// The `LOG2_W` weight groups of a parallel scan over a group.
+    type Steps: Copy + Default + std::fmt::Debug + Send + Sync + AsRef<[Self]> + AsMut<[Self]>;
+    /// `W` f64 values: a running sum over groups kept in f64 in both kernels (the
+    /// helicotrema flow's: the RL's volume velocities cancel along the wave).
+    type Wide: Copy + Default + std::fmt::Debug + Send + Sync;
     /// All lanes `x`.
     fn splat(x: f64) -> Self;
     /// The group of the first `W` values of `v` (rounded to the lane type; tiny ones zero).
@@ -95,6 +100,10 @@ pub(crate) trait Simd: Copy + Default + PartialEq + std::fmt::Debug + Send + Syn
     fn total(self) -> f64;
     /// Writes the lanes into `W` output values.
     fn put<T: super::frames::Sample>(self, out: &mut [T]);
+    /// `acc + w · self`, lane by lane in f64, fused (exact products in both kernels).
+    fn accumulate(self, w: Self, acc: Self::Wide) -> Self::Wide;
+    /// Sum of the lanes of `acc`.
+    fn wide_total(acc: Self::Wide) -> f64;
     /// The Boltzmann constants of `locals` in groups (padding lanes zero).
     fn mets(locals: &[Local]) -> Vec<Self::Met>;
     /// The Boltzmann remainder `g/Ct (I(z) - z)` (V/s) of the RL displacement `xi_r` (m) and
@@ -149,6 +158,14 @@ macro_rules! simd_ops {
                 *o = T::from_f64(f64::from(v));
             }
         }
+        #[inline(always)]
+        fn accumulate(self, w: Self, acc: [f64; $w]) -> [f64; $w] {
+            array!($w, |l| f64::from(w[l]).mul_add(f64::from(self[l]), acc[l]))
+        }
+        #[inline(always)]
+        fn wide_total(acc: [f64; $w]) -> f64 {
+            acc.iter().sum()
+        }
     };
 }
 
@@ -158,6 +175,8 @@ impl Simd for Lane {
     const TINY: f64 = 1e-280;
     const LAG: usize = 1;
     type Met = MetGroup;
+    type Steps = [Self; 2];
+    type Wide = [f64; 4];
     simd_ops!(f64, 4);
     fn mets(locals: &[Local]) -> Vec<MetGroup> {
         MetGroup::all(locals)
@@ -189,6 +208,8 @@ impl Simd for Lane32 {
     const TINY: f64 = 1e-30;
     const LAG: usize = 2;
     type Met = MetGroup32;
+    type Steps = [Self; 3];
+    type Wide = [f64; 8];
     simd_ops!(f32, 8);
     fn mets(locals: &[Local]) -> Vec<MetGroup32> {
         let mut out = vec![MetGroup32::default(); groups_of::<Self>(locals.len())];
@@ -217,15 +238,17 @@ pub(crate) fn groups_of<S: Simd>(n: usize) -> usize {
     n.div_ceil(S::W)
 }
 
-/// The dynamic values of one group of segments.
+/// The dynamic values of one group of segments. `p` and `nl` come first: they are what a
+/// trapezoidal step inside a block stores, and in f64 they share one 64-byte cache line.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[repr(C)]
 pub(crate) struct StateGroup<S: Simd = Lane> {
-    /// `q = (xi_r m, u_r m/s, xi_o m, u_o m/s, V volts)`.
-    pub q: [S; STATES],
     /// Pressure, Pa.
     pub p: S,
     /// Boltzmann remainder `n = g (I(z) - z) / (C + Cg)` (V/s) now.
     pub nl: S,
+    /// `q = (xi_r m, u_r m/s, xi_o m, u_o m/s, V volts)`.
+    pub q: [S; STATES],
     /// The trapezoidal kernel's extrapolated remainder for the next step,
     /// `(h/2) (3/2 n_n - 1/2 n_{n-1})` (V); zero at rest.
     pub nstar_h2: S,

@@ -262,20 +262,23 @@ enum Kernel {
 
 impl Kernel {
     /// One trapezoidal step (of either precision) of the segments `groups` (the f64 state;
-    /// the single-precision kernel steps its own copy). Returns false on divergence; the
-    /// explicit kernels are stepped elsewhere and report divergence here.
+    /// the single-precision kernel steps its own copy), storing the whole state if `keep`
+    /// ([`trapezoidal::Trapezoidal::step`]). Returns the RL's part of the helicotrema flow
+    /// (m³/s), or `None` on divergence; the explicit kernels are stepped elsewhere and report
+    /// divergence here.
     fn trapezoidal_step<T: Sample>(
         &mut self,
         groups: &mut [lanes::StateGroup],
         clock: trapezoidal::Clock,
         boltzmann: bool,
         source0: f64,
+        keep: bool,
         out: [&mut [T]; 5],
-    ) -> bool {
+    ) -> Option<f64> {
         match self {
-            Kernel::Trapezoidal(t) => t.step(groups, clock, boltzmann, source0, out),
-            Kernel::Single(single) => single.kernel.step(&mut single.groups, clock, boltzmann, source0, out),
-            Kernel::Explicit(_) => false,
+            Kernel::Trapezoidal(t) => t.step(groups, clock, boltzmann, source0, keep, out),
+            Kernel::Single(single) => single.kernel.step(&mut single.groups, clock, boltzmann, source0, keep, out),
+            Kernel::Explicit(_) => None,
         }
     }
 
@@ -291,8 +294,6 @@ impl Kernel {
 struct Single {
     kernel: trapezoidal::Trapezoidal<lanes::Lane32>,
     groups: Vec<lanes::StateGroup<lanes::Lane32>>,
-    /// `w_i dx` per lane (m²): the RL's volume velocity weights.
-    flow_weights: Vec<lanes::Lane32>,
 }
 
 impl Single {
@@ -328,18 +329,6 @@ impl Single {
                 dst.nstar_h2[k] = f64::from(g.nstar_h2[l]);
             }
         }
-    }
-
-    /// `Σ w_i dx u_r,i`, m³/s, accumulated in f64 (unfused: this runs outside the kernels'
-    /// SIMD dispatch, where `mul_add` would be a library call).
-    fn rl_flow(&self) -> f64 {
-        let mut acc = [0.0f64; 8];
-        for (g, w) in self.groups.iter().zip(&self.flow_weights) {
-            for l in 0..8 {
-                acc[l] += f64::from(w[l]) * f64::from(g.q[micromechanics::U_R][l]);
-            }
-        }
-        acc.iter().sum()
     }
 
     /// Sets values below [`FLUSH_BELOW_F32`] to zero.
@@ -413,24 +402,15 @@ impl Cochlea {
                     }
                     None => pressure.clone(),
                 };
+                let weights: Vec<f64> = (0..segments.len()).map(flow_weight).collect();
                 match config.precision {
                     Precision::F64 => {
-                        Kernel::Trapezoidal(trapezoidal::Trapezoidal::new(&locals, &t, p.dt_s, apex_weight)?)
+                        Kernel::Trapezoidal(trapezoidal::Trapezoidal::new(&locals, &t, p.dt_s, apex_weight, &weights)?)
                     }
                     Precision::F32 => {
-                        let kernel = trapezoidal::Trapezoidal::new(&locals, &t, p.dt_s, apex_weight)?;
+                        let kernel = trapezoidal::Trapezoidal::new(&locals, &t, p.dt_s, apex_weight, &weights)?;
                         let groups = lanes::groups_of::<lanes::Lane32>(segments.len());
-                        let flow_weights = (0..groups)
-                            .map(|g| {
-                                let w: Vec<f64> = (0..8).map(|l| flow_weight(8 * g + l)).collect();
-                                lanes::Simd::from_f64s(&w)
-                            })
-                            .collect();
-                        Kernel::Single(Box::new(Single {
-                            kernel,
-                            groups: vec![lanes::StateGroup::default(); groups],
-                            flow_weights,
-                        }))
+                        Kernel::Single(Box::new(Single { kernel, groups: vec![lanes::StateGroup::default(); groups] }))
                     }
                 }
             }
@@ -556,20 +536,20 @@ impl Cochlea {
     /// The volume velocity through the helicotrema, m³/s, from volume conservation: what the
     /// stapes pushes in and the reticular lamina does not take up,
     /// `U = Ast v_st + Σ w_i u_r,i dx` (the fluid is driven by the RL).
-    fn helicotrema_flow(&self) -> f64 {
-        let rl = match &self.kernel {
-            Kernel::Single(single) => single.rl_flow(),
-            _ => {
-                // Unfused: outside the kernels' SIMD dispatch `mul_add` is a library call.
-                let mut acc = [0.0; lanes::W];
-                for (g, w) in self.state.groups.iter().zip(&self.flow_weights) {
-                    for l in 0..lanes::W {
-                        acc[l] += w[l] * g.q[micromechanics::U_R][l];
-                    }
+    ///
+    /// `rl` is the sum's RL part if a trapezoidal kernel computed it in its step; the
+    /// explicit kernels' is summed here from the state.
+    fn helicotrema_flow(&self, rl: Option<f64>) -> f64 {
+        let rl = rl.unwrap_or_else(|| {
+            // Unfused: outside the kernels' SIMD dispatch `mul_add` is a library call.
+            let mut acc = [0.0; lanes::W];
+            for (g, w) in self.state.groups.iter().zip(&self.flow_weights) {
+                for l in 0..lanes::W {
+                    acc[l] += w[l] * g.q[micromechanics::U_R][l];
                 }
-                acc.iter().sum::<f64>()
             }
-        };
+            acc.iter().sum::<f64>()
+        });
         self.config.params.stapes_area_m2.mul_add(self.state.stapes_v, rl)
     }
 
@@ -611,7 +591,10 @@ impl Cochlea {
         }
         let boltzmann = self.config.met == Met::Boltzmann;
         let h = self.config.params.dt_s;
+        let last = input.len().saturating_sub(1);
         for (j, &sample) in input.iter().enumerate() {
+            // The trapezoidal kernels store the whole state at the block's last step only.
+            let keep = j == last;
             let v_prev = self.state.v_in;
             let (v_next, a_in) = self.input_motion(sample);
             self.state.v_in = v_next;
@@ -621,7 +604,9 @@ impl Cochlea {
                 flow_prev: self.state.helicotrema_u_prev,
             };
             let groups = &mut self.state.groups;
-            let ok = match (&mut self.kernel, &self.stapes) {
+            // Whether the step stayed finite, and the RL's helicotrema flow if the kernel
+            // summed it.
+            let (ok, rl) = match (&mut self.kernel, &self.stapes) {
                 (Kernel::Explicit(e), stapes) => {
                     let drive = rk4::Drive {
                         source: self.stapes_source,
@@ -631,14 +616,14 @@ impl Cochlea {
                         v_next,
                         h,
                     };
-                    e.step(&mut self.state, boltzmann, &drive, stapes.as_ref(), out.rows_mut(j))
+                    (e.step(&mut self.state, boltzmann, &drive, stapes.as_ref(), out.rows_mut(j)), None)
                 }
                 (kernel, None) => {
                     let s0 = self.stapes_source.mul_add(a_in, self.viscous_source * v_next);
-                    let ok = kernel.trapezoidal_step(groups, clock, boltzmann, s0, out.rows_mut(j));
+                    let rl = kernel.trapezoidal_step(groups, clock, boltzmann, s0, keep, out.rows_mut(j));
                     self.state.a_st = a_in;
                     self.state.stapes_v = v_next;
-                    ok
+                    (rl.is_some(), rl)
                 }
                 (kernel, Some(s)) => {
                     // v_{n+1} = d0 + d1 p0_{n+1} and a_{n+1} = c0 + c1 p0_{n+1} (trapezoidal).
@@ -650,16 +635,16 @@ impl Cochlea {
                         / (1.0 + alpha);
                     let c0 = (2.0 * r * v_next - r * d0) / m;
                     let s0 = self.stapes_source.mul_add(c0, self.viscous_source * d0);
-                    let ok = kernel.trapezoidal_step(groups, clock, boltzmann, s0, out.rows_mut(j));
+                    let rl = kernel.trapezoidal_step(groups, clock, boltzmann, s0, keep, out.rows_mut(j));
                     let p0 = kernel.base_pressure(groups);
                     self.state.stapes_v = d0 + d1 * p0;
                     self.state.a_st = c0 + c1 * p0;
-                    ok
+                    (rl.is_some(), rl)
                 }
             };
             if self.helicotrema.is_some() {
                 self.state.helicotrema_u_prev = self.state.helicotrema_u;
-                self.state.helicotrema_u = self.helicotrema_flow();
+                self.state.helicotrema_u = self.helicotrema_flow(rl);
             }
             self.state.steps += 1;
             if !ok {

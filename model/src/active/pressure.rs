@@ -164,8 +164,8 @@ impl Thomas {
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct Scan<S: Simd = Lane> {
     /// Step `j`'s weights: the product of `b` over the `2^j` rows ending at row k where row k
-    /// has that many predecessors in the group, else 0 (steps beyond `log2(W)` unused).
-    steps: [S; 3],
+    /// has that many predecessors in the group, else 0.
+    steps: S::Steps,
     /// `b_k b_{k-1} … b_first`: the weight of the carried-in value.
     beta: S,
 }
@@ -188,14 +188,18 @@ impl<S: Simd> Scan<S> {
                 }
             }
         }
-        Self { steps: [0, 1, 2].map(|j| S::from_f64s(&steps[j])), beta: S::from_f64s(&beta) }
+        let mut grouped = S::Steps::default();
+        for (g, v) in grouped.as_mut().iter_mut().zip(&steps) {
+            *g = S::from_f64s(v);
+        }
+        Self { steps: grouped, beta: S::from_f64s(&beta) }
     }
 
     /// `x` for inputs `a` and the carried-in `prev`.
     #[inline(always)]
     pub(crate) fn run<const DOWN: bool>(&self, a: &S, prev: f64) -> S {
         let mut x = *a;
-        for (j, weights) in self.steps.iter().enumerate().take(S::LOG2_W) {
+        for (j, weights) in self.steps.as_ref().iter().enumerate() {
             x = weights.fma(x.shift::<DOWN>(1 << j), x);
         }
         self.beta.fma(S::splat(prev), x)

@@ -54,6 +54,9 @@ struct UpdateGroup<S: Simd> {
     ell: [S; STATES],
     /// The Boltzmann remainder.
     met: S::Met,
+    /// `w_i dx` (m²): the weights of the RL velocities in the volume velocity through the
+    /// helicotrema.
+    flow: S,
 }
 
 impl<S: Simd> UpdateGroup<S> {
@@ -151,8 +154,15 @@ pub(crate) struct Trapezoidal<S: Simd> {
 }
 
 impl<S: Simd> Trapezoidal<S> {
-    /// `apex_weight`: the weight of the helicotrema flow in the last fluid row (0: none).
-    pub(crate) fn new(locals: &[Local], t: &Tridiagonal, h: f64, apex_weight: f64) -> Result<Self, ModelError> {
+    /// `apex_weight`: the weight of the helicotrema flow in the last fluid row (0: none);
+    /// `flow_weights`: `w_i dx` per segment (m²), the RL velocities' weights in that flow.
+    pub(crate) fn new(
+        locals: &[Local],
+        t: &Tridiagonal,
+        h: f64,
+        apex_weight: f64,
+        flow_weights: &[f64],
+    ) -> Result<Self, ModelError> {
         let n = locals.len();
         let w = S::W;
         let groups = groups_of::<S>(n);
@@ -165,6 +175,10 @@ impl<S: Simd> Trapezoidal<S> {
         let mut pbs = vec![vec![0.0; np]; 3];
         let mut hb2 = vec![0.0; np];
         let mut ell = vec![vec![0.0; np]; STATES];
+        let mut flow = vec![0.0; np];
+        for (f, &w) in flow.iter_mut().zip(flow_weights) {
+            *f = w;
+        }
         for (i, l) in locals.iter().enumerate() {
             let lhs = Mat::<f64>::from_fn(STATES, STATES, |r, c| eye(r, c) - 0.5 * h * l.a[r][c]);
             let p_inv = lhs.partial_piv_lu().inverse();
@@ -199,6 +213,7 @@ impl<S: Simd> Trapezoidal<S> {
                 hb2: lanes(&hb2, g),
                 ell: [0, 1, 2, 3, 4].map(|c| lanes(&ell[c], g)),
                 met: mets[g],
+                flow: lanes(&flow, g),
             })
             .collect();
         let (down, up) = chains::<S>(&modified, np).ok_or(ModelError::SingularPressure)?;
@@ -216,12 +231,14 @@ impl<S: Simd> Trapezoidal<S> {
     }
 
     /// Bytes one step's sweep moves between the core and its caches: each group's update
-    /// coefficients and one direction's Thomas data read once, its state and pending step
-    /// read and written, and `5 · W` output values of `out_bytes` each written.
+    /// coefficients and one direction's Thomas data read once, its pressure and remainder
+    /// and its pending step read and written, and `5 · W` output values of `out_bytes` each
+    /// written.
     pub(crate) fn bytes_per_step(&self, out_bytes: usize) -> usize {
+        // Inside a block a step stores only the state's first cache line (`p`, `nl`).
         let per_group = std::mem::size_of::<UpdateGroup<S>>()
             + std::mem::size_of::<DirGroup<S>>()
-            + 2 * std::mem::size_of::<StateGroup<S>>()
+            + 2 * (2 * std::mem::size_of::<S>())
             + 2 * std::mem::size_of::<PendingGroup<S>>()
             + 5 * S::W * out_bytes;
         self.update.len() * per_group
@@ -233,16 +250,23 @@ impl<S: Simd> Trapezoidal<S> {
     }
 
     /// One step of `groups` (the segments' state in this kernel's groups); `source0` is the
-    /// stapes term `s_0` of fluid row 0 at the new time (Pa/m²). Returns false if the new
-    /// pressure is not finite or beyond [`DIVERGED_PRESSURE_PA`].
+    /// stapes term `s_0` of fluid row 0 at the new time (Pa/m²). Returns the RL's part of the
+    /// volume velocity through the helicotrema at the new time, `Σ w_i dx u_r,i` (m³/s), or
+    /// `None` if the new pressure is not finite or beyond [`DIVERGED_PRESSURE_PA`].
+    ///
+    /// The pressure and the Boltzmann remainder of `groups` are always brought up to date.
+    /// The rest of the state (`q`, `nstar_h2`) only if `keep`: within a block the next step
+    /// continues from the pending step, so only the block's last step needs to store it, and
+    /// the others save a write (and its read for ownership) of six of a group's eight values.
     pub(crate) fn step<T: Sample>(
         &mut self,
         groups: &mut [StateGroup<S>],
         clock: Clock,
         boltzmann: bool,
         source0: f64,
+        keep: bool,
         out: [&mut [T]; 5],
-    ) -> bool {
+    ) -> Option<f64> {
         let Self { update, down, up, pending_groups, pending, h, apex_weight, apex_row, arch } = self;
         let h = *h;
         let apex = Apex { weight: *apex_weight, group: *apex_row / S::W, lane: *apex_row % S::W };
@@ -281,11 +305,16 @@ impl<S: Simd> Trapezoidal<S> {
                 *pending = if was_down { Pending::Up } else { Pending::Down };
                 let (dir, top_down) = if was_down { (&up[..], false) } else { (&down[..], true) };
                 let pass = Pass { update, dir, source0, h, apex: apex.term(clock.flow) };
-                match (top_down, boltzmann) {
-                    (true, true) => pass.run::<T, true, true>(groups, pending_groups, out),
-                    (true, false) => pass.run::<T, true, false>(groups, pending_groups, out),
-                    (false, true) => pass.run::<T, false, true>(groups, pending_groups, out),
-                    (false, false) => pass.run::<T, false, false>(groups, pending_groups, out),
+                let (g, p) = (groups, pending_groups);
+                match (top_down, boltzmann, keep) {
+                    (true, true, true) => pass.run::<T, true, true, true>(g, p, out),
+                    (true, true, false) => pass.run::<T, true, true, false>(g, p, out),
+                    (true, false, true) => pass.run::<T, true, false, true>(g, p, out),
+                    (true, false, false) => pass.run::<T, true, false, false>(g, p, out),
+                    (false, true, true) => pass.run::<T, false, true, true>(g, p, out),
+                    (false, true, false) => pass.run::<T, false, true, false>(g, p, out),
+                    (false, false, true) => pass.run::<T, false, false, true>(g, p, out),
+                    (false, false, false) => pass.run::<T, false, false, false>(g, p, out),
                 }
             },
         )
@@ -378,12 +407,14 @@ struct Pass<'a, S: Simd> {
     apex: ApexTerm,
 }
 
-/// What a pass carries from group to group: the last pressure and eliminated value, and the
-/// running sum of `|p|` (the divergence check).
+/// What a pass carries from group to group: the last pressure and eliminated value, the
+/// running sum of `|p|` (the divergence check) and that of the helicotrema flow (f64 lanes:
+/// the RL's volume velocities cancel along the wave).
 struct Carry<S: Simd> {
     p: f64,
     z: f64,
     abs_sum: S,
+    flow: S::Wide,
 }
 
 impl<'a, S: Simd> Pass<'a, S> {
@@ -392,16 +423,17 @@ impl<'a, S: Simd> Pass<'a, S> {
     /// The next step's explicit part of a group runs `S::LAG` groups behind its update
     /// (software pipelining): the Boltzmann remainder's latency then overlaps with the next
     /// groups' updates instead of holding up the elimination chain.
+    /// `KEEP`: store the whole new state in `groups`, not only `p` and `nl`.
     #[inline(always)]
-    fn run<T: Sample, const TOP_DOWN: bool, const BOLTZMANN: bool>(
+    fn run<T: Sample, const TOP_DOWN: bool, const BOLTZMANN: bool, const KEEP: bool>(
         &self,
         groups: &'a mut [StateGroup<S>],
         pending: &'a mut [PendingGroup<S>],
         out: [&'a mut [T]; 5],
-    ) -> bool {
+    ) -> Option<f64> {
         let w = S::W;
         let [o_xr, o_xb, o_ur, o_v, o_p] = out;
-        let mut carry = Carry { p: 0.0, z: 0.0, abs_sum: S::default() };
+        let mut carry = Carry { p: 0.0, z: 0.0, abs_sum: S::default(), flow: S::Wide::default() };
         let rows = o_xr
             .chunks_exact_mut(w)
             .zip(o_xb.chunks_exact_mut(w))
@@ -412,24 +444,24 @@ impl<'a, S: Simd> Pass<'a, S> {
         let mut behind: Lag<'a, S> = [None, None];
         if TOP_DOWN {
             for (g, group) in groups.enumerate() {
-                self.visit::<T, TOP_DOWN, BOLTZMANN>(group, g, &mut behind, &mut carry);
+                self.visit::<T, TOP_DOWN, BOLTZMANN, KEEP>(group, g, &mut behind, &mut carry);
             }
         } else {
             let n = self.update.len();
             for (j, group) in groups.rev().enumerate() {
-                self.visit::<T, TOP_DOWN, BOLTZMANN>(group, n - 1 - j, &mut behind, &mut carry);
+                self.visit::<T, TOP_DOWN, BOLTZMANN, KEEP>(group, n - 1 - j, &mut behind, &mut carry);
             }
         }
         for prev in behind.into_iter().flatten() {
             self.next_step::<TOP_DOWN, BOLTZMANN>(prev, &mut carry);
         }
         // A sum of magnitudes: NaN and infinity stick, and any |p| beyond the bound shows.
-        carry.abs_sum.total() < DIVERGED_PRESSURE_PA
+        (carry.abs_sum.total() < DIVERGED_PRESSURE_PA).then(|| S::wide_total(carry.flow))
     }
 
     /// Group `g` of a pass: its update, then the next step of the group `S::LAG` before it.
     #[inline(always)]
-    fn visit<T: Sample, const TOP_DOWN: bool, const BOLTZMANN: bool>(
+    fn visit<T: Sample, const TOP_DOWN: bool, const BOLTZMANN: bool, const KEEP: bool>(
         &self,
         item: Item<'a, S, T>,
         g: usize,
@@ -437,8 +469,8 @@ impl<'a, S: Simd> Pass<'a, S> {
         carry: &mut Carry<S>,
     ) {
         let ((((u, d), s), pg), ((((a, b), c), e), f)) = item;
-        self.update_group::<T, TOP_DOWN, BOLTZMANN>(u, d, s, pg, [a, b, c, e, f], carry);
-        let new = Some(Behind { u, d, s, pg, g });
+        let (q, nstar_h2) = self.update_group::<T, TOP_DOWN, BOLTZMANN, KEEP>(u, d, s, pg, [a, b, c, e, f], carry);
+        let new = Some(Behind { u, d, p: s.p, q, nstar_h2, pg, g });
         let oldest = if S::LAG >= 2 {
             let o = behind[0].take();
             behind[0] = std::mem::replace(&mut behind[1], new);
@@ -452,8 +484,9 @@ impl<'a, S: Simd> Pass<'a, S> {
     }
 
     /// The pending step of group `g`: back-substitution, local update, output, remainder.
+    /// Returns the new `q` and the next step's `nstar_h2` (stored in `s` only if `KEEP`).
     #[inline(always)]
-    fn update_group<T: Sample, const TOP_DOWN: bool, const BOLTZMANN: bool>(
+    fn update_group<T: Sample, const TOP_DOWN: bool, const BOLTZMANN: bool, const KEEP: bool>(
         &self,
         u: &UpdateGroup<S>,
         d: &DirGroup<S>,
@@ -461,13 +494,16 @@ impl<'a, S: Simd> Pass<'a, S> {
         pg: &PendingGroup<S>,
         out: [&mut [T]; 5],
         carry: &mut Carry<S>,
-    ) {
+    ) -> ([S; STATES], S) {
         let a = S::splat(self.source0).fma(d.zeta, pg.z).mul(d.inv);
         let pn = d.substitute.run::<TOP_DOWN>(&a, carry.p);
         carry.p = Scan::last::<TOP_DOWN>(&pn);
         carry.abs_sum = carry.abs_sum.add(pn.abs());
         let x = u.implicit(&pg.y, pn, S::splat(0.5 * self.h));
-        s.q = x;
+        carry.flow = x[U_R].accumulate(u.flow, carry.flow);
+        if KEEP {
+            s.q = x;
+        }
         s.p = pn;
         let [o_xr, o_xb, o_ur, o_v, o_p] = out;
         x[XI_R].put(o_xr);
@@ -478,17 +514,23 @@ impl<'a, S: Simd> Pass<'a, S> {
         if BOLTZMANN {
             let now = S::remainder(&u.met, x[XI_R], x[U_R]);
             let (w_now, w_prev) = (S::splat(0.75 * self.h), S::splat(-0.25 * self.h));
-            s.nstar_h2 = w_now.fma(now, w_prev.mul(s.nl));
+            let nstar_h2 = w_now.fma(now, w_prev.mul(s.nl));
             s.nl = now;
+            if KEEP {
+                s.nstar_h2 = nstar_h2;
+            }
+            (x, nstar_h2)
+        } else {
+            (x, S::default())
         }
     }
 
     /// The next step's explicit part and elimination of group `g`, whose update is done.
     #[inline(always)]
     fn next_step<const TOP_DOWN: bool, const BOLTZMANN: bool>(&self, b: Behind<'_, S>, carry: &mut Carry<S>) {
-        let Behind { u, d, s, pg, g } = b;
-        let nstar_h2 = if BOLTZMANN { s.nstar_h2 } else { S::default() };
-        let (y, r) = u.explicit(&s.q, s.p, nstar_h2, S::splat(0.5 * self.h));
+        let Behind { u, d, p, q, nstar_h2, pg, g } = b;
+        let nstar_h2 = if BOLTZMANN { nstar_h2 } else { S::default() };
+        let (y, r) = u.explicit(&q, p, nstar_h2, S::splat(0.5 * self.h));
         pg.y = y;
         pg.z = d.eliminate.run::<TOP_DOWN>(&self.apex.add(g, r), carry.z);
         carry.z = Scan::last::<TOP_DOWN>(&pg.z);
@@ -509,7 +551,11 @@ type Lag<'a, S> = [Option<Behind<'a, S>>; 2];
 struct Behind<'a, S: Simd> {
     u: &'a UpdateGroup<S>,
     d: &'a DirGroup<S>,
-    s: &'a mut StateGroup<S>,
+    /// Its new pressure (Pa), state and extrapolated remainder (held here, not re-read from
+    /// the state, which a step inside a block does not store).
+    p: S,
+    q: [S; STATES],
+    nstar_h2: S,
     pg: &'a mut PendingGroup<S>,
     /// Its index.
     g: usize,
