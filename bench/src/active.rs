@@ -28,6 +28,14 @@ pub struct BenchArgs {
     /// Steps per block (the caller-owned frame buffer holds one block).
     #[arg(long, default_value_t = 100)]
     pub block: usize,
+    /// Instead of the table: N ears (cochleae) stepped together, their aggregate speed
+    /// against one ear on one thread (1..=64).
+    #[arg(long)]
+    pub ears: Option<usize>,
+    /// Threads the ears are dealt to (with --ears; default: the CPUs available, at most one
+    /// per ear).
+    #[arg(long, requires = "ears")]
+    pub threads: Option<usize>,
 }
 
 /// One measured configuration.
@@ -121,6 +129,16 @@ pub fn bench_active(args: &BenchArgs) -> Result<()> {
     }
     if !(1..=100_000).contains(&args.block) {
         bail!("--block {} is out of range: it must be 1..=100000 steps", args.block);
+    }
+    if let Some(ears) = args.ears {
+        let threads = args.threads.unwrap_or_else(|| crate::ears::available_cpus().min(ears.max(1)));
+        let report = crate::ears::measure(ears, threads, args.seconds, args.block)?;
+        let mut out = std::io::stdout().lock();
+        if args.json {
+            writeln!(out, "{}", serde_json::to_string_pretty(&report)?)?;
+            return Ok(());
+        }
+        return crate::ears::print(&mut out, &report);
     }
     let base = CochleaConfig::default();
     let dt = base.params.dt_s;

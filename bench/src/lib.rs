@@ -4,6 +4,7 @@
 //! subcommand:
 //!
 //! - [`active`]: `corti bench active`, section-samples per second of the integrators.
+//! - [`ears`]: `corti bench active --ears N`, several ears stepped together on few cores.
 //! - [`fe`]: `corti bench fe`, the FE box model's factorisation and solves.
 //! - [`pipeline`]: `corti bench pipeline` and `corti bench frames`, the node suite over DDS and
 //!   the iceoryx2 frames.
@@ -12,6 +13,7 @@
 
 pub mod active;
 pub mod cpu_time;
+pub mod ears;
 pub mod fe;
 pub mod fma;
 pub mod pipeline;
