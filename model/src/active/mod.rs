@@ -705,6 +705,34 @@ mod tests {
         }
     }
 
+    /// The trapezoidal kernels sum the RL's part of the helicotrema flow inside their sweep
+    /// (in the sweep's alternating order); it must equal `Ast v_st + Σ w_i dx u_r,i` summed
+    /// afresh from the state the block leaves, to rounding of the sum (f64) or of the f32
+    /// kernel's weights (6e-8), relative to the sum of the terms' magnitudes.
+    #[test]
+    fn the_helicotrema_flow_summed_in_the_sweep_is_the_states() {
+        let input =
+            crate::stimulus::Stimulus::tone(300.0, 80.0, 0.02).render(StapesInput::Velocity, 1e-5, 2001).unwrap();
+        for (precision, tol) in [(Precision::F64, 1e-13), (Precision::F32, 1e-6)] {
+            let cfg = CochleaConfig { precision, input: StapesInput::Velocity, ..Default::default() };
+            let mut c = Cochlea::new(cfg).unwrap();
+            assert!(c.helicotrema.is_some(), "the default model has a helicotrema");
+            let mut frames = Frames::new(c.segments(), 2001);
+            c.step_block(&input, &mut frames).unwrap();
+            let fresh = c.helicotrema_flow(None);
+            let scale: f64 = c.config.params.stapes_area_m2 * c.state.stapes_v.abs()
+                + c.state
+                    .groups
+                    .iter()
+                    .zip(&c.flow_weights)
+                    .map(|(g, w)| (0..lanes::W).map(|l| (w[l] * g.q[micromechanics::U_R][l]).abs()).sum::<f64>())
+                    .sum::<f64>();
+            assert!(scale > 0.0);
+            let err = (c.state.helicotrema_u - fresh).abs() / scale;
+            assert!(err < tol, "{precision:?}: swept {} vs fresh {fresh}: {err:e} of {scale:e}", c.state.helicotrema_u);
+        }
+    }
+
     /// The same for the single-precision kernel, with its own bound [`FLUSH_BELOW_F32`].
     #[test]
     fn single_precision_tails_are_flushed_before_they_become_subnormal() {
