@@ -63,7 +63,7 @@ pub struct Measurement {
     /// `ns_per_step` over the latency floor `2 N` FMA latencies ([`Report::floor_ns_per_step`]);
     /// absent when the CPU has no FMA.
     pub floor_multiple: Option<f64>,
-    /// Bytes one step streams through the caches (coefficients, state, pending step, outputs;
+    /// Bytes one step streams through the caches (coefficients, pressure and remainder, pending step, outputs;
     /// trapezoidal only).
     pub streamed_bytes_per_step: Option<usize>,
     /// Those bytes over `ns_per_step`: the cache bandwidth the kernel uses, GB/s.
@@ -261,8 +261,9 @@ fn print_table(out: &mut impl Write, report: &Report) -> Result<()> {
     writeln!(out, "(times are {} seconds)", if cpu { "thread CPU" } else { "wall-clock" })?;
     writeln!(
         out,
-        "KB/step: what one trapezoidal step streams through the caches (coefficients, state and pending step in and out, the outputs); \
-         GB/s: that rate. Both exceed L1, so every step comes from L2: where L2 gives about 32 bytes a cycle (Zen 3), a kernel near that rate is bound by it, not by the FMA chains."
+        "KB/step: what one trapezoidal step streams through the caches (coefficients, the pressure and remainder and the pending step in and out, the outputs; \
+         inside a block the rest of the state stays unstored); GB/s: that rate. Both exceed L1, so every step comes from L2: where L2 gives about 32 bytes a cycle (Zen 3), \
+         a kernel near that rate is bound by it, not by the FMA chains."
     )?;
     writeln!(out, "Every step, trapezoidal: {TRAPEZOIDAL_STEP}.")?;
     writeln!(out, "Every step, rk4: {RK4_STEP}.")?;
