@@ -121,22 +121,24 @@ impl NeuralParams {
     }
 }
 
-/// One channel's state.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Channel {
-    v: f64,
-    a_fast: f64,
-    a_slow: f64,
-}
-
 /// The neural drive of a set of channels (segments), stepped at `dt`.
+///
+/// The channels' state is kept as one array per quantity, so that a step runs over them in
+/// SIMD lanes (AVX2 and FMA where the CPU has them, by the same runtime dispatch as the
+/// cochlea's kernels) with the branch-free [`crate::active::met::exp`].
 #[derive(Debug, Clone)]
 pub struct NeuralDrive {
     p: NeuralParams,
     dt: f64,
     channels: Vec<usize>,
-    state: Vec<Channel>,
+    /// IHC potential `V` (volts), fast and slow adaptation states, per channel.
+    v: Vec<f64>,
+    a_fast: Vec<f64>,
+    a_slow: Vec<f64>,
+    /// This step's RL velocity of each channel (m/s), gathered from the segments.
+    input: Vec<f64>,
     rate: Vec<f64>,
+    arch: faer::traits::pulp::Arch,
     // Derived constants.
     g_max: f64,
     g_k: f64,
@@ -174,8 +176,12 @@ impl NeuralDrive {
         let n = channels.len();
         Ok(Self {
             dt: dt_s,
-            state: vec![Channel { v: vr, a_fast: 0.0, a_slow: 0.0 }; n],
+            v: vec![vr; n],
+            a_fast: vec![0.0; n],
+            a_slow: vec![0.0; n],
+            input: vec![0.0; n],
             rate: vec![p.spont_rate; n],
+            arch: faer::traits::pulp::Arch::new(),
             channels,
             g_max,
             g_k,
@@ -209,36 +215,92 @@ impl NeuralDrive {
     /// Advances one step with the RL velocity of every segment (m/s); returns each channel's
     /// instantaneous rate, spikes/s. A non-finite input leaves the state as it was.
     pub fn step(&mut self, rl_velocity: &[f64]) -> &[f64] {
-        let p = self.p;
-        let (et, ek) = (p.endocochlear_potential_v, p.potassium_potential_v);
-        for (k, &seg) in self.channels.iter().enumerate() {
-            let Some(&u) = rl_velocity.get(seg) else { continue };
-            if !u.is_finite() {
-                continue;
-            }
-            let g = self.g_max * self.open_probability(u);
-            let s = &mut self.state[k];
-            // Exact step of C V' = -g (V - Et) - Gk (V - Ek) for constant g over dt.
-            let g_sum = g + self.g_k;
-            let v_inf = (g * et + self.g_k * ek) / g_sum;
-            let decay = (-self.dt * g_sum / p.ihc_capacitance_f).exp();
-            s.v = v_inf + (s.v - v_inf) * decay;
-            let q = 1.0 / (1.0 + (-(s.v - p.release_half_v) / p.release_slope_v).exp());
-            let x = ((q - self.q_rest) / (1.0 - self.q_rest)).max(0.0);
-            s.a_fast = x + (s.a_fast - x) * self.decay_fast;
-            s.a_slow = x + (s.a_slow - x) * self.decay_slow;
-            let gain = 1.0 / ((1.0 + p.rapid_strength * s.a_fast) * (1.0 + p.short_term_strength * s.a_slow));
-            self.rate[k] = p.spont_rate + (p.max_rate - p.spont_rate) * x * gain;
+        for (u, &seg) in self.input.iter_mut().zip(&self.channels) {
+            *u = rl_velocity.get(seg).copied().unwrap_or(f64::NAN);
         }
+        let Self { p, dt, input, v, a_fast, a_slow, rate, arch, .. } = self;
+        let consts = Lanes {
+            p: *p,
+            s1: S1_OVER_S0 * p.met_sensitivity_m_per_s,
+            g_max: self.g_max,
+            g_k: self.g_k,
+            x0: self.x0,
+            q_rest: self.q_rest,
+            decay_fast: self.decay_fast,
+            decay_slow: self.decay_slow,
+            dt_over_c: *dt / p.ihc_capacitance_f,
+        };
+        arch.dispatch(StepLanes { c: consts, input, v, a_fast, a_slow, rate });
         &self.rate
     }
 
     /// Back to rest.
     pub fn reset(&mut self) {
-        for s in &mut self.state {
-            *s = Channel { v: self.p.resting_potential_v, a_fast: 0.0, a_slow: 0.0 };
-        }
+        self.v.fill(self.p.resting_potential_v);
+        self.a_fast.fill(0.0);
+        self.a_slow.fill(0.0);
         self.rate.iter_mut().for_each(|r| *r = self.p.spont_rate);
+    }
+}
+
+/// The constants of a step over the channels.
+#[derive(Debug, Clone, Copy)]
+struct Lanes {
+    p: NeuralParams,
+    /// The second Boltzmann sensitivity, m/s.
+    s1: f64,
+    g_max: f64,
+    g_k: f64,
+    x0: f64,
+    q_rest: f64,
+    decay_fast: f64,
+    decay_slow: f64,
+    /// `dt / C`, s/F.
+    dt_over_c: f64,
+}
+
+/// One step of every channel, as a SIMD operation (its body is compiled for the CPU's
+/// instruction set by [`faer::traits::pulp::Arch::dispatch`]).
+struct StepLanes<'a> {
+    c: Lanes,
+    input: &'a [f64],
+    v: &'a mut [f64],
+    a_fast: &'a mut [f64],
+    a_slow: &'a mut [f64],
+    rate: &'a mut [f64],
+}
+
+impl faer::traits::pulp::WithSimd for StepLanes<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: faer::traits::pulp::Simd>(self, _simd: S) {
+        let Lanes { p, s1, g_max, g_k, x0, q_rest, decay_fast, decay_slow, dt_over_c } = self.c;
+        let (et, ek, s0) = (p.endocochlear_potential_v, p.potassium_potential_v, p.met_sensitivity_m_per_s);
+        let exp = crate::active::met::exp;
+        let lanes = self.input.iter().zip(self.v.iter_mut()).zip(self.a_fast.iter_mut()).zip(self.a_slow.iter_mut());
+        for ((((&u_in, v), af), a_s), r) in lanes.zip(self.rate.iter_mut()) {
+            // A non-finite input leaves the channel as it was (selected, not branched).
+            let ok = u_in.is_finite();
+            let u = if ok { u_in } else { x0 };
+            // The open probability (`NeuralDrive::open_probability`), the conductance, and the
+            // exact step of C V' = -g (V - Et) - Gk (V - Ek) for constant g over dt.
+            let e0 = exp(((x0 - u) / s0).min(700.0));
+            let e1 = exp(((x0 - u) / s1).min(700.0));
+            let g = g_max / e0.mul_add(1.0 + e1, 1.0);
+            let g_sum = g + g_k;
+            let v_inf = g.mul_add(et, g_k * ek) / g_sum;
+            let v_new = (*v - v_inf).mul_add(exp(-dt_over_c * g_sum), v_inf);
+            let q = 1.0 / (1.0 + exp(-(v_new - p.release_half_v) / p.release_slope_v));
+            let x = ((q - q_rest) / (1.0 - q_rest)).max(0.0);
+            let af_new = (*af - x).mul_add(decay_fast, x);
+            let as_new = (*a_s - x).mul_add(decay_slow, x);
+            let gain = 1.0 / (p.rapid_strength.mul_add(af_new, 1.0) * p.short_term_strength.mul_add(as_new, 1.0));
+            let r_new = (p.max_rate - p.spont_rate).mul_add(x * gain, p.spont_rate);
+            if ok {
+                (*v, *af, *a_s, *r) = (v_new, af_new, as_new, r_new);
+            }
+        }
     }
 }
 
@@ -395,12 +457,12 @@ mod tests {
         for _ in 0..1000 {
             d.step(&[0.0, 0.0]);
         }
-        assert!((d.state[0].v + 0.06).abs() < 1e-12);
+        assert!((d.v[0] + 0.06).abs() < 1e-12);
         assert_eq!(d.step(&[0.0, 0.0])[0], 50.0);
         // A NaN leaves the state.
-        let before = d.state[1];
+        let before = (d.v[1], d.a_fast[1], d.a_slow[1], d.rate[1]);
         d.step(&[0.0, f64::NAN]);
-        assert_eq!(d.state[1], before);
+        assert_eq!((d.v[1], d.a_fast[1], d.a_slow[1], d.rate[1]), before);
         assert!(NeuralDrive::new(NeuralParams { spont_rate: 2000.0, ..Default::default() }, vec![0], 1e-5).is_err());
         assert_eq!(NeuralDrive::evenly_spaced(700, 100)[0], 3);
         assert_eq!(NeuralDrive::evenly_spaced(700, 100).len(), 100);

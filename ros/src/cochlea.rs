@@ -264,7 +264,9 @@ struct Model {
     params: CochleaParams,
     cochlea: Cochlea,
     input: StapesInput,
-    frames: Frames,
+    /// The chunk's outputs in f32: what the frames and profiles carry (the f64 values
+    /// rounded, value for value), written so by the kernel itself.
+    frames: Frames<f32>,
     envelope: Envelope,
     window_steps: u64,
     in_window: u64,
@@ -272,14 +274,15 @@ struct Model {
     frames_out: Option<crate::frames::FramePublisher>,
 }
 
-/// The largest |value| of every segment over the current profile window.
+/// The largest |value| of every segment over the current profile window (f32, as the
+/// profile carries it: the maximum of the rounded values is the rounded maximum).
 struct Envelope {
     /// RL displacement, m.
-    rl: Vec<f64>,
+    rl: Vec<f32>,
     /// BM displacement, m.
-    bm: Vec<f64>,
+    bm: Vec<f32>,
     /// OHC potential, V.
-    v: Vec<f64>,
+    v: Vec<f32>,
 }
 
 impl Envelope {
@@ -294,13 +297,10 @@ impl Envelope {
     }
 }
 
-/// `acc[i] = max(acc[i], |x[i]|)` (written as a select so that it vectorises).
-fn max_abs(acc: &mut [f64], x: &[f64]) {
+/// `acc[i] = max(acc[i], |x[i]|)` (branch-free, so that it vectorises).
+fn max_abs(acc: &mut [f32], x: &[f32]) {
     for (a, &v) in acc.iter_mut().zip(x) {
-        let v = v.abs();
-        if v > *a {
-            *a = v;
-        }
+        *a = a.max(v.abs());
     }
 }
 
@@ -321,7 +321,7 @@ impl Model {
         let cochlea = Cochlea::new(params.config(input)?)?;
         let n = cochlea.segments();
         let window_steps = ((1.0 / (params.profile_rate_hz * params.dt_s)).round() as u64).max(1);
-        let frames = Frames::new(n, CHUNK_STEPS);
+        let frames = Frames::new_f32(n, CHUNK_STEPS);
         Ok(Self {
             params,
             cochlea,
@@ -927,9 +927,9 @@ impl Model {
                     step_index: c.step_index,
                     reduction: CochleaProfile::PEAK_ABS,
                     window: self.window_steps as f64 * dt,
-                    rl_displacement: self.envelope.rl.iter().map(|&e| e as f32).collect(),
-                    bm_displacement: self.envelope.bm.iter().map(|&e| e as f32).collect(),
-                    ohc_potential: self.envelope.v.iter().map(|&e| e as f32).collect(),
+                    rl_displacement: self.envelope.rl.clone(),
+                    bm_displacement: self.envelope.bm.clone(),
+                    ohc_potential: self.envelope.v.clone(),
                 });
                 self.envelope.clear();
                 self.in_window = 0;
@@ -944,8 +944,8 @@ impl Model {
         let Some(publisher) = self.frames_out.as_mut() else { return };
         let mut data = publisher.buffer(steps * crate::frames::OUTPUTS * n_seg);
         for s in 0..steps {
-            data.extend(self.frames.rl_displacement(s).iter().map(|&v| v as f32));
-            data.extend(self.frames.rl_velocity(s).iter().map(|&v| v as f32));
+            data.extend_from_slice(self.frames.rl_displacement(s));
+            data.extend_from_slice(self.frames.rl_velocity(s));
         }
         let frame = crate::frames::Frame {
             sequence: 0,
