@@ -128,7 +128,7 @@ impl NeuralParams {
 /// cochlea's kernels) with the branch-free [`crate::active::met::exp`].
 #[derive(Debug, Clone)]
 pub struct NeuralDrive {
-    p: NeuralParams,
+    /// Step, s.
     dt: f64,
     channels: Vec<usize>,
     /// IHC potential `V` (volts), fast and slow adaptation states, per channel.
@@ -139,13 +139,8 @@ pub struct NeuralDrive {
     input: Vec<f64>,
     rate: Vec<f64>,
     arch: faer::traits::pulp::Arch,
-    // Derived constants.
-    g_max: f64,
-    g_k: f64,
-    x0: f64,
-    q_rest: f64,
-    decay_fast: f64,
-    decay_slow: f64,
+    /// The parameters and the constants derived from them, fixed at construction.
+    c: Lanes,
 }
 
 impl NeuralDrive {
@@ -183,13 +178,17 @@ impl NeuralDrive {
             rate: vec![p.spont_rate; n],
             arch: faer::traits::pulp::Arch::new(),
             channels,
-            g_max,
-            g_k,
-            x0: 0.5 * (lo + hi),
-            q_rest,
-            decay_fast: (-dt_s / p.rapid_adaptation_s).exp(),
-            decay_slow: (-dt_s / p.short_term_adaptation_s).exp(),
-            p,
+            c: Lanes {
+                p,
+                s1,
+                g_max,
+                g_k,
+                x0: 0.5 * (lo + hi),
+                q_rest,
+                decay_fast: (-dt_s / p.rapid_adaptation_s).exp(),
+                decay_slow: (-dt_s / p.short_term_adaptation_s).exp(),
+                dt_over_c: dt_s / p.ihc_capacitance_f,
+            },
         })
     }
 
@@ -206,9 +205,9 @@ impl NeuralDrive {
 
     /// MET open probability at RL velocity `u` (m/s).
     pub fn open_probability(&self, u: f64) -> f64 {
-        let (s0, s1) = (self.p.met_sensitivity_m_per_s, S1_OVER_S0 * self.p.met_sensitivity_m_per_s);
-        let e0 = (-(u - self.x0) / s0).min(700.0).exp();
-        let e1 = (-(u - self.x0) / s1).min(700.0).exp();
+        let (s0, s1, x0) = (self.c.p.met_sensitivity_m_per_s, self.c.s1, self.c.x0);
+        let e0 = (-(u - x0) / s0).min(700.0).exp();
+        let e1 = (-(u - x0) / s1).min(700.0).exp();
         1.0 / (1.0 + e0 * (1.0 + e1))
     }
 
@@ -218,32 +217,21 @@ impl NeuralDrive {
         for (u, &seg) in self.input.iter_mut().zip(&self.channels) {
             *u = rl_velocity.get(seg).copied().unwrap_or(f64::NAN);
         }
-        let Self { p, dt, input, v, a_fast, a_slow, rate, arch, .. } = self;
-        let consts = Lanes {
-            p: *p,
-            s1: S1_OVER_S0 * p.met_sensitivity_m_per_s,
-            g_max: self.g_max,
-            g_k: self.g_k,
-            x0: self.x0,
-            q_rest: self.q_rest,
-            decay_fast: self.decay_fast,
-            decay_slow: self.decay_slow,
-            dt_over_c: *dt / p.ihc_capacitance_f,
-        };
-        arch.dispatch(StepLanes { c: consts, input, v, a_fast, a_slow, rate });
+        let Self { c, input, v, a_fast, a_slow, rate, arch, .. } = self;
+        arch.dispatch(StepLanes { c: *c, input, v, a_fast, a_slow, rate });
         &self.rate
     }
 
     /// Back to rest.
     pub fn reset(&mut self) {
-        self.v.fill(self.p.resting_potential_v);
+        self.v.fill(self.c.p.resting_potential_v);
         self.a_fast.fill(0.0);
         self.a_slow.fill(0.0);
-        self.rate.iter_mut().for_each(|r| *r = self.p.spont_rate);
+        self.rate.fill(self.c.p.spont_rate);
     }
 }
 
-/// The constants of a step over the channels.
+/// The parameters of a [`NeuralDrive`] and the constants of its step derived from them.
 #[derive(Debug, Clone, Copy)]
 struct Lanes {
     p: NeuralParams,

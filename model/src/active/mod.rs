@@ -478,9 +478,10 @@ impl Cochlea {
         self.config.params.dt_s
     }
 
-    /// Bytes one trapezoidal step moves through the caches into frames of `T` (coefficients,
-    /// state, the pending step and the outputs), or `None` for the explicit integrators. At
-    /// N = 700 this is about 0.4 MB in f64 and 0.2 MB in f32: more than an L1 cache holds, so
+    /// Bytes one trapezoidal step inside a block moves through the caches into frames of `T`
+    /// (coefficients, pressure and remainder, the pending step and the outputs), or `None`
+    /// for the explicit integrators. At N = 700 this is about 0.34 MB in f64 and 0.19 MB in
+    /// f32: more than an L1 cache holds, so
     /// every step streams it from L2, and that bandwidth can bind before the FMA chains do
     /// (`corti bench active` prints the rate).
     pub fn streamed_bytes_per_step<T: Sample>(&self) -> Option<usize> {
