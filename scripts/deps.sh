@@ -8,9 +8,10 @@ cd "$(dirname "$0")/.."
 # System packages: a TrueType font for figure text (the figure tests draw PNGs), espeak-ng for
 # the spoken sentence of model/tests/model/speech.rs, iproute2 and
 # util-linux for the private network namespace of scripts/test.sh, and Debian's rosidl, which
-# validates the corti_msgs interface files as colcon would (msgs/tests/interfaces.rs).
+# validates the corti_msgs interface files as colcon would (msgs/tests/interfaces.rs); OpenSSL's
+# headers and pkg-config for the build (RustDDS's DDS-Security plugins link the system OpenSSL).
 need=()
-for pkg in fonts-dejavu-core espeak-ng iproute2 util-linux python3-rosidl rosidl-tools python3-catkin-pkg python3-empy; do
+for pkg in fonts-dejavu-core espeak-ng iproute2 util-linux python3-rosidl rosidl-tools python3-catkin-pkg python3-empy libssl-dev pkg-config; do
   dpkg -s "$pkg" >/dev/null 2>&1 || need+=("$pkg")
 done
 if [ "${#need[@]}" -gt 0 ]; then

@@ -45,6 +45,43 @@ pub enum Command {
     /// Record the outputs of running nodes (places, neural drive, profiles, status, streams)
     /// into a new rosbag2 MCAP bag that `ros2 bag play`, Foxglove and rosbags open.
     Record(RecordArgs),
+    /// DDS-Security (SROS2) keystores without a ROS install: `create-keystore DIR`, then
+    /// `create-enclave DIR /NAME` for each enclave. The nodes use it with
+    /// `ROS_SECURITY_ENABLE=true ROS_SECURITY_KEYSTORE=DIR` and `--ros-args --enclave /NAME`
+    /// (or `ROS_SECURITY_ENCLAVE_OVERRIDE=/NAME`); `ROS_SECURITY_STRATEGY=Enforce` refuses to
+    /// run without it.
+    Security {
+        /// What to make.
+        #[command(subcommand)]
+        what: SecurityCommand,
+    },
+}
+
+/// `corti security …`
+#[derive(Debug, Subcommand)]
+pub enum SecurityCommand {
+    /// A new keystore: one certificate authority (P-256) for identities and permissions, and
+    /// SROS2's default governance (authenticated participants only, data encrypted).
+    #[command(alias = "create_keystore")]
+    CreateKeystore {
+        /// The keystore folder (created; refused if it holds an authority already).
+        dir: PathBuf,
+    },
+    /// A new enclave in a keystore: its key, a certificate `CN=NAME` signed by the authority,
+    /// and signed permissions.
+    #[command(alias = "create_enclave")]
+    CreateEnclave {
+        /// The keystore folder.
+        dir: PathBuf,
+        /// The enclave's absolute name (`/corti`, `/corti/cochlea`).
+        name: String,
+        /// DDS topic name patterns it may publish and subscribe, comma-separated: `rt/` + the
+        /// ROS topic (`rt/left/characteristic_place`), `rq/`…`Request` and `rr/`…`Reply` for
+        /// services, `*` and `?` as wildcards. The topics every ROS node needs (the graph,
+        /// `rosout`, `parameter_events`, parameter services) are added to any list but `*`.
+        #[arg(long, value_delimiter = ',', default_value = "*")]
+        topics: Vec<String>,
+    },
 }
 
 /// `corti levels`.

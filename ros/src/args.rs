@@ -48,6 +48,8 @@ pub struct RosArgs {
     pub params_files: Vec<PathBuf>,
     /// `--log-level LEVEL` (the last one).
     pub log_level: Option<String>,
+    /// `--enclave NAME` (the last one): the DDS-Security enclave ([`crate::security`]).
+    pub enclave: Option<String>,
 }
 
 /// One remapping rule.
@@ -108,9 +110,7 @@ pub fn parse<I: IntoIterator<Item = String>>(argv: I) -> Result<(Vec<String>, Ro
             }
             "--params-file" => ros.params_files.push(PathBuf::from(value(&arg)?)),
             "--log-level" => ros.log_level = Some(value(&arg)?),
-            "-e" | "--enclave" => {
-                value(&arg)?;
-            }
+            "-e" | "--enclave" => ros.enclave = Some(value(&arg)?),
             "--disable-rosout-logs"
             | "--enable-rosout-logs"
             | "--disable-stdout-logs"

@@ -25,6 +25,7 @@ pub mod launch;
 pub mod params;
 pub mod readout;
 pub mod record;
+pub mod security;
 pub mod stimulus;
 
 use anyhow::{anyhow, Context as _, Result};
@@ -49,10 +50,26 @@ pub fn domain_id() -> Result<u16> {
     }
 }
 
-/// A DDS participant on `ROS_DOMAIN_ID`.
+/// A DDS participant on `ROS_DOMAIN_ID`, with DDS-Security when the environment asks for it
+/// (`ROS_SECURITY_ENABLE`, see [`security`]) in the enclave `ROS_SECURITY_ENCLAVE_OVERRIDE`
+/// or `/`.
 pub fn context() -> Result<Context> {
-    Context::with_options(ContextOptions::new().domain_id(domain_id()?))
-        .map_err(|e| anyhow!("creating the DDS participant: {e:?}"))
+    context_for(None)
+}
+
+/// [`context`] with the enclave of `--ros-args --enclave` (the override still wins).
+pub fn context_for(enclave: Option<&str>) -> Result<Context> {
+    let mut options = ContextOptions::new().domain_id(domain_id()?);
+    match security::plan(|k| std::env::var(k).ok(), enclave).context("DDS-Security")? {
+        security::Plan::Off => {}
+        security::Plan::Unsecured(why) => eprintln!("DDS-Security: {why}"),
+        security::Plan::Secure { enclave, dir } => {
+            eprintln!("DDS-Security: enclave {enclave} ({})", dir.display());
+            // SROS2's keys are not encrypted: no password.
+            options = options.enable_security(&dir, String::new());
+        }
+    }
+    Context::with_options(options).map_err(|e| anyhow!("creating the DDS participant: {e:?}"))
 }
 
 /// Who a node is: its name, namespace, remapping rules and merged parameters.
@@ -149,7 +166,7 @@ pub fn main_of<P: NodeMain>() -> Result<()> {
     rt.block_on(async move {
         let mut ctrl_c = std::pin::pin!(tokio::signal::ctrl_c());
         loop {
-            let ctx = context()?;
+            let ctx = context_for(ros.enclave.as_deref())?;
             let (tx, rx) = tokio::sync::watch::channel(false);
             let node = id.node_with_params::<P>(&ctx)?;
             let mut task = tokio::spawn(P::run(node, id.clone(), p.clone(), rx));
@@ -164,7 +181,7 @@ pub fn main_of<P: NodeMain>() -> Result<()> {
                         let late = now.duration_since(last);
                         last = now;
                         if late > STALL {
-                            if !participant_alive(&ctx) {
+                            if !participant_alive(&ctx).await {
                                 break Some(late);
                             }
                             eprintln!(
@@ -202,9 +219,27 @@ pub fn main_of<P: NodeMain>() -> Result<()> {
 /// (`assert_liveliness`), and a data writer can only be created through the event loop's: a
 /// writer on a probe topic (not a ROS topic: no `rt/` prefix) is made and dropped at once.
 /// Either thread may have ended alone, depending on where the stop caught it.
-fn participant_alive(ctx: &Context) -> bool {
-    use ros2_client::dds::rustdds::{QosPolicyBuilder, TopicKind};
+///
+/// The probe runs on a thread of its own and is given [`PROBE_DEADLINE`]: when the event loop
+/// has ended, RustDDS 0.15 can deadlock inside `create_datawriter` (the failed hand-over drops
+/// the writer while its publisher is locked, and the drop locks it again). A probe that does
+/// not return in time counts as a dead participant; its thread stays blocked on that private
+/// publisher, which nothing else uses, until the process ends.
+async fn participant_alive(ctx: &Context) -> bool {
     let dp = ctx.domain_participant();
+    let (tx, rx) = tokio::sync::oneshot::channel();
+    let spawned = std::thread::Builder::new().name("corti-stall-probe".into()).spawn(move || {
+        let _ = tx.send(probe_participant(&dp));
+    });
+    if spawned.is_err() {
+        return false;
+    }
+    matches!(tokio::time::timeout(PROBE_DEADLINE, rx).await, Ok(Ok(true)))
+}
+
+/// The probe of [`participant_alive`], run on its own thread.
+fn probe_participant(dp: &ros2_client::dds::rustdds::DomainParticipant) -> bool {
+    use ros2_client::dds::rustdds::{QosPolicyBuilder, TopicKind};
     if dp.assert_liveliness().is_err() {
         return false;
     }
@@ -216,6 +251,9 @@ fn participant_alive(ctx: &Context) -> bool {
     let Ok(publisher) = dp.create_publisher(&qos) else { return false };
     publisher.create_datawriter_no_key_cdr::<u8>(&topic, None).is_ok()
 }
+
+/// How long [`participant_alive`] waits for its probe.
+const PROBE_DEADLINE: std::time::Duration = std::time::Duration::from_secs(2);
 
 /// How often [`main_of`] looks at the clock to notice a stall of its own process.
 const WATCHDOG_PERIOD: std::time::Duration = std::time::Duration::from_millis(100);

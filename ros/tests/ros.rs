@@ -910,3 +910,77 @@ fn a_full_disk_stops_the_recording_with_a_readable_bag() {
     assert!(!err2.contains("panicked"), "{err2}");
     std::fs::remove_dir_all(dir).ok();
 }
+
+/// DDS-Security (SROS2 variables, a keystore from `corti security`): the three nodes run with
+/// `ROS_SECURITY_STRATEGY=Enforce` in the enclave `/corti`. A launcher in the same keystore
+/// plays a tone through them and its place is Greenwood's (a 3 s tone at real-time pace: the
+/// handshakes of five secured participants on a loaded machine may take longer than the
+/// launcher's one second for matching, and a later place is as good); a launcher without security and
+/// one whose certificate another authority signed are never answered; a launcher whose
+/// permissions do not name the play service is refused by its own participant; and a node
+/// asked to enforce security in an enclave that does not exist refuses to start, naming it.
+#[test]
+fn dds_security_admits_the_keystore_and_refuses_the_rest() {
+    let dir = log_dir("sros2");
+    let script = format!(
+        "L={d}; K=$L/keystore; F=$L/foreign
+         $B/corti security create-keystore $K >/dev/null && $B/corti security create-enclave $K /corti >/dev/null || exit 90
+         $B/corti security create-enclave $K /listener --topics 'rt/*' >/dev/null || exit 91
+         $B/corti security create-keystore $F >/dev/null && $B/corti security create-enclave $F /corti >/dev/null || exit 92
+         export ROS_SECURITY_KEYSTORE=$K ROS_SECURITY_STRATEGY=Enforce
+         ROS_SECURITY_ENABLE=true $B/corti_cochlea --ros-args --enclave /nope 2>$L/nope; echo $? >$L/nope.rc
+         ROS_SECURITY_ENABLE=true $B/corti_cochlea --ros-args -r __ns:=/sec --enclave /corti 2>$L/c & C=$!
+         ROS_SECURITY_ENABLE=true $B/corti_stimulus --ros-args -r __ns:=/sec --enclave /corti 2>$L/s & S=$!
+         ROS_SECURITY_ENABLE=true $B/corti_readout --ros-args -r __ns:=/sec --enclave /corti 2>$L/r & R=$!
+         ROS_SECURITY_ENABLE=true ROS_SECURITY_ENCLAVE_OVERRIDE=/corti \
+           $B/corti launch --external --ears sec --freqs 1000 --duration 3 --json >$L/ok 2>$L/ok.err; echo $? >$L/ok.rc
+         $B/corti launch --external --ears sec --freqs 1000 --duration 0.3 --json >/dev/null 2>$L/plain.err & P=$!
+         ROS_SECURITY_ENABLE=true ROS_SECURITY_KEYSTORE=$F ROS_SECURITY_ENCLAVE_OVERRIDE=/corti \
+           $B/corti launch --external --ears sec --freqs 1000 --duration 0.3 --json >/dev/null 2>$L/foreign.err & G=$!
+         ROS_SECURITY_ENABLE=true ROS_SECURITY_ENCLAVE_OVERRIDE=/listener \
+           $B/corti launch --external --ears sec --freqs 1000 --duration 0.3 --json >/dev/null 2>$L/listener.err; echo $? >$L/listener.rc
+         wait $P; echo $? >$L/plain.rc; wait $G; echo $? >$L/foreign.rc
+         kill -INT $C $S $R; wait",
+        d = dir.display()
+    );
+    let out = in_private_netns(domains::SROS2, &script);
+    let file = |f: &str| std::fs::read_to_string(dir.join(f)).unwrap_or_default();
+    let rc = |f: &str| file(&format!("{f}.rc")).trim().parse::<i32>().unwrap_or(-1);
+    let context = format!(
+        "script: {:?} {}\nok: {} {}\nplain: {}\nforeign: {}\nlistener: {}\nnope: {}\ncochlea: {}\nstimulus: {}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr),
+        file("ok"),
+        file("ok.err"),
+        file("plain.err"),
+        file("foreign.err"),
+        file("listener.err"),
+        file("nope"),
+        file("c"),
+        file("s")
+    );
+    assert!(out.status.success(), "{context}");
+    // Enforce without the enclave: no node, the missing file named.
+    assert_ne!(rc("nope"), 0, "{context}");
+    assert!(file("nope").contains("enclave /nope has no identity_ca.cert.pem"), "{context}");
+    // The nodes said they run secured.
+    for f in ["c", "s", "r"] {
+        assert!(file(f).contains("DDS-Security: enclave /corti"), "{f}: {context}");
+    }
+    // The keystore's launcher: the tone's place.
+    assert_eq!(rc("ok"), 0, "{context}");
+    let rows: Vec<Row> = json_lines(&file("ok"));
+    assert_eq!(rows.len(), 1, "{context}");
+    let gw = corti_model::greenwood::Greenwood::HUMAN.place_m(1000.0);
+    assert!((rows[0].peak_position_m - gw).abs() <= 0.5e-3, "{context}");
+    // No security, another authority: never answered.
+    for f in ["plain", "foreign"] {
+        assert_ne!(rc(f), 0, "{f}: {context}");
+        assert!(file(&format!("{f}.err")).contains("stimulus/play did not answer"), "{f}: {context}");
+    }
+    // Permissions without the service's topics: refused before a packet.
+    assert_ne!(rc("listener"), 0, "{context}");
+    let listener = file("listener.err");
+    assert!(listener.contains("not allowed by security") && listener.contains("stimulus/play"), "{context}");
+    std::fs::remove_dir_all(dir).ok();
+}

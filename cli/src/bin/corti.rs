@@ -3,7 +3,7 @@
 use anyhow::Result;
 use clap::Parser;
 
-use corti::cli::{BenchCommand, Cli, Command};
+use corti::cli::{BenchCommand, Cli, Command, SecurityCommand};
 
 fn run(cli: &Cli) -> Result<()> {
     match &cli.command {
@@ -18,7 +18,24 @@ fn run(cli: &Cli) -> Result<()> {
         Command::Bench { what: BenchCommand::Pipeline(args) } => corti_bench::pipeline::from_cli_pipeline(args),
         Command::Bench { what: BenchCommand::Frames(args) } => corti_bench::pipeline::from_cli_frames(args),
         Command::Bench { what: BenchCommand::Soak(args) } => corti_bench::soak::from_cli(args),
+        Command::Security { what } => security(what),
     }
+}
+
+/// `corti security`: makes the keystore or enclave and says where.
+fn security(what: &SecurityCommand) -> Result<()> {
+    use corti_ros::security;
+    match what {
+        SecurityCommand::CreateKeystore { dir } => {
+            security::create_keystore(dir)?;
+            println!("keystore {}: authority in public/ and private/, governance in enclaves/", dir.display());
+        }
+        SecurityCommand::CreateEnclave { dir, name, topics } => {
+            let at = security::create_enclave(dir, name, topics)?;
+            println!("enclave {name}: {} (topics {})", at.display(), topics.join(","));
+        }
+    }
+    Ok(())
 }
 
 fn main() {

@@ -53,12 +53,14 @@ pub const FLOOD: u16 = 45;
 pub const SMALL_SHM: u16 = 46;
 /// `stimulus/play` opens files under `sound_roots` only.
 pub const SOUND_ROOTS: u16 = 47;
+/// `dds_security_admits_the_keystore_and_refuses_the_rest`.
+pub const SROS2: u16 = 48;
 
 /// A domain id the nodes must refuse (above ROS 2's range).
 pub const INVALID: u16 = 999;
 
 /// Every domain above that a test runs nodes in.
-pub const ALL: [u16; 26] = [
+pub const ALL: [u16; 27] = [
     PLAY_TONES,
     BAD_PARAMETERS,
     TWO_NAMESPACES,
@@ -85,6 +87,7 @@ pub const ALL: [u16; 26] = [
     FLOOD,
     SMALL_SHM,
     SOUND_ROOTS,
+    SROS2,
 ];
 
 #[cfg(test)]
