@@ -45,6 +45,9 @@ pub enum Command {
     /// Record the outputs of running nodes (places, neural drive, profiles, status, streams)
     /// into a new rosbag2 MCAP bag that `ros2 bag play`, Foxglove and rosbags open.
     Record(RecordArgs),
+    /// Auditory-nerve fibres (high, medium and low spontaneous rate) of the channel whose CF is
+    /// a tone: spontaneous, onset and adapted rates and phase locking against level.
+    Neural(NeuralArgs),
     /// DDS-Security (SROS2) keystores without a ROS install: `create-keystore DIR`, then
     /// `create-enclave DIR /NAME` for each enclave. The nodes use it with
     /// `ROS_SECURITY_ENABLE=true ROS_SECURITY_KEYSTORE=DIR` and `--ros-args --enclave /NAME`
@@ -55,6 +58,26 @@ pub enum Command {
         #[command(subcommand)]
         what: SecurityCommand,
     },
+}
+
+/// `corti neural`.
+#[derive(Debug, Clone, Args)]
+pub struct NeuralArgs {
+    /// Model options.
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// The tone's frequency, Hz (the channel is the segment at its Greenwood place).
+    #[arg(long, allow_negative_numbers = true)]
+    pub tone: f64,
+    /// Levels, dB SPL: `FROM:TO:STEP` or a comma-separated list.
+    #[arg(long, default_value = "0:90:5", allow_negative_numbers = true)]
+    pub levels: String,
+    /// Tone duration, s (each tone from rest, followed by 0.1 s of silence).
+    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
+    pub duration: f64,
+    /// Print one JSON object instead of the table.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `corti security …`

@@ -7,6 +7,7 @@
 //! - [`simulate`]: `corti simulate` (a tone, a WAV file or a bag through the active cochlea,
 //!   or the paper's Fig. 5) and `corti stability`.
 //! - [`levels`]: `corti levels`, the characteristic place against level.
+//! - [`neural`]: `corti neural`, the three fibre types of a tone's CF channel against level.
 //! - [`fe`]: `corti fe`, the finite-element box model and its export for the active model.
 //! - [`figures`]: PNG figures with axes, units and legends.
 
@@ -14,4 +15,5 @@ pub mod cli;
 pub mod fe;
 pub mod figures;
 pub mod levels;
+pub mod neural;
 pub mod simulate;

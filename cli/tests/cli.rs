@@ -387,3 +387,31 @@ fn simulate_a_wav_file_like_a_tone() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("missing.wav") && err.contains("cannot open"), "{err}");
 }
+
+/// `corti neural --json`: one object with the three fibre types of the tone's CF channel, each
+/// with its spontaneous rate and one onset, adapted rate and vector strength per level; the
+/// adapted rates grow with level and a low-spontaneous fibre fires less at rest than a high
+/// one. Bad levels are refused by name.
+#[test]
+fn neural_reports_three_fibre_types_per_level() {
+    let out = corti(&["neural", "--tone", "1000", "--levels", "20:60:40", "--duration", "0.05", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["levels_db_spl"], serde_json::json!([20.0, 60.0]));
+    let cf = v["cf_hz"].as_f64().unwrap();
+    assert!((cf / 1000.0 - 1.0).abs() < 0.02, "{cf}");
+    let fibres = v["fibres"].as_array().unwrap();
+    let types: Vec<&str> = fibres.iter().map(|f| f["type"].as_str().unwrap()).collect();
+    assert_eq!(types, ["hsr", "msr", "lsr"]);
+    for f in fibres {
+        for key in ["onset_rate_per_s", "adapted_rate_per_s", "vector_strength"] {
+            assert_eq!(f[key].as_array().unwrap().len(), 2, "{key}: {f}");
+        }
+        let a = &f["adapted_rate_per_s"];
+        assert!(a[1].as_f64().unwrap() > a[0].as_f64().unwrap(), "{f}");
+    }
+    assert!(fibres[2]["spont_rate_per_s"].as_f64().unwrap() < fibres[0]["spont_rate_per_s"].as_f64().unwrap());
+    let bad = corti(&["neural", "--tone", "1000", "--levels", "60:20:5"]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--levels"), "{}", String::from_utf8_lossy(&bad.stderr));
+}

@@ -12,17 +12,29 @@
 //!    `G_k`, `G_max` follow from the rest and from the membrane time constant
 //!    `τ = C / (G(0) + G_k) = 0.16 ms` (corner ≈ 1 kHz: phase locking fades above 2–4 kHz).
 //!    Stepped exactly for the conductances of each step (exponential integrator).
-//! 3. **Synapse and rate.** Release follows a calcium-like sigmoid of V,
-//!    `q(V) = 1 / (1 + e^{-(V - V_h)/V_s})`; the drive above rest is
-//!    `x = max(0, q - q_rest) / (1 - q_rest)`. Two adapting states `a' = (x - a)/τ`, rapid
-//!    (`τ_f` = 2 ms) and short-term (`τ_s` = 60 ms), divide the drive:
-//!    `R = spont + (R_max - spont) x / ((1 + k_f a_f)(1 + k_s a_s))` spikes/s. At silence
-//!    `R = spont` exactly; a sustained saturating drive settles at
-//!    `spont + (R_max - spont)/((1 + k_f)(1 + k_s))` (≈ 270 spikes/s with the defaults) after an
-//!    onset up to `R_max`.
+//! 3. **Synaptic filter.** The potential reaches the release sites through three first-order
+//!    low-pass sections at `synapse_lowpass_hz` (2.5 kHz): with the membrane, the phase-locked
+//!    part of the drive falls by ≈ 10 dB per octave above 2–3 kHz, as auditory-nerve phase locking
+//!    does (Johnson 1980), while the mean (DC) part passes.
+//! 4. **Release**, exponential in the filtered potential `V_f` and soft-capped:
+//!    `e = k_rest exp((V_f - V_rest - V_off)/V_s)`, `k = e / (1 + e/k_max)` (1/s). The offset
+//!    `V_off` sets the fibre's threshold (0 for high-spontaneous fibres, higher for medium and
+//!    low), `k_rest e^{-V_off/V_s}` its spontaneous release.
+//! 5. **Transmitter stores** (Westerman & Smith 1988, J. Acoust. Soc. Am. 83, 2266: an immediate
+//!    store `c_I` fed by a local store `c_L` fed by a global one at concentration 1):
+//!    `c_I' = g_IL (c_L - c_I) - k c_I`, `c_L' = g_LI (c_I - c_L) + g_LG (1 - c_L)`. The
+//!    release depletes the stores: a step of `k` gives an onset rate that decays with a rapid
+//!    (immediate store, ms) and a short-term (local store, tens of ms) time constant to a
+//!    steady state `c_I = g_eff/(k + g_eff)` that grows monotonically with `k` and saturates.
+//!    After a tone the depleted stores give a rate below the spontaneous one that recovers.
+//! 6. **Rate** with refractoriness: `r = R_s k c_I` spikes/s, and the discharge rate of a
+//!    Poisson process with dead time `τ_ref`, `R = r / (1 + r τ_ref)`, which bounds onsets and
+//!    the peaks of phase locking.
 //!
-//! Values after the standard IHC and synapse descriptions (e.g. Sumner et al. 2002, J. Acoust.
-//! Soc. Am. 111, 2178; Zilany et al. 2009, 126, 2390), simplified to what the readout spec asks.
+//! Three fibre types ([`FibreType`]) share the IHC and differ in the synapse: threshold offset,
+//! spontaneous release and stores, tuned so that a tone at CF through the default cochlea gives
+//! the cat figures (Liberman 1978; Westerman & Smith 1984; Johnson 1980) that the tests in
+//! `model/tests/model/neural.rs` check.
 
 use crate::check::{check, OutOfRange};
 use serde::{Deserialize, Serialize};
@@ -30,7 +42,51 @@ use serde::{Deserialize, Serialize};
 /// `s1 / s0` of the second-order Boltzmann.
 const S1_OVER_S0: f64 = 1.5;
 
-/// Parameters of the IHC and synapse (SI units; rates in spikes/s).
+/// The three classes of auditory-nerve fibre by spontaneous rate (Liberman 1978): each inner
+/// hair cell synapses with fibres of all three.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FibreType {
+    /// High spontaneous rate (> 18 spikes/s), lowest threshold, narrow dynamic range.
+    Hsr,
+    /// Medium spontaneous rate (0.5–18 spikes/s).
+    Msr,
+    /// Low spontaneous rate (< 0.5 spikes/s), highest threshold, widest dynamic range.
+    Lsr,
+}
+
+impl FibreType {
+    /// All three, from the most to the least sensitive.
+    pub const ALL: [FibreType; 3] = [FibreType::Hsr, FibreType::Msr, FibreType::Lsr];
+
+    /// `hsr`, `msr` or `lsr`.
+    pub fn name(self) -> &'static str {
+        match self {
+            FibreType::Hsr => "hsr",
+            FibreType::Msr => "msr",
+            FibreType::Lsr => "lsr",
+        }
+    }
+
+    /// The default parameters of this type (the IHC is the same for all three).
+    pub fn params(self) -> NeuralParams {
+        let hsr = NeuralParams::default();
+        match self {
+            FibreType::Hsr => hsr,
+            FibreType::Msr => NeuralParams { release_offset_v: MSR_OFFSET_V, release_slope_v: MSR_SLOPE_V, ..hsr },
+            FibreType::Lsr => NeuralParams { release_offset_v: LSR_OFFSET_V, release_slope_v: LSR_SLOPE_V, ..hsr },
+        }
+    }
+}
+
+/// The release threshold offset and slope of medium- and low-spontaneous fibres, V.
+const MSR_OFFSET_V: f64 = 0.015;
+const MSR_SLOPE_V: f64 = 0.005;
+const LSR_OFFSET_V: f64 = 0.020;
+const LSR_SLOPE_V: f64 = 0.004;
+
+/// Parameters of the IHC and synapse of one fibre type (SI units; rates in spikes/s). The
+/// default is a high-spontaneous-rate fibre ([`FibreType::params`] gives the others).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NeuralParams {
@@ -48,22 +104,28 @@ pub struct NeuralParams {
     pub potassium_potential_v: f64,
     /// Resting potential, V (default −0.06).
     pub resting_potential_v: f64,
-    /// `V_h`, half-activation of release, V (default −0.045).
-    pub release_half_v: f64,
-    /// `V_s`, slope of release, V (default 0.004).
+    /// Corner of each of the three synaptic low-pass sections, Hz (default 2500).
+    pub synapse_lowpass_hz: f64,
+    /// `V_off`, the release threshold above rest, V (default 0: a high-spontaneous fibre).
+    pub release_offset_v: f64,
+    /// `V_s`, the potential for an e-fold increase of release, V (default 0.003).
     pub release_slope_v: f64,
-    /// Spontaneous rate, spikes/s (default 50, a high-spontaneous fibre).
-    pub spont_rate: f64,
-    /// Largest (onset) rate, spikes/s (default 2000).
-    pub max_rate: f64,
-    /// `τ_f`, rapid adaptation, s (default 2e-3).
-    pub rapid_adaptation_s: f64,
-    /// `τ_s`, short-term adaptation, s (default 60e-3).
-    pub short_term_adaptation_s: f64,
-    /// `k_f`, strength of rapid adaptation (default 2).
-    pub rapid_strength: f64,
-    /// `k_s`, strength of short-term adaptation (default 2).
-    pub short_term_strength: f64,
+    /// `k_rest`, release at rest without offset, 1/s (default 20).
+    pub release_at_rest_per_s: f64,
+    /// `k_max`, the soft cap of release, 1/s (default 4377).
+    pub release_max_per_s: f64,
+    /// `g_IL`, exchange between the local and immediate stores per unit immediate volume, 1/s
+    /// (default 124: with the release, the rapid adaptation).
+    pub immediate_store_per_s: f64,
+    /// `g_LI`, the same exchange per unit local volume, 1/s (default 5.2).
+    pub local_store_exchange_per_s: f64,
+    /// `g_LG`, refill of the local store from the global one, 1/s (default 15.4: with `g_LI`,
+    /// the short-term adaptation).
+    pub local_store_refill_per_s: f64,
+    /// `R_s`, spikes per unit of released transmitter (default 3.24).
+    pub rate_scale: f64,
+    /// `τ_ref`, the dead time of the discharge, s (default 0.3e-3).
+    pub refractory_s: f64,
 }
 
 impl Default for NeuralParams {
@@ -76,14 +138,16 @@ impl Default for NeuralParams {
             endocochlear_potential_v: 0.1,
             potassium_potential_v: -0.07,
             resting_potential_v: -0.06,
-            release_half_v: -0.045,
-            release_slope_v: 0.004,
-            spont_rate: 50.0,
-            max_rate: 2000.0,
-            rapid_adaptation_s: 2e-3,
-            short_term_adaptation_s: 60e-3,
-            rapid_strength: 2.0,
-            short_term_strength: 2.0,
+            synapse_lowpass_hz: 2500.0,
+            release_offset_v: 0.0,
+            release_slope_v: 0.0030,
+            release_at_rest_per_s: 20.0,
+            release_max_per_s: 4377.0,
+            immediate_store_per_s: 123.8,
+            local_store_exchange_per_s: 5.2,
+            local_store_refill_per_s: 15.4,
+            rate_scale: 3.239,
+            refractory_s: 0.3e-3,
         }
     }
 }
@@ -96,7 +160,7 @@ pub struct NeuralError(#[from] pub OutOfRange);
 impl NeuralParams {
     /// Checks every field.
     pub fn validate(&self) -> Result<(), NeuralError> {
-        let pos = |f, v: f64| check(f, v, v > 0.0, "> 0");
+        let pos = |f, v: f64| check(f, v, v > 0.0 && v.is_finite(), "> 0 and finite");
         pos("met_sensitivity_m_per_s", self.met_sensitivity_m_per_s)?;
         let p0 = self.met_resting_open_probability;
         check("met_resting_open_probability", p0, p0 > 0.0 && p0 < 0.5, "> 0 and < 0.5")?;
@@ -109,19 +173,61 @@ impl NeuralParams {
             ek < vr && vr < et,
             "between potassium_potential_v and endocochlear_potential_v",
         )?;
+        pos("synapse_lowpass_hz", self.synapse_lowpass_hz)?;
+        let off = self.release_offset_v;
+        check("release_offset_v", off, (0.0..=0.1).contains(&off), "in 0..=0.1 V")?;
         pos("release_slope_v", self.release_slope_v)?;
-        check("release_half_v", self.release_half_v, self.release_half_v.is_finite(), "finite")?;
-        check("spont_rate", self.spont_rate, self.spont_rate >= 0.0, ">= 0")?;
-        check("max_rate", self.max_rate, self.max_rate > self.spont_rate, "> spont_rate")?;
-        pos("rapid_adaptation_s", self.rapid_adaptation_s)?;
-        pos("short_term_adaptation_s", self.short_term_adaptation_s)?;
-        check("rapid_strength", self.rapid_strength, self.rapid_strength >= 0.0, ">= 0")?;
-        check("short_term_strength", self.short_term_strength, self.short_term_strength >= 0.0, ">= 0")?;
+        pos("release_at_rest_per_s", self.release_at_rest_per_s)?;
+        check(
+            "release_max_per_s",
+            self.release_max_per_s,
+            self.release_max_per_s > self.release_at_rest_per_s && self.release_max_per_s.is_finite(),
+            "> release_at_rest_per_s and finite",
+        )?;
+        pos("immediate_store_per_s", self.immediate_store_per_s)?;
+        pos("local_store_exchange_per_s", self.local_store_exchange_per_s)?;
+        pos("local_store_refill_per_s", self.local_store_refill_per_s)?;
+        pos("rate_scale", self.rate_scale)?;
+        let t = self.refractory_s;
+        check("refractory_s", t, (0.0..=0.01).contains(&t), "in 0..=0.01 s")?;
         Ok(())
+    }
+
+    /// The release `k` (1/s) at filtered potential `v_f` (V).
+    fn release(&self, v_f: f64) -> f64 {
+        let e = self.release_at_rest_per_s
+            * ((v_f - self.resting_potential_v - self.release_offset_v) / self.release_slope_v).min(50.0).exp();
+        e / (1.0 + e / self.release_max_per_s)
+    }
+
+    /// The stores `(c_I, c_L)` in steady state at release `k` (1/s).
+    fn stores_at(&self, k: f64) -> (f64, f64) {
+        let (g_il, g_li, g_lg) =
+            (self.immediate_store_per_s, self.local_store_exchange_per_s, self.local_store_refill_per_s);
+        let c_i = 1.0 / (1.0 + k / g_il * (1.0 + g_li / g_lg));
+        (c_i, c_i * (1.0 + k / g_il))
+    }
+
+    /// The discharge rate (spikes/s) of release `k` (1/s) from an immediate store at `c_i`.
+    fn rate(&self, k: f64, c_i: f64) -> f64 {
+        let r = self.rate_scale * k * c_i;
+        r / (1.0 + r * self.refractory_s)
+    }
+
+    /// The spontaneous rate, spikes/s: the rate at rest in steady state.
+    pub fn spontaneous_rate(&self) -> f64 {
+        let k = self.release(self.resting_potential_v);
+        self.rate(k, self.stores_at(k).0)
+    }
+
+    /// The largest adapted rate, spikes/s: the steady rate as release grows to `k_max`.
+    pub fn saturated_rate(&self) -> f64 {
+        let k = self.release_max_per_s;
+        self.rate(k, self.stores_at(k).0)
     }
 }
 
-/// The neural drive of a set of channels (segments), stepped at `dt`.
+/// The neural drive of a set of channels (segments) for one fibre type, stepped at `dt`.
 ///
 /// The channels' state is kept as one array per quantity, so that a step runs over them in
 /// SIMD lanes (AVX2 and FMA where the CPU has them, by the same runtime dispatch as the
@@ -131,10 +237,12 @@ pub struct NeuralDrive {
     /// Step, s.
     dt: f64,
     channels: Vec<usize>,
-    /// IHC potential `V` (volts), fast and slow adaptation states, per channel.
+    /// Per channel: the IHC potential `V` and its three low-passed versions (V), the immediate
+    /// and local stores (dimensionless, the global store is 1), and the rate (spikes/s).
     v: Vec<f64>,
-    a_fast: Vec<f64>,
-    a_slow: Vec<f64>,
+    lowpass: [Vec<f64>; 3],
+    c_i: Vec<f64>,
+    c_l: Vec<f64>,
     /// This step's RL velocity of each channel (m/s), gathered from the segments.
     input: Vec<f64>,
     rate: Vec<f64>,
@@ -167,15 +275,17 @@ impl NeuralDrive {
                 lo = mid;
             }
         }
-        let q_rest = 1.0 / (1.0 + (-(vr - p.release_half_v) / p.release_slope_v).exp());
+        let k_rest = p.release(vr);
+        let (c_i, c_l) = p.stores_at(k_rest);
         let n = channels.len();
-        Ok(Self {
+        let mut d = Self {
             dt: dt_s,
             v: vec![vr; n],
-            a_fast: vec![0.0; n],
-            a_slow: vec![0.0; n],
+            lowpass: [vec![vr; n], vec![vr; n], vec![vr; n]],
+            c_i: vec![c_i; n],
+            c_l: vec![c_l; n],
             input: vec![0.0; n],
-            rate: vec![p.spont_rate; n],
+            rate: vec![p.spontaneous_rate(); n],
             arch: faer::traits::pulp::Arch::new(),
             channels,
             c: Lanes {
@@ -184,12 +294,13 @@ impl NeuralDrive {
                 g_max,
                 g_k,
                 x0: 0.5 * (lo + hi),
-                q_rest,
-                decay_fast: (-dt_s / p.rapid_adaptation_s).exp(),
-                decay_slow: (-dt_s / p.short_term_adaptation_s).exp(),
+                lowpass: (-2.0 * std::f64::consts::PI * p.synapse_lowpass_hz * dt_s).exp(),
                 dt_over_c: dt_s / p.ihc_capacitance_f,
+                rest: (c_i, c_l),
             },
-        })
+        };
+        d.reset();
+        Ok(d)
     }
 
     /// `n` channels evenly spaced in place over `segments` segments (so log-spaced in CF).
@@ -203,6 +314,11 @@ impl NeuralDrive {
         &self.channels
     }
 
+    /// The parameters.
+    pub fn params(&self) -> &NeuralParams {
+        &self.c.p
+    }
+
     /// MET open probability at RL velocity `u` (m/s).
     pub fn open_probability(&self, u: f64) -> f64 {
         let (s0, s1, x0) = (self.c.p.met_sensitivity_m_per_s, self.c.s1, self.c.x0);
@@ -212,22 +328,24 @@ impl NeuralDrive {
     }
 
     /// Advances one step with the RL velocity of every segment (m/s); returns each channel's
-    /// instantaneous rate, spikes/s. A non-finite input leaves the state as it was.
+    /// instantaneous discharge rate, spikes/s. A non-finite input leaves the state as it was.
     pub fn step(&mut self, rl_velocity: &[f64]) -> &[f64] {
         for (u, &seg) in self.input.iter_mut().zip(&self.channels) {
             *u = rl_velocity.get(seg).copied().unwrap_or(f64::NAN);
         }
-        let Self { c, input, v, a_fast, a_slow, rate, arch, .. } = self;
-        arch.dispatch(StepLanes { c: *c, input, v, a_fast, a_slow, rate });
+        let Self { c, input, v, lowpass: [l1, l2, l3], c_i, c_l, rate, arch, dt, .. } = self;
+        arch.dispatch(StepLanes { c: *c, dt: *dt, input, v, l1, l2, l3, c_i, c_l, rate });
         &self.rate
     }
 
     /// Back to rest.
     pub fn reset(&mut self) {
-        self.v.fill(self.c.p.resting_potential_v);
-        self.a_fast.fill(0.0);
-        self.a_slow.fill(0.0);
-        self.rate.fill(self.c.p.spont_rate);
+        let vr = self.c.p.resting_potential_v;
+        self.v.fill(vr);
+        self.lowpass.iter_mut().for_each(|l| l.fill(vr));
+        self.c_i.fill(self.c.rest.0);
+        self.c_l.fill(self.c.rest.1);
+        self.rate.fill(self.c.p.spontaneous_rate());
     }
 }
 
@@ -240,21 +358,26 @@ struct Lanes {
     g_max: f64,
     g_k: f64,
     x0: f64,
-    q_rest: f64,
-    decay_fast: f64,
-    decay_slow: f64,
+    /// `e^{-2π f_c dt}` of the synaptic low-pass sections.
+    lowpass: f64,
     /// `dt / C`, s/F.
     dt_over_c: f64,
+    /// The stores `(c_I, c_L)` at rest.
+    rest: (f64, f64),
 }
 
 /// One step of every channel, as a SIMD operation (its body is compiled for the CPU's
 /// instruction set by [`faer::traits::pulp::Arch::dispatch`]).
 struct StepLanes<'a> {
     c: Lanes,
+    dt: f64,
     input: &'a [f64],
     v: &'a mut [f64],
-    a_fast: &'a mut [f64],
-    a_slow: &'a mut [f64],
+    l1: &'a mut [f64],
+    l2: &'a mut [f64],
+    l3: &'a mut [f64],
+    c_i: &'a mut [f64],
+    c_l: &'a mut [f64],
     rate: &'a mut [f64],
 }
 
@@ -263,11 +386,21 @@ impl faer::traits::pulp::WithSimd for StepLanes<'_> {
 
     #[inline(always)]
     fn with_simd<S: faer::traits::pulp::Simd>(self, _simd: S) {
-        let Lanes { p, s1, g_max, g_k, x0, q_rest, decay_fast, decay_slow, dt_over_c } = self.c;
+        let Lanes { p, s1, g_max, g_k, x0, lowpass, dt_over_c, .. } = self.c;
         let (et, ek, s0) = (p.endocochlear_potential_v, p.potassium_potential_v, p.met_sensitivity_m_per_s);
+        let (g_il, g_li, g_lg) = (p.immediate_store_per_s, p.local_store_exchange_per_s, p.local_store_refill_per_s);
+        let dt = self.dt;
+        let v_base = p.resting_potential_v + p.release_offset_v;
+        let inv_slope = 1.0 / p.release_slope_v;
+        let inv_kmax = 1.0 / p.release_max_per_s;
         let exp = crate::active::met::exp;
-        let lanes = self.input.iter().zip(self.v.iter_mut()).zip(self.a_fast.iter_mut()).zip(self.a_slow.iter_mut());
-        for ((((&u_in, v), af), a_s), r) in lanes.zip(self.rate.iter_mut()) {
+        // Every array re-sliced to the channel count: the loop's indexing needs no checks.
+        let n = self.input.len();
+        let (input, vv, ll1, ll2, ll3) =
+            (&self.input[..n], &mut self.v[..n], &mut self.l1[..n], &mut self.l2[..n], &mut self.l3[..n]);
+        let (cci, ccl, rr) = (&mut self.c_i[..n], &mut self.c_l[..n], &mut self.rate[..n]);
+        for j in 0..n {
+            let u_in = input[j];
             // A non-finite input leaves the channel as it was (selected, not branched).
             let ok = u_in.is_finite();
             let u = if ok { u_in } else { x0 };
@@ -278,15 +411,23 @@ impl faer::traits::pulp::WithSimd for StepLanes<'_> {
             let g = g_max / e0.mul_add(1.0 + e1, 1.0);
             let g_sum = g + g_k;
             let v_inf = g.mul_add(et, g_k * ek) / g_sum;
-            let v_new = (*v - v_inf).mul_add(exp(-dt_over_c * g_sum), v_inf);
-            let q = 1.0 / (1.0 + exp(-(v_new - p.release_half_v) / p.release_slope_v));
-            let x = ((q - q_rest) / (1.0 - q_rest)).max(0.0);
-            let af_new = (*af - x).mul_add(decay_fast, x);
-            let as_new = (*a_s - x).mul_add(decay_slow, x);
-            let gain = 1.0 / (p.rapid_strength.mul_add(af_new, 1.0) * p.short_term_strength.mul_add(as_new, 1.0));
-            let r_new = (p.max_rate - p.spont_rate).mul_add(x * gain, p.spont_rate);
+            let v = (vv[j] - v_inf).mul_add(exp(-dt_over_c * g_sum), v_inf);
+            // Three first-order low-pass sections (exact for a held input).
+            let l1 = (ll1[j] - v).mul_add(lowpass, v);
+            let l2 = (ll2[j] - l1).mul_add(lowpass, l1);
+            let l3 = (ll3[j] - l2).mul_add(lowpass, l2);
+            // Release, soft-capped.
+            let e = p.release_at_rest_per_s * exp(((l3 - v_base) * inv_slope).min(50.0));
+            let k = e / e.mul_add(inv_kmax, 1.0);
+            // The stores: the immediate one implicitly (stiff in k), the local one explicitly.
+            let ci = dt.mul_add(g_il * ccl[j], cci[j]) / dt.mul_add(g_il + k, 1.0);
+            let cl_old = ccl[j];
+            let cl = dt.mul_add(g_li * (ci - cl_old) + g_lg * (1.0 - cl_old), cl_old);
+            let r = p.rate_scale * k * ci;
+            let rate = r / r.mul_add(p.refractory_s, 1.0);
             if ok {
-                (*v, *af, *a_s, *r) = (v_new, af_new, as_new, r_new);
+                (vv[j], ll1[j], ll2[j], ll3[j]) = (v, l1, l2, l3);
+                (cci[j], ccl[j], rr[j]) = (ci, cl, rate);
             }
         }
     }
@@ -438,21 +579,191 @@ mod tests {
 
     #[test]
     fn rest_is_exact_and_the_constants_follow() {
-        let d = NeuralDrive::new(NeuralParams::default(), vec![0, 1], 1e-5).unwrap();
-        assert!((d.open_probability(0.0) - 0.1).abs() < 1e-12);
-        // At rest the membrane stays at -60 mV and the rate at spont.
-        let mut d = d;
-        for _ in 0..1000 {
-            d.step(&[0.0, 0.0]);
+        for t in FibreType::ALL {
+            let p = t.params();
+            let mut d = NeuralDrive::new(p, vec![0, 1], 1e-5).unwrap();
+            assert!((d.open_probability(0.0) - 0.1).abs() < 1e-12);
+            // At rest the membrane stays at -60 mV and the rate at spont.
+            for _ in 0..1000 {
+                d.step(&[0.0, 0.0]);
+            }
+            assert!((d.v[0] + 0.06).abs() < 1e-12);
+            let spont = p.spontaneous_rate();
+            assert!((d.step(&[0.0, 0.0])[0] / spont - 1.0).abs() < 1e-9, "{t:?}");
+            // A NaN leaves the state.
+            let before = (d.v[1], d.c_i[1], d.c_l[1], d.rate[1]);
+            d.step(&[0.0, f64::NAN]);
+            assert_eq!((d.v[1], d.c_i[1], d.c_l[1], d.rate[1]), before);
         }
-        assert!((d.v[0] + 0.06).abs() < 1e-12);
-        assert_eq!(d.step(&[0.0, 0.0])[0], 50.0);
-        // A NaN leaves the state.
-        let before = (d.v[1], d.a_fast[1], d.a_slow[1], d.rate[1]);
-        d.step(&[0.0, f64::NAN]);
-        assert_eq!((d.v[1], d.a_fast[1], d.a_slow[1], d.rate[1]), before);
-        assert!(NeuralDrive::new(NeuralParams { spont_rate: 2000.0, ..Default::default() }, vec![0], 1e-5).is_err());
+        let bad = NeuralParams { release_max_per_s: 1.0, ..Default::default() };
+        assert!(NeuralDrive::new(bad, vec![0], 1e-5).unwrap_err().to_string().contains("release_max_per_s"));
         assert_eq!(NeuralDrive::evenly_spaced(700, 100)[0], 3);
         assert_eq!(NeuralDrive::evenly_spaced(700, 100).len(), 100);
     }
+
+    /// The steady state of the stores solves their equations.
+    #[test]
+    fn the_stores_steady_state_is_a_fixed_point() {
+        let p = NeuralParams::default();
+        for k in [1.0, 20.0, 300.0, 4000.0] {
+            let (ci, cl) = p.stores_at(k);
+            let (g_il, g_li, g_lg) =
+                (p.immediate_store_per_s, p.local_store_exchange_per_s, p.local_store_refill_per_s);
+            assert!((g_il * (cl - ci) - k * ci).abs() < 1e-9 * k.max(1.0));
+            assert!((g_li * (ci - cl) + g_lg * (1.0 - cl)).abs() < 1e-9);
+        }
+        assert!(p.saturated_rate() > p.spontaneous_rate());
+    }
+}
+
+/// Why a tone response could not be computed.
+#[derive(Debug, thiserror::Error)]
+pub enum ResponseError {
+    /// A bad cochlea configuration.
+    #[error(transparent)]
+    Model(#[from] crate::active::ModelError),
+    /// The cochlea could not step.
+    #[error(transparent)]
+    Step(#[from] crate::active::StepError),
+    /// A bad tone.
+    #[error(transparent)]
+    Stimulus(#[from] crate::stimulus::StimulusError),
+    /// A bad fibre parameter.
+    #[error(transparent)]
+    Neural(#[from] NeuralError),
+    /// A request outside its bounds.
+    #[error("tone response {0}")]
+    OutOfRange(#[from] OutOfRange),
+}
+
+/// The bin of [`FibreResponse::psth_per_s`], s.
+pub const PSTH_BIN_S: f64 = 1e-3;
+
+/// How long [`tone_at_cf`] follows each tone after its end, s (the recovery).
+pub const AFTER_TONE_S: f64 = 0.1;
+
+/// The response of the three fibre types of the channel whose CF is a tone's frequency.
+#[derive(Debug, Clone, Serialize)]
+pub struct ToneResponse {
+    /// The tone's frequency, Hz.
+    pub frequency_hz: f64,
+    /// The channel: the segment at the tone's Greenwood place.
+    pub segment: usize,
+    /// Its characteristic frequency (Greenwood's at the segment's centre), Hz.
+    pub cf_hz: f64,
+    /// The levels, dB SPL.
+    pub levels_db_spl: Vec<f64>,
+    /// The tone's duration, s.
+    pub duration_s: f64,
+    /// One entry per fibre type.
+    pub fibres: Vec<FibreResponse>,
+}
+
+/// One fibre type's response to a tone at each level.
+#[derive(Debug, Clone, Serialize)]
+pub struct FibreResponse {
+    /// The fibre type.
+    #[serde(rename = "type")]
+    pub fibre: FibreType,
+    /// The rate in silence, spikes/s.
+    pub spont_rate_per_s: f64,
+    /// The largest rate in 1 ms bins over the tone's first 25 ms (the onset, after the
+    /// travelling wave's delay to the channel: up to ≈ 15 ms at low CFs), spikes/s.
+    pub onset_rate_per_s: Vec<f64>,
+    /// The mean rate over the tone's second half, spikes/s.
+    pub adapted_rate_per_s: Vec<f64>,
+    /// The vector strength of the rate at the tone's frequency over its second half.
+    pub vector_strength: Vec<f64>,
+    /// The mean rate from 15 to 35 ms after the tone's end (after the cochlea's ringing), spikes/s.
+    pub recovery_rate_per_s: Vec<f64>,
+    /// Per level, the rate in [`PSTH_BIN_S`] bins from the tone's start to
+    /// [`AFTER_TONE_S`] after its end, spikes/s.
+    pub psth_per_s: Vec<Vec<f64>>,
+}
+
+/// Tones of `frequency_hz` at each of `levels_db_spl` for `duration_s`, each from rest and
+/// followed by [`AFTER_TONE_S`] of silence, through the cochlea of `config` (stapes input as
+/// acceleration, the suite's level map) and the three fibre types of the channel at the
+/// tone's Greenwood place.
+pub fn tone_at_cf(
+    config: &crate::active::CochleaConfig,
+    frequency_hz: f64,
+    levels_db_spl: &[f64],
+    duration_s: f64,
+) -> Result<ToneResponse, ResponseError> {
+    use crate::active::{Cochlea, Frames, StapesInput};
+    check("duration_s", duration_s, (0.01..=10.0).contains(&duration_s), "in 0.01..=10 s")?;
+    let config = crate::active::CochleaConfig { input: StapesInput::Acceleration, ..config.clone() };
+    let mut cochlea = Cochlea::new(config)?;
+    let dt = cochlea.dt_s();
+    let x_m = cochlea.segment_table().x_m.clone();
+    let greenwood = cochlea.config().params.greenwood;
+    let place = greenwood.place_m(frequency_hz);
+    let segment = (0..x_m.len()).fold(0, |b, i| if (x_m[i] - place).abs() < (x_m[b] - place).abs() { i } else { b });
+    let mut drives = FibreType::ALL
+        .iter()
+        .map(|t| NeuralDrive::new(t.params(), vec![segment], dt))
+        .collect::<Result<Vec<_>, _>>()?;
+    let tone_steps = (duration_s / dt).round() as usize;
+    let total = tone_steps + (AFTER_TONE_S / dt).round() as usize;
+    let bin = (PSTH_BIN_S / dt).round().max(1.0) as usize;
+    let mut fibres: Vec<FibreResponse> = FibreType::ALL
+        .iter()
+        .map(|&t| FibreResponse {
+            fibre: t,
+            spont_rate_per_s: t.params().spontaneous_rate(),
+            onset_rate_per_s: Vec::new(),
+            adapted_rate_per_s: Vec::new(),
+            vector_strength: Vec::new(),
+            recovery_rate_per_s: Vec::new(),
+            psth_per_s: Vec::new(),
+        })
+        .collect();
+    let mut frames = Frames::<f64>::new(cochlea.segments(), 100);
+    let omega_dt = 2.0 * std::f64::consts::PI * frequency_hz * dt;
+    for &level in levels_db_spl {
+        let tone = crate::stimulus::Stimulus::tone(frequency_hz, level, duration_s);
+        tone.validate()?;
+        let x = tone.render(StapesInput::Acceleration, dt, total)?;
+        cochlea.reset();
+        drives.iter_mut().for_each(NeuralDrive::reset);
+        let mut rates = vec![Vec::with_capacity(total); drives.len()];
+        for chunk in x.chunks(100) {
+            cochlea.step_block(chunk, &mut frames)?;
+            for s in 0..chunk.len() {
+                let u = frames.rl_velocity(s);
+                for (d, r) in drives.iter_mut().zip(&mut rates) {
+                    r.push(d.step(u)[0]);
+                }
+            }
+        }
+        let half = tone_steps / 2;
+        let after = |s: f64| tone_steps + (s / dt).round() as usize;
+        for (f, r) in fibres.iter_mut().zip(&rates) {
+            let psth: Vec<f64> = r.chunks(bin).map(|c| c.iter().sum::<f64>() / c.len() as f64).collect();
+            let onset_bins = ((0.025_f64.min(duration_s) / PSTH_BIN_S) as usize).min(psth.len());
+            f.onset_rate_per_s.push(psth[..onset_bins].iter().copied().fold(0.0, f64::max));
+            let second = &r[half..tone_steps];
+            let sum: f64 = second.iter().sum();
+            f.adapted_rate_per_s.push(sum / second.len().max(1) as f64);
+            let (mut re, mut im) = (0.0, 0.0);
+            for (i, &v) in second.iter().enumerate() {
+                let ph = omega_dt * (half + i) as f64;
+                re += v * ph.cos();
+                im += v * ph.sin();
+            }
+            f.vector_strength.push(if sum > 0.0 { re.hypot(im) / sum } else { 0.0 });
+            let rec = &r[after(0.015).min(total)..after(0.035).min(total)];
+            f.recovery_rate_per_s.push(rec.iter().sum::<f64>() / rec.len().max(1) as f64);
+            f.psth_per_s.push(psth);
+        }
+    }
+    Ok(ToneResponse {
+        frequency_hz,
+        segment,
+        cf_hz: greenwood.frequency_hz(x_m[segment]),
+        levels_db_spl: levels_db_spl.to_vec(),
+        duration_s,
+        fibres,
+    })
 }

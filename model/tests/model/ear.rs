@@ -79,7 +79,7 @@ fn the_channel_at_the_tones_place_fires_most() {
 #[test]
 fn silence_gives_the_spontaneous_rate_and_the_flat_middle_ear_scales_pressure() {
     let params = EarParams::default();
-    let spont = params.neural.spont_rate;
+    let spont = params.neural.spontaneous_rate();
     let mut ear = Ear::new(params).unwrap();
     let dt = ear.cochlea().dt_s();
     let (mean, stapes) = run(&mut ear, &vec![0.0; 2000]);
