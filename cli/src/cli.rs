@@ -7,6 +7,7 @@ use corti_model::active::{Integrator, Precision};
 
 pub use corti_bench::active::BenchArgs;
 pub use corti_bench::fe::BenchFeArgs;
+pub use corti_bench::neural::BenchNeuralArgs;
 pub use corti_bench::pipeline::{BenchFramesArgs, BenchPipelineArgs};
 pub use corti_bench::soak::BenchSoakArgs;
 pub use corti_ros::launch::LaunchArgs;
@@ -202,6 +203,8 @@ pub enum CalibrateArg {
 pub enum BenchCommand {
     /// The active model: both integrators, linear and Boltzmann MET, a tone and a click.
     Active(BenchArgs),
+    /// The auditory-nerve stage: 100 channels of each fibre type, against real time.
+    Neural(BenchNeuralArgs),
     /// The FE box model: assembly, ordering, factorisation and solve at three mesh sizes, and a
     /// 64-frequency sweep on all cores.
     Fe(BenchFeArgs),

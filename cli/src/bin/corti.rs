@@ -18,6 +18,7 @@ fn run(cli: &Cli) -> Result<()> {
         Command::Bench { what: BenchCommand::Pipeline(args) } => corti_bench::pipeline::from_cli_pipeline(args),
         Command::Bench { what: BenchCommand::Frames(args) } => corti_bench::pipeline::from_cli_frames(args),
         Command::Bench { what: BenchCommand::Soak(args) } => corti_bench::soak::from_cli(args),
+        Command::Bench { what: BenchCommand::Neural(args) } => corti_bench::neural::bench(args),
         Command::Security { what } => security(what),
         Command::Neural(args) => corti::neural::run(args),
     }
