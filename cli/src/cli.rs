@@ -79,6 +79,10 @@ pub struct NeuralArgs {
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
+    /// Write the rate-level functions, the PSTHs of the highest level and the vector strength
+    /// against level as PNG files into this folder.
+    #[arg(long, value_name = "DIR")]
+    pub plot: Option<PathBuf>,
 }
 
 /// `corti security …`

@@ -4,9 +4,10 @@
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
 
-use corti_model::neural::{tone_at_cf, FibreType};
+use corti_model::neural::{tone_at_cf, FibreType, ToneResponse, PSTH_BIN_S};
 
 use crate::cli::NeuralArgs;
+use crate::figures::{line_plot, Curve, LinePlot};
 use crate::simulate::model_config;
 
 /// Levels from `FROM:TO:STEP` (inclusive) or a comma-separated list, dB SPL.
@@ -82,6 +83,9 @@ pub fn run(a: &NeuralArgs) -> Result<()> {
             })
             .collect(),
     };
+    if let Some(dir) = &a.plot {
+        plots(dir, &r)?;
+    }
     if a.json {
         println!("{}", serde_json::to_string(&report)?);
         return Ok(());
@@ -100,5 +104,83 @@ pub fn run(a: &NeuralArgs) -> Result<()> {
             );
         }
     }
+    Ok(())
+}
+
+/// `rate_level.png`, `psth.png` and `vector_strength.png` in `dir`.
+fn plots(dir: &std::path::Path, r: &ToneResponse) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("--plot {}", dir.display()))?;
+    let levels = &r.levels_db_spl;
+    let lo = levels.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = levels.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let x_range = if hi > lo { (lo, hi) } else { (lo - 5.0, hi + 5.0) };
+    let curve = |label: String, ys: &[f64], thin: bool| Curve {
+        label,
+        points: levels.iter().copied().zip(ys.iter().copied()).collect(),
+        thin,
+    };
+    let top = |v: &mut dyn Iterator<Item = f64>| v.fold(0.0, f64::max) * 1.1 + 1.0;
+    let mut curves = Vec::new();
+    for f in &r.fibres {
+        curves.push(curve(format!("{} adapted", f.fibre.name()), &f.adapted_rate_per_s, false));
+        curves.push(curve(format!("{} onset", f.fibre.name()), &f.onset_rate_per_s, true));
+    }
+    let y_max = top(&mut r.fibres.iter().flat_map(|f| f.onset_rate_per_s.iter().copied()));
+    line_plot(
+        &dir.join("rate_level.png"),
+        (900, 600),
+        &LinePlot {
+            title: format!("Rate against level at CF {:.0} Hz ({:.0} Hz tone)", r.cf_hz, r.frequency_hz),
+            x_label: "level (dB SPL)".into(),
+            y_label: "rate (spikes/s)".into(),
+            x_range,
+            y_range: (0.0, y_max),
+            curves,
+            markers: Vec::new(),
+        },
+    )?;
+    let last = levels.len() - 1;
+    let psth: Vec<Curve> = r
+        .fibres
+        .iter()
+        .map(|f| Curve {
+            label: f.fibre.name().into(),
+            points: f.psth_per_s[last]
+                .iter()
+                .enumerate()
+                .map(|(i, &v)| ((i as f64 + 0.5) * PSTH_BIN_S * 1e3, v))
+                .collect(),
+            thin: false,
+        })
+        .collect();
+    let t_max = r.fibres[0].psth_per_s[last].len() as f64 * PSTH_BIN_S * 1e3;
+    let y_max = top(&mut r.fibres.iter().flat_map(|f| f.psth_per_s[last].iter().copied()));
+    line_plot(
+        &dir.join("psth.png"),
+        (900, 600),
+        &LinePlot {
+            title: format!("PSTH, {:.0} dB SPL, 1 ms bins", levels[last]),
+            x_label: "time from the tone's start (ms)".into(),
+            y_label: "rate (spikes/s)".into(),
+            x_range: (0.0, t_max),
+            y_range: (0.0, y_max),
+            curves: psth,
+            markers: vec![(r.duration_s * 1e3, "tone ends".into())],
+        },
+    )?;
+    let vs: Vec<Curve> = r.fibres.iter().map(|f| curve(f.fibre.name().into(), &f.vector_strength, false)).collect();
+    line_plot(
+        &dir.join("vector_strength.png"),
+        (900, 600),
+        &LinePlot {
+            title: format!("Phase locking to {:.0} Hz", r.frequency_hz),
+            x_label: "level (dB SPL)".into(),
+            y_label: "vector strength".into(),
+            x_range,
+            y_range: (0.0, 1.0),
+            curves: vs,
+            markers: Vec::new(),
+        },
+    )?;
     Ok(())
 }

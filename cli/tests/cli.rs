@@ -391,11 +391,27 @@ fn simulate_a_wav_file_like_a_tone() {
 /// `corti neural --json`: one object with the three fibre types of the tone's CF channel, each
 /// with its spontaneous rate and one onset, adapted rate and vector strength per level; the
 /// adapted rates grow with level and a low-spontaneous fibre fires less at rest than a high
-/// one. Bad levels are refused by name.
+/// one; `--plot` writes its three figures. Bad levels are refused by name.
 #[test]
 fn neural_reports_three_fibre_types_per_level() {
-    let out = corti(&["neural", "--tone", "1000", "--levels", "20:60:40", "--duration", "0.05", "--json"]);
+    let dir = scratch("neural");
+    let out = corti(&[
+        "neural",
+        "--tone",
+        "1000",
+        "--levels",
+        "20:60:40",
+        "--duration",
+        "0.05",
+        "--json",
+        "--plot",
+        dir.to_str().unwrap(),
+    ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for png in ["rate_level.png", "psth.png", "vector_strength.png"] {
+        let bytes = std::fs::read(dir.join(png)).unwrap();
+        assert!(bytes.len() > 10_000 && bytes.starts_with(b"\x89PNG"), "{png}: {} bytes", bytes.len());
+    }
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["levels_db_spl"], serde_json::json!([20.0, 60.0]));
     let cf = v["cf_hz"].as_f64().unwrap();
