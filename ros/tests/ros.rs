@@ -635,11 +635,13 @@ fn a_restarted_cochlea_gets_a_new_stream_and_the_tone_goes_on() {
 }
 
 /// Faults: the cochlea stalls (SIGSTOP) for 3 s in a tone played in real time, and is let go
-/// (SIGCONT). RustDDS's event loops end when a stop interrupts `epoll_wait`, so the node sees
-/// that its participant is gone and starts again on a new one: survived like a restart. The
-/// stimulus goes on with the tone as stream 2, the launcher follows it to the tone's end and
-/// its place is Greenwood's, and the samples the stall cost (sent to the stopped cochlea and
-/// never stepped) are counted and said by the stimulus node.
+/// (SIGCONT). Either way the launcher follows the tone to its end, its place is Greenwood's,
+/// and the samples the stall cost are counted:
+/// - RustDDS's event loops usually end when a stop interrupts `epoll_wait`: the node sees that
+///   its participant is gone and starts again on a new one, survived like a restart; the
+///   stimulus goes on as stream 2 and says how many samples it sent to the stopped cochlea.
+/// - When the participant survives the stop (seen once in CI), the node says so and goes on
+///   with stream 1, shedding the backlog the stall left and counting it (`samples_lost`).
 #[test]
 fn a_stalled_cochlea_continues_the_stream() {
     let dir = log_dir("cochlea-stall");
@@ -660,21 +662,27 @@ fn a_stalled_cochlea_continues_the_stream() {
     let log = |f: &str| std::fs::read_to_string(dir.join(f)).unwrap_or_default();
     let v = last_json(&out);
     let context = format!("{v}\ncochlea: {}\nstimulus: {}", log("c"), log("s"));
-    assert!(log("c").contains("did not survive it; starting the node again"), "{context}");
+    let restarted = log("c").contains("did not survive it; starting the node again");
+    let survived = log("c").contains("its DDS participant still runs");
+    assert!(restarted != survived, "{context}");
     let ids: Vec<u64> =
         v["stream_ids"].as_array().map(|a| a.iter().filter_map(|x| x.as_u64()).collect()).unwrap_or_default();
-    assert_eq!(ids, [1, 2], "{context}");
+    assert_eq!(ids, if restarted { vec![1, 2] } else { vec![1] }, "{context}");
     assert!(v["end_s"].as_f64().unwrap_or(0.0) >= 8.0 - 0.0101, "the tone's end was not reached: {context}");
     let gw = corti_model::greenwood::Greenwood::HUMAN.place_m(1000.0);
     assert!((v["peak_position_m"].as_f64().unwrap_or(f64::NAN) - gw).abs() <= 0.5e-3, "{context}");
-    // At least the 3 s of the stall were sent to a cochlea that never stepped them.
-    let s = log("s");
-    let lost: u64 = s
-        .split(" samples sent to the old cochlea")
-        .next()
-        .and_then(|t| t.rsplit(' ').next())
-        .and_then(|n| n.parse().ok())
-        .unwrap_or(0);
+    // At least the 3 s of the stall were lost and counted: sent to a cochlea that never
+    // stepped them (said by the stimulus node), or shed by the surviving cochlea.
+    let lost: u64 = if restarted {
+        log("s")
+            .split(" samples sent to the old cochlea")
+            .next()
+            .and_then(|t| t.rsplit(' ').next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or(0)
+    } else {
+        v["samples_lost"].as_u64().unwrap_or(0)
+    };
     assert!((300_000..800_000).contains(&lost), "lost {lost}: {context}");
     std::fs::remove_dir_all(dir).ok();
 }
