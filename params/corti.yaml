@@ -42,3 +42,5 @@ readout:
     neural_channels: 100     # channels evenly spaced in place
     frame_rate_hz: 1000.0    # neural_drive frames per simulated second
     use_frames: true         # read the cochlea's iceoryx2 frames when local
+    spike_fibres: 0          # fibres per channel and type on neural_spikes (0: no spikes)
+    spike_seed: 1            # seed of the spike trains

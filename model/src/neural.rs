@@ -433,61 +433,155 @@ impl faer::traits::pulp::WithSimd for StepLanes<'_> {
     }
 }
 
-/// The neural drive rebuilt from decimated peak profiles, for a readout that gets only
-/// `cochlea/profile` (the cochlea on another host).
+/// The three fibre types of a set of channels: one [`NeuralDrive`] per [`FibreType`], in the
+/// order of [`FibreType::ALL`] (high, medium, low spontaneous rate), on the same channels and
+/// input.
+#[derive(Debug, Clone)]
+pub struct Fibres {
+    drives: [NeuralDrive; 3],
+}
+
+impl Fibres {
+    /// The three types with their default parameters at `channels` (segment indices),
+    /// stepped every `dt_s`.
+    pub fn new(channels: Vec<usize>, dt_s: f64) -> Result<Self, NeuralError> {
+        Self::with_params(FibreType::ALL.map(FibreType::params), channels, dt_s)
+    }
+
+    /// The three types with the parameters `p` (high, medium, low spontaneous rate).
+    pub fn with_params(p: [NeuralParams; 3], channels: Vec<usize>, dt_s: f64) -> Result<Self, NeuralError> {
+        let [h, m, l] = p;
+        Ok(Self {
+            drives: [
+                NeuralDrive::new(h, channels.clone(), dt_s)?,
+                NeuralDrive::new(m, channels.clone(), dt_s)?,
+                NeuralDrive::new(l, channels, dt_s)?,
+            ],
+        })
+    }
+
+    /// The segments of the channels.
+    pub fn channels(&self) -> &[usize] {
+        self.drives[0].channels()
+    }
+
+    /// The step, s.
+    pub fn dt_s(&self) -> f64 {
+        self.drives[0].dt
+    }
+
+    /// Each type's drive.
+    pub fn drives(&self) -> &[NeuralDrive; 3] {
+        &self.drives
+    }
+
+    /// Advances one step with the RL velocity of every segment (m/s); returns each type's
+    /// rates (spikes/s), high, medium, low.
+    pub fn step(&mut self, rl_velocity: &[f64]) -> [&[f64]; 3] {
+        let [h, m, l] = &mut self.drives;
+        [h.step(rl_velocity), m.step(rl_velocity), l.step(rl_velocity)]
+    }
+
+    /// Back to rest.
+    pub fn reset(&mut self) {
+        self.drives.iter_mut().for_each(NeuralDrive::reset);
+    }
+}
+
+/// One window of `cochlea/profile` as [`EnvelopeDrive`] reads it: per segment, in the f32 the
+/// message carries.
+#[derive(Debug, Clone, Copy)]
+pub struct ProfileWindow<'a> {
+    /// `max |ξ_r|` over the window, m.
+    pub rl_peak_m: &'a [f32],
+    /// The root mean square of `u_r` over the window, m/s (empty when the profile does not
+    /// carry it, e.g. from a cochlea of an earlier version).
+    pub rl_velocity_rms_m_per_s: &'a [f32],
+    /// The root mean square of `ξ_r` over the window, m (empty likewise).
+    pub rl_displacement_rms_m: &'a [f32],
+    /// Model steps since the previous window (the window's length in steps).
+    pub steps: usize,
+}
+
+/// The lowest and highest carrier [`EnvelopeDrive`] uses, Hz (the highest also at most a
+/// quarter of the step rate).
+const CARRIER_MIN_HZ: f64 = 20.0;
+const CARRIER_MAX_HZ: f64 = 30_000.0;
+
+/// The neural drive of the three fibre types rebuilt from `cochlea/profile`, for a readout
+/// that gets no full-rate frames (the cochlea on another host).
 ///
-/// Each channel `k` (segment `i_k` at `x_k`) is driven by a tone whose RL-velocity amplitude
-/// follows the profile's peak displacement: `u_k(t) = 2π f_k A_k(t) sin(φ_k(t))`, `φ_k' = 2π f_k`,
-/// with `A_k` interpolated linearly from one profile's `max |ξ_r,i_k|` to the next over the
-/// `steps` model steps between them. The carrier is the local response frequency of a tone,
-/// `f_k = min(CF_k, f_peak)`: places basal of the envelope's peak follow the frequency that
-/// peaks there (Greenwood's at the peak, [`crate::place::locate`]), places apical of it their
-/// own CF.
+/// Each channel `k` (segment `i_k`) is driven by a sinusoid with the RL velocity's power and
+/// mean frequency over each window:
+/// `u_k(t) = √2 U_k(t) sin φ_k(t)`, `φ_k' = 2π f_k`, with `U_k` the window's rms of `u_r`
+/// (interpolated linearly from one window's to the next over the steps between them, so one
+/// window of latency) and `f_k = rms(u_r) / (2π rms(ξ_r))` — for a narrow-band response
+/// `ξ = Σ a_j sin(2π f_j t)` this is `(Σ a_j² f_j² / Σ a_j²)^{1/2}`, Rice's mean frequency;
+/// for a tone, its frequency exactly. Each segment's own response gives its carrier, so two
+/// tones or broadband sound drive every place at the frequencies that reach it (clamped to
+/// 20 Hz – 30 kHz and a quarter of the step rate).
 ///
-/// What this keeps: rates, the rate–place pattern and adaptation, to the profile's resolution
-/// (10 ms at 100 Hz, one profile of latency). What it loses: phase locking is to `f_k`, not to
-/// the stimulus waveform; with two tones or broadband input, channels basal of the largest
-/// peak are driven at its frequency rather than their own, so their rates are too low.
+/// Profiles without the rms fields (an earlier cochlea's) fall back to the peak: `U_k` from
+/// `max |ξ_r|` as a tone's (`2π f_k max|ξ_r| / √2`) at `f_k = min(CF_k, f_peak)`, the
+/// frequency of the profile's peak place basal of it (right for one tone only).
+///
+/// What this keeps: rates, the rate–place pattern and adaptation of all three types, to the
+/// window's resolution (10 ms at the default 100 Hz). What it loses: the envelope's
+/// fluctuations within a window (noise and speech drive a steady carrier of the same power),
+/// and phase locking to the stimulus's waveform (it is to `f_k`).
 #[derive(Debug, Clone)]
 pub struct EnvelopeDrive {
-    drive: NeuralDrive,
+    fibres: Fibres,
     x_m: Vec<f64>,
     greenwood: crate::greenwood::Greenwood,
+    /// Each channel's carrier, rad/s, and phase, rad.
     omega: Vec<f64>,
     phase: Vec<f64>,
-    previous_m: Vec<f64>,
+    /// Each channel's velocity amplitude `√2 U_k` at the end of the previous window, m/s.
+    previous: Vec<f64>,
+    target: Vec<f64>,
     velocity: Vec<f64>,
 }
 
 impl EnvelopeDrive {
-    /// Channels at `channels` (segment indices into `x_m`, the segment positions in m),
-    /// stepped at `dt_s`.
+    /// The three fibre types (default parameters) at `channels` (segment indices into `x_m`,
+    /// the segment positions in m), stepped at `dt_s`.
     pub fn new(
-        p: NeuralParams,
         channels: Vec<usize>,
         x_m: &[f64],
         greenwood: crate::greenwood::Greenwood,
         dt_s: f64,
     ) -> Result<Self, NeuralError> {
-        for &c in &channels {
+        Self::with_fibres(Fibres::new(channels, dt_s)?, x_m, greenwood)
+    }
+
+    /// `fibres` driven from profiles of segments at `x_m` (m).
+    pub fn with_fibres(
+        fibres: Fibres,
+        x_m: &[f64],
+        greenwood: crate::greenwood::Greenwood,
+    ) -> Result<Self, NeuralError> {
+        for &c in fibres.channels() {
             check("channels", c as f64, c < x_m.len(), "below the segment count")?;
         }
-        let n = channels.len();
-        let omega = channels.iter().map(|&c| 2.0 * std::f64::consts::PI * greenwood.frequency_hz(x_m[c])).collect();
+        let n = fibres.channels().len();
+        let omega =
+            fibres.channels().iter().map(|&c| 2.0 * std::f64::consts::PI * greenwood.frequency_hz(x_m[c])).collect();
         Ok(Self {
-            drive: NeuralDrive::new(p, channels, dt_s)?,
+            fibres,
             x_m: x_m.to_vec(),
             greenwood,
             omega,
             phase: vec![0.0; n],
-            previous_m: vec![0.0; n],
+            previous: vec![0.0; n],
+            target: vec![0.0; n],
             velocity: vec![0.0; x_m.len()],
         })
     }
 
     /// The channels' segments.
     pub fn channels(&self) -> &[usize] {
-        self.drive.channels()
+        self.fibres.channels()
     }
 
     /// Segments of the profiles it takes.
@@ -495,50 +589,73 @@ impl EnvelopeDrive {
         self.x_m.len()
     }
 
-    /// Steps through one profile: `peak_m[i]` is `max |ξ_r|` of segment `i` (m) over the
-    /// `steps` steps since the previous profile; `each` gets every step's rates (spikes/s).
-    /// Non-finite values, or a profile of another length, hold the previous envelope.
-    pub fn push_profile(&mut self, peak_m: &[f32], steps: usize, mut each: impl FnMut(&[f64])) {
-        use std::f64::consts::PI;
-        let fits = peak_m.len() == self.x_m.len();
-        let target: Vec<f64> = self
-            .drive
-            .channels
-            .iter()
-            .zip(&self.previous_m)
-            .map(|(&i, &prev)| match peak_m.get(i) {
-                Some(&v) if fits && v.is_finite() => f64::from(v).abs(),
-                _ => prev,
+    /// Each channel's carrier frequency from the last window, Hz.
+    pub fn carrier_hz(&self) -> impl Iterator<Item = f64> + '_ {
+        self.omega.iter().map(|w| w / (2.0 * std::f64::consts::PI))
+    }
+
+    /// Steps through one window; `each` gets every step's rates (spikes/s) of the three types.
+    /// A profile of another length, or a non-finite value, holds the channel's previous
+    /// envelope and carrier.
+    pub fn push_profile(&mut self, w: &ProfileWindow<'_>, mut each: impl FnMut([&[f64]; 3])) {
+        use std::f64::consts::{PI, SQRT_2};
+        let n = self.x_m.len();
+        let dt = self.fibres.dt_s();
+        let f_max = CARRIER_MAX_HZ.min(0.25 / dt);
+        let fits = w.rl_peak_m.len() == n;
+        let has_rms = fits && w.rl_velocity_rms_m_per_s.len() == n && w.rl_displacement_rms_m.len() == n;
+        // Without the rms fields: the one-tone rule from the peak profile.
+        let f_peak = (fits && !has_rms)
+            .then(|| {
+                let e: Vec<f64> =
+                    w.rl_peak_m.iter().map(|v| if v.is_finite() { f64::from(v.abs()) } else { 0.0 }).collect();
+                crate::place::locate(&e, &self.x_m, -20.0).map(|p| p.peak.characteristic_frequency_hz(&self.greenwood))
             })
-            .collect();
-        if fits {
-            let e: Vec<f64> = peak_m.iter().map(|v| if v.is_finite() { f64::from(v.abs()) } else { 0.0 }).collect();
-            if let Some(found) = crate::place::locate(&e, &self.x_m, -20.0) {
-                let f_peak = found.peak.characteristic_frequency_hz(&self.greenwood);
-                for (k, &seg) in self.drive.channels.iter().enumerate() {
-                    let cf = self.greenwood.frequency_hz(self.x_m[seg]);
-                    self.omega[k] = 2.0 * PI * cf.min(f_peak);
+            .flatten();
+        for (k, &seg) in self.fibres.drives[0].channels.iter().enumerate() {
+            let cf = self.greenwood.frequency_hz(self.x_m[seg]);
+            if has_rms {
+                let (u, xi) = (f64::from(w.rl_velocity_rms_m_per_s[seg]), f64::from(w.rl_displacement_rms_m[seg]));
+                if !(u.is_finite() && xi.is_finite()) {
+                    continue;
                 }
+                let f = if xi > 0.0 && u > 0.0 {
+                    (u / (2.0 * PI * xi)).clamp(CARRIER_MIN_HZ, f_max)
+                } else {
+                    cf.min(f_max)
+                };
+                self.omega[k] = 2.0 * PI * f;
+                self.target[k] = SQRT_2 * u.abs();
+            } else if fits {
+                let peak = f64::from(w.rl_peak_m[seg]);
+                if !peak.is_finite() {
+                    continue;
+                }
+                if let Some(f_peak) = f_peak {
+                    self.omega[k] = 2.0 * PI * cf.min(f_peak).clamp(CARRIER_MIN_HZ, f_max);
+                }
+                self.target[k] = self.omega[k] * peak.abs();
             }
         }
-        let dt = self.drive.dt;
+        let steps = w.steps;
         for s in 0..steps {
-            let w = (s + 1) as f64 / steps as f64;
-            for (k, &seg) in self.drive.channels.iter().enumerate() {
-                let a = self.previous_m[k] + (target[k] - self.previous_m[k]) * w;
+            let t = (s + 1) as f64 / steps as f64;
+            for (k, &seg) in self.fibres.drives[0].channels.iter().enumerate() {
+                let a = self.previous[k] + (self.target[k] - self.previous[k]) * t;
                 self.phase[k] = (self.phase[k] + self.omega[k] * dt) % (2.0 * PI);
-                self.velocity[seg] = self.omega[k] * a * self.phase[k].sin();
+                self.velocity[seg] = a * self.phase[k].sin();
             }
-            each(self.drive.step(&self.velocity));
+            each(self.fibres.step(&self.velocity));
         }
-        self.previous_m = target;
+        self.previous.copy_from_slice(&self.target);
     }
 
     /// Back to rest (a new stream).
     pub fn reset(&mut self) {
-        self.drive.reset();
-        self.phase.iter_mut().for_each(|p| *p = 0.0);
-        self.previous_m.iter_mut().for_each(|a| *a = 0.0);
+        self.fibres.reset();
+        self.phase.fill(0.0);
+        self.previous.fill(0.0);
+        self.target.fill(0.0);
     }
 }
 
@@ -570,6 +687,127 @@ impl FrameAverage {
         self.sum.iter_mut().for_each(|s| *s = 0.0);
         self.count = 0;
         Some(out)
+    }
+}
+
+/// [`FrameAverage`] of the three fibre types of [`Fibres`].
+#[derive(Debug, Clone)]
+pub struct FibreAverage {
+    types: [FrameAverage; 3],
+}
+
+impl FibreAverage {
+    /// Frames of `steps` steps over `channels` channels of each type.
+    pub fn new(channels: usize, steps: usize) -> Self {
+        Self { types: std::array::from_fn(|_| FrameAverage::new(channels, steps)) }
+    }
+
+    /// Adds one step of the three types; returns their mean rates when the frame completes.
+    pub fn push(&mut self, rates: [&[f64]; 3]) -> Option<[Vec<f64>; 3]> {
+        let [h, m, l] = &mut self.types;
+        match (h.push(rates[0]), m.push(rates[1]), l.push(rates[2])) {
+            (Some(h), Some(m), Some(l)) => Some([h, m, l]),
+            _ => None,
+        }
+    }
+}
+
+/// Spike trains of `fibres` fibres per channel drawn from the discharge rates of a
+/// [`NeuralDrive`] (one fibre type): a renewal process with the drive's absolute dead time,
+/// seeded and reproducible.
+///
+/// The drive's rate `R` is that of a Poisson process of hazard `r` with dead time `τ`,
+/// `R = r / (1 + r τ)`. Each fibre is dead for the `n_d = round(τ / dt)` steps after a spike;
+/// after that it fires at step `k` with probability `p_k = R_k dt / (1 − R_k n_d dt)`, so that
+/// the mean interval `n_d dt + dt / p` is `1 / R` for a steady rate. The steps to the next
+/// spike are drawn once per spike by time rescaling: an exponential deviate `E` (from
+/// `seed`, the fibre and its spike count, counter-based) is spent by the hazard
+/// `−ln(1 − p_k)` of each live step, and the fibre fires at the step that exhausts it. So a
+/// step costs one subtraction per live fibre and a deviate per spike.
+#[derive(Debug, Clone)]
+pub struct SpikeTrains {
+    dt: f64,
+    /// Dead time in steps.
+    dead_steps: u64,
+    fibres: usize,
+    seed: u64,
+    step: u64,
+    /// Per fibre (channel-major): the first step it can fire again, the hazard left before
+    /// its next spike, and its spikes so far.
+    live_from: Vec<u64>,
+    hazard_left: Vec<f64>,
+    count: Vec<u64>,
+}
+
+impl SpikeTrains {
+    /// `fibres` fibres on each of `channels` channels, with the dead time of `p`, stepped at
+    /// `dt_s`, reproducible from `seed`.
+    pub fn new(p: &NeuralParams, channels: usize, fibres: usize, dt_s: f64, seed: u64) -> Result<Self, NeuralError> {
+        check("fibres", fibres as f64, fibres <= 1000, "<= 1000 per channel")?;
+        check("dt_s", dt_s, dt_s > 0.0 && dt_s <= 1e-4, "> 0 and <= 1e-4 s")?;
+        let n = channels * fibres;
+        let mut t = Self {
+            dt: dt_s,
+            dead_steps: (p.refractory_s / dt_s).round() as u64,
+            fibres,
+            seed,
+            step: 0,
+            live_from: vec![0; n],
+            hazard_left: vec![0.0; n],
+            count: vec![0; n],
+        };
+        t.reset();
+        Ok(t)
+    }
+
+    /// Fibres per channel.
+    pub fn fibres_per_channel(&self) -> usize {
+        self.fibres
+    }
+
+    /// Back to step 0 (a new stream), every fibre live and its draws started again.
+    pub fn reset(&mut self) {
+        self.step = 0;
+        self.live_from.fill(0);
+        self.count.fill(0);
+        for j in 0..self.hazard_left.len() {
+            self.hazard_left[j] = self.deviate(j, 0);
+        }
+    }
+
+    /// An exponential deviate (mean 1) for spike `k` of fibre `j`.
+    fn deviate(&self, j: usize, k: u64) -> f64 {
+        use crate::stimulus::splitmix64;
+        let z = splitmix64(self.seed ^ splitmix64((j as u64) << 40 ^ k));
+        let u = ((z >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
+        -u.ln()
+    }
+
+    /// One step with each channel's discharge rate (spikes/s, as [`NeuralDrive::step`] gives
+    /// it); `spike(channel, fibre)` is called for every fibre that fires in this step. A
+    /// non-finite or negative rate counts as zero.
+    pub fn step(&mut self, rates: &[f64], mut spike: impl FnMut(usize, usize)) {
+        let (dt, nd) = (self.dt, self.dead_steps);
+        for (c, &r) in rates.iter().enumerate().take(self.live_from.len() / self.fibres.max(1)) {
+            let r = if r.is_finite() && r > 0.0 { r } else { 0.0 };
+            // p = R dt / (1 - R n_d dt) (below 1: R < 1/τ), and its hazard -ln(1 - p).
+            let p = (r * dt / (1.0 - r * nd as f64 * dt).max(1e-9)).min(0.999);
+            let hazard = if p < 0.05 { p * (1.0 + p * (0.5 + p * (1.0 / 3.0 + 0.25 * p))) } else { -(-p).ln_1p() };
+            for f in 0..self.fibres {
+                let j = c * self.fibres + f;
+                if self.step < self.live_from[j] {
+                    continue;
+                }
+                self.hazard_left[j] -= hazard;
+                if self.hazard_left[j] <= 0.0 {
+                    spike(c, f);
+                    self.count[j] += 1;
+                    self.live_from[j] = self.step + nd + 1;
+                    self.hazard_left[j] = self.deviate(j, self.count[j]);
+                }
+            }
+        }
+        self.step += 1;
     }
 }
 

@@ -85,6 +85,8 @@ impl Example for CochleaProfile {
             bm_displacement: vec![1e-9, 2e-9],
             rl_displacement: vec![3e-9, -4e-9],
             ohc_potential: vec![1e-3, -2e-3],
+            rl_velocity_rms: vec![2e-5, 3e-5],
+            rl_displacement_rms: vec![2e-9, 3e-9],
         }
     }
 }
@@ -146,6 +148,24 @@ impl Example for NeuralDrive {
             frame_period: 0.001,
             characteristic_frequency: vec![250.0, 1000.0, 4000.0],
             rate: vec![12.5, 180.0, 60.0],
+            rate_msr: vec![1.5, 120.0, 30.0],
+            rate_lsr: vec![0.25, 90.0, 8.0],
+        }
+    }
+}
+
+impl Example for NeuralSpikes {
+    fn example() -> Self {
+        NeuralSpikes {
+            header: header(),
+            stream_id: 7,
+            frame_period: 0.001,
+            fibres_per_type: 2,
+            characteristic_frequency: vec![250.0, 1000.0, 4000.0],
+            channel: vec![0, 2, 2],
+            fibre_type: vec![NeuralSpikes::HSR, NeuralSpikes::HSR, NeuralSpikes::LSR],
+            fibre: vec![1, 0, 1],
+            time: vec![1e-5, 3.2e-4, 9.9e-4],
         }
     }
 }

@@ -151,6 +151,11 @@ pub struct CochleaProfile {
     pub rl_displacement: Vec<f32>,
     /// V.
     pub ohc_potential: Vec<f32>,
+    /// m/s: the rms of the RL velocity over the window, whatever the reduction (empty in
+    /// profiles of an earlier cochlea and in decimated frames).
+    pub rl_velocity_rms: Vec<f32>,
+    /// m: the rms of the RL displacement over the window (empty likewise).
+    pub rl_displacement_rms: Vec<f32>,
 }
 
 impl CochleaProfile {
@@ -247,8 +252,44 @@ pub struct NeuralDrive {
     pub frame_period: f64,
     /// Hz per channel.
     pub characteristic_frequency: Vec<f32>,
-    /// spikes/s per channel.
+    /// spikes/s per channel: high-spontaneous-rate fibres.
     pub rate: Vec<f32>,
+    /// spikes/s per channel: medium-spontaneous-rate fibres.
+    pub rate_msr: Vec<f32>,
+    /// spikes/s per channel: low-spontaneous-rate fibres.
+    pub rate_lsr: Vec<f32>,
+}
+
+/// `corti_msgs/msg/NeuralSpikes`: the spikes of one `neural_drive` frame period.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct NeuralSpikes {
+    /// Stamp: the frame's end (simulated time).
+    pub header: Header,
+    /// Stream.
+    pub stream_id: u32,
+    /// s.
+    pub frame_period: f64,
+    /// Fibres per channel and type.
+    pub fibres_per_type: u16,
+    /// Hz per channel.
+    pub characteristic_frequency: Vec<f32>,
+    /// Per spike: channel.
+    pub channel: Vec<u16>,
+    /// Per spike: [`NeuralSpikes::HSR`], [`NeuralSpikes::MSR`] or [`NeuralSpikes::LSR`].
+    pub fibre_type: Vec<u8>,
+    /// Per spike: fibre within its channel and type.
+    pub fibre: Vec<u16>,
+    /// Per spike: s after the frame's start.
+    pub time: Vec<f32>,
+}
+
+impl NeuralSpikes {
+    /// High spontaneous rate.
+    pub const HSR: u8 = 0;
+    /// Medium spontaneous rate.
+    pub const MSR: u8 = 1;
+    /// Low spontaneous rate.
+    pub const LSR: u8 = 2;
 }
 
 /// `corti_msgs/msg/OtoacousticEmission`.

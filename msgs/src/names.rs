@@ -33,6 +33,8 @@ pub const STIMULUS_STREAM: &str = "stimulus/stream";
 pub const CLOCK: &str = "/clock";
 /// The standard diagnostics topic (absolute).
 pub const DIAGNOSTICS: &str = "/diagnostics";
+/// Spike trains of the readout's fibres (`spike_fibres` > 0).
+pub const NEURAL_SPIKES: &str = "neural_spikes";
 /// `NeuralDrive.header.frame_id` when the drive ran on the full-rate iceoryx2 frames.
 pub const NEURAL_FROM_FRAMES: &str = "iceoryx2";
 /// `NeuralDrive.header.frame_id` when the drive was rebuilt from `cochlea/profile`.
@@ -92,6 +94,7 @@ ros_type!(CochleaStatus, "corti_msgs", "msg", "CochleaStatus");
 ros_type!(CharacteristicPlace, "corti_msgs", "msg", "CharacteristicPlace");
 ros_type!(StimulusStream, "corti_msgs", "msg", "StimulusStream");
 ros_type!(NeuralDrive, "corti_msgs", "msg", "NeuralDrive");
+ros_type!(NeuralSpikes, "corti_msgs", "msg", "NeuralSpikes");
 ros_type!(OtoacousticEmission, "corti_msgs", "msg", "OtoacousticEmission");
 ros_type!(PlayStimulusRequest, "corti_msgs", "srv", "PlayStimulus_Request");
 ros_type!(PlayStimulusResponse, "corti_msgs", "srv", "PlayStimulus_Response");
@@ -117,6 +120,7 @@ pub fn ros2msg_definition<T: RosType>() -> Option<String> {
         "CochleaStatus" => include_str!("../ros/corti_msgs/msg/CochleaStatus.msg"),
         "CharacteristicPlace" => include_str!("../ros/corti_msgs/msg/CharacteristicPlace.msg"),
         "NeuralDrive" => include_str!("../ros/corti_msgs/msg/NeuralDrive.msg"),
+        "NeuralSpikes" => include_str!("../ros/corti_msgs/msg/NeuralSpikes.msg"),
         "OtoacousticEmission" => include_str!("../ros/corti_msgs/msg/OtoacousticEmission.msg"),
         _ => return None,
     };
@@ -168,6 +172,7 @@ mod tests {
         check::<CochleaStatus>();
         check::<CharacteristicPlace>();
         check::<NeuralDrive>();
+        check::<NeuralSpikes>();
         check::<OtoacousticEmission>();
         assert!(ros2msg_definition::<Header>().is_none());
     }

@@ -124,6 +124,8 @@ pub const CHARACTERISTIC_PLACE: Topic<CharacteristicPlace> =
     Topic::new(names::CHARACTERISTIC_PLACE, qos::ROS_DEFAULT, Publisher::Readout, true);
 /// `neural_drive`: 1 kHz frames of the neural channels.
 pub const NEURAL_DRIVE: Topic<NeuralDrive> = Topic::new(names::NEURAL_DRIVE, qos::DEEP, Publisher::Readout, true);
+/// `neural_spikes`: the spikes of each `neural_drive` frame, when `spike_fibres` > 0.
+pub const NEURAL_SPIKES: Topic<NeuralSpikes> = Topic::new(names::NEURAL_SPIKES, qos::DEEP, Publisher::Readout, false);
 /// `/clock`: simulated time from the cochlea (`publish_clock`), or a clock outside.
 pub const CLOCK: Topic<Clock> = Topic::new(names::CLOCK, qos::ROS_DEFAULT, Publisher::Cochlea, false);
 /// `/diagnostics`: counters of every node.
@@ -131,7 +133,7 @@ pub const DIAGNOSTICS: Topic<DiagnosticArray> =
     Topic::new(names::DIAGNOSTICS, qos::ROS_DEFAULT, Publisher::EveryNode, false);
 
 /// Every topic.
-pub const ALL: [Row; 12] = [
+pub const ALL: [Row; 13] = [
     STAPES_MOTION.row,
     STIMULUS_STREAM.row,
     AUDIO_IN.row,
@@ -142,6 +144,7 @@ pub const ALL: [Row; 12] = [
     COCHLEA_FRAMES_DECIMATED.row,
     CHARACTERISTIC_PLACE.row,
     NEURAL_DRIVE.row,
+    NEURAL_SPIKES.row,
     CLOCK.row,
     DIAGNOSTICS.row,
 ];

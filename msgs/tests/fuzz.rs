@@ -10,8 +10,8 @@ use corti_wire::diagnostics::{AudioData, AudioDataStamped, AudioInfo, Diagnostic
 use corti_wire::dynamic::Schema;
 use corti_wire::example::Example;
 use corti_wire::msg::{
-    CharacteristicPlace, CochleaGeometry, CochleaProfile, CochleaStatus, NeuralDrive, StapesMotion, StimulusSpec,
-    StimulusStream,
+    CharacteristicPlace, CochleaGeometry, CochleaProfile, CochleaStatus, NeuralDrive, NeuralSpikes, StapesMotion,
+    StimulusSpec, StimulusStream,
 };
 use corti_wire::names::{ros2msg_definition, RosType};
 use corti_wire::srv::{PlayStimulusRequest, PlayStimulusResponse};
@@ -34,6 +34,7 @@ fn the_cdr_decoders_never_panic() {
     typed("cdr CochleaStatus", CochleaStatus::example());
     typed("cdr CharacteristicPlace", CharacteristicPlace::example());
     typed("cdr NeuralDrive", NeuralDrive::example());
+    typed("cdr NeuralSpikes", NeuralSpikes::example());
     typed("cdr PlayStimulusRequest", PlayStimulusRequest::example());
     typed("cdr PlayStimulusResponse", PlayStimulusResponse::example());
     typed(
@@ -82,4 +83,5 @@ fn the_dynamic_decoder_never_panics() {
     dynamic::<StimulusStream>("StimulusStream");
     dynamic::<CochleaProfile>("CochleaProfile");
     dynamic::<NeuralDrive>("NeuralDrive");
+    dynamic::<NeuralSpikes>("NeuralSpikes");
 }

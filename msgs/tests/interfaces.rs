@@ -113,6 +113,7 @@ fn rosbags_and_rust_read_each_others_cdr() {
         case::<CochleaStatus>("cochlea_status"),
         case::<CharacteristicPlace>("characteristic_place"),
         case::<NeuralDrive>("neural_drive"),
+        case::<NeuralSpikes>("neural_spikes"),
         case::<OtoacousticEmission>("otoacoustic_emission"),
         case::<StimulusStream>("stimulus_stream"),
         case::<PlayStimulusRequest>("play_request"),
@@ -157,7 +158,8 @@ fn bad_payloads_are_errors_not_panics() {
     // A sequence length far beyond the payload.
     let mut huge = cdr::encode(&NeuralDrive { characteristic_frequency: vec![1.0], ..NeuralDrive::example() }).unwrap();
     let n = huge.len();
-    huge[n - 24..n - 20].copy_from_slice(&u32::MAX.to_le_bytes());
+    // The characteristic_frequency length: before its one value and three 3-value rate lists.
+    huge[n - 56..n - 52].copy_from_slice(&u32::MAX.to_le_bytes());
     assert!(cdr::decode::<NeuralDrive>(&huge).is_err());
 }
 

@@ -215,6 +215,7 @@ fn every_message_matches_its_msg_file() {
     check::<CochleaStatus>("CochleaStatus", &msg("CochleaStatus").0);
     check::<CharacteristicPlace>("CharacteristicPlace", &msg("CharacteristicPlace").0);
     check::<NeuralDrive>("NeuralDrive", &msg("NeuralDrive").0);
+    check::<NeuralSpikes>("NeuralSpikes", &msg("NeuralSpikes").0);
     check::<OtoacousticEmission>("OtoacousticEmission", &msg("OtoacousticEmission").0);
     check::<StimulusStream>("StimulusStream", &msg("StimulusStream").0);
     // The standard types as ROS 2 defines them.
@@ -269,6 +270,14 @@ fn constants_match() {
             want("uint8", "RMS", CochleaProfile::RMS),
         ]
     );
+    assert_eq!(
+        msg("NeuralSpikes").1,
+        vec![
+            want("uint8", "HSR", NeuralSpikes::HSR),
+            want("uint8", "MSR", NeuralSpikes::MSR),
+            want("uint8", "LSR", NeuralSpikes::LSR),
+        ]
+    );
 }
 
 /// The CMakeLists names every interface file, and package.xml declares what colcon needs.
@@ -288,7 +297,7 @@ fn the_package_lists_every_interface() {
         })
         .collect();
     files.sort();
-    assert_eq!(files.len(), 10);
+    assert_eq!(files.len(), 11);
     for f in &files {
         assert!(cmake.contains(&format!("\"{f}\"")), "CMakeLists.txt does not list {f}");
     }

@@ -275,7 +275,8 @@ struct Model {
 }
 
 /// The largest |value| of every segment over the current profile window (f32, as the
-/// profile carries it: the maximum of the rounded values is the rounded maximum).
+/// profile carries it: the maximum of the rounded values is the rounded maximum), and the
+/// sums of squares of the RL velocity and displacement for their rms.
 struct Envelope {
     /// RL displacement, m.
     rl: Vec<f32>,
@@ -283,17 +284,29 @@ struct Envelope {
     bm: Vec<f32>,
     /// OHC potential, V.
     v: Vec<f32>,
+    /// Σ u_r², m²/s² (f64: the squares of the smallest f32 values are below f32's range).
+    u2: Vec<f64>,
+    /// Σ ξ_r², m².
+    x2: Vec<f64>,
 }
 
 impl Envelope {
     fn new(n: usize) -> Self {
-        Self { rl: vec![0.0; n], bm: vec![0.0; n], v: vec![0.0; n] }
+        Self { rl: vec![0.0; n], bm: vec![0.0; n], v: vec![0.0; n], u2: vec![0.0; n], x2: vec![0.0; n] }
     }
 
     fn clear(&mut self) {
         for e in [&mut self.rl, &mut self.bm, &mut self.v] {
             e.fill(0.0);
         }
+        self.u2.fill(0.0);
+        self.x2.fill(0.0);
+    }
+
+    /// `sqrt(Σ / steps)` of a sum of squares.
+    fn rms(sum: &[f64], steps: u64) -> Vec<f32> {
+        let k = 1.0 / steps.max(1) as f64;
+        sum.iter().map(|s| (s * k).sqrt() as f32).collect()
     }
 }
 
@@ -301,6 +314,14 @@ impl Envelope {
 fn max_abs(acc: &mut [f32], x: &[f32]) {
     for (a, &v) in acc.iter_mut().zip(x) {
         *a = a.max(v.abs());
+    }
+}
+
+/// `acc[i] += x[i]²` in f64 (so that it vectorises).
+fn add_squares(acc: &mut [f64], x: &[f32]) {
+    for (a, &v) in acc.iter_mut().zip(x) {
+        let v = f64::from(v);
+        *a += v * v;
     }
 }
 
@@ -917,6 +938,8 @@ impl Model {
             max_abs(&mut self.envelope.rl, self.frames.rl_displacement(s));
             max_abs(&mut self.envelope.bm, self.frames.bm_displacement(s));
             max_abs(&mut self.envelope.v, self.frames.ohc_potential(s));
+            add_squares(&mut self.envelope.u2, self.frames.rl_velocity(s));
+            add_squares(&mut self.envelope.x2, self.frames.rl_displacement(s));
             self.in_window += 1;
             c.step_index += 1;
             c.stepped += 1;
@@ -930,6 +953,8 @@ impl Model {
                     rl_displacement: self.envelope.rl.clone(),
                     bm_displacement: self.envelope.bm.clone(),
                     ohc_potential: self.envelope.v.clone(),
+                    rl_velocity_rms: Envelope::rms(&self.envelope.u2, self.window_steps),
+                    rl_displacement_rms: Envelope::rms(&self.envelope.x2, self.window_steps),
                 });
                 self.envelope.clear();
                 self.in_window = 0;
@@ -1236,5 +1261,14 @@ mod tests {
         assert_eq!(profiles[0].stream_id, 2);
         assert_eq!(profiles[0].rl_displacement.len(), 100);
         assert!(profiles[0].rl_displacement.iter().all(|v| v.is_finite()));
+        // The rms of the window's RL displacement never exceeds its peak, and the velocity's
+        // is there for every segment.
+        let p = &profiles[0];
+        assert_eq!((p.rl_displacement_rms.len(), p.rl_velocity_rms.len()), (100, 100));
+        for (rms, peak) in p.rl_displacement_rms.iter().zip(&p.rl_displacement) {
+            assert!(*rms >= 0.0 && *rms <= peak.abs() * (1.0 + 1e-6), "rms {rms} > peak {peak}");
+        }
+        assert!(p.rl_velocity_rms.iter().all(|u| u.is_finite() && *u >= 0.0));
+        assert!(p.rl_velocity_rms.iter().any(|u| *u > 0.0));
     }
 }

@@ -137,6 +137,9 @@ pub struct Row {
     pub best_channel_rate: Option<f64>,
     /// Mean rate of the channel nearest the characteristic place, spikes/s.
     pub place_channel_rate: Option<f64>,
+    /// The same channel's mean rate per fibre type (high, medium, low spontaneous rate),
+    /// spikes/s (empty when the drive carried the high-spontaneous fibres only).
+    pub place_channel_rates_by_type: Vec<f64>,
     /// Where the neural drive came from (`iceoryx2`), if any.
     pub neural_source: Option<String>,
     /// The stream of the last neural drive frame received.
@@ -365,6 +368,9 @@ struct Windows {
 #[derive(Default)]
 struct Drives {
     sums: Vec<f64>,
+    /// The medium- and low-spontaneous fibres' sums.
+    sums_msr: Vec<f64>,
+    sums_lsr: Vec<f64>,
     cfs: Vec<f32>,
     source: Option<String>,
     frames: usize,
@@ -439,6 +445,10 @@ impl Driver {
         });
         Row {
             place_channel_rate: at_place.map(|k| d.sums[k] / d.frames.max(1) as f64),
+            place_channel_rates_by_type: at_place
+                .and_then(|k| Some([d.sums[k], *d.sums_msr.get(k)?, *d.sums_lsr.get(k)?]))
+                .map(|s| s.iter().map(|s| s / d.frames.max(1) as f64).collect())
+                .unwrap_or_default(),
             best_channel_position_m: best.and_then(|k| d.cfs.get(k)).map(|&cf| gw.place_m(f64::from(cf))),
             best_channel_rate: best.map(|k| d.sums[k] / d.frames.max(1) as f64),
             neural_source: d.source.clone(),
@@ -543,11 +553,13 @@ async fn drives(
         if !chain.iter().any(|c| c.0 == m.stream_id) || m.header.stamp.seconds() < 0.02 {
             continue;
         }
-        if d.sums.len() != m.rate.len() {
-            d.sums = vec![0.0; m.rate.len()];
-        }
-        for (a, &r) in d.sums.iter_mut().zip(&m.rate) {
-            *a += f64::from(r);
+        for (sums, rates) in [(&mut d.sums, &m.rate), (&mut d.sums_msr, &m.rate_msr), (&mut d.sums_lsr, &m.rate_lsr)] {
+            if sums.len() != rates.len() {
+                *sums = vec![0.0; rates.len()];
+            }
+            for (a, &r) in sums.iter_mut().zip(rates) {
+                *a += f64::from(r);
+            }
         }
         d.cfs = m.characteristic_frequency.clone();
         d.last_stream = Some(m.stream_id);

@@ -13,8 +13,10 @@
 //! `place_error` is the peak minus Greenwood's place of it. Otherwise (noise, clicks, sound
 //! files, streams from other publishers) both are NaN.
 //!
-//! Neural drive (`neural_source`): from the cochlea's full-rate iceoryx2 frames when they are
-//! on this host (`frame_id` = `iceoryx2`), else rebuilt from the profiles
+//! Neural drive (`neural_source`) of the three fibre types ([`corti_model::neural::Fibres`]:
+//! `rate` high-, `rate_msr` medium-, `rate_lsr` low-spontaneous-rate fibres): from the
+//! cochlea's full-rate iceoryx2 frames when they are on this host (`frame_id` = `iceoryx2`),
+//! else rebuilt from the profiles' rms RL velocity and displacement
 //! ([`corti_model::neural::EnvelopeDrive`], `frame_id` = `cochlea/profile`). With `auto` a
 //! stream uses the frames if any of its frames arrives before its third profile, otherwise the
 //! profiles for the rest of the stream; `frames` and `profile` force one source.
@@ -24,10 +26,13 @@ use futures::StreamExt;
 use serde::Deserialize;
 
 use corti_model::greenwood::Greenwood;
-use corti_model::neural::{EnvelopeDrive, FrameAverage, NeuralDrive as Drive, NeuralParams};
+use corti_model::neural::{
+    EnvelopeDrive, FibreAverage, FibreType, Fibres, NeuralDrive as Drive, ProfileWindow, SpikeTrains,
+};
 use corti_model::place;
 use corti_wire::msg::{
-    CharacteristicPlace, CochleaGeometry, CochleaProfile, Header, NeuralDrive, StimulusSpec, StimulusStream, Time,
+    CharacteristicPlace, CochleaGeometry, CochleaProfile, Header, NeuralDrive, NeuralSpikes, StimulusSpec,
+    StimulusStream, Time,
 };
 use corti_wire::{names, topics};
 use ros2_client::Node;
@@ -67,6 +72,11 @@ pub struct ReadoutParams {
     /// Where the neural drive comes from: `auto` (frames if they arrive, else profiles),
     /// `frames` or `profile`.
     pub neural_source: NeuralSource,
+    /// Spike trains on `neural_spikes`: fibres per channel and fibre type (0 to 100; default
+    /// 0, none).
+    pub spike_fibres: usize,
+    /// Seed of the spike trains (the same seed and input give the same spikes; default 1).
+    pub spike_seed: u64,
 }
 
 impl Default for ReadoutParams {
@@ -79,6 +89,8 @@ impl Default for ReadoutParams {
             frame_rate_hz: 1000.0,
             use_frames: true,
             neural_source: NeuralSource::Auto,
+            spike_fibres: 0,
+            spike_seed: 1,
         }
     }
 }
@@ -94,6 +106,7 @@ impl ReadoutParams {
             "in -120..=0 dB",
         )?;
         check("neural_channels", self.neural_channels, (1..=1000).contains(&self.neural_channels), "in 1..=1000")?;
+        check("spike_fibres", self.spike_fibres, self.spike_fibres <= 100, "in 0..=100")?;
         check(
             "frame_rate_hz",
             self.frame_rate_hz,
@@ -126,7 +139,7 @@ pub struct Readout {
 #[derive(Debug, Default)]
 pub struct ProfileOutput {
     /// Neural-drive frames rebuilt from the profiles (when they drive this stream).
-    pub drives: Vec<NeuralDrive>,
+    pub drives: Vec<NeuralFrame>,
     /// The place of the window this profile completed, if it completed one.
     pub place: Option<CharacteristicPlace>,
 }
@@ -162,7 +175,7 @@ impl Readout {
 
     /// A full-rate frame: the neural-drive frames it completes (none when the profiles drive
     /// its stream).
-    pub fn on_frame(&mut self, frame: &crate::frames::Frame) -> Vec<NeuralDrive> {
+    pub fn on_frame(&mut self, frame: &crate::frames::Frame) -> Vec<NeuralFrame> {
         self.fallback.frames_seen(frame.stream_id);
         if self.fallback.owns(frame.stream_id) {
             return Vec::new();
@@ -269,6 +282,20 @@ async fn publish<T: serde::Serialize + std::fmt::Debug>(
     }
 }
 
+/// Publishes one frame period's drive and, if drawn, its spikes.
+async fn publish_frame(
+    drive_pub: &ros2_client::Publisher<NeuralDrive>,
+    spikes_pub: Option<&ros2_client::Publisher<NeuralSpikes>>,
+    frame: NeuralFrame,
+    counters: &crate::Counters,
+) {
+    publish(drive_pub, frame.drive, counters, "neural_frames_published").await;
+    if let (Some(p), Some(s)) = (spikes_pub, frame.spikes) {
+        counters.add("spikes_published", s.channel.len() as u64);
+        publish(p, s, counters, "spike_frames_published").await;
+    }
+}
+
 /// Runs the node until `shutdown` fires.
 pub async fn run(
     mut node: Node,
@@ -282,11 +309,20 @@ pub async fn run(
     let streams = crate::subscription(&mut node, &id, topics::STIMULUS_STREAM)?;
     let place_pub = crate::publisher(&mut node, &id, topics::CHARACTERISTIC_PLACE)?;
     let drive_pub = crate::publisher(&mut node, &id, topics::NEURAL_DRIVE)?;
+    let spikes_pub =
+        if params.spike_fibres > 0 { Some(crate::publisher(&mut node, &id, topics::NEURAL_SPIKES)?) } else { None };
     let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
     tokio::spawn(spinner.spin());
     let mut frames = frame_subscriber(&params, &id.namespace);
     let counters = crate::Counters::default();
-    for key in ["places_published", "neural_frames_published", "frames_lost", "publish_failures"] {
+    for key in [
+        "places_published",
+        "neural_frames_published",
+        "spike_frames_published",
+        "spikes_published",
+        "frames_lost",
+        "publish_failures",
+    ] {
         counters.set(key, 0);
     }
     let warn_on = &["frames_lost", "publish_failures"];
@@ -308,8 +344,8 @@ pub async fn run(
                 if let Some(f) = frames.as_ref() {
                     counters.set("frames_lost", f.lost.load(std::sync::atomic::Ordering::Relaxed));
                 }
-                for msg in readout.on_frame(&frame) {
-                    publish(&drive_pub, msg, &counters, "neural_frames_published").await;
+                for out in readout.on_frame(&frame) {
+                    publish_frame(&drive_pub, spikes_pub.as_ref(), out, &counters).await;
                 }
             }
             s = stream_specs.next() => {
@@ -327,8 +363,8 @@ pub async fn run(
                 let window_s = live(&node, "window_s", params.window_s);
                 let threshold_db = live(&node, "peak_threshold_db", params.peak_threshold_db);
                 let out = readout.on_profile(&p, window_s, threshold_db);
-                for msg in out.drives {
-                    publish(&drive_pub, msg, &counters, "neural_frames_published").await;
+                for frame in out.drives {
+                    publish_frame(&drive_pub, spikes_pub.as_ref(), frame, &counters).await;
                 }
                 if let Some(msg) = out.place {
                     publish(&place_pub, msg, &counters, "places_published").await;
@@ -364,15 +400,136 @@ fn live(node: &Node, name: &str, fallback: f64) -> f64 {
     }
 }
 
+/// What one `neural_drive` frame period produced: the drive and, with `spike_fibres` > 0,
+/// its spikes.
+#[derive(Debug)]
+pub struct NeuralFrame {
+    /// The mean rates of the three fibre types.
+    pub drive: NeuralDrive,
+    /// The spikes of the same period.
+    pub spikes: Option<NeuralSpikes>,
+}
+
+/// The averaging of the three types' rates over a frame period, and their spike trains.
+struct Framer {
+    average: FibreAverage,
+    spikes: Option<Spiking>,
+    frame_steps: usize,
+    dt: f64,
+}
+
+/// `spike_fibres` fibres per channel and type, and the spikes of the current frame.
+struct Spiking {
+    trains: [SpikeTrains; 3],
+    fibres: u16,
+    in_frame: usize,
+    channel: Vec<u16>,
+    fibre_type: Vec<u8>,
+    fibre: Vec<u16>,
+    time: Vec<f32>,
+}
+
+impl Framer {
+    fn new(params: &ReadoutParams, channels: usize, frame_steps: usize, dt: f64) -> Self {
+        let spikes = (params.spike_fibres > 0).then(|| {
+            let trains: Option<Vec<SpikeTrains>> = FibreType::ALL
+                .iter()
+                .enumerate()
+                .map(|(k, t)| {
+                    // Each type's trains from their own seed.
+                    let seed = params.spike_seed.wrapping_mul(3).wrapping_add(k as u64);
+                    SpikeTrains::new(&t.params(), channels, params.spike_fibres, dt, seed).ok()
+                })
+                .collect();
+            let trains: [SpikeTrains; 3] = trains?.try_into().ok()?;
+            Some(Spiking {
+                trains,
+                fibres: params.spike_fibres as u16,
+                in_frame: 0,
+                channel: Vec::new(),
+                fibre_type: Vec::new(),
+                fibre: Vec::new(),
+                time: Vec::new(),
+            })
+        });
+        Self { average: FibreAverage::new(channels, frame_steps), spikes: spikes.flatten(), frame_steps, dt }
+    }
+
+    /// A new stream: an empty frame, and every fibre's train started again.
+    fn reset(&mut self, channels: usize) {
+        self.average = FibreAverage::new(channels, self.frame_steps);
+        if let Some(s) = self.spikes.as_mut() {
+            s.trains.iter_mut().for_each(SpikeTrains::reset);
+            s.in_frame = 0;
+            s.channel.clear();
+            s.fibre_type.clear();
+            s.fibre.clear();
+            s.time.clear();
+        }
+    }
+
+    /// One step's rates; at the end of a frame period (whose last step ends at `end_s`), the
+    /// frame's messages.
+    fn push(
+        &mut self,
+        rates: [&[f64]; 3],
+        end_s: f64,
+        frame_id: &str,
+        stream_id: u32,
+        cf: &[f32],
+    ) -> Option<NeuralFrame> {
+        if let Some(s) = self.spikes.as_mut() {
+            let t = ((s.in_frame + 1) as f64 * self.dt) as f32;
+            for (k, train) in s.trains.iter_mut().enumerate() {
+                let (channel, fibre_type, fibre, time) = (&mut s.channel, &mut s.fibre_type, &mut s.fibre, &mut s.time);
+                train.step(rates[k], |c, f| {
+                    channel.push(c as u16);
+                    fibre_type.push(k as u8);
+                    fibre.push(f as u16);
+                    time.push(t);
+                });
+            }
+            s.in_frame += 1;
+        }
+        let mean = self.average.push(rates)?;
+        let frame_period = self.frame_steps as f64 * self.dt;
+        let header = Header { stamp: Time::from_seconds(end_s), frame_id: frame_id.into() };
+        let spikes = self.spikes.as_mut().map(|s| {
+            s.in_frame = 0;
+            NeuralSpikes {
+                header: header.clone(),
+                stream_id,
+                frame_period,
+                fibres_per_type: s.fibres,
+                characteristic_frequency: cf.to_vec(),
+                channel: std::mem::take(&mut s.channel),
+                fibre_type: std::mem::take(&mut s.fibre_type),
+                fibre: std::mem::take(&mut s.fibre),
+                time: std::mem::take(&mut s.time),
+            }
+        });
+        let [hsr, msr, lsr] = mean.map(|r| r.iter().map(|&v| v as f32).collect());
+        let drive = NeuralDrive {
+            header,
+            stream_id,
+            frame_period,
+            characteristic_frequency: cf.to_vec(),
+            rate: hsr,
+            rate_msr: msr,
+            rate_lsr: lsr,
+        };
+        Some(NeuralFrame { drive, spikes })
+    }
+}
+
 /// The neural drive of the frames of one stream at a time.
 struct Neural {
-    drive: Option<Drive>,
-    average: FrameAverage,
+    drive: Option<Fibres>,
+    framer: Framer,
     stream: u64,
     dt_ns: u64,
     velocity: Vec<f64>,
     cf: Vec<f32>,
-    frame_steps: usize,
     step: u64,
 }
 
@@ -382,21 +539,20 @@ impl Neural {
         let dt = dt_ns as f64 * 1e-9;
         let frame_steps = ((1.0 / (p.frame_rate_hz * dt)).round() as usize).max(1);
         let cf = channels.iter().map(|&c| gw.frequency_hz(x.get(c).copied().unwrap_or(0.0)) as f32).collect();
-        let drive = Drive::new(NeuralParams::default(), channels.clone(), dt).ok();
+        let drive = Fibres::new(channels.clone(), dt).ok();
         Self {
             drive,
-            average: FrameAverage::new(channels.len(), frame_steps),
+            framer: Framer::new(p, channels.len(), frame_steps, dt),
             stream: u64::MAX,
             dt_ns,
             velocity: vec![0.0; segments],
             cf,
-            frame_steps,
             step: 0,
         }
     }
 
-    /// Steps the IHC and synapse over a frame; returns the completed `NeuralDrive` frames.
-    fn process(&mut self, f: &crate::frames::Frame, p: &ReadoutParams, x: &[f64], gw: &Greenwood) -> Vec<NeuralDrive> {
+    /// Steps the IHC and synapse over a frame; returns the completed `neural_drive` frames.
+    fn process(&mut self, f: &crate::frames::Frame, p: &ReadoutParams, x: &[f64], gw: &Greenwood) -> Vec<NeuralFrame> {
         if f.dt_ns != self.dt_ns || f.segments != self.velocity.len() {
             *self = Self::new(p, f.segments, f.dt_ns, x, gw);
         }
@@ -404,7 +560,7 @@ impl Neural {
         if f.stream_id != self.stream {
             self.stream = f.stream_id;
             drive.reset();
-            self.average = FrameAverage::new(drive.channels().len(), self.frame_steps);
+            self.framer.reset(drive.channels().len());
         }
         let dt = self.dt_ns as f64 * 1e-9;
         let n = f.segments;
@@ -417,18 +573,8 @@ impl Neural {
             }
             self.step = f.first_step + s as u64;
             let rates = drive.step(&self.velocity);
-            if let Some(mean) = self.average.push(rates) {
-                out.push(NeuralDrive {
-                    header: Header {
-                        stamp: Time::from_seconds((self.step + 1) as f64 * dt),
-                        frame_id: names::NEURAL_FROM_FRAMES.into(),
-                    },
-                    stream_id: f.stream_id as u32,
-                    frame_period: self.frame_steps as f64 * dt,
-                    characteristic_frequency: self.cf.clone(),
-                    rate: mean.iter().map(|&r| r as f32).collect(),
-                });
-            }
+            let end_s = (self.step + 1) as f64 * dt;
+            out.extend(self.framer.push(rates, end_s, names::NEURAL_FROM_FRAMES, f.stream_id as u32, &self.cf));
         }
         out
     }
@@ -452,8 +598,7 @@ struct Fallback {
     /// Stream and step index of the last profile.
     last: Option<(u32, u64)>,
     drive: Option<(EnvelopeDrive, f64)>,
-    average: FrameAverage,
-    frame_steps: usize,
+    framer: Option<Framer>,
 }
 
 impl Fallback {
@@ -466,8 +611,7 @@ impl Fallback {
             pending: Vec::new(),
             last: None,
             drive: None,
-            average: FrameAverage::new(0, 1),
-            frame_steps: 1,
+            framer: None,
         }
     }
 
@@ -487,8 +631,8 @@ impl Fallback {
         self.owned.map(u64::from) == Some(stream)
     }
 
-    /// Takes one profile; returns the completed `NeuralDrive` frames.
-    fn profile(&mut self, p: &CochleaProfile, params: &ReadoutParams, x: &[f64], gw: &Greenwood) -> Vec<NeuralDrive> {
+    /// Takes one profile; returns the completed `neural_drive` frames.
+    fn profile(&mut self, p: &CochleaProfile, params: &ReadoutParams, x: &[f64], gw: &Greenwood) -> Vec<NeuralFrame> {
         if !self.allowed {
             return Vec::new();
         }
@@ -509,6 +653,9 @@ impl Fallback {
             self.last = None;
             if let Some((d, _)) = self.drive.as_mut() {
                 d.reset();
+                if let Some(f) = self.framer.as_mut() {
+                    f.reset(d.channels().len());
+                }
             }
             let pending = std::mem::take(&mut self.pending);
             return pending.iter().flat_map(|q| self.step(q, params, x, gw)).collect();
@@ -516,7 +663,7 @@ impl Fallback {
         self.step(p, params, x, gw)
     }
 
-    fn step(&mut self, p: &CochleaProfile, params: &ReadoutParams, x: &[f64], gw: &Greenwood) -> Vec<NeuralDrive> {
+    fn step(&mut self, p: &CochleaProfile, params: &ReadoutParams, x: &[f64], gw: &Greenwood) -> Vec<NeuralFrame> {
         // Steps since the previous profile of the stream (from its start for the first one).
         let steps = match self.last {
             Some((s, i)) if s == p.stream_id && p.step_index > i => p.step_index - i,
@@ -533,36 +680,30 @@ impl Fallback {
         };
         if rebuild {
             let channels = Drive::evenly_spaced(x.len(), params.neural_channels);
-            match EnvelopeDrive::new(NeuralParams::default(), channels, x, *gw, dt) {
+            match EnvelopeDrive::new(channels, x, *gw, dt) {
                 Ok(d) => self.drive = Some((d, dt)),
                 Err(e) => {
                     eprintln!("readout: no neural drive from profiles: {e}");
                     return Vec::new();
                 }
             }
-            self.frame_steps = ((1.0 / (params.frame_rate_hz * dt)).round() as usize).max(1);
-            self.average = FrameAverage::new(params.neural_channels.min(x.len()), self.frame_steps);
+            let frame_steps = ((1.0 / (params.frame_rate_hz * dt)).round() as usize).max(1);
+            self.framer = Some(Framer::new(params, params.neural_channels.min(x.len()), frame_steps, dt));
         }
-        let Some((drive, _)) = self.drive.as_mut() else { return Vec::new() };
+        let (Some((drive, _)), Some(framer)) = (self.drive.as_mut(), self.framer.as_mut()) else { return Vec::new() };
         let cf: Vec<f32> = drive.channels().iter().map(|&c| gw.frequency_hz(x[c]) as f32).collect();
         let first = p.step_index - steps;
         let mut out = Vec::new();
-        let (average, frame_steps) = (&mut self.average, self.frame_steps);
         let mut k = 0u64;
-        drive.push_profile(&p.rl_displacement, steps as usize, |rates| {
+        let window = ProfileWindow {
+            rl_peak_m: &p.rl_displacement,
+            rl_velocity_rms_m_per_s: &p.rl_velocity_rms,
+            rl_displacement_rms_m: &p.rl_displacement_rms,
+            steps: steps as usize,
+        };
+        drive.push_profile(&window, |rates| {
             k += 1;
-            if let Some(mean) = average.push(rates) {
-                out.push(NeuralDrive {
-                    header: Header {
-                        stamp: Time::from_seconds((first + k) as f64 * dt),
-                        frame_id: names::NEURAL_FROM_PROFILE.into(),
-                    },
-                    stream_id: p.stream_id,
-                    frame_period: frame_steps as f64 * dt,
-                    characteristic_frequency: cf.clone(),
-                    rate: mean.iter().map(|&r| r as f32).collect(),
-                });
-            }
+            out.extend(framer.push(rates, (first + k) as f64 * dt, names::NEURAL_FROM_PROFILE, p.stream_id, &cf));
         });
         out
     }
@@ -593,6 +734,46 @@ pub fn stimulus_frequency(spec: &StimulusSpec, t_s: f64, peak_m: f64, gw: &Green
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The fallback's frames carry the three fibre types on every channel: spontaneous rates
+    /// in silence (HSR > MSR > LSR), and a channel driven by the rms velocity of a profile
+    /// above its spontaneous rate in every type.
+    #[test]
+    fn profiles_drive_three_fibre_types() {
+        let mut r = Readout::new(ReadoutParams { neural_source: NeuralSource::Profile, ..Default::default() }, false);
+        let n = 700;
+        let profile = |k: u64, u: f32| CochleaProfile {
+            header: Header { stamp: Time::from_seconds(0.01 * k as f64), frame_id: String::new() },
+            stream_id: 3,
+            step_index: 1000 * k,
+            window: 0.01,
+            rl_displacement: vec![1e-9; n],
+            rl_velocity_rms: vec![u; n],
+            rl_displacement_rms: vec![u / (2.0 * std::f32::consts::PI * 1000.0); n],
+            ..Default::default()
+        };
+        let mut quiet = Vec::new();
+        let mut loud = Vec::new();
+        for k in 1..=20 {
+            quiet.extend(r.on_profile(&profile(k, 0.0), 0.01, -20.0).drives);
+        }
+        for k in 21..=40 {
+            loud.extend(r.on_profile(&profile(k, 3e-4), 0.01, -20.0).drives);
+        }
+        let (q, l) =
+            (&quiet.last().expect("frames in silence").drive, &loud.last().expect("frames of the drive").drive);
+        for m in [q, l] {
+            assert_eq!(m.header.frame_id, names::NEURAL_FROM_PROFILE);
+            for rates in [&m.rate, &m.rate_msr, &m.rate_lsr] {
+                assert_eq!(rates.len(), 100);
+                assert!(rates.iter().all(|v| v.is_finite() && *v >= 0.0));
+            }
+        }
+        assert!(q.rate[50] > 40.0 && q.rate_msr[50] > 0.5 && q.rate_msr[50] < 18.0 && q.rate_lsr[50] < 0.5, "{q:?}");
+        for (quiet, loud) in [(&q.rate, &l.rate), (&q.rate_msr, &l.rate_msr), (&q.rate_lsr, &l.rate_lsr)] {
+            assert!(loud[50] > quiet[50] + 10.0, "{} -> {}", quiet[50], loud[50]);
+        }
+    }
 
     /// Under `auto`, frames that arrive after the fallback took a stream take it back; under
     /// `profile` the profiles keep it.

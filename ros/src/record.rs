@@ -370,6 +370,8 @@ pub fn decimate(frame: &crate::frames::Frame, every: u64) -> Vec<CochleaProfile>
                 bm_displacement: Vec::new(),
                 rl_displacement: rl.to_vec(),
                 ohc_potential: Vec::new(),
+                rl_velocity_rms: Vec::new(),
+                rl_displacement_rms: Vec::new(),
             })
         })
         .collect()

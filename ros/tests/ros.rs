@@ -178,14 +178,15 @@ fn bad_parameters_name_the_key() {
 
 /// An independent peer: a Cyclone DDS participant (PyPI `cyclonedds`) publishes
 /// `stapes_motion` with ROS 2 names, types and default QoS (first a block with a NaN), and reads
-/// `characteristic_place`, `neural_drive`, `cochlea/status`, `/rosout` and `/diagnostics`. The cochlea rejects the bad block,
-/// counts it, says why on `/rosout`, and goes on to give the right place.
+/// `characteristic_place`, `neural_drive`, `neural_spikes`, `cochlea/status`, `/rosout` and
+/// `/diagnostics`. The cochlea rejects the bad block, counts it, says why on `/rosout`, and goes
+/// on to give the right place; the readout's spikes arrive with its drive.
 #[test]
 fn a_cyclone_dds_peer_drives_the_cochlea() {
     let peer = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/cyclone_peer.py");
     let script = format!(
         "$B/corti_cochlea --ros-args -r __ns:=/peer 2>/dev/null & C=$!
-         $B/corti_readout --ros-args -r __ns:=/peer 2>/dev/null & R=$!
+         $B/corti_readout --ros-args -r __ns:=/peer -p spike_fibres:=4 2>/dev/null & R=$!
          python3 {peer} /peer 1500; rc=$?
          kill -INT $C $R; wait
          exit $rc"
@@ -210,6 +211,18 @@ fn a_cyclone_dds_peer_drives_the_cochlea() {
     assert!(v["neural_frames"].as_u64().unwrap_or(0) >= 30, "{v}");
     let best = corti_model::greenwood::Greenwood::HUMAN.place_m(v["best_channel_cf_hz"].as_f64().unwrap_or(f64::NAN));
     assert!((best - place).abs() <= 0.35e-3, "best channel at {best} m, place {place} m: {v}");
+    // `neural_spikes` (spike_fibres 4): every spike inside its frame, and per fibre type as
+    // many as the drive's rates of the same frames make (rate x period x fibres; the dead
+    // time's effect on a modulated rate is a few per cent), HSR > MSR > LSR.
+    assert_eq!(v["spike_fibres"], 4, "{v}");
+    assert_eq!(v["spike_bad_times"], 0, "{v}");
+    assert!(v["spike_frames_matched"].as_u64().unwrap_or(0) >= 20, "{v}");
+    let (got, want) = (&v["spike_counts"], &v["spike_counts_expected"]);
+    for k in 0..2 {
+        let (g, w) = (got[k].as_f64().unwrap_or(0.0), want[k].as_f64().unwrap_or(0.0));
+        assert!(w > 20.0 && (g - w).abs() <= 0.1 * w + 4.0 * w.sqrt(), "type {k}: {g} spikes, {w} expected: {v}");
+    }
+    assert!(got[0].as_f64() > got[1].as_f64() && got[1].as_f64() > got[2].as_f64(), "{v}");
 }
 
 /// `ros2 param get/set` as rmw_fastrtps does it, from Cyclone DDS: the rcl_interfaces
@@ -251,6 +264,7 @@ struct NeuralRow {
     best_channel_rate: Option<f64>,
     neural_source: Option<String>,
     place_channel_rate: Option<f64>,
+    place_channel_rates_by_type: Vec<f64>,
 }
 
 /// Full-rate frames cross from the cochlea process's iceoryx2 publisher to the readout, which
@@ -304,6 +318,10 @@ fn neural_drive_peaks_at_the_place(domain: u16, source: &str, frame_id: &str) {
             );
         }
         assert!(rate > 200.0 && rate < 600.0, "{r:?}");
+        // The three fibre types at the place: at 60 dB each is driven (spont HSR 52, MSR 3.2,
+        // LSR 0.44 spikes/s), in the order of their thresholds.
+        let t = &r.place_channel_rates_by_type;
+        assert!(t.len() == 3 && t[0] > t[1] && t[1] > t[2] && t[2] > 5.0, "{r:?}");
     }
 }
 

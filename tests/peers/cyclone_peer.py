@@ -21,7 +21,7 @@ from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 
-from ros_idl import ROS_DEFAULT, ROS_DEFAULT_DEEP, DiagnosticArray, CharacteristicPlace, CochleaStatus, Header, Log, NeuralDrive, StapesMotion, Time
+from ros_idl import ROS_DEFAULT, ROS_DEFAULT_DEEP, DiagnosticArray, CharacteristicPlace, CochleaStatus, Header, Log, NeuralDrive, NeuralSpikes, StapesMotion, Time
 
 
 RATE = 100_000.0
@@ -34,6 +34,7 @@ def main():
     motion = DataWriter(dp, Topic(dp, f"rt/{ns}/stapes_motion", StapesMotion, qos=ROS_DEFAULT), qos=ROS_DEFAULT)
     places = DataReader(dp, Topic(dp, f"rt/{ns}/characteristic_place", CharacteristicPlace, qos=ROS_DEFAULT), qos=ROS_DEFAULT)
     drives = DataReader(dp, Topic(dp, f"rt/{ns}/neural_drive", NeuralDrive, qos=ROS_DEFAULT), qos=ROS_DEFAULT_DEEP)
+    spikes = DataReader(dp, Topic(dp, f"rt/{ns}/neural_spikes", NeuralSpikes, qos=ROS_DEFAULT), qos=ROS_DEFAULT_DEEP)
     status = DataReader(dp, Topic(dp, f"rt/{ns}/cochlea/status", CochleaStatus, qos=ROS_DEFAULT), qos=ROS_DEFAULT)
     diagnostics = DataReader(dp, Topic(dp, "rt/diagnostics", DiagnosticArray, qos=ROS_DEFAULT), qos=ROS_DEFAULT_DEEP)
     rosout = DataReader(dp, Topic(dp, "rt/rosout", Log, qos=ROS_DEFAULT), qos=ROS_DEFAULT)
@@ -59,6 +60,23 @@ def main():
         time.sleep(0.001)
     last, rejected, windows = None, None, 0
     neural = {"sums": None, "cfs": None, "frames": 0, "source": None}
+    # Per fibre type: the spikes after 20 ms, and the count the drive's rates expect of them
+    # (rate x frame period x fibres, summed over channels and frames).
+    spiking = {"counts": [0, 0, 0], "frames": 0, "fibres": 0, "bad_times": 0}
+    drive_frames = {}
+
+    def take_spikes():
+        for s in spikes.take(N=500):
+            t = s.header.stamp.sec + s.header.stamp.nanosec * 1e-9
+            if s.stream_id != stream or t < 0.02:
+                continue
+            spiking["frames"] += 1
+            spiking["fibres"] = int(s.fibres_per_type)
+            counts = [0, 0, 0]
+            for k in s.fibre_type:
+                counts[int(k)] += 1
+            spiking.setdefault("by_stamp", {})[round(t, 6)] = counts
+            spiking["bad_times"] += sum(1 for x in s.time if not (0.0 < x <= s.frame_period + 1e-9))
 
     def take_drives():
         for d in drives.take(N=500):
@@ -68,6 +86,8 @@ def main():
             if neural["sums"] is None:
                 neural["sums"], neural["cfs"] = [0.0] * len(d.rate), list(d.characteristic_frequency)
             neural["sums"] = [a + r for a, r in zip(neural["sums"], d.rate)]
+            drive_frames[round(t, 6)] = [sum(d.rate) * d.frame_period, sum(d.rate_msr) * d.frame_period,
+                                         sum(d.rate_lsr) * d.frame_period]
             neural["frames"] += 1
             neural["source"] = d.header.frame_id
 
@@ -77,12 +97,14 @@ def main():
             if p.stream_id == stream:
                 last, windows = p, windows + 1
         take_drives()
+        take_spikes()
         time.sleep(0.02)
     # The drive runs behind the places: drain until nothing new for 0.5 s (at most 10 s).
     quiet_since, deadline = time.time(), time.time() + 10
     while time.time() - quiet_since < 0.5 and time.time() < deadline:
         before = neural["frames"]
         take_drives()
+        take_spikes()
         if neural["frames"] != before:
             quiet_since = time.time()
         time.sleep(0.02)
@@ -113,6 +135,14 @@ def main():
         best = max(range(len(sums)), key=lambda k: sums[k])
         out.update(best_channel_cf_hz=float(cfs[best]), best_channel_rate=sums[best] / frames,
                    neural_frames=frames, neural_source=source)
+    if spiking["frames"]:
+        # The frames whose drive and spikes both arrived.
+        by_stamp = spiking.get("by_stamp", {})
+        both = set(by_stamp) & set(drive_frames)
+        expected = [sum(drive_frames[t][k] for t in both) * spiking["fibres"] for k in range(3)]
+        spiking["counts"] = [sum(by_stamp[t][k] for t in both) for k in range(3)]
+        out.update(spike_frames=spiking["frames"], spike_frames_matched=len(both), spike_fibres=spiking["fibres"],
+                   spike_counts=spiking["counts"], spike_counts_expected=expected, spike_bad_times=spiking["bad_times"])
     if last is not None:
         out.update(peak_position_m=float(last.peak_position), characteristic_frequency_hz=float(last.characteristic_frequency))
     print(json.dumps(out))

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 from cyclonedds.core import Policy, Qos
 from cyclonedds.idl import IdlStruct
-from cyclonedds.idl.types import float32, float64, int32, int64, sequence, uint8, uint32, uint64
+from cyclonedds.idl.types import float32, float64, int32, int64, sequence, uint8, uint16, uint32, uint64
 from cyclonedds.util import duration
 
 ROS_DEFAULT = Qos(
@@ -117,6 +117,21 @@ class NeuralDrive(IdlStruct, typename="corti_msgs::msg::dds_::NeuralDrive_"):
     frame_period: float64
     characteristic_frequency: sequence[float32]
     rate: sequence[float32]
+    rate_msr: sequence[float32]
+    rate_lsr: sequence[float32]
+
+
+@dataclass
+class NeuralSpikes(IdlStruct, typename="corti_msgs::msg::dds_::NeuralSpikes_"):
+    header: Header
+    stream_id: uint32
+    frame_period: float64
+    fibres_per_type: uint16
+    characteristic_frequency: sequence[float32]
+    channel: sequence[uint16]
+    fibre_type: sequence[uint8]
+    fibre: sequence[uint16]
+    time: sequence[float32]
 
 
 @dataclass

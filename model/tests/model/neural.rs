@@ -229,13 +229,13 @@ fn profiles(stimulus: Option<Stimulus>, duration_s: f64) -> (Vec<Vec<f32>>, usiz
     (out, c.segments())
 }
 
-/// The drive rebuilt from 10 ms peak profiles (the readout's fallback when the full-rate frames
-/// are on another host): spontaneous in silence, and at 60 dB the best channel within one
+/// The drive rebuilt from 10 ms peak profiles without the rms fields (profiles of an earlier
+/// cochlea, the readout's one-tone rule): spontaneous in silence, and at 60 dB the best channel within one
 /// channel spacing of the profile's peak, at a sustained rate of a driven fibre.
 #[test]
 fn the_drive_from_profiles_keeps_the_rate_place_pattern() {
     use corti_model::greenwood::Greenwood;
-    use corti_model::neural::EnvelopeDrive;
+    use corti_model::neural::{EnvelopeDrive, ProfileWindow};
     let gw = Greenwood::HUMAN;
     for (stimulus, f) in [
         (None, 0.0),
@@ -247,12 +247,14 @@ fn the_drive_from_profiles_keeps_the_rate_place_pattern() {
         let channels = NeuralDrive::evenly_spaced(segments, CHANNELS);
         let x: Vec<f64> = (0..segments).map(|i| (i as f64 + 0.5) * gw.length_m / segments as f64).collect();
         // Medium-spontaneous fibres: at 60 dB the high ones saturate over several mm.
-        let mut d = EnvelopeDrive::new(FibreType::Msr.params(), channels.clone(), &x, gw, DT).unwrap();
+        let mut d = EnvelopeDrive::new(channels.clone(), &x, gw, DT).unwrap();
         let mut sums = vec![0.0; CHANNELS];
         for (k, p) in profiles.iter().enumerate() {
-            d.push_profile(p, 1000, |r| {
+            let w =
+                ProfileWindow { rl_peak_m: p, rl_velocity_rms_m_per_s: &[], rl_displacement_rms_m: &[], steps: 1000 };
+            d.push_profile(&w, |r| {
                 if k >= 3 {
-                    sums.iter_mut().zip(r).for_each(|(s, r)| *s += r);
+                    sums.iter_mut().zip(r[1]).for_each(|(s, r)| *s += r);
                 }
             });
         }
@@ -289,4 +291,243 @@ fn the_drive_from_profiles_keeps_the_rate_place_pattern() {
         }
         assert!(mean[best] > 100.0 && mean[best] < 600.0, "{f} Hz: best rate {}", mean[best]);
     }
+}
+
+/// What `cochlea/profile` carries of one 10 ms window, per segment (f32).
+struct Window {
+    peak: Vec<f32>,
+    velocity_rms: Vec<f32>,
+    displacement_rms: Vec<f32>,
+}
+
+/// The three fibre types driven by the full-rate RL velocity (the truth), and the profile
+/// windows of the same run.
+fn frames_and_windows(stimulus: &Stimulus, duration_s: f64) -> (Vec<[Vec<f64>; 3]>, Vec<Window>, usize) {
+    use corti_model::neural::Fibres;
+    let (mut c, x) = cochlea_and_input(Some(stimulus), duration_s);
+    let n = c.segments();
+    let channels = NeuralDrive::evenly_spaced(n, CHANNELS);
+    let mut fibres = Fibres::new(channels, DT).unwrap();
+    let mut frames = Frames::new(n, 1000);
+    let (mut rates, mut windows) = (Vec::new(), Vec::new());
+    for chunk in x.chunks(1000) {
+        c.step_block(chunk, &mut frames).unwrap();
+        let mut w = Window { peak: vec![0.0; n], velocity_rms: vec![0.0; n], displacement_rms: vec![0.0; n] };
+        let (mut su, mut sx) = (vec![0.0f64; n], vec![0.0f64; n]);
+        for s in 0..chunk.len() {
+            let r = fibres.step(frames.rl_velocity(s));
+            rates.push(r.map(|v| v.to_vec()));
+            for i in 0..n {
+                let (xi, u) = (frames.rl_displacement(s)[i], frames.rl_velocity(s)[i]);
+                w.peak[i] = w.peak[i].max(xi.abs() as f32);
+                su[i] += u * u;
+                sx[i] += xi * xi;
+            }
+        }
+        let m = chunk.len() as f64;
+        w.velocity_rms = su.iter().map(|s| (s / m).sqrt() as f32).collect();
+        w.displacement_rms = sx.iter().map(|s| (s / m).sqrt() as f32).collect();
+        windows.push(w);
+    }
+    (rates, windows, n)
+}
+
+/// The readout's fallback (`cochlea/profile` only, the cochlea on another host) against the
+/// drive of the full-rate frames of the same run (the truth: the same fibres on the RL
+/// velocity itself), for one tone, two tones far apart in place and broadband noise at three
+/// levels, adapted rates over 0.1-0.3 s: per fibre type, the mean |error| over the 100
+/// channels within 15 % of the frames' driven range (the largest rate above spont) or
+/// 5 spikes/s. The one-tone rule of profiles without the rms fields is run beside it and its
+/// mean error must be the larger on every two-tone and noise case (measured: 2-15x). Single
+/// channels depart further (a steady carrier per window follows neither the envelope's
+/// fluctuations within it nor two components of comparable size at one place): the worst
+/// are printed, and the README lists them.
+#[test]
+fn the_drive_from_profiles_matches_the_frames_for_two_tones_and_noise() {
+    use corti_model::greenwood::Greenwood;
+    use corti_model::neural::{EnvelopeDrive, ProfileWindow};
+    let gw = Greenwood::HUMAN;
+    let noise = |level: f64| Stimulus::Noise {
+        level_db_spl: level,
+        seed: 7,
+        gate: corti_model::stimulus::Gate { duration_s: 0.3, onset_s: 2.5e-3, offset_s: 0.0 },
+    };
+    let two = |f: [f64; 2], l: [f64; 2]| Stimulus::TwoTone {
+        frequency_hz: f,
+        level_db_spl: l,
+        gate: corti_model::stimulus::Gate { duration_s: 0.3, onset_s: 2.5e-3, offset_s: 0.0 },
+    };
+    let cases = [
+        ("tone 2 kHz 60 dB", Stimulus::tone(2000.0, 60.0, 0.3)),
+        ("1 + 4 kHz at 60 dB", two([1000.0, 4000.0], [60.0, 60.0])),
+        ("500 Hz 70 dB + 3 kHz 50 dB", two([500.0, 3000.0], [70.0, 50.0])),
+        ("noise 40 dB", noise(40.0)),
+        ("noise 60 dB", noise(60.0)),
+        ("noise 80 dB", noise(80.0)),
+    ];
+    let (from, to) = (10_000, 30_000);
+    let mut failures = Vec::new();
+    for (name, stimulus) in cases {
+        let (truth, windows, n) = frames_and_windows(&stimulus, 0.3);
+        let x: Vec<f64> = (0..n).map(|i| (i as f64 + 0.5) * gw.length_m / n as f64).collect();
+        let channels = NeuralDrive::evenly_spaced(n, CHANNELS);
+        let mut mean_errors = [[0.0; 3]; 2];
+        for rms in [true, false] {
+            let mut d = EnvelopeDrive::new(channels.clone(), &x, gw, DT).unwrap();
+            let mut sums = [vec![0.0; CHANNELS], vec![0.0; CHANNELS], vec![0.0; CHANNELS]];
+            let mut step = 0;
+            for w in &windows {
+                let pw = ProfileWindow {
+                    rl_peak_m: &w.peak,
+                    rl_velocity_rms_m_per_s: if rms { &w.velocity_rms } else { &[] },
+                    rl_displacement_rms_m: if rms { &w.displacement_rms } else { &[] },
+                    steps: 1000,
+                };
+                d.push_profile(&pw, |r| {
+                    if (from..to).contains(&step) {
+                        for t in 0..3 {
+                            sums[t].iter_mut().zip(r[t]).for_each(|(s, r)| *s += r);
+                        }
+                    }
+                    step += 1;
+                });
+            }
+            for (t, ty) in FibreType::ALL.iter().enumerate() {
+                let spont = ty.params().spontaneous_rate();
+                let want: Vec<f64> = (0..CHANNELS)
+                    .map(|k| truth[from..to].iter().map(|r| r[t][k]).sum::<f64>() / (to - from) as f64)
+                    .collect();
+                let got: Vec<f64> = sums[t].iter().map(|s| s / (to - from) as f64).collect();
+                let range = want.iter().fold(0.0f64, |m, &w| m.max(w - spont));
+                let (worst, k) =
+                    (0..CHANNELS)
+                        .map(|k| ((got[k] - want[k]).abs(), k))
+                        .fold((0.0, 0), |a, b| if b.0 > a.0 { b } else { a });
+                let mean_error = (0..CHANNELS).map(|k| (got[k] - want[k]).abs()).sum::<f64>() / CHANNELS as f64;
+                eprintln!(
+                    "{name:28} {} {:?}: mean |error| {mean_error:5.1}, worst |error| {worst:6.1} sp/s at channel {k} (cf {:.0} Hz: {:.1} vs {:.1}), range {range:.1}",
+                    if rms { "rms " } else { "peak" },
+                    ty,
+                    gw.frequency_hz(x[channels[k]]),
+                    got[k],
+                    want[k]
+                );
+                mean_errors[usize::from(!rms)][t] = mean_error;
+
+                let mean_bound = (0.15 * range).max(5.0);
+                if rms && mean_error > mean_bound {
+                    failures.push(format!("{name} {ty:?}: mean |error| {mean_error:.1} > {mean_bound:.1} sp/s"));
+                }
+            }
+        }
+        if !name.starts_with("tone") {
+            let [rms, peak] = mean_errors;
+            for t in 0..3 {
+                if peak[t] <= rms[t] {
+                    failures.push(format!("{name}: type {t}: the peak rule's mean error {} <= {}", peak[t], rms[t]));
+                }
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+/// Spike trains against the point process they stand for: at steady rates R of 10, 100 and
+/// 250 spikes/s, 200 fibres over 2 s fire at R within four standard errors, no interval is
+/// shorter than the dead time, and the intervals' coefficient of variation is that of a
+/// Poisson process with dead time τ, `1 − R τ`, within 5 %; the same seed gives the same
+/// spikes and another seed others.
+#[test]
+fn spike_trains_are_a_dead_time_poisson_process() {
+    use corti_model::neural::{NeuralParams, SpikeTrains};
+    let p = NeuralParams::default();
+    let (fibres, steps) = (200, 200_000);
+    for rate in [10.0, 100.0, 250.0] {
+        let mut t = SpikeTrains::new(&p, 1, fibres, DT, 11).unwrap();
+        let mut last = vec![None::<u64>; fibres];
+        let mut intervals = Vec::new();
+        let mut count = 0u64;
+        for k in 0..steps {
+            t.step(&[rate], |_, f| {
+                count += 1;
+                if let Some(l) = last[f] {
+                    intervals.push((k - l) as f64 * DT);
+                }
+                last[f] = Some(k);
+            });
+        }
+        let seconds = steps as f64 * DT * fibres as f64;
+        let measured = count as f64 / seconds;
+        let cv_want = 1.0 - rate * p.refractory_s;
+        let se = rate * cv_want / (rate * seconds).sqrt();
+        assert!((measured - rate).abs() < 4.0 * se, "{rate}: {measured} spikes/s (se {se})");
+        let shortest = intervals.iter().copied().fold(f64::MAX, f64::min);
+        assert!(shortest >= p.refractory_s + DT - 1e-12, "{rate}: an interval of {shortest} s");
+        let m = intervals.iter().sum::<f64>() / intervals.len() as f64;
+        let sd = (intervals.iter().map(|i| (i - m).powi(2)).sum::<f64>() / intervals.len() as f64).sqrt();
+        assert!((sd / m / cv_want - 1.0).abs() < 0.05, "{rate}: CV {} against {cv_want}", sd / m);
+    }
+    let spikes = |seed: u64| {
+        let mut t = SpikeTrains::new(&p, 2, 3, DT, seed).unwrap();
+        let mut out = Vec::new();
+        for k in 0..20_000u64 {
+            t.step(&[100.0, 50.0], |c, f| out.push((k, c, f)));
+        }
+        out
+    };
+    assert_eq!(spikes(5), spikes(5));
+    assert_ne!(spikes(5), spikes(6));
+}
+
+/// Spikes follow a time-varying rate: 200 high-spontaneous fibres driven by a 500 Hz RL
+/// velocity. The truth is the dead-time process's own intensity for the drive's hazard
+/// `r = R / (1 − R τ)` (the synapse's `R_s k c_I`), by its exact recursion in discrete time:
+/// a fibre fires at step `k` with probability `p_k` times the probability that it is live,
+/// `1 − Σ` of its firing probabilities over the `n_d` steps before. Over 0.5 s the spikes come
+/// at that intensity's mean within four standard errors and with its vector strength within
+/// 0.02. (The drive's own `R(t)` is the steady-state form of the dead time; with a rate
+/// modulated at 500 Hz the process fires a few per cent more than its mean, as printed.)
+#[test]
+fn spikes_phase_lock_as_the_rate_does() {
+    use corti_model::neural::{NeuralParams, SpikeTrains};
+    use std::f64::consts::PI;
+    let p = NeuralParams::default();
+    let mut drive = NeuralDrive::new(p, vec![0], DT).unwrap();
+    let mut t = SpikeTrains::new(&p, 1, 200, DT, 3).unwrap();
+    let nd = (p.refractory_s / DT).round() as usize;
+    let (f, steps, skip) = (500.0, 60_000, 10_000);
+    // The intensity's history (probability of firing per step), for the live probability.
+    let mut fired: std::collections::VecDeque<f64> = std::iter::repeat_n(0.0, nd).collect();
+    let (mut want, mut wc, mut ws, mut rate_sum) = (0.0, 0.0, 0.0, 0.0);
+    let (mut n, mut sc, mut ss) = (0.0, 0.0, 0.0);
+    for k in 0..steps {
+        let phase = 2.0 * PI * f * k as f64 * DT;
+        let r = drive.step(&[3e-4 * phase.sin()])[0];
+        let p_k = r * DT / (1.0 - r * nd as f64 * DT);
+        let q = p_k * (1.0 - fired.iter().sum::<f64>());
+        fired.pop_front();
+        fired.push_back(q);
+        t.step(&[r], |_, _| {
+            if k >= skip {
+                n += 1.0;
+                (sc, ss) = (sc + phase.cos(), ss + phase.sin());
+            }
+        });
+        if k >= skip {
+            rate_sum += r * DT;
+            want += q;
+            (wc, ws) = (wc + q * phase.cos(), ws + q * phase.sin());
+        }
+    }
+    let expected = 200.0 * want;
+    assert!((n - expected).abs() < 4.0 * expected.sqrt(), "{n} spikes, {expected} expected");
+    let (vs_want, vs_spikes) = (wc.hypot(ws) / want, sc.hypot(ss) / n);
+    assert!(vs_want > 0.5, "{vs_want}");
+    assert!((vs_spikes - vs_want).abs() < 0.02, "spikes {vs_spikes}, intensity {vs_want}");
+    eprintln!(
+        "spikes {:.1}/s, their intensity {:.1}/s, the drive's mean rate {:.1}/s; vector strength {vs_spikes:.3} ({vs_want:.3})",
+        n / 200.0 / ((steps - skip) as f64 * DT),
+        want / ((steps - skip) as f64 * DT),
+        rate_sum / ((steps - skip) as f64 * DT)
+    );
 }

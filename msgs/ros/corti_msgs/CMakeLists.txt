@@ -14,6 +14,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/CochleaStatus.msg"
   "msg/CharacteristicPlace.msg"
   "msg/NeuralDrive.msg"
+  "msg/NeuralSpikes.msg"
   "msg/OtoacousticEmission.msg"
   "msg/StimulusStream.msg"
   "srv/PlayStimulus.srv"

@@ -19,3 +19,9 @@ float32[] bm_displacement
 float32[] rl_displacement
 # V, per segment.
 float32[] ohc_potential
+# m/s, per segment: the root mean square of the RL velocity over the window, whatever the
+# reduction (what the readout's neural drive needs without the full-rate frames; empty in
+# profiles of an earlier cochlea and in decimated frames).
+float32[] rl_velocity_rms
+# m, per segment: the root mean square of the RL displacement over the window (empty likewise).
+float32[] rl_displacement_rms
