@@ -17,7 +17,7 @@ import numpy as np
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 DTYPES = {"float64": np.float64, "float32": np.float32, "uint8": np.uint8, "uint32": np.uint32,
-          "uint64": np.uint64, "int32": np.int32}
+          "uint64": np.uint64, "int32": np.int32, "uint16": np.uint16, "int16": np.int16}
 
 
 def register(store, package_dir):
