@@ -4,12 +4,14 @@
 //!
 //! The input is what a tone gives the channels (each a sinusoid of RL velocity around the
 //! MET's operating range, 1e-4 m/s at 1 kHz, phases spread), so that the release and the
-//! stores move as they do in use. CPU time of this thread.
+//! stores move as they do in use. CPU time of this thread. Timed twice in the same run: the
+//! three types on one shared IHC (`Fibres`, what the readout runs) and as three separate
+//! drives (each its own IHC).
 
 use anyhow::Result;
 use serde::Serialize;
 
-use corti_model::neural::{FibreType, NeuralDrive};
+use corti_model::neural::{FibreType, Fibres, NeuralDrive};
 
 use crate::cpu_time::CpuTimer;
 
@@ -34,8 +36,10 @@ struct Report {
     channels_per_type: usize,
     fibre_types: usize,
     dt_s: f64,
-    /// All three types, one step, ns.
+    /// All three types on the shared IHC, one step, ns.
     ns_per_step: f64,
+    /// The three as separate drives (each its own IHC), one step, ns.
+    separate_ns_per_step: f64,
     ns_per_channel_step: f64,
     /// The step's budget (dt) over its cost.
     real_time_factor: f64,
@@ -63,6 +67,7 @@ pub fn bench(a: &BenchNeuralArgs) -> Result<()> {
                 .collect()
         })
         .collect();
+    let mut fibres = Fibres::new(segments.clone(), DT)?;
     let mut sink = 0.0;
     let timer = CpuTimer::start();
     for s in 0..steps {
@@ -70,6 +75,11 @@ pub fn bench(a: &BenchNeuralArgs) -> Result<()> {
         for d in &mut drives {
             sink += d.step(u)[0];
         }
+    }
+    let (separate_secs, _) = timer.elapsed_s();
+    let timer = CpuTimer::start();
+    for s in 0..steps {
+        sink += fibres.step(&period[s % 100])[2][0];
     }
     let (secs, cpu_time) = timer.elapsed_s();
     std::hint::black_box(sink);
@@ -83,6 +93,7 @@ pub fn bench(a: &BenchNeuralArgs) -> Result<()> {
         fibre_types: FibreType::ALL.len(),
         dt_s: DT,
         ns_per_step,
+        separate_ns_per_step: separate_secs * 1e9 / steps as f64,
         ns_per_channel_step: per_channel,
         real_time_factor: DT * 1e9 / ns_per_step,
         channel_step_in_fma_latencies: fma.map(|f| per_channel / f.0),
@@ -94,10 +105,11 @@ pub fn bench(a: &BenchNeuralArgs) -> Result<()> {
     }
     println!("CPU {}; FMA latency {}", r.cpu_model, fma.map_or("none".into(), |f| format!("{:.2} ns", f.0)));
     println!(
-        "neural stage: {} channels x {} fibre types at dt = 10 us: {:.0} ns per step ({:.2} ns per channel-step{}), {:.2}x real time on one core ({} time)",
+        "neural stage: {} channels x {} fibre types on a shared IHC at dt = 10 us: {:.0} ns per step ({:.0} as three separate drives; {:.2} ns per channel-step{}), {:.2}x real time on one core ({} time)",
         r.channels_per_type,
         r.fibre_types,
         r.ns_per_step,
+        r.separate_ns_per_step,
         r.ns_per_channel_step,
         r.channel_step_in_fma_latencies.map_or(String::new(), |x| format!(", {x:.1} FMA latencies")),
         r.real_time_factor,

@@ -381,19 +381,54 @@ struct StepLanes<'a> {
     rate: &'a mut [f64],
 }
 
+impl Lanes {
+    /// One step of the IHC of a channel at RL velocity `u` (finite): the MET conductance, the
+    /// exact step of `C V' = -g (V - Et) - Gk (V - Ek)` for constant `g` over `dt`, and the
+    /// three low-pass sections (exact for a held input). Returns `(V, l1, l2, l3)`, V.
+    #[inline(always)]
+    fn ihc(&self, u: f64, v: f64, l: [f64; 3]) -> (f64, f64, f64, f64) {
+        let Lanes { p, s1, g_max, g_k, x0, lowpass, dt_over_c, .. } = *self;
+        let (et, ek, s0) = (p.endocochlear_potential_v, p.potassium_potential_v, p.met_sensitivity_m_per_s);
+        let exp = crate::active::met::exp;
+        // The open probability (`NeuralDrive::open_probability`) and the conductance.
+        let e0 = exp(((x0 - u) / s0).min(700.0));
+        let e1 = exp(((x0 - u) / s1).min(700.0));
+        let g = g_max / e0.mul_add(1.0 + e1, 1.0);
+        let g_sum = g + g_k;
+        let v_inf = g.mul_add(et, g_k * ek) / g_sum;
+        let v = (v - v_inf).mul_add(exp(-dt_over_c * g_sum), v_inf);
+        let l1 = (l[0] - v).mul_add(lowpass, v);
+        let l2 = (l[1] - l1).mul_add(lowpass, l1);
+        let l3 = (l[2] - l2).mul_add(lowpass, l2);
+        (v, l1, l2, l3)
+    }
+
+    /// One step of a synapse at filtered potential `l3` (V) from stores `(c_I, c_L)`: the
+    /// soft-capped release, the stores (the immediate one implicitly, stiff in `k`; the local
+    /// one explicitly) and the rate with dead time. Returns `(c_I, c_L, R)`.
+    #[inline(always)]
+    fn synapse(&self, dt: f64, l3: f64, ci_old: f64, cl_old: f64) -> (f64, f64, f64) {
+        let p = self.p;
+        let (g_il, g_li, g_lg) = (p.immediate_store_per_s, p.local_store_exchange_per_s, p.local_store_refill_per_s);
+        let v_base = p.resting_potential_v + p.release_offset_v;
+        // Reciprocals of constants (hoisted out of the channel loop once inlined).
+        let (inv_slope, inv_kmax) = (1.0 / p.release_slope_v, 1.0 / p.release_max_per_s);
+        let e = p.release_at_rest_per_s * crate::active::met::exp(((l3 - v_base) * inv_slope).min(50.0));
+        let k = e / e.mul_add(inv_kmax, 1.0);
+        let ci = dt.mul_add(g_il * cl_old, ci_old) / dt.mul_add(g_il + k, 1.0);
+        let cl = dt.mul_add(g_li * (ci - cl_old) + g_lg * (1.0 - cl_old), cl_old);
+        let r = p.rate_scale * k * ci;
+        (ci, cl, r / r.mul_add(p.refractory_s, 1.0))
+    }
+}
+
 impl faer::traits::pulp::WithSimd for StepLanes<'_> {
     type Output = ();
 
     #[inline(always)]
     fn with_simd<S: faer::traits::pulp::Simd>(self, _simd: S) {
-        let Lanes { p, s1, g_max, g_k, x0, lowpass, dt_over_c, .. } = self.c;
-        let (et, ek, s0) = (p.endocochlear_potential_v, p.potassium_potential_v, p.met_sensitivity_m_per_s);
-        let (g_il, g_li, g_lg) = (p.immediate_store_per_s, p.local_store_exchange_per_s, p.local_store_refill_per_s);
+        let c = self.c;
         let dt = self.dt;
-        let v_base = p.resting_potential_v + p.release_offset_v;
-        let inv_slope = 1.0 / p.release_slope_v;
-        let inv_kmax = 1.0 / p.release_max_per_s;
-        let exp = crate::active::met::exp;
         // Every array re-sliced to the channel count: the loop's indexing needs no checks.
         let n = self.input.len();
         let (input, vv, ll1, ll2, ll3) =
@@ -403,28 +438,9 @@ impl faer::traits::pulp::WithSimd for StepLanes<'_> {
             let u_in = input[j];
             // A non-finite input leaves the channel as it was (selected, not branched).
             let ok = u_in.is_finite();
-            let u = if ok { u_in } else { x0 };
-            // The open probability (`NeuralDrive::open_probability`), the conductance, and the
-            // exact step of C V' = -g (V - Et) - Gk (V - Ek) for constant g over dt.
-            let e0 = exp(((x0 - u) / s0).min(700.0));
-            let e1 = exp(((x0 - u) / s1).min(700.0));
-            let g = g_max / e0.mul_add(1.0 + e1, 1.0);
-            let g_sum = g + g_k;
-            let v_inf = g.mul_add(et, g_k * ek) / g_sum;
-            let v = (vv[j] - v_inf).mul_add(exp(-dt_over_c * g_sum), v_inf);
-            // Three first-order low-pass sections (exact for a held input).
-            let l1 = (ll1[j] - v).mul_add(lowpass, v);
-            let l2 = (ll2[j] - l1).mul_add(lowpass, l1);
-            let l3 = (ll3[j] - l2).mul_add(lowpass, l2);
-            // Release, soft-capped.
-            let e = p.release_at_rest_per_s * exp(((l3 - v_base) * inv_slope).min(50.0));
-            let k = e / e.mul_add(inv_kmax, 1.0);
-            // The stores: the immediate one implicitly (stiff in k), the local one explicitly.
-            let ci = dt.mul_add(g_il * ccl[j], cci[j]) / dt.mul_add(g_il + k, 1.0);
-            let cl_old = ccl[j];
-            let cl = dt.mul_add(g_li * (ci - cl_old) + g_lg * (1.0 - cl_old), cl_old);
-            let r = p.rate_scale * k * ci;
-            let rate = r / r.mul_add(p.refractory_s, 1.0);
+            let u = if ok { u_in } else { c.x0 };
+            let (v, l1, l2, l3) = c.ihc(u, vv[j], [ll1[j], ll2[j], ll3[j]]);
+            let (ci, cl, rate) = c.synapse(dt, l3, cci[j], ccl[j]);
             if ok {
                 (vv[j], ll1[j], ll2[j], ll3[j]) = (v, l1, l2, l3);
                 (cci[j], ccl[j], rr[j]) = (ci, cl, rate);
@@ -433,12 +449,84 @@ impl faer::traits::pulp::WithSimd for StepLanes<'_> {
     }
 }
 
+/// One step of the shared IHC of every channel and of the three synapses it drives.
+struct StepShared<'a> {
+    c: [Lanes; 3],
+    dt: f64,
+    input: &'a [f64],
+    v: &'a mut [f64],
+    l1: &'a mut [f64],
+    l2: &'a mut [f64],
+    l3: &'a mut [f64],
+    c_i: [&'a mut [f64]; 3],
+    c_l: [&'a mut [f64]; 3],
+    rate: [&'a mut [f64]; 3],
+}
+
+impl faer::traits::pulp::WithSimd for StepShared<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: faer::traits::pulp::Simd>(self, _simd: S) {
+        let [c0, c1, c2] = self.c;
+        let dt = self.dt;
+        let n = self.input.len();
+        let (input, vv, ll1, ll2, ll3) =
+            (&self.input[..n], &mut self.v[..n], &mut self.l1[..n], &mut self.l2[..n], &mut self.l3[..n]);
+        let [ci0, ci1, ci2] = self.c_i;
+        let [cl0, cl1, cl2] = self.c_l;
+        let [r0, r1, r2] = self.rate;
+        let (ci0, ci1, ci2) = (&mut ci0[..n], &mut ci1[..n], &mut ci2[..n]);
+        let (cl0, cl1, cl2) = (&mut cl0[..n], &mut cl1[..n], &mut cl2[..n]);
+        let (r0, r1, r2) = (&mut r0[..n], &mut r1[..n], &mut r2[..n]);
+        for j in 0..n {
+            let u_in = input[j];
+            let ok = u_in.is_finite();
+            let u = if ok { u_in } else { c0.x0 };
+            let (v, l1, l2, l3) = c0.ihc(u, vv[j], [ll1[j], ll2[j], ll3[j]]);
+            let s0 = c0.synapse(dt, l3, ci0[j], cl0[j]);
+            let s1 = c1.synapse(dt, l3, ci1[j], cl1[j]);
+            let s2 = c2.synapse(dt, l3, ci2[j], cl2[j]);
+            if ok {
+                (vv[j], ll1[j], ll2[j], ll3[j]) = (v, l1, l2, l3);
+                (ci0[j], cl0[j], r0[j]) = s0;
+                (ci1[j], cl1[j], r1[j]) = s1;
+                (ci2[j], cl2[j], r2[j]) = s2;
+            }
+        }
+    }
+}
+
 /// The three fibre types of a set of channels: one [`NeuralDrive`] per [`FibreType`], in the
 /// order of [`FibreType::ALL`] (high, medium, low spontaneous rate), on the same channels and
 /// input.
+///
+/// When the three share the IHC (the same MET, membrane and synaptic low-pass parameters, as
+/// the defaults do: an inner hair cell synapses with fibres of all three types), the IHC is
+/// stepped once per channel and drives the three synapses, which halves the cost; the rates
+/// are those of three separate drives to rounding.
 #[derive(Debug, Clone)]
 pub struct Fibres {
     drives: [NeuralDrive; 3],
+    /// The three share the IHC (so only the first drive's IHC state is stepped).
+    shared_ihc: bool,
+}
+
+/// Whether two parameter sets give the same IHC and synaptic filter.
+fn same_ihc(a: &NeuralParams, b: &NeuralParams) -> bool {
+    let ihc = |p: &NeuralParams| {
+        [
+            p.met_sensitivity_m_per_s,
+            p.met_resting_open_probability,
+            p.ihc_capacitance_f,
+            p.ihc_time_constant_s,
+            p.endocochlear_potential_v,
+            p.potassium_potential_v,
+            p.resting_potential_v,
+            p.synapse_lowpass_hz,
+        ]
+    };
+    ihc(a) == ihc(b)
 }
 
 impl Fibres {
@@ -452,6 +540,7 @@ impl Fibres {
     pub fn with_params(p: [NeuralParams; 3], channels: Vec<usize>, dt_s: f64) -> Result<Self, NeuralError> {
         let [h, m, l] = p;
         Ok(Self {
+            shared_ihc: same_ihc(&h, &m) && same_ihc(&h, &l),
             drives: [
                 NeuralDrive::new(h, channels.clone(), dt_s)?,
                 NeuralDrive::new(m, channels.clone(), dt_s)?,
@@ -470,16 +559,30 @@ impl Fibres {
         self.drives[0].dt
     }
 
-    /// Each type's drive.
-    pub fn drives(&self) -> &[NeuralDrive; 3] {
-        &self.drives
-    }
-
     /// Advances one step with the RL velocity of every segment (m/s); returns each type's
     /// rates (spikes/s), high, medium, low.
     pub fn step(&mut self, rl_velocity: &[f64]) -> [&[f64]; 3] {
         let [h, m, l] = &mut self.drives;
-        [h.step(rl_velocity), m.step(rl_velocity), l.step(rl_velocity)]
+        if !self.shared_ihc {
+            return [h.step(rl_velocity), m.step(rl_velocity), l.step(rl_velocity)];
+        }
+        for (u, &seg) in h.input.iter_mut().zip(&h.channels) {
+            *u = rl_velocity.get(seg).copied().unwrap_or(f64::NAN);
+        }
+        let NeuralDrive { c, input, v, lowpass: [l1, l2, l3], c_i, c_l, rate, arch, dt, .. } = h;
+        arch.dispatch(StepShared {
+            c: [*c, m.c, l.c],
+            dt: *dt,
+            input,
+            v,
+            l1,
+            l2,
+            l3,
+            c_i: [c_i, &mut m.c_i, &mut l.c_i],
+            c_l: [c_l, &mut m.c_l, &mut l.c_l],
+            rate: [rate, &mut m.rate, &mut l.rate],
+        });
+        [&h.rate, &m.rate, &l.rate]
     }
 
     /// Back to rest.

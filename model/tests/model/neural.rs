@@ -531,3 +531,26 @@ fn spikes_phase_lock_as_the_rate_does() {
         rate_sum / ((steps - skip) as f64 * DT)
     );
 }
+
+/// The three fibre types stepped on one shared IHC ([`Fibres`] with the default types) give
+/// the rates of three separate drives exactly, through a tone, silence and a NaN.
+#[test]
+fn fibres_share_the_ihc_without_changing_a_rate() {
+    use corti_model::neural::Fibres;
+    let channels = vec![0, 1, 2];
+    let mut shared = Fibres::new(channels.clone(), DT).unwrap();
+    let mut alone: Vec<NeuralDrive> =
+        FibreType::ALL.iter().map(|t| NeuralDrive::new(t.params(), channels.clone(), DT).unwrap()).collect();
+    for k in 0..20_000 {
+        let t = k as f64 * DT;
+        let a = if k < 10_000 { 1e-4 } else { 0.0 };
+        let mut u = vec![a * (6283.0 * t).sin(), 0.3 * a * (20_000.0 * t).sin(), 3.0 * a * (3000.0 * t).cos()];
+        if k == 5000 {
+            u[1] = f64::NAN;
+        }
+        let s = shared.step(&u);
+        for (t, d) in alone.iter_mut().enumerate() {
+            assert_eq!(s[t], d.step(&u), "type {t}, step {k}");
+        }
+    }
+}
