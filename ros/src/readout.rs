@@ -133,6 +133,39 @@ pub struct Readout {
     specs: std::collections::VecDeque<(u32, StimulusSpec)>,
     neural: Option<Neural>,
     fallback: Fallback,
+    /// Non-finite inputs to the neural drive: the count, and the streams already said.
+    nonfinite: NonFinite,
+}
+
+/// Frames (steps) and profiles whose values for the neural drive were not finite: the
+/// channels there hold their state; each stream's first one is said with its index.
+#[derive(Debug, Default)]
+struct NonFinite {
+    count: u64,
+    said: Option<u64>,
+    log: Vec<String>,
+}
+
+impl NonFinite {
+    /// Counts one input of stream `stream` whose value `index` (a segment) is not finite.
+    fn found(&mut self, stream: u64, what: &str, index: usize) {
+        self.count += 1;
+        if self.said != Some(stream) {
+            self.said = Some(stream);
+            self.log.push(format!(
+                "non-finite {what} at segment {index} in stream {stream}: the neural channels there hold their state (counted in nonfinite_inputs; said once per stream)"
+            ));
+        }
+    }
+}
+
+/// The first non-finite value of `values`, if any.
+fn first_non_finite(values: &[f32]) -> Option<usize> {
+    if values.iter().all(|v| v.is_finite()) {
+        None
+    } else {
+        values.iter().position(|v| !v.is_finite())
+    }
 }
 
 /// What one profile produced.
@@ -162,6 +195,7 @@ impl Readout {
             specs: std::collections::VecDeque::new(),
             neural: None,
             fallback,
+            nonfinite: NonFinite::default(),
         }
     }
 
@@ -183,7 +217,18 @@ impl Readout {
         let x = self.positions(frame.segments);
         let (params, greenwood) = (&self.params, &self.greenwood);
         let n = self.neural.get_or_insert_with(|| Neural::new(params, frame.segments, frame.dt_ns, &x, greenwood));
-        n.process(frame, params, &x, greenwood)
+        n.process(frame, params, &x, greenwood, &mut self.nonfinite)
+    }
+
+    /// Inputs of the neural drive so far that held a non-finite value (frame steps and
+    /// profiles).
+    pub fn nonfinite_inputs(&self) -> u64 {
+        self.nonfinite.count
+    }
+
+    /// What to say since the last call (the first non-finite input of each stream).
+    pub fn take_log(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.nonfinite.log)
     }
 
     /// A stream announced on `stimulus/stream`: its stimulus, for `stimulus_frequency`.
@@ -217,6 +262,16 @@ impl Readout {
             self.covered_s = 0.0;
         }
         let x = self.positions(n);
+        for (what, values) in [
+            ("RL velocity rms", &p.rl_velocity_rms),
+            ("RL displacement rms", &p.rl_displacement_rms),
+            ("RL displacement peak", &p.rl_displacement),
+        ] {
+            if let Some(i) = first_non_finite(values) {
+                self.nonfinite.found(u64::from(p.stream_id), what, i);
+                break;
+            }
+        }
         let drives = self.fallback.profile(p, &self.params, &x, &self.greenwood);
         for (a, &v) in self.window_max.iter_mut().zip(&p.rl_displacement) {
             *a = a.max(f64::from(v).abs());
@@ -321,11 +376,12 @@ pub async fn run(
         "spike_frames_published",
         "spikes_published",
         "frames_lost",
+        "nonfinite_inputs",
         "publish_failures",
     ] {
         counters.set(key, 0);
     }
-    let warn_on = &["frames_lost", "publish_failures"];
+    let warn_on = &["frames_lost", "nonfinite_inputs", "publish_failures"];
     let diagnostics = crate::spawn_diagnostics(&mut node, &id, "readout", counters.clone(), warn_on, shutdown.clone())?;
     let mut readout = Readout::new(params.clone(), frames.is_some());
     let mut profile_stream = Box::pin(profiles.async_stream());
@@ -347,6 +403,10 @@ pub async fn run(
                 for out in readout.on_frame(&frame) {
                     publish_frame(&drive_pub, spikes_pub.as_ref(), out, &counters).await;
                 }
+                counters.set("nonfinite_inputs", readout.nonfinite_inputs());
+                for line in readout.take_log() {
+                    say!(node, Warn, "readout", "{line}");
+                }
             }
             s = stream_specs.next() => {
                 if let Some(Ok((s, _))) = s {
@@ -365,6 +425,10 @@ pub async fn run(
                 let out = readout.on_profile(&p, window_s, threshold_db);
                 for frame in out.drives {
                     publish_frame(&drive_pub, spikes_pub.as_ref(), frame, &counters).await;
+                }
+                counters.set("nonfinite_inputs", readout.nonfinite_inputs());
+                for line in readout.take_log() {
+                    say!(node, Warn, "readout", "{line}");
                 }
                 if let Some(msg) = out.place {
                     publish(&place_pub, msg, &counters, "places_published").await;
@@ -552,7 +616,14 @@ impl Neural {
     }
 
     /// Steps the IHC and synapse over a frame; returns the completed `neural_drive` frames.
-    fn process(&mut self, f: &crate::frames::Frame, p: &ReadoutParams, x: &[f64], gw: &Greenwood) -> Vec<NeuralFrame> {
+    fn process(
+        &mut self,
+        f: &crate::frames::Frame,
+        p: &ReadoutParams,
+        x: &[f64],
+        gw: &Greenwood,
+        nonfinite: &mut NonFinite,
+    ) -> Vec<NeuralFrame> {
         if f.dt_ns != self.dt_ns || f.segments != self.velocity.len() {
             *self = Self::new(p, f.segments, f.dt_ns, x, gw);
         }
@@ -570,6 +641,9 @@ impl Neural {
             let Some(u) = f.data.get(base..base + n) else { break };
             for (v, &w) in self.velocity.iter_mut().zip(u) {
                 *v = f64::from(w);
+            }
+            if let Some(i) = first_non_finite(u) {
+                nonfinite.found(f.stream_id, "RL velocity in a frame", i);
             }
             self.step = f.first_step + s as u64;
             let rates = drive.step(&self.velocity);
@@ -773,6 +847,17 @@ mod tests {
         for (quiet, loud) in [(&q.rate, &l.rate), (&q.rate_msr, &l.rate_msr), (&q.rate_lsr, &l.rate_lsr)] {
             assert!(loud[50] > quiet[50] + 10.0, "{} -> {}", quiet[50], loud[50]);
         }
+        assert_eq!(r.nonfinite_inputs(), 0);
+        // A NaN in a profile is counted and said once with its segment, and the drive goes on.
+        let mut bad = profile(41, 3e-4);
+        bad.rl_velocity_rms[123] = f32::NAN;
+        let out = r.on_profile(&bad, 0.01, -20.0).drives;
+        assert!(!out.is_empty() && out.iter().all(|f| f.drive.rate.iter().all(|v| v.is_finite())));
+        r.on_profile(&CochleaProfile { step_index: 42_000, ..bad }, 0.01, -20.0);
+        assert_eq!(r.nonfinite_inputs(), 2);
+        let said = r.take_log();
+        assert_eq!(said.len(), 1, "{said:?}");
+        assert!(said[0].contains("segment 123") && said[0].contains("stream 3"), "{said:?}");
     }
 
     /// Under `auto`, frames that arrive after the fallback took a stream take it back; under
