@@ -504,7 +504,7 @@ impl faer::traits::pulp::WithSimd for StepShared<'_> {
 /// When the three share the IHC (the same MET, membrane and synaptic low-pass parameters, as
 /// the defaults do: an inner hair cell synapses with fibres of all three types), the IHC is
 /// stepped once per channel and drives the three synapses, which halves the cost; the rates
-/// are those of three separate drives to rounding.
+/// are bit-identical to those of three separate drives.
 #[derive(Debug, Clone)]
 pub struct Fibres {
     drives: [NeuralDrive; 3],
@@ -692,11 +692,6 @@ impl EnvelopeDrive {
         self.x_m.len()
     }
 
-    /// Each channel's carrier frequency from the last window, Hz.
-    pub fn carrier_hz(&self) -> impl Iterator<Item = f64> + '_ {
-        self.omega.iter().map(|w| w / (2.0 * std::f64::consts::PI))
-    }
-
     /// Steps through one window; `each` gets every step's rates (spikes/s) of the three types.
     /// A profile of another length, or a non-finite value, holds the channel's previous
     /// envelope and carrier.
@@ -861,11 +856,6 @@ impl SpikeTrains {
         };
         t.reset();
         Ok(t)
-    }
-
-    /// Fibres per channel.
-    pub fn fibres_per_channel(&self) -> usize {
-        self.fibres
     }
 
     /// Back to step 0 (a new stream), every fibre live and its draws started again.

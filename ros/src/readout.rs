@@ -161,11 +161,7 @@ impl NonFinite {
 
 /// The first non-finite value of `values`, if any.
 fn first_non_finite(values: &[f32]) -> Option<usize> {
-    if values.iter().all(|v| v.is_finite()) {
-        None
-    } else {
-        values.iter().position(|v| !v.is_finite())
-    }
+    values.iter().position(|v| !v.is_finite())
 }
 
 /// What one profile produced.
@@ -495,28 +491,31 @@ struct Spiking {
 
 impl Framer {
     fn new(params: &ReadoutParams, channels: usize, frame_steps: usize, dt: f64) -> Self {
-        let spikes = (params.spike_fibres > 0).then(|| {
-            let trains: Option<Vec<SpikeTrains>> = FibreType::ALL
-                .iter()
-                .enumerate()
-                .map(|(k, t)| {
-                    // Each type's trains from their own seed.
-                    let seed = params.spike_seed.wrapping_mul(3).wrapping_add(k as u64);
-                    SpikeTrains::new(&t.params(), channels, params.spike_fibres, dt, seed).ok()
-                })
-                .collect();
-            let trains: [SpikeTrains; 3] = trains?.try_into().ok()?;
-            Some(Spiking {
-                trains,
-                fibres: params.spike_fibres as u16,
-                in_frame: 0,
-                channel: Vec::new(),
-                fibre_type: Vec::new(),
-                fibre: Vec::new(),
-                time: Vec::new(),
-            })
-        });
-        Self { average: FibreAverage::new(channels, frame_steps), spikes: spikes.flatten(), frame_steps, dt }
+        let spikes = if params.spike_fibres == 0 {
+            None
+        } else {
+            // Each type's trains from a seed of their own.
+            let train = |k: usize| {
+                let seed = params.spike_seed.wrapping_mul(3).wrapping_add(k as u64);
+                SpikeTrains::new(&FibreType::ALL[k].params(), channels, params.spike_fibres, dt, seed)
+            };
+            match (train(0), train(1), train(2)) {
+                (Ok(h), Ok(m), Ok(l)) => Some(Spiking {
+                    trains: [h, m, l],
+                    fibres: params.spike_fibres as u16,
+                    in_frame: 0,
+                    channel: Vec::new(),
+                    fibre_type: Vec::new(),
+                    fibre: Vec::new(),
+                    time: Vec::new(),
+                }),
+                (Err(e), ..) | (_, Err(e), _) | (.., Err(e)) => {
+                    eprintln!("readout: no spike trains: {e}");
+                    None
+                }
+            }
+        };
+        Self { average: FibreAverage::new(channels, frame_steps), spikes, frame_steps, dt }
     }
 
     /// A new stream: an empty frame, and every fibre's train started again.

@@ -554,3 +554,27 @@ fn fibres_share_the_ihc_without_changing_a_rate() {
         }
     }
 }
+
+/// Three types whose IHCs differ (a medium fibre on a slower membrane) are stepped as three
+/// separate drives: each type's rates are its own drive's, not the first type's IHC's.
+#[test]
+fn fibres_on_different_ihcs_step_apart() {
+    use corti_model::neural::{Fibres, NeuralParams};
+    let channels = vec![0, 1];
+    let slow = NeuralParams { ihc_time_constant_s: 0.5e-3, ..FibreType::Msr.params() };
+    let params = [FibreType::Hsr.params(), slow, FibreType::Lsr.params()];
+    let mut fibres = Fibres::with_params(params, channels.clone(), DT).unwrap();
+    let mut alone: Vec<NeuralDrive> =
+        params.iter().map(|p| NeuralDrive::new(*p, channels.clone(), DT).unwrap()).collect();
+    let mut shared_ihc = Fibres::new(channels.clone(), DT).unwrap();
+    let mut differs = false;
+    for k in 0..5000 {
+        let u = [1e-4 * (6283.0 * k as f64 * DT).sin(), 2e-4 * (3000.0 * k as f64 * DT).cos()];
+        let r = fibres.step(&u);
+        for (t, d) in alone.iter_mut().enumerate() {
+            assert_eq!(r[t], d.step(&u), "type {t}, step {k}");
+        }
+        differs |= r[1] != shared_ihc.step(&u)[1];
+    }
+    assert!(differs, "the slower membrane changed nothing");
+}
