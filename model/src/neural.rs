@@ -24,15 +24,20 @@
 //!    store `c_I` fed by a local store `c_L` fed by a global one at concentration 1):
 //!    `c_I' = g_IL (c_L - c_I) - k c_I`, `c_L' = g_LI (c_I - c_L) + g_LG (1 - c_L)`. The
 //!    release depletes the stores: a step of `k` gives an onset rate that decays with a rapid
-//!    (immediate store, ms) and a short-term (local store, tens of ms) time constant to a
-//!    steady state `c_I = g_eff/(k + g_eff)` that grows monotonically with `k` and saturates.
-//!    After a tone the depleted stores give a rate below the spontaneous one that recovers.
+//!    and a short-term time constant, the eigenvalues of that 2 × 2 system, to a steady state
+//!    `c_I = 1 / (1 + (k/g_IL)(1 + g_LI/g_LG))` whose release `k c_I` grows monotonically with
+//!    `k` and saturates. The rapid one is about `1/(g_IL + k)`: the cap `k_max` bounds it from
+//!    below (RAPID_MS ms for high-spontaneous fibres at `k_max`; 2.5–4 ms measured at CF, the
+//!    cochlea's onset included), so that it stays nearly the same at every level that
+//!    saturates the release, as Westerman & Smith (1984) found; the short-term one (SHORT_MS ms)
+//!    is the local store's. After a tone the depleted stores give a rate below the spontaneous
+//!    one that recovers.
 //! 6. **Rate** with refractoriness: `r = R_s k c_I` spikes/s, and the discharge rate of a
 //!    Poisson process with dead time `τ_ref`, `R = r / (1 + r τ_ref)`, which bounds onsets and
 //!    the peaks of phase locking.
 //!
-//! Three fibre types ([`FibreType`]) share the IHC and differ in the synapse: threshold offset,
-//! spontaneous release and stores, tuned so that a tone at CF through the default cochlea gives
+//! Three fibre types ([`FibreType`]) share the IHC and differ in the synapse: the release's
+//! threshold offset, slope and cap, tuned so that a tone at CF through the default cochlea gives
 //! the cat figures (Liberman 1978; Westerman & Smith 1984; Johnson 1980) that the tests in
 //! `model/tests/model/neural.rs` check.
 
@@ -73,17 +78,30 @@ impl FibreType {
         let hsr = NeuralParams::default();
         match self {
             FibreType::Hsr => hsr,
-            FibreType::Msr => NeuralParams { release_offset_v: MSR_OFFSET_V, release_slope_v: MSR_SLOPE_V, ..hsr },
-            FibreType::Lsr => NeuralParams { release_offset_v: LSR_OFFSET_V, release_slope_v: LSR_SLOPE_V, ..hsr },
+            FibreType::Msr => NeuralParams {
+                release_offset_v: MSR_OFFSET_V,
+                release_slope_v: MSR_SLOPE_V,
+                release_max_per_s: MSR_MAX_PER_S,
+                ..hsr
+            },
+            FibreType::Lsr => NeuralParams {
+                release_offset_v: LSR_OFFSET_V,
+                release_slope_v: LSR_SLOPE_V,
+                release_max_per_s: LSR_MAX_PER_S,
+                ..hsr
+            },
         }
     }
 }
 
-/// The release threshold offset and slope of medium- and low-spontaneous fibres, V.
-const MSR_OFFSET_V: f64 = 0.015;
-const MSR_SLOPE_V: f64 = 0.005;
-const LSR_OFFSET_V: f64 = 0.020;
-const LSR_SLOPE_V: f64 = 0.004;
+/// The release threshold offset and slope (V) and the release cap (1/s) of medium- and
+/// low-spontaneous fibres.
+const MSR_OFFSET_V: f64 = 8.79e-3;
+const MSR_SLOPE_V: f64 = 5.45e-3;
+const MSR_MAX_PER_S: f64 = 296.0;
+const LSR_OFFSET_V: f64 = 21.0e-3;
+const LSR_SLOPE_V: f64 = 4.14e-3;
+const LSR_MAX_PER_S: f64 = 382.0;
 
 /// Parameters of the IHC and synapse of one fibre type (SI units; rates in spikes/s). The
 /// default is a high-spontaneous-rate fibre ([`FibreType::params`] gives the others).
@@ -108,23 +126,23 @@ pub struct NeuralParams {
     pub synapse_lowpass_hz: f64,
     /// `V_off`, the release threshold above rest, V (default 0: a high-spontaneous fibre).
     pub release_offset_v: f64,
-    /// `V_s`, the potential for an e-fold increase of release, V (default 0.003).
+    /// `V_s`, the potential for an e-fold increase of release, V (default 2.56e-3).
     pub release_slope_v: f64,
-    /// `k_rest`, release at rest without offset, 1/s (default 20).
+    /// `k_rest`, release at rest without offset, 1/s (default 7.87).
     pub release_at_rest_per_s: f64,
-    /// `k_max`, the soft cap of release, 1/s (default 4377).
+    /// `k_max`, the soft cap of release, 1/s (default 384: with `g_IL`, the rapid adaptation).
     pub release_max_per_s: f64,
     /// `g_IL`, exchange between the local and immediate stores per unit immediate volume, 1/s
-    /// (default 124: with the release, the rapid adaptation).
+    /// (default 53.8: with `k_max`, the rapid adaptation).
     pub immediate_store_per_s: f64,
-    /// `g_LI`, the same exchange per unit local volume, 1/s (default 5.2).
+    /// `g_LI`, the same exchange per unit local volume, 1/s (default 5.45).
     pub local_store_exchange_per_s: f64,
-    /// `g_LG`, refill of the local store from the global one, 1/s (default 15.4: with `g_LI`,
+    /// `g_LG`, refill of the local store from the global one, 1/s (default 15.0: with `g_LI`,
     /// the short-term adaptation).
     pub local_store_refill_per_s: f64,
-    /// `R_s`, spikes per unit of released transmitter (default 3.24).
+    /// `R_s`, spikes per unit of released transmitter (default 7.38).
     pub rate_scale: f64,
-    /// `τ_ref`, the dead time of the discharge, s (default 0.3e-3).
+    /// `τ_ref`, the dead time of the discharge, s (default 0.2e-3).
     pub refractory_s: f64,
 }
 
@@ -140,14 +158,14 @@ impl Default for NeuralParams {
             resting_potential_v: -0.06,
             synapse_lowpass_hz: 2500.0,
             release_offset_v: 0.0,
-            release_slope_v: 0.0030,
-            release_at_rest_per_s: 20.0,
-            release_max_per_s: 4377.0,
-            immediate_store_per_s: 123.8,
-            local_store_exchange_per_s: 5.2,
-            local_store_refill_per_s: 15.4,
-            rate_scale: 3.239,
-            refractory_s: 0.3e-3,
+            release_slope_v: 2.56e-3,
+            release_at_rest_per_s: 7.87,
+            release_max_per_s: 384.0,
+            immediate_store_per_s: 53.8,
+            local_store_exchange_per_s: 5.45,
+            local_store_refill_per_s: 15.0,
+            rate_scale: 7.38,
+            refractory_s: 0.2e-3,
         }
     }
 }

@@ -125,7 +125,7 @@ pub const CHARACTERISTIC_PLACE: Topic<CharacteristicPlace> =
 /// `neural_drive`: 1 kHz frames of the neural channels.
 pub const NEURAL_DRIVE: Topic<NeuralDrive> = Topic::new(names::NEURAL_DRIVE, qos::DEEP, Publisher::Readout, true);
 /// `neural_spikes`: the spikes of each `neural_drive` frame, when `spike_fibres` > 0.
-pub const NEURAL_SPIKES: Topic<NeuralSpikes> = Topic::new(names::NEURAL_SPIKES, qos::DEEP, Publisher::Readout, false);
+pub const NEURAL_SPIKES: Topic<NeuralSpikes> = Topic::new(names::NEURAL_SPIKES, qos::DEEP, Publisher::Readout, true);
 /// `/clock`: simulated time from the cochlea (`publish_clock`), or a clock outside.
 pub const CLOCK: Topic<Clock> = Topic::new(names::CLOCK, qos::ROS_DEFAULT, Publisher::Cochlea, false);
 /// `/diagnostics`: counters of every node.

@@ -339,9 +339,10 @@ where
 }
 
 /// What `corti record` records: the rows of the topic table marked `recorded`.
-const RECORDED: [&dyn Recorded; 5] = [
+const RECORDED: [&dyn Recorded; 6] = [
     &topics::CHARACTERISTIC_PLACE,
     &topics::NEURAL_DRIVE,
+    &topics::NEURAL_SPIKES,
     &topics::COCHLEA_PROFILE,
     &topics::COCHLEA_STATUS,
     &topics::STIMULUS_STREAM,

@@ -489,7 +489,7 @@ fn corti_record_writes_a_bag_that_rosbags_reads() {
     let script = format!(
         "$B/corti_cochlea --ros-args -r __ns:=/rec 2>/dev/null & C=$!
         $B/corti_stimulus --ros-args -r __ns:=/rec -p pace:=as_fast_as_possible 2>/dev/null & S=$!
-        $B/corti_readout --ros-args -r __ns:=/rec 2>/dev/null & R=$!
+        $B/corti_readout --ros-args -r __ns:=/rec -p spike_fibres:=2 2>/dev/null & R=$!
         $B/corti record --output {bag} --ns /rec --duration 8 --frames-every 100 2>{dir}/record.err & P=$!
         sleep 1
         $B/corti launch --external --ears rec --freqs 1000 --json; rc=$?
@@ -517,7 +517,14 @@ fn corti_record_writes_a_bag_that_rosbags_reads() {
         .unwrap();
     assert!(read.status.success(), "{}", String::from_utf8_lossy(&read.stderr));
     let v: serde_json::Value = serde_json::from_slice(&read.stdout).unwrap();
-    for topic in ["characteristic_place", "neural_drive", "cochlea/profile", "cochlea/status", "stimulus/stream"] {
+    for topic in [
+        "characteristic_place",
+        "neural_drive",
+        "neural_spikes",
+        "cochlea/profile",
+        "cochlea/status",
+        "stimulus/stream",
+    ] {
         let n = v["topics"][format!("/rec/{topic}")]["count"].as_u64().unwrap_or(0);
         assert!(n >= 1, "{topic}: {v}");
     }
@@ -530,6 +537,9 @@ fn corti_record_writes_a_bag_that_rosbags_reads() {
     );
     assert_eq!(last["stimulus_frequency"], 1000.0);
     assert!(v["neural_frames"].as_u64().unwrap() >= 40 && v["neural_channels"] == 100, "{v}");
+    // Two fibres per channel and type, 100 channels, a 60 ms tone and the silence around it:
+    // the high-spontaneous fibres alone fire about 200 × 50 spikes/s × 0.06 s in it.
+    assert!(v["spikes"].as_u64().unwrap_or(0) >= 300 && v["spike_types"] == serde_json::json!([0, 1, 2]), "{v}");
     // Decimated frames (the 60 ms tone: 60 of them): a 1 kHz snapshot of the 700 RL displacements, never above the peak the
     // cochlea's own profile (another path: DDS, not shared memory) gives for its window.
     let snapshots = v["snapshots"].as_u64().unwrap_or(0);

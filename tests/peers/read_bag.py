@@ -1,5 +1,6 @@
 """Reads a rosbag2 bag with the independent `rosbags` package (PyPI) and prints one JSON
-object: per topic its type and message count, and the characteristic places it holds, decoded
+object: per topic its type and message count, the characteristic places, neural frames and
+spikes it holds, decoded
 with the message definitions the bag itself carries.
 
     python3 read_bag.py BAG_DIR
@@ -14,7 +15,7 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 def main():
     store = get_typestore(Stores.ROS2_HUMBLE)
-    out = {"topics": {}, "places": [], "neural_frames": 0, "read": 0}
+    out = {"topics": {}, "places": [], "neural_frames": 0, "spikes": 0, "spike_types": [], "read": 0}
     snapshots, peaks = [], []
     with Reader(sys.argv[1]) as reader:
         types = {}
@@ -38,6 +39,12 @@ def main():
                 m = store.deserialize_cdr(raw, c.msgtype)
                 out["neural_frames"] += 1
                 out["neural_channels"] = len(m.rate)
+            elif c.msgtype == "corti_msgs/msg/NeuralSpikes":
+                m = store.deserialize_cdr(raw, c.msgtype)
+                if not len(m.channel) == len(m.fibre_type) == len(m.fibre) == len(m.time):
+                    raise SystemExit("NeuralSpikes with lists of different lengths")
+                out["spikes"] += len(m.time)
+                out["spike_types"] = sorted(set(out["spike_types"]) | {int(t) for t in m.fibre_type})
     # Decimated frames (SNAPSHOT) against the PEAK_ABS profile of the window that holds them:
     # no snapshot may exceed its window's peak, segment by segment.
     out["snapshots"] = len(snapshots)

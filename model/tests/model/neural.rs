@@ -121,6 +121,42 @@ fn rate_level_functions_are_monotone_and_saturate() {
     }
 }
 
+/// The level (dB SPL) at which the adapted rate first reaches spont plus `fraction` of the
+/// fibre's driven range, interpolated between the levels.
+fn level_at(levels: &[f64], f: &FibreResponse, fraction: f64) -> f64 {
+    let a = &f.adapted_rate_per_s;
+    let top = a.iter().copied().fold(0.0, f64::max);
+    let at = f.spont_rate_per_s + fraction * (top - f.spont_rate_per_s);
+    let i = a.iter().position(|&r| r >= at).unwrap();
+    assert!(i > 0, "{:?}: above {fraction} of the range at the lowest level: {a:?}", f.fibre);
+    levels[i - 1] + (levels[i] - levels[i - 1]) * (at - a[i - 1]) / (a[i] - a[i - 1])
+}
+
+/// Dynamic ranges at CF (Sachs & Abbas 1974; Liberman 1978; Winter et al. 1990), from 10 % to
+/// 90 % of the driven range of the adapted rate: high-spontaneous fibres 20–30 dB, medium and
+/// low ones 40–60 dB, the medium ones' thresholds 10–30 dB above the high ones' and the low
+/// ones' above the medium ones'. At 2, 3 and 4 kHz; at 0.5–1 kHz the model's ranges differ,
+/// and the low fibres' thresholds lie 35–40 dB above the high ones' (the README says how and
+/// why).
+#[test]
+fn dynamic_ranges_are_narrow_for_high_and_wide_for_low_spontaneous_fibres() {
+    let levels: Vec<f64> = (0..=24).map(|i| -20.0 + 5.0 * i as f64).collect();
+    for f in [2000.0, 3000.0, 4000.0] {
+        let r = at_cf(f, &levels, 0.1);
+        let ranges: Vec<f64> =
+            r.fibres.iter().map(|fib| level_at(&levels, fib, 0.9) - level_at(&levels, fib, 0.1)).collect();
+        let thresholds: Vec<f64> = r.fibres.iter().map(|fib| level_at(&levels, fib, 0.1)).collect();
+        eprintln!("{f} Hz: dynamic ranges {ranges:?} dB, thresholds {thresholds:?} dB SPL");
+        assert!((20.0..=30.0).contains(&ranges[0]), "{f} Hz: dynamic ranges {ranges:?} dB");
+        for range in &ranges[1..] {
+            assert!((40.0..=60.0).contains(range), "{f} Hz: dynamic ranges {ranges:?} dB");
+        }
+        let above = thresholds[1] - thresholds[0];
+        assert!((10.0..=30.0).contains(&above), "{f} Hz: thresholds {thresholds:?} dB SPL");
+        assert!(thresholds[2] > thresholds[1], "{f} Hz: thresholds {thresholds:?} dB SPL");
+    }
+}
+
 /// Adaptation (Westerman & Smith 1984): at 60 and 80 dB SPL the onset is 2.5–5 times the
 /// adapted rate for every fibre type; the rate then falls with a short-term time constant of
 /// 40–60 ms, nearly the same at both levels; after the tone it drops below spont and recovers.
@@ -163,6 +199,74 @@ fn onsets_adapt_and_recover_below_spont() {
     }
 }
 
+/// The rate of one fibre of type `t` at the CF place of `f` for a tone of `level` dB SPL held
+/// for `duration_s` (and silence after it, to `total_s`), spikes/s per step.
+fn rate_at_cf(t: FibreType, f: f64, level: f64, duration_s: f64, total_s: f64) -> Vec<f64> {
+    let (mut c, x) = cochlea_and_input(Some(&Stimulus::tone(f, level, duration_s)), total_s);
+    let place = c.config().params.greenwood.place_m(f);
+    let x_m = &c.segment_table().x_m;
+    let seg = (0..x_m.len()).fold(0, |b, i| if (x_m[i] - place).abs() < (x_m[b] - place).abs() { i } else { b });
+    let mut drive = NeuralDrive::new(t.params(), vec![seg], DT).unwrap();
+    let mut frames = Frames::<f64>::new(c.segments(), 100);
+    let mut rate = Vec::with_capacity(x.len());
+    for chunk in x.chunks(100) {
+        c.step_block(chunk, &mut frames).unwrap();
+        rate.extend((0..chunk.len()).map(|s| drive.step(frames.rl_velocity(s))[0]));
+    }
+    rate
+}
+
+/// The mean of `rate` (per step) in bins of `bin_s`.
+fn binned(rate: &[f64], bin_s: f64) -> Vec<f64> {
+    rate.chunks((bin_s / DT).round() as usize).map(|c| c.iter().sum::<f64>() / c.len() as f64).collect()
+}
+
+/// Rapid adaptation (Westerman & Smith 1984): what is left of a tone's onset once the
+/// adapted rate and the short-term exponential (fitted 20–150 ms) are taken away decays with a
+/// time constant of 2–5 ms, nearly the same at 60 and 80 dB SPL, and it is a large component:
+/// at its peak more than the adapted rate. High-spontaneous fibres at 2 and 4 kHz, where phase
+/// locking is weak enough for 0.5 ms bins (at 1 kHz the cochlea's own onset transient, a dip
+/// of the BM envelope 2–4 ms after its first peak, falls in the same milliseconds).
+#[test]
+fn the_rapid_component_lasts_a_few_milliseconds() {
+    const BIN: f64 = 0.5e-3;
+    for f in [2000.0, 4000.0] {
+        let mut taus = Vec::new();
+        for level in [60.0, 80.0] {
+            let p = binned(&rate_at_cf(FibreType::Hsr, f, level, 0.3, 0.3), BIN);
+            let at = |s: f64| (s / BIN) as usize;
+            let end = p[at(0.25)..at(0.3)].iter().sum::<f64>() / (at(0.3) - at(0.25)) as f64;
+            // The short-term exponential: a straight line through log(R - R_end), 20–150 ms.
+            let (mut sx, mut sy, mut sxx, mut sxy, mut n) = (0.0, 0.0, 0.0, 0.0, 0.0);
+            for (j, &v) in p.iter().enumerate().take(at(0.15)).skip(at(0.02)) {
+                if v - end > 1.0 {
+                    let (x, y) = ((j as f64 + 0.5) * BIN, (v - end).ln());
+                    (sx, sy, sxx, sxy, n) = (sx + x, sy + y, sxx + x * x, sxy + x * y, n + 1.0);
+                }
+            }
+            let slope = (n * sxy - sx * sy) / (n * sxx - sx * sx);
+            let intercept = (sy - slope * sx) / n;
+            let rapid: Vec<f64> = p
+                .iter()
+                .enumerate()
+                .map(|(j, &v)| v - end - (intercept + slope * (j as f64 + 0.5) * BIN).exp())
+                .collect();
+            let peak = (0..at(0.02)).fold(0, |b, j| if rapid[j] > rapid[b] { j } else { b });
+            assert!(rapid[peak] > end, "{f} Hz {level} dB: rapid component {} against adapted {end}", rapid[peak]);
+            // From the peak to 1/e of it, interpolated between bins.
+            let target = rapid[peak] / std::f64::consts::E;
+            let j = (peak + 1..at(0.05)).find(|&j| rapid[j] < target).unwrap();
+            let tau = ((j - 1 - peak) as f64 + (rapid[j - 1] - target) / (rapid[j - 1] - rapid[j])) * BIN;
+            taus.push(tau);
+        }
+        eprintln!("{f} Hz: rapid time constants {taus:?} s at 60 and 80 dB");
+        for &tau in &taus {
+            assert!((2e-3..=5e-3).contains(&tau), "{f} Hz: rapid time constants {taus:?} s at 60 and 80 dB");
+        }
+        assert!((taus[0] / taus[1] - 1.0).abs() < 0.3, "{f} Hz: {taus:?}");
+    }
+}
+
 /// Phase locking (Johnson 1980): the largest vector strength over 20–80 dB SPL is 0.8–0.95 at
 /// 500 Hz for every fibre type, falls with frequency, and is near zero (< 0.1) at 5 kHz.
 #[test]
@@ -182,16 +286,20 @@ fn phase_locking_fades_above_a_few_kilohertz() {
     }
 }
 
-/// Rate-place profiles: for tones at 30 dB SPL (high-spontaneous fibres) and 80 dB (low-
-/// spontaneous ones: the high ones saturate over a plateau there, as in Sachs & Young 1979)
-/// the most driven channel lies within one channel spacing of the response's place, and the
-/// stretch of high-spontaneous channels driven above half their peak widens with level.
+/// Rate-place profiles: for a 1 kHz tone at 30 dB SPL (high-spontaneous fibres) and a 4 kHz
+/// one at 80 dB (low-spontaneous ones, whose dynamic range is widest there: the high ones
+/// saturate over a plateau at 80 dB, as in Sachs & Young 1979, and at 1 kHz so do the low
+/// ones, whose range is 30–35 dB there) the most driven channel lies within one channel
+/// spacing of the response's place, and the stretch of high-spontaneous channels driven above
+/// half their peak widens with level.
 #[test]
 fn rate_place_profiles_peak_at_the_place_and_widen_with_level() {
     let spacing = 700 / CHANNELS;
     let mut widths = Vec::new();
-    for (t, level) in [(FibreType::Hsr, 30.0), (FibreType::Lsr, 80.0), (FibreType::Hsr, 80.0)] {
-        let r = rates_of(t, Some(Stimulus::tone(1000.0, level, 0.06)), 0.06);
+    for (t, f, level) in
+        [(FibreType::Hsr, 1000.0, 30.0), (FibreType::Lsr, 4000.0, 80.0), (FibreType::Hsr, 1000.0, 80.0)]
+    {
+        let r = rates_of(t, Some(Stimulus::tone(f, level, 0.06)), 0.06);
         let spont = t.params().spontaneous_rate();
         let m: Vec<f64> = (0..CHANNELS).map(|k| mean(&r.rates, 0.02, 0.06, k)).collect();
         let best = (0..CHANNELS).fold(0, |b, k| if m[k] > m[b] { k } else { b });
@@ -200,7 +308,7 @@ fn rate_place_profiles_peak_at_the_place_and_widen_with_level() {
         if t == FibreType::Lsr || level < 50.0 {
             assert!(
                 d <= spacing,
-                "{t:?} {level} dB: best channel at segment {}, place at segment {peak}",
+                "{t:?} {f} Hz {level} dB: best channel at segment {}, place at segment {peak}",
                 r.channels[best]
             );
         }
