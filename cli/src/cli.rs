@@ -338,6 +338,21 @@ pub struct SimulateArgs {
     /// Write the profile as CSV (tones only).
     #[arg(long, value_name = "FILE", conflicts_with_all = ["wav", "bag"])]
     pub csv: Option<PathBuf>,
+    /// Draw a cochleagram of the run (tone, WAV or bag): the envelope of every segment over
+    /// time, dB re its maximum, place and CF on the vertical axis.
+    #[arg(long, value_name = "FILE.png")]
+    pub cochleagram: Option<PathBuf>,
+    /// Draw a neurogram of the run: the mean rate of the readout's 100 channels, one panel
+    /// per fibre type (high, medium, low spontaneous rate), spikes/s.
+    #[arg(long, value_name = "FILE.png")]
+    pub neurogram: Option<PathBuf>,
+    /// The displacement the cochleagram shows: `rl` (reticular lamina) or `bm` (basilar
+    /// membrane).
+    #[arg(long, value_enum, default_value = "rl")]
+    pub envelope: crate::pictures::Envelope,
+    /// The cochleagram's colour range below its maximum, dB (10 to 200).
+    #[arg(long, value_name = "DB", default_value_t = 60.0, allow_negative_numbers = true)]
+    pub dynamic_range_db: f64,
     /// Draw a figure of Liu & Neely (2010) instead (only 5).
     #[arg(long, value_name = "N", conflicts_with = "tone")]
     pub figure: Option<u32>,

@@ -1,4 +1,5 @@
-//! PNG figures: amplitude profiles along the cochlea and the RL displacement surface.
+//! PNG figures: amplitude profiles along the cochlea, the RL displacement surface, and
+//! pictures over time and place (cochleagrams, neurograms).
 //!
 //! Text needs a TrueType font, read at run time: `$CORTI_FONT` if set, else the first of the
 //! usual system paths (DejaVu Sans, Liberation Sans, …). Debian/Ubuntu: `fonts-dejavu-core`.
@@ -210,26 +211,31 @@ fn draw_surface(area: &DrawingArea<BitMapBackend<'_>, Shift>, s: &Surface) -> Re
             }
         }
     }
-    let mut cb = ChartBuilder::on(&bar)
-        .margin_top(54)
-        .margin_bottom(64)
+    colour_bar(&bar, (-1.0, 1.0), &s.value_label, |v| diverging(2.0 * v - 1.0))
+}
+
+/// A colour bar over `range` in `area`: `map` takes the position in [0, 1] along it.
+fn colour_bar(area: &Area<'_>, range: (f64, f64), label: &str, map: impl Fn(f64) -> RGBColor) -> Result<()> {
+    let mut cb = ChartBuilder::on(area)
+        .margin_top(50)
+        .margin_bottom(60)
         .margin_right(8)
-        .y_label_area_size(56)
-        .build_cartesian_2d(0.0..1.0, -1.0..1.0)
+        .y_label_area_size(60)
+        .build_cartesian_2d(0.0..1.0, range.0..range.1)
         .map_err(|e| anyhow!("{e}"))?;
     cb.configure_mesh()
         .disable_mesh()
         .disable_x_axis()
-        .y_desc(&s.value_label)
+        .y_desc(label)
         .label_style(("sans-serif", 14))
         .axis_desc_style(("sans-serif", 15))
         .draw()
         .map_err(|e| anyhow!("{e}"))?;
     let steps = 200;
+    let span = range.1 - range.0;
     cb.draw_series((0..steps).map(|k| {
-        let v0 = -1.0 + 2.0 * k as f64 / steps as f64;
-        let v1 = v0 + 2.0 / steps as f64;
-        Rectangle::new([(0.0, v0), (1.0, v1)], diverging(0.5 * (v0 + v1)).filled())
+        let v0 = range.0 + span * k as f64 / steps as f64;
+        Rectangle::new([(0.0, v0), (1.0, v0 + span / steps as f64)], map((k as f64 + 0.5) / steps as f64).filled())
     }))
     .map_err(|e| anyhow!("{e}"))?;
     Ok(())
@@ -274,4 +280,121 @@ pub fn two_surfaces(path: &Path, size: (u32, u32), top: &Surface, bottom: &Surfa
         draw_surface(a, top)?;
         draw_surface(b, bottom)
     })
+}
+
+/// One panel of a picture over time (x) and place along the cochlea (y, the base at the top),
+/// with the characteristic frequencies of the places marked on the right.
+#[derive(Debug, Clone)]
+pub struct Heatmap {
+    /// Title.
+    pub title: String,
+    /// Time of the first and last column, s.
+    pub t_range_s: (f64, f64),
+    /// Place of each row, mm from the base, increasing.
+    pub rows_mm: Vec<f64>,
+    /// Values `[row][column]`, in the units of `value_label`.
+    pub values: Vec<Vec<f64>>,
+    /// The values at the two ends of the colour map.
+    pub value_range: (f64, f64),
+    /// Colour-bar label with unit.
+    pub value_label: String,
+    /// Characteristic frequencies to mark: (place mm, label).
+    pub cf_ticks: Vec<(f64, String)>,
+}
+
+/// Viridis (perceptually uniform, readable in grey and by most colour-blind readers) at
+/// `v` in [0, 1], linear between nine of its points.
+fn viridis(v: f64) -> RGBColor {
+    const P: [(f64, f64, f64); 9] = [
+        (68.0, 1.0, 84.0),
+        (71.0, 44.0, 122.0),
+        (59.0, 81.0, 139.0),
+        (44.0, 113.0, 142.0),
+        (33.0, 144.0, 141.0),
+        (39.0, 173.0, 129.0),
+        (92.0, 200.0, 99.0),
+        (170.0, 220.0, 50.0),
+        (253.0, 231.0, 37.0),
+    ];
+    let x = if v.is_finite() { v.clamp(0.0, 1.0) * 8.0 } else { 0.0 };
+    let k = (x.floor() as usize).min(7);
+    let t = x - k as f64;
+    let mix = |a: f64, b: f64| (a + (b - a) * t).round() as u8;
+    RGBColor(mix(P[k].0, P[k + 1].0), mix(P[k].1, P[k + 1].1), mix(P[k].2, P[k + 1].2))
+}
+
+fn draw_heatmap(area: &Area<'_>, h: &Heatmap) -> Result<()> {
+    let rows = h.values.len();
+    let cols = h.values.first().map_or(0, Vec::len);
+    if rows < 2 || cols < 1 || rows != h.rows_mm.len() {
+        bail!("a picture needs at least 2 rows (one place each) and 1 column");
+    }
+    let (w, _) = area.dim_in_pixel();
+    let (main, bar) = area.split_horizontally(w.saturating_sub(120));
+    let (top, bottom) = (h.rows_mm[0], h.rows_mm[rows - 1]);
+    let half_row = 0.5 * (bottom - top) / (rows - 1) as f64;
+    let (t0, t1) = h.t_range_s;
+    let mut chart = ChartBuilder::on(&main)
+        .caption(&h.title, ("sans-serif", 20))
+        .margin(12)
+        .margin_right(70)
+        .x_label_area_size(44)
+        .y_label_area_size(64)
+        .build_cartesian_2d(t0..t1, (bottom + half_row)..(top - half_row))
+        .map_err(|e| anyhow!("{e}"))?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc("time (s)")
+        .y_desc("place from the base (mm)")
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 16))
+        .draw()
+        .map_err(|e| anyhow!("{e}"))?;
+    let plotting = chart.plotting_area();
+    let (px, py) = plotting.get_pixel_range();
+    let coord = chart.as_coord_spec().clone();
+    let span = (h.value_range.1 - h.value_range.0).max(f64::MIN_POSITIVE);
+    let dt = (t1 - t0) / cols as f64;
+    let base = main.get_base_pixel();
+    for y in py.clone() {
+        // The row nearest this pixel's place (rows sorted by place).
+        let Some((_, place)) = coord.reverse_translate((px.start, y)) else { continue };
+        let r = h.rows_mm.partition_point(|&p| p < place).min(rows - 1);
+        let r = if r > 0 && (place - h.rows_mm[r - 1]).abs() < (h.rows_mm[r] - place).abs() { r - 1 } else { r };
+        for x in px.clone() {
+            let Some((t, _)) = coord.reverse_translate((x, y)) else { continue };
+            let c = (((t - t0) / dt).floor().max(0.0) as usize).min(cols - 1);
+            let v = (h.values[r][c] - h.value_range.0) / span;
+            main.draw_pixel((x - base.0, y - base.1), &viridis(v)).map_err(|e| anyhow!("{e}"))?;
+        }
+    }
+    // The characteristic frequencies at their places, right of the plot.
+    let style = ("sans-serif", 14).into_font().color(&BLACK);
+    for (place, label) in &h.cf_ticks {
+        if *place < top - half_row || *place > bottom + half_row {
+            continue;
+        }
+        let (x, y) = coord.translate(&(t1, *place));
+        main.draw(&PathElement::new(vec![(x - base.0, y - base.1), (x - base.0 + 5, y - base.1)], BLACK))
+            .map_err(|e| anyhow!("{e}"))?;
+        main.draw(&Text::new(label.clone(), (x - base.0 + 8, y - base.1 - 7), style.clone()))
+            .map_err(|e| anyhow!("{e}"))?;
+    }
+    let (x, y) = coord.translate(&(t1, top - half_row));
+    main.draw(&Text::new("CF (Hz)", (x - base.0 + 8, y - base.1 - 24), ("sans-serif", 15).into_font()))
+        .map_err(|e| anyhow!("{e}"))?;
+    colour_bar(&bar, h.value_range, &h.value_label, viridis)
+}
+
+/// Writes the panels one above the other as a PNG of `width` pixels, `panel_height` each.
+pub fn heatmaps(path: &Path, width: u32, panel_height: u32, panels: &[Heatmap]) -> Result<()> {
+    ensure_font()?;
+    let n = panels.len().max(1) as u32;
+    let root = BitMapBackend::new(path, (width, panel_height * n)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    for (area, panel) in root.split_evenly((n as usize, 1)).iter().zip(panels) {
+        draw_heatmap(area, panel)?;
+    }
+    root.present().map_err(|e| anyhow!("{e}")).with_context(|| format!("writing {}", path.display()))
 }

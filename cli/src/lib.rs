@@ -9,6 +9,7 @@
 //! - [`levels`]: `corti levels`, the characteristic place against level.
 //! - [`neural`]: `corti neural`, the three fibre types of a tone's CF channel against level.
 //! - [`fe`]: `corti fe`, the finite-element box model and its export for the active model.
+//! - [`pictures`]: cochleagrams and neurograms of any run of `corti simulate`.
 //! - [`figures`]: PNG figures with axes, units and legends.
 
 pub mod cli;
@@ -16,4 +17,5 @@ pub mod fe;
 pub mod figures;
 pub mod levels;
 pub mod neural;
+pub mod pictures;
 pub mod simulate;

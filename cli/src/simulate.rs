@@ -1,4 +1,5 @@
-//! `corti simulate`: one tone through the active cochlea, or the paper's Fig. 5.
+//! `corti simulate`: one tone, a WAV file or a bag through the active cochlea (with its
+//! cochleagram and neurogram if asked), or the paper's Fig. 5.
 
 use std::io::Write;
 use std::path::Path;
@@ -97,6 +98,8 @@ pub struct Summary {
     pub steps: usize,
     /// CPU (or wall) seconds of the simulation.
     pub compute_s: f64,
+    /// The pictures written (`--cochleagram`, `--neurogram`), in that order.
+    pub files_written: Vec<String>,
 }
 
 /// Most model steps one `corti simulate` takes: 2e7 (200 s of sound at the default 10 µs, a
@@ -161,6 +164,7 @@ pub fn run_tone(args: &SimulateArgs) -> Result<(Summary, ToneResponse, Cochlea)>
         window_s: r.window_steps as f64 * cochlea.dt_s(),
         steps: (duration / cochlea.dt_s()).round() as usize,
         compute_s,
+        files_written: Vec::new(),
     };
     Ok((summary, r, cochlea))
 }
@@ -172,7 +176,7 @@ const SOUND_WINDOW_S: f64 = 0.01;
 /// `frequency_hz` is the sound's dominant frequency (power spectrum of what was played),
 /// `level_db_spl` the level of its peak pressure, and the place is that of the largest |xi_r|
 /// over the last 10 ms window, located as the readout does ([`corti_model::place::locate`]).
-pub fn run_sound(args: &SimulateArgs, path: &Path) -> Result<Summary> {
+pub fn run_sound(args: &SimulateArgs, path: &Path) -> Result<(Summary, corti_model::sound::Playback, CochleaConfig)> {
     use corti_io::source::SoundSource;
     use corti_model::place::{locate, Envelope, WindowEnvelope};
     use corti_model::sound::{dominant_frequency_hz, PlaybackSpec};
@@ -226,7 +230,7 @@ pub fn run_sound(args: &SimulateArgs, path: &Path) -> Result<Summary> {
     let f = dominant_frequency_hz(clip, rate).unwrap_or(f64::NAN);
     let peak_v = clip.iter().fold(0.0f64, |m, v| m.max(f64::from(v.abs())));
     let greenwood_place_m = gw.place_on_cochlea_m(f);
-    Ok(Summary {
+    let summary = Summary {
         frequency_hz: f,
         level_db_spl: corti_model::stimulus::stapes_velocity_to_db_spl(peak_v),
         stapes_velocity_m_per_s: peak_v,
@@ -244,7 +248,34 @@ pub fn run_sound(args: &SimulateArgs, path: &Path) -> Result<Summary> {
         window_s: window_steps as f64 / rate,
         steps: n,
         compute_s,
-    })
+        files_written: Vec::new(),
+    };
+    Ok((summary, playback, cfg))
+}
+
+/// The pictures `args` asks for (none: an empty request).
+fn picture_request(args: &SimulateArgs, what: String) -> crate::pictures::Request {
+    crate::pictures::Request {
+        cochleagram: args.cochleagram.clone(),
+        neurogram: args.neurogram.clone(),
+        envelope: args.envelope,
+        dynamic_range_db: args.dynamic_range_db,
+        what,
+    }
+}
+
+/// Draws the pictures of `req` (if any) for the run of `config`; returns the files written.
+fn pictures(
+    req: &crate::pictures::Request,
+    config: &CochleaConfig,
+    steps: usize,
+    fill: impl FnMut(u64, &mut [f64]) -> Result<()>,
+) -> Result<Vec<String>> {
+    if req.is_empty() {
+        return Ok(Vec::new());
+    }
+    let files = crate::pictures::draw(req, config, steps, fill)?;
+    Ok(files.iter().map(|p| p.display().to_string()).collect())
 }
 
 /// `corti simulate`.
@@ -256,8 +287,15 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
         return figure5(&args.model, &args.out);
     }
     let sound_file = args.wav.as_ref().or(args.bag.as_ref());
+    picture_request(args, String::new()).validate()?;
     if let Some(path) = sound_file {
-        let s = run_sound(args, path)?;
+        let (mut s, playback, cfg) = run_sound(args, path)?;
+        let name = path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
+        let req = picture_request(args, name);
+        s.files_written = pictures(&req, &cfg, s.steps, |start, block| {
+            playback.render_velocity_into(start, block);
+            Ok(())
+        })?;
         if args.json {
             println!("{}", serde_json::to_string(&s)?);
         } else {
@@ -273,10 +311,20 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
                 },
                 s.window_s * 1e3
             );
+            for f in &s.files_written {
+                println!("wrote {f}");
+            }
         }
         return Ok(());
     }
-    let (s, r, cochlea) = run_tone(args)?;
+    let (mut s, r, cochlea) = run_tone(args)?;
+    let req = picture_request(args, format!("{} Hz at {} dB SPL", s.frequency_hz, s.level_db_spl));
+    let config = cochlea.config().clone();
+    let stimulus = Stimulus::tone(s.frequency_hz, s.level_db_spl, s.duration_s);
+    // As the tone run renders it: block sample k is the input at step start + k + 1.
+    s.files_written = pictures(&req, &config, s.steps, |start, block| {
+        stimulus.render_into(config.input, config.params.dt_s, start + 1, block).context("the tone")
+    })?;
     if let Some(path) = &args.csv {
         write_csv(path, &cochlea, &r)?;
     }
@@ -326,6 +374,9 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
         writeln!(out, "Peak |xi_b|:      {:.4e} m", s.bm_peak_amplitude_m)?;
         let rate = (s.segments * s.steps) as f64 / s.compute_s.max(1e-9);
         writeln!(out, "Computed {} steps in {:.3} s ({:.2e} section-samples/s)", s.steps, s.compute_s, rate)?;
+        for f in &s.files_written {
+            writeln!(out, "wrote {f}")?;
+        }
     }
     Ok(())
 }

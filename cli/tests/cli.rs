@@ -431,3 +431,57 @@ fn neural_reports_three_fibre_types_per_level() {
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--levels"), "{}", String::from_utf8_lossy(&bad.stderr));
 }
+
+/// `corti simulate --cochleagram --neurogram`: PNGs of a tone and of a WAV file (written by
+/// Python, a 500 Hz tone in channel 0), at the documented sizes, listed in `files_written`; a name that is not
+/// `.png` and a dynamic range out of bounds are refused by name before anything runs.
+#[test]
+fn cochleagrams_and_neurograms_of_tones_and_wav_files_are_written() {
+    let dir = scratch("pictures");
+    let (cg, ng) = (dir.join("tone_cg.png"), dir.join("tone_ng.png"));
+    let v = json(&[
+        "simulate",
+        "--tone",
+        "2000",
+        "--level-db-spl",
+        "60",
+        "--duration",
+        "0.03",
+        "--cochleagram",
+        cg.to_str().unwrap(),
+        "--neurogram",
+        ng.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(v["files_written"], serde_json::json!([cg.to_str().unwrap(), ng.to_str().unwrap()]), "{v}");
+    assert_eq!(png_size(&cg), (1400, 820));
+    assert_eq!(png_size(&ng), (1400, 1380));
+    let wav = dir.join("two.wav");
+    let make = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/make_wav.py");
+    let st = Command::new("python3")
+        .args([make, wav.to_str().unwrap(), "--rate", "16000", "--freqs", "500,3000", "--seconds", "0.05"])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let wcg = dir.join("wav_cg.png");
+    let out = corti(&[
+        "simulate",
+        "--wav",
+        wav.to_str().unwrap(),
+        "--envelope",
+        "bm",
+        "--cochleagram",
+        wcg.to_str().unwrap(),
+    ]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success() && text.contains("wrote"), "{text}{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(png_size(&wcg), (1400, 820));
+    for (args, needle) in [
+        (vec!["simulate", "--tone", "1000", "--cochleagram", "x.jpg"], "x.jpg"),
+        (vec!["simulate", "--tone", "1000", "--cochleagram", "x.png", "--dynamic-range-db", "5"], "--dynamic-range-db"),
+    ] {
+        let out = corti(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains(needle), "{args:?}: {err}");
+    }
+}

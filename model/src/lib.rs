@@ -11,6 +11,7 @@
 //! - [`sound`]: recorded sound (Pa) resampled to the model rate, cut, looped, gated, as
 //!   stapes velocity.
 //! - [`analysis`]: steady-state amplitudes of simulated profiles.
+//! - [`cochleagram`]: the envelope of a response over place and time, for any sound.
 //! - [`place`]: the peak of a profile along the cochlea and its characteristic frequency.
 //! - [`ear`]: the ear's composition, ear-canal pressure → middle ear → cochlea → neural drive.
 //! - [`check`]: the range errors every parameter type shares.
@@ -21,6 +22,7 @@
 pub mod active;
 pub mod analysis;
 pub mod check;
+pub mod cochleagram;
 pub mod ear;
 pub mod fe;
 pub mod greenwood;

@@ -6,6 +6,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod model {
+    mod cochleagram;
     pub mod common;
     mod config;
     mod determinism;

@@ -1,0 +1,256 @@
+//! `corti simulate --cochleagram FILE.png --neurogram FILE.png`: a sound through the ear as
+//! pictures over time and place, for tones, WAV files and bags alike.
+//!
+//! The cochleagram is the envelope of the RL (or BM) displacement of every segment
+//! ([`corti_model::cochleagram`]) in dB re its largest value; the neurogram is the mean rate of
+//! the readout's 100 channels for each fibre type ([`corti_model::neural::Fibres`]), spikes/s,
+//! smoothed (the longer of one period of the channel's CF and 2.5 ms) and averaged over
+//! frames of at least 5 ms.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use clap::ValueEnum;
+
+use corti_model::active::{Cochlea, CochleaConfig, Frames};
+use corti_model::cochleagram::{Cochleagram, Envelopes};
+use corti_model::neural::{FibreAverage, FibreType, Fibres, NeuralDrive};
+
+use crate::figures::{heatmaps, Heatmap};
+
+/// The output a cochleagram shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Envelope {
+    /// The reticular lamina displacement `xi_r` (what drives the readout's place).
+    Rl,
+    /// The basilar membrane displacement `xi_b`.
+    Bm,
+}
+
+/// What to draw, and where.
+#[derive(Debug, Clone)]
+pub struct Request {
+    /// The cochleagram's file, if asked.
+    pub cochleagram: Option<PathBuf>,
+    /// The neurogram's file, if asked.
+    pub neurogram: Option<PathBuf>,
+    /// RL or BM displacement.
+    pub envelope: Envelope,
+    /// The cochleagram's colour range below its maximum, dB.
+    pub dynamic_range_db: f64,
+    /// What the pictures are of (a file name, a tone), for their titles.
+    pub what: String,
+}
+
+/// Columns of a picture: frames of at least 1 ms, and at most this many of them.
+const MAX_FRAMES: f64 = 1500.0;
+/// Channels of the neurogram (the readout's default).
+const CHANNELS: usize = 100;
+/// The neurogram's shortest frame, s: the mean rate over 5 ms, so that the columns show the
+/// rate's envelope rather than its phase locking to each cycle below 200 Hz.
+const NEURAL_FRAME_S: f64 = 5e-3;
+/// The share of the neurogram's rates below the top of its colour scale: the onsets above
+/// it (up to 3–5 times the adapted rate) are drawn at the top colour.
+const NEURAL_SCALE_QUANTILE: f64 = 0.995;
+/// Picture width and panel height, pixels.
+const WIDTH: u32 = 1400;
+const PANEL: u32 = 460;
+
+impl Request {
+    /// Nothing to draw.
+    pub fn is_empty(&self) -> bool {
+        self.cochleagram.is_none() && self.neurogram.is_none()
+    }
+
+    /// Checks the settings before anything runs.
+    pub fn validate(&self) -> Result<()> {
+        let d = self.dynamic_range_db;
+        if !(d.is_finite() && (10.0..=200.0).contains(&d)) {
+            bail!("--dynamic-range-db {d} is out of range: it must be in 10..=200 dB");
+        }
+        for p in [&self.cochleagram, &self.neurogram].into_iter().flatten() {
+            if p.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() != Some("png") {
+                bail!("{}: the pictures are PNG files: give a name ending in .png", p.display());
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The frame of a run of `duration_s`: 1 ms, longer for long sounds so that at most
+/// [`MAX_FRAMES`] columns are drawn; in steps of `dt_s`.
+fn hop_steps(duration_s: f64, dt_s: f64) -> usize {
+    let frame_s = (duration_s / MAX_FRAMES).max(1e-3);
+    ((frame_s / dt_s).round() as usize).max(1)
+}
+
+/// Runs the cochlea of `config` for `steps` steps, its input (stapes motion in `config.input`'s
+/// kind) given block by block by `fill(first_step, block)`, and draws what `req` asks. Returns
+/// the files written.
+pub fn draw(
+    req: &Request,
+    config: &CochleaConfig,
+    steps: usize,
+    mut fill: impl FnMut(u64, &mut [f64]) -> Result<()>,
+) -> Result<Vec<PathBuf>> {
+    req.validate()?;
+    let mut cochlea = Cochlea::new(config.clone()).context("building the model")?;
+    let (n, dt) = (cochlea.segments(), cochlea.dt_s());
+    let hop = hop_steps(steps as f64 * dt, dt);
+    let x_m = cochlea.segment_table().x_m.clone();
+    let gw = cochlea.config().params.greenwood;
+    let cf: Vec<f64> = x_m.iter().map(|&x| gw.frequency_hz(x)).collect();
+    let mut gram = Cochleagram::new(&cf, dt, hop)?;
+    let channels = NeuralDrive::evenly_spaced(n, CHANNELS);
+    let mut fibres = Fibres::new(channels.clone(), dt)?;
+    let neural_hop = hop.max((NEURAL_FRAME_S / dt).round() as usize);
+    let mut average = FibreAverage::new(channels.len(), neural_hop);
+    // Each channel's rate smoothed (one pole, time constant the longer of one period of its
+    // CF and half a frame) before the frame's mean, so that a frame holding a fraction of a
+    // phase-locked period more or less does not stripe the picture.
+    let alpha: Vec<f64> = channels.iter().map(|&c| -(-dt / (1.0 / cf[c]).max(0.5 * NEURAL_FRAME_S)).exp_m1()).collect();
+    let mut smooth: [Vec<f64>; 3] =
+        std::array::from_fn(|t| vec![FibreType::ALL[t].params().spontaneous_rate(); channels.len()]);
+    let mut rates: [Vec<Vec<f64>>; 3] = Default::default();
+    let mut frames = Frames::<f64>::new(n, 1000);
+    let mut block = vec![0.0; 1000];
+    let mut start = 0usize;
+    while start < steps {
+        let len = 1000.min(steps - start);
+        fill(start as u64, &mut block[..len])?;
+        cochlea.step_block(&block[..len], &mut frames).context("simulating the sound")?;
+        for j in 0..len {
+            gram.push(match req.envelope {
+                Envelope::Rl => frames.rl_displacement(j),
+                Envelope::Bm => frames.bm_displacement(j),
+            });
+            if req.neurogram.is_some() {
+                for (m, r) in smooth.iter_mut().zip(fibres.step(frames.rl_velocity(j))) {
+                    for ((m, &r), &a) in m.iter_mut().zip(r).zip(&alpha) {
+                        *m = a.mul_add(r - *m, *m);
+                    }
+                }
+                let [h, m, l] = &smooth;
+                if let Some(frame) = average.push([h, m, l]) {
+                    for (r, f) in rates.iter_mut().zip(frame) {
+                        r.push(f);
+                    }
+                }
+            }
+        }
+        start += len;
+    }
+    let ticks = cf_ticks(&gw, x_m.last().copied().unwrap_or(0.0));
+    let mut written = Vec::new();
+    if let Some(path) = &req.cochleagram {
+        let e = gram.finish();
+        cochleagram_png(path, req, &e, &x_m, &ticks)?;
+        written.push(path.clone());
+    }
+    if let Some(path) = &req.neurogram {
+        if rates[0].is_empty() {
+            bail!(
+                "{}: the sound is shorter than one frame ({} ms): no neurogram",
+                path.display(),
+                neural_hop as f64 * dt * 1e3
+            );
+        }
+        let rows_mm: Vec<f64> = channels.iter().map(|&s| x_m[s] * 1e3).collect();
+        let mut all: Vec<f64> = rates.iter().flatten().flatten().copied().filter(|r| r.is_finite()).collect();
+        all.sort_by(f64::total_cmp);
+        let q = all.get(((all.len() as f64 * NEURAL_SCALE_QUANTILE) as usize).min(all.len().saturating_sub(1)));
+        let top = (q.copied().unwrap_or(0.0) / 50.0).ceil().max(2.0) * 50.0;
+        let frames = rates[0].len();
+        let panels: Vec<Heatmap> = FibreType::ALL
+            .iter()
+            .zip(&rates)
+            .map(|(t, r)| Heatmap {
+                title: format!("Neurogram, {} fibres: {}", fibre_words(*t), req.what),
+                t_range_s: (0.0, frames as f64 * neural_hop as f64 * dt),
+                rows_mm: rows_mm.clone(),
+                values: (0..channels.len()).map(|c| r.iter().map(|f| f[c]).collect()).collect(),
+                value_range: (0.0, top),
+                value_label: format!("rate (spikes/s; ≥ {top:.0} at the top)"),
+                cf_ticks: ticks.clone(),
+            })
+            .collect();
+        heatmaps(path, WIDTH, PANEL, &panels)?;
+        written.push(path.clone());
+    }
+    Ok(written)
+}
+
+fn fibre_words(t: FibreType) -> &'static str {
+    match t {
+        FibreType::Hsr => "high-spontaneous",
+        FibreType::Msr => "medium-spontaneous",
+        FibreType::Lsr => "low-spontaneous",
+    }
+}
+
+/// Round characteristic frequencies and their places (mm) inside the cochlea's `length_m`.
+fn cf_ticks(gw: &corti_model::greenwood::Greenwood, length_m: f64) -> Vec<(f64, String)> {
+    [50.0, 100.0, 200.0, 500.0, 1000.0, 2000.0, 5000.0, 10_000.0, 20_000.0]
+        .iter()
+        .filter_map(|&f| gw.place_on_cochlea_m(f).filter(|&x| x <= length_m).map(|x| (x * 1e3, hz_words(f))))
+        .collect()
+}
+
+fn hz_words(f: f64) -> String {
+    if f >= 1000.0 {
+        format!("{}k", f / 1000.0)
+    } else {
+        format!("{f}")
+    }
+}
+
+fn cochleagram_png(path: &Path, req: &Request, e: &Envelopes, x_m: &[f64], ticks: &[(f64, String)]) -> Result<()> {
+    let max = e.max();
+    if !(max > 0.0 && max.is_finite()) {
+        bail!("{}: the response is zero everywhere (silence?): no cochleagram", path.display());
+    }
+    let floor = -req.dynamic_range_db;
+    let db = |v: f64| if v > 0.0 { (20.0 * (v / max).log10()).max(floor) } else { floor };
+    let frames = e.frames();
+    let values: Vec<Vec<f64>> = (0..e.segments).map(|i| (0..frames).map(|k| db(e.frame(k)[i])).collect()).collect();
+    let what = match req.envelope {
+        Envelope::Rl => "RL displacement",
+        Envelope::Bm => "BM displacement",
+    };
+    let panel = Heatmap {
+        title: format!("Cochleagram, {what} envelope (max {max:.2e} m): {}", req.what),
+        t_range_s: (0.0, frames as f64 * e.frame_s),
+        rows_mm: x_m.iter().map(|x| x * 1e3).collect(),
+        values,
+        value_range: (floor, 0.0),
+        value_label: "dB re maximum".into(),
+        cf_ticks: ticks.to_vec(),
+    };
+    heatmaps(path, WIDTH, 2 * PANEL - 100, &[panel])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frames_are_a_millisecond_or_longer_for_long_sounds() {
+        assert_eq!(hop_steps(0.1, 1e-5), 100);
+        assert_eq!(hop_steps(3.0, 1e-5), 200);
+        assert_eq!(hop_steps(1e-4, 1e-5), 100);
+    }
+
+    #[test]
+    fn bad_requests_name_the_option() {
+        let r = Request {
+            cochleagram: Some("a.jpg".into()),
+            neurogram: None,
+            envelope: Envelope::Rl,
+            dynamic_range_db: 60.0,
+            what: String::new(),
+        };
+        assert!(r.validate().unwrap_err().to_string().contains("a.jpg"));
+        let r = Request { cochleagram: None, dynamic_range_db: 5.0, ..r };
+        assert!(r.validate().unwrap_err().to_string().contains("--dynamic-range-db"));
+    }
+}
