@@ -71,6 +71,11 @@ fn every_audio_type_in_both_storages_plays_like_the_wav() {
     // The second channel, and the bag's bare storage file instead of its folder.
     let bag = d.join("mcap-drivers-S16LE");
     let right = simulate(&["--bag", bag.to_str().unwrap(), "--channel", "1", "--gain-db", "-78"]).unwrap();
+    // A bag's pictures, as a WAV file's.
+    let png = d.join("bag_cochleagram.png");
+    let v = simulate(&["--bag", bag.to_str().unwrap(), "--cochleagram", png.to_str().unwrap()]).unwrap();
+    assert_eq!(v["files_written"], serde_json::json!([png.to_str().unwrap()]), "{v}");
+    assert_eq!(&std::fs::read(&png).unwrap()[..4], b"\x89PNG");
     assert!((f64_of(&right, "frequency_hz") - 3000.0).abs() < 0.5, "{right}");
     let typed = d.join("sqlite3-typed-S16LE");
     let right = simulate(&["--bag", typed.to_str().unwrap(), "--channel", "1", "--gain-db", "-78"]).unwrap();
