@@ -23,9 +23,11 @@ if [ "${#need[@]}" -gt 0 ]; then
   fi
 fi
 
-# Python packages: rosbags, the independent CDR implementation of msgs/tests/interfaces.rs, and
-# Cyclone DDS, the independent DDS peer of ros/tests/ros.rs (its wheel bundles the C library).
-if ! python3 -c "import rosbags, numpy, cyclonedds" >/dev/null 2>&1; then
-  python3 -m pip install -q rosbags numpy cyclonedds
+# Python packages: rosbags, the independent CDR implementation of msgs/tests/interfaces.rs;
+# Cyclone DDS, the independent DDS peer of ros/tests/ros.rs (its wheel bundles the C library);
+# numpy, which reads `corti simulate --save` archives, and matplotlib, which the example
+# examples/python/plot_npz.py plots them with (cli/tests/cli.rs runs both).
+if ! python3 -c "import rosbags, numpy, cyclonedds, matplotlib" >/dev/null 2>&1; then
+  python3 -m pip install -q rosbags numpy cyclonedds matplotlib
 fi
 

@@ -350,6 +350,10 @@ pub struct SimulateArgs {
     /// membrane).
     #[arg(long, value_enum, default_value = "rl")]
     pub envelope: crate::pictures::Envelope,
+    /// Save the run's arrays as NumPy's .npz: time, place and CF axes, the RL and BM
+    /// envelopes, the three fibre types' rates and the sound played (units in the names).
+    #[arg(long, value_name = "FILE.npz")]
+    pub save: Option<PathBuf>,
     /// The cochleagram's colour range below its maximum, dB (10 to 200).
     #[arg(long, value_name = "DB", default_value_t = 60.0, allow_negative_numbers = true)]
     pub dynamic_range_db: f64,

@@ -1,5 +1,6 @@
-//! `corti simulate --cochleagram FILE.png --neurogram FILE.png`: a sound through the ear as
-//! pictures over time and place, for tones, WAV files and bags alike.
+//! `corti simulate --cochleagram FILE.png --neurogram FILE.png --save FILE.npz`: a sound
+//! through the ear as pictures over time and place, and as NumPy arrays, for tones, WAV
+//! files and bags alike.
 //!
 //! The cochleagram is the envelope of the RL (or BM) displacement of every segment
 //! ([`corti_model::cochleagram`]) in dB re its largest value; the neurogram is the mean rate of
@@ -40,6 +41,8 @@ pub struct Request {
     pub dynamic_range_db: f64,
     /// What the pictures are of (a file name, a tone), for their titles.
     pub what: String,
+    /// The arrays' file (`--save FILE.npz`), if asked.
+    pub save: Option<PathBuf>,
 }
 
 /// Columns of a picture: frames of at least 1 ms, and at most this many of them.
@@ -59,7 +62,7 @@ const PANEL: u32 = 460;
 impl Request {
     /// Nothing to draw.
     pub fn is_empty(&self) -> bool {
-        self.cochleagram.is_none() && self.neurogram.is_none()
+        self.cochleagram.is_none() && self.neurogram.is_none() && self.save.is_none()
     }
 
     /// Checks the settings before anything runs.
@@ -71,6 +74,11 @@ impl Request {
         for p in [&self.cochleagram, &self.neurogram].into_iter().flatten() {
             if p.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() != Some("png") {
                 bail!("{}: the pictures are PNG files: give a name ending in .png", p.display());
+            }
+        }
+        if let Some(p) = &self.save {
+            if p.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() != Some("npz") {
+                bail!("--save {}: the arrays are NumPy's .npz: give a name ending in .npz", p.display());
             }
         }
         Ok(())
@@ -85,13 +93,15 @@ fn hop_steps(duration_s: f64, dt_s: f64) -> usize {
 }
 
 /// Runs the cochlea of `config` for `steps` steps, its input (stapes motion in `config.input`'s
-/// kind) given block by block by `fill(first_step, block)`, and draws what `req` asks. Returns
-/// the files written.
+/// kind) given block by block by `fill(first_step, block)`, and draws and saves what `req`
+/// asks; `input_pa` gives the sound played (Pa per step) for `--save`. Returns the files
+/// written.
 pub fn draw(
     req: &Request,
     config: &CochleaConfig,
     steps: usize,
     mut fill: impl FnMut(u64, &mut [f64]) -> Result<()>,
+    input_pa: impl FnOnce() -> Result<Vec<f32>>,
 ) -> Result<Vec<PathBuf>> {
     req.validate()?;
     let mut cochlea = Cochlea::new(config.clone()).context("building the model")?;
@@ -101,6 +111,9 @@ pub fn draw(
     let gw = cochlea.config().params.greenwood;
     let cf: Vec<f64> = x_m.iter().map(|&x| gw.frequency_hz(x)).collect();
     let mut gram = Cochleagram::new(&cf, dt, hop)?;
+    // `--save` keeps both displacements, and the frame means of the rates as they are.
+    let mut other = Cochleagram::new(&cf, dt, hop)?;
+    let neural = req.neurogram.is_some() || req.save.is_some();
     let channels = NeuralDrive::evenly_spaced(n, CHANNELS);
     let mut fibres = Fibres::new(channels.clone(), dt)?;
     let neural_hop = hop.max((NEURAL_FRAME_S / dt).round() as usize);
@@ -112,6 +125,8 @@ pub fn draw(
     let mut smooth: [Vec<f64>; 3] =
         std::array::from_fn(|t| vec![FibreType::ALL[t].params().spontaneous_rate(); channels.len()]);
     let mut rates: [Vec<Vec<f64>>; 3] = Default::default();
+    let mut raw_average = FibreAverage::new(channels.len(), neural_hop);
+    let mut raw: [Vec<Vec<f64>>; 3] = Default::default();
     let mut frames = Frames::<f64>::new(n, 1000);
     let mut block = vec![0.0; 1000];
     let mut start = 0usize;
@@ -120,12 +135,22 @@ pub fn draw(
         fill(start as u64, &mut block[..len])?;
         cochlea.step_block(&block[..len], &mut frames).context("simulating the sound")?;
         for j in 0..len {
-            gram.push(match req.envelope {
-                Envelope::Rl => frames.rl_displacement(j),
-                Envelope::Bm => frames.bm_displacement(j),
-            });
-            if req.neurogram.is_some() {
-                for (m, r) in smooth.iter_mut().zip(fibres.step(frames.rl_velocity(j))) {
+            let (shown, second) = match req.envelope {
+                Envelope::Rl => (frames.rl_displacement(j), frames.bm_displacement(j)),
+                Envelope::Bm => (frames.bm_displacement(j), frames.rl_displacement(j)),
+            };
+            gram.push(shown);
+            if req.save.is_some() {
+                other.push(second);
+            }
+            if neural {
+                let step = fibres.step(frames.rl_velocity(j));
+                if let Some(frame) = raw_average.push(step) {
+                    for (r, f) in raw.iter_mut().zip(frame) {
+                        r.push(f);
+                    }
+                }
+                for (m, r) in smooth.iter_mut().zip(step) {
                     for ((m, &r), &a) in m.iter_mut().zip(r).zip(&alpha) {
                         *m = a.mul_add(r - *m, *m);
                     }
@@ -177,7 +202,70 @@ pub fn draw(
         heatmaps(path, WIDTH, PANEL, &panels)?;
         written.push(path.clone());
     }
+    if let Some(path) = &req.save {
+        let (rl, bm) = match req.envelope {
+            Envelope::Rl => (gram.finish(), other.finish()),
+            Envelope::Bm => (other.finish(), gram.finish()),
+        };
+        let arrays = Arrays {
+            dt_s: dt,
+            x_m: &x_m,
+            cf_hz: &cf,
+            rl: &rl,
+            bm: &bm,
+            channels: &channels,
+            neural_frame_s: neural_hop as f64 * dt,
+            rates: &raw,
+            input_pa: input_pa()?,
+        };
+        arrays.write(path).with_context(|| format!("--save {}", path.display()))?;
+        written.push(path.clone());
+    }
     Ok(written)
+}
+
+/// What `--save FILE.npz` writes: NumPy arrays with their units in their names.
+struct Arrays<'a> {
+    dt_s: f64,
+    x_m: &'a [f64],
+    cf_hz: &'a [f64],
+    rl: &'a Envelopes,
+    bm: &'a Envelopes,
+    channels: &'a [usize],
+    neural_frame_s: f64,
+    rates: &'a [Vec<Vec<f64>>; 3],
+    input_pa: Vec<f32>,
+}
+
+impl Arrays<'_> {
+    fn write(&self, path: &Path) -> Result<()> {
+        use ndarray::{aview0, Array1, Array2};
+        let file = std::fs::File::create(path).context("cannot create the file")?;
+        let mut npz = ndarray_npy::NpzWriter::new(std::io::BufWriter::new(file));
+        let mut add1 = |name: &str, v: Vec<f64>| npz.add_array(name, &Array1::from(v));
+        let (frames, n) = (self.rl.frames(), self.rl.segments);
+        add1("time_s", (0..frames).map(|k| self.rl.time_s(k)).collect())?;
+        add1("place_m", self.x_m.to_vec())?;
+        add1("cf_hz", self.cf_hz.to_vec())?;
+        let nf = self.rates[0].len();
+        add1("neural_time_s", (0..nf).map(|k| (k as f64 + 0.5) * self.neural_frame_s).collect())?;
+        add1("channel_place_m", self.channels.iter().map(|&c| self.x_m[c]).collect())?;
+        add1("channel_cf_hz", self.channels.iter().map(|&c| self.cf_hz[c]).collect())?;
+        let envelope = |e: &Envelopes| Array2::from_shape_fn((frames, n), |(k, i)| e.frame(k)[i] as f32);
+        npz.add_array("rl_envelope_m", &envelope(self.rl))?;
+        npz.add_array("bm_envelope_m", &envelope(self.bm))?;
+        let c = self.channels.len();
+        for (name, r) in ["rate_hsr_per_s", "rate_msr_per_s", "rate_lsr_per_s"].iter().zip(self.rates) {
+            npz.add_array(*name, &Array2::from_shape_fn((nf, c), |(k, j)| r[k][j] as f32))?;
+        }
+        npz.add_array("channel_segment", &Array1::from(self.channels.iter().map(|&c| c as u32).collect::<Vec<_>>()))?;
+        npz.add_array("input_pa", &Array1::from(self.input_pa.clone()))?;
+        npz.add_array("sample_rate_hz", &aview0(&(1.0 / self.dt_s)))?;
+        npz.add_array("frame_s", &aview0(&self.rl.frame_s))?;
+        npz.add_array("neural_frame_s", &aview0(&self.neural_frame_s))?;
+        npz.finish()?;
+        Ok(())
+    }
 }
 
 fn fibre_words(t: FibreType) -> &'static str {
@@ -248,9 +336,12 @@ mod tests {
             envelope: Envelope::Rl,
             dynamic_range_db: 60.0,
             what: String::new(),
+            save: None,
         };
         assert!(r.validate().unwrap_err().to_string().contains("a.jpg"));
         let r = Request { cochleagram: None, dynamic_range_db: 5.0, ..r };
         assert!(r.validate().unwrap_err().to_string().contains("--dynamic-range-db"));
+        let r = Request { dynamic_range_db: 60.0, save: Some("a.csv".into()), ..r };
+        assert!(r.validate().unwrap_err().to_string().contains("--save a.csv"));
     }
 }

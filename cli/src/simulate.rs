@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use corti_model::active::{Cochlea, CochleaConfig, Met, StapesInput};
 use corti_model::analysis::{tone_response, ToneResponse};
-use corti_model::stimulus::{db_spl_to_stapes_velocity, Stimulus};
+use corti_model::stimulus::{db_spl_to_stapes_velocity, Stimulus, STAPES_VELOCITY_PER_PA};
 
 use crate::cli::{ModelArgs, SimulateArgs};
 use crate::figures::{line_and_surface, line_plot, Curve, LinePlot, Surface};
@@ -98,7 +98,7 @@ pub struct Summary {
     pub steps: usize,
     /// CPU (or wall) seconds of the simulation.
     pub compute_s: f64,
-    /// The pictures written (`--cochleagram`, `--neurogram`), in that order.
+    /// The files written (`--cochleagram`, `--neurogram`, `--save`), in that order.
     pub files_written: Vec<String>,
 }
 
@@ -261,6 +261,7 @@ fn picture_request(args: &SimulateArgs, what: String) -> crate::pictures::Reques
         envelope: args.envelope,
         dynamic_range_db: args.dynamic_range_db,
         what,
+        save: args.save.clone(),
     }
 }
 
@@ -270,11 +271,12 @@ fn pictures(
     config: &CochleaConfig,
     steps: usize,
     fill: impl FnMut(u64, &mut [f64]) -> Result<()>,
+    input_pa: impl FnOnce() -> Result<Vec<f32>>,
 ) -> Result<Vec<String>> {
     if req.is_empty() {
         return Ok(Vec::new());
     }
-    let files = crate::pictures::draw(req, config, steps, fill)?;
+    let files = crate::pictures::draw(req, config, steps, fill, input_pa)?;
     Ok(files.iter().map(|p| p.display().to_string()).collect())
 }
 
@@ -292,10 +294,21 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
         let (mut s, playback, cfg) = run_sound(args, path)?;
         let name = path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
         let req = picture_request(args, name);
-        s.files_written = pictures(&req, &cfg, s.steps, |start, block| {
-            playback.render_velocity_into(start, block);
-            Ok(())
-        })?;
+        let played = || {
+            let mut v = vec![0.0; s.steps];
+            playback.render_velocity_into(0, &mut v);
+            Ok(v.iter().map(|v| (v / STAPES_VELOCITY_PER_PA) as f32).collect())
+        };
+        s.files_written = pictures(
+            &req,
+            &cfg,
+            s.steps,
+            |start, block| {
+                playback.render_velocity_into(start, block);
+                Ok(())
+            },
+            played,
+        )?;
         if args.json {
             println!("{}", serde_json::to_string(&s)?);
         } else {
@@ -322,9 +335,18 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
     let config = cochlea.config().clone();
     let stimulus = Stimulus::tone(s.frequency_hz, s.level_db_spl, s.duration_s);
     // As the tone run renders it: block sample k is the input at step start + k + 1.
-    s.files_written = pictures(&req, &config, s.steps, |start, block| {
-        stimulus.render_into(config.input, config.params.dt_s, start + 1, block).context("the tone")
-    })?;
+    let played = || {
+        let mut v = vec![0.0; s.steps];
+        stimulus.render_into(StapesInput::Velocity, config.params.dt_s, 1, &mut v).context("the tone")?;
+        Ok(v.iter().map(|v| (v / STAPES_VELOCITY_PER_PA) as f32).collect())
+    };
+    s.files_written = pictures(
+        &req,
+        &config,
+        s.steps,
+        |start, block| stimulus.render_into(config.input, config.params.dt_s, start + 1, block).context("the tone"),
+        played,
+    )?;
     if let Some(path) = &args.csv {
         write_csv(path, &cochlea, &r)?;
     }

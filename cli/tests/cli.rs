@@ -485,3 +485,53 @@ fn cochleagrams_and_neurograms_of_tones_and_wav_files_are_written() {
         assert!(!out.status.success() && err.contains(needle), "{args:?}: {err}");
     }
 }
+
+/// `corti simulate --save FILE.npz`: NumPy reads the archive back (`tests/peers/read_npz.py`)
+/// with the documented arrays, shapes and units; the RL envelope of a held tone peaks where the
+/// tone run's own phase-locked amplitude does, the high-spontaneous channel there fires well
+/// above the median channel, and the pressure played is the tone's amplitude (60 dB SPL:
+/// 0.02 Pa). The example `examples/python/plot_npz.py` plots it with matplotlib.
+#[test]
+fn saved_arrays_read_back_with_numpy() {
+    let dir = scratch("npz");
+    let npz = dir.join("tone.npz");
+    let args = ["simulate", "--tone", "2000", "--level-db-spl", "60", "--duration", "0.05"];
+    let v = json(&[&args[..], &["--save", npz.to_str().unwrap(), "--json"]].concat());
+    assert_eq!(v["files_written"], serde_json::json!([npz.to_str().unwrap()]), "{v}");
+    let read = Command::new("python3")
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/read_npz.py"))
+        .arg(&npz)
+        .output()
+        .unwrap();
+    assert!(read.status.success(), "{}", String::from_utf8_lossy(&read.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&read.stdout).unwrap();
+    let shape = |k: &str| r["arrays"][k]["shape"].clone();
+    // 1 ms frames over 50 ms; 5 ms neural frames; one input value per 10 µs step.
+    assert_eq!(shape("time_s"), serde_json::json!([50]), "{r}");
+    assert_eq!(shape("place_m"), serde_json::json!([700]));
+    assert_eq!(shape("cf_hz"), serde_json::json!([700]));
+    assert_eq!(shape("rl_envelope_m"), serde_json::json!([50, 700]));
+    assert_eq!(shape("bm_envelope_m"), serde_json::json!([50, 700]));
+    for k in ["rate_hsr_per_s", "rate_msr_per_s", "rate_lsr_per_s"] {
+        assert_eq!(shape(k), serde_json::json!([10, 100]), "{k}: {r}");
+    }
+    assert_eq!(shape("channel_cf_hz"), serde_json::json!([100]));
+    assert_eq!(shape("input_pa"), serde_json::json!([5000]));
+    assert!((r["sample_rate_hz"].as_f64().unwrap() - 1e5).abs() < 1e-6 && r["time_monotone"] == true, "{r}");
+    let peak = r["envelope_peak_place_m"].as_f64().unwrap();
+    let want = v["peak_place_m"].as_f64().unwrap();
+    assert!((peak - want).abs() < 0.3e-3, "envelope peak {peak} m, tone run {want} m");
+    let (at, median) = (r["hsr_at_peak_per_s"].as_f64().unwrap(), r["hsr_median_per_s"].as_f64().unwrap());
+    assert!(at > 150.0 && at > 2.0 * median, "{r}");
+    assert!((r["input_peak_pa"].as_f64().unwrap() / 0.02 - 1.0).abs() < 0.01, "{r}");
+    let png = dir.join("tone_npz.png");
+    let plot = Command::new("python3")
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/../examples/python/plot_npz.py"))
+        .args([&npz, &png])
+        .output()
+        .unwrap();
+    assert!(plot.status.success(), "{}", String::from_utf8_lossy(&plot.stderr));
+    assert_eq!(&std::fs::read(&png).unwrap()[..4], b"\x89PNG");
+    let out = corti(&["simulate", "--tone", "1000", "--save", "x.csv"]);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("--save x.csv"));
+}
