@@ -100,6 +100,14 @@ pub struct Summary {
     pub compute_s: f64,
     /// The files written (`--cochleagram`, `--neurogram`, `--save`), in that order.
     pub files_written: Vec<String>,
+    /// Sounds only (null for tones): the start of the 10 ms window with the largest |xi_r|
+    /// anywhere, s from the sound's start.
+    pub loudest_window_start_s: Option<f64>,
+    /// Sounds only: the place of that window's peak, m from the base (the place a listener's
+    /// sound has at its loudest, where the last window may be silence).
+    pub loudest_peak_place_m: Option<f64>,
+    /// Sounds only: the last window's peak |xi_r| against the loudest window's, dB (≤ 0).
+    pub last_window_re_loudest_db: Option<f64>,
 }
 
 /// Most model steps one `corti simulate` takes: 2e7 (200 s of sound at the default 10 µs, a
@@ -165,6 +173,9 @@ pub fn run_tone(args: &SimulateArgs) -> Result<(Summary, ToneResponse, Cochlea)>
         steps: (duration / cochlea.dt_s()).round() as usize,
         compute_s,
         files_written: Vec::new(),
+        loudest_window_start_s: None,
+        loudest_peak_place_m: None,
+        last_window_re_loudest_db: None,
     };
     Ok((summary, r, cochlea))
 }
@@ -206,6 +217,15 @@ pub fn run_sound(args: &SimulateArgs, path: &Path) -> Result<(Summary, corti_mod
     let window_steps = ((SOUND_WINDOW_S * rate).round() as usize).min(n).max(1);
     let mut rl = WindowEnvelope::new(segments, Envelope::PeakAbs);
     let mut bm = WindowEnvelope::new(segments, Envelope::PeakAbs);
+    // Every window from the start, for the loudest one: (its start step, its envelope).
+    let mut window = WindowEnvelope::new(segments, Envelope::PeakAbs);
+    let mut loudest: Option<(usize, Vec<f64>)> = None;
+    let mut keep_if_loudest = |start_step: usize, e: Vec<f64>| {
+        let top = e.iter().copied().fold(0.0, f64::max);
+        if loudest.as_ref().is_none_or(|(_, l)| top > l.iter().copied().fold(0.0, f64::max)) {
+            loudest = Some((start_step, e));
+        }
+    };
     let mut block = vec![0.0; 1000];
     let timer = CpuTimer::start();
     let mut start = 0usize;
@@ -218,13 +238,30 @@ pub fn run_sound(args: &SimulateArgs, path: &Path) -> Result<(Summary, corti_mod
                 rl.push(frames.rl_displacement(j));
                 bm.push(frames.bm_displacement(j));
             }
+            window.push(frames.rl_displacement(j));
+            if window.steps() == window_steps {
+                keep_if_loudest(start + j + 1 - window_steps, window.take());
+            }
         }
         start += len;
     }
     let (compute_s, _) = timer.elapsed_s();
+    if window.steps() > 0 {
+        let steps = window.steps();
+        keep_if_loudest(n - steps, window.take());
+    }
     let gw = cfg.params.greenwood;
     let x = cochlea.segment_table().x_m.clone();
     let envelope = rl.take();
+    let top = |e: &[f64]| e.iter().copied().fold(0.0, f64::max);
+    let (loudest_start, loudest_place, last_re_loudest) = match &loudest {
+        Some((at, e)) => (
+            Some(*at as f64 / rate),
+            locate(e, &x, -20.0).map(|p| p.peak.place_m),
+            (top(e) > 0.0).then(|| 20.0 * (top(&envelope) / top(e)).max(1e-300).log10()),
+        ),
+        None => (None, None, None),
+    };
     let Some(found) = locate(&envelope, &x, -20.0) else { bail!("the response has no peak (silence?)") };
     let clip = playback.clip_velocity_m_per_s();
     let f = dominant_frequency_hz(clip, rate).unwrap_or(f64::NAN);
@@ -249,6 +286,9 @@ pub fn run_sound(args: &SimulateArgs, path: &Path) -> Result<(Summary, corti_mod
         steps: n,
         compute_s,
         files_written: Vec::new(),
+        loudest_window_start_s: loudest_start,
+        loudest_peak_place_m: loudest_place,
+        last_window_re_loudest_db: last_re_loudest,
     };
     Ok((summary, playback, cfg))
 }
@@ -278,6 +318,11 @@ fn pictures(
     }
     let files = crate::pictures::draw(req, config, steps, fill, input_pa)?;
     Ok(files.iter().map(|p| p.display().to_string()).collect())
+}
+
+/// The characteristic frequency (Hz) of `place_m` on the model's Greenwood map.
+fn gw_cf(args: &SimulateArgs, place_m: f64) -> Result<f64> {
+    Ok(model_config(&args.model)?.params.greenwood.frequency_hz(place_m))
 }
 
 /// `corti simulate`.
@@ -324,6 +369,21 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
                 },
                 s.window_s * 1e3
             );
+            if let (Some(db), Some(at), Some(place)) =
+                (s.last_window_re_loudest_db, s.loudest_window_start_s, s.loudest_peak_place_m)
+            {
+                if db < -20.0 {
+                    println!(
+                        "  the last {:.0} ms are {:.0} dB below the loudest; at its loudest ({:.3}–{:.3} s) the place is {:.3} mm (CF {:.0} Hz)",
+                        s.window_s * 1e3,
+                        -db,
+                        at,
+                        at + s.window_s,
+                        place * 1e3,
+                        gw_cf(args, place)?
+                    );
+                }
+            }
             for f in &s.files_written {
                 println!("wrote {f}");
             }

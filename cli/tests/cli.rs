@@ -535,3 +535,30 @@ fn saved_arrays_read_back_with_numpy() {
     let out = corti(&["simulate", "--tone", "1000", "--save", "x.csv"]);
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("--save x.csv"));
 }
+
+/// A sound that ends in silence (a 1 kHz tone for 60 ms with 5 ms raised-cosine ramps, then
+/// 100 ms of nothing): the last window is the silence, so `corti simulate --wav` also reports the loudest 10 ms window,
+/// whose place is the tone's (within 0.5 mm of Greenwood's), and says so in its text.
+#[test]
+fn a_sound_ending_in_silence_reports_its_loudest_window() {
+    let dir = scratch("silence");
+    let wav = dir.join("tone_then_silence.wav");
+    let script = "import math, struct, sys, wave\n\
+        r = 16000\n\
+        g = lambda t: min(1.0, math.sin(math.pi * min(t, 0.06 - t) / 0.01) ** 2 if min(t, 0.06 - t) < 0.005 else 1.0)\n\
+        x = [0.3 * g(k / r) * math.sin(2 * math.pi * 1000 * k / r) if k < 0.06 * r else 0.0 for k in range(int(0.16 * r))]\n\
+        w = wave.open(sys.argv[1], 'wb'); w.setnchannels(1); w.setsampwidth(2); w.setframerate(r)\n\
+        w.writeframes(b''.join(struct.pack('<h', int(32767 * v)) for v in x)); w.close()\n";
+    let st = Command::new("python3").args(["-c", script, wav.to_str().unwrap()]).status().unwrap();
+    assert!(st.success());
+    let v = json(&["simulate", "--wav", wav.to_str().unwrap(), "--gain-db", "-40", "--json"]);
+    assert!(v["last_window_re_loudest_db"].as_f64().unwrap() < -40.0, "{v}");
+    assert!(v["loudest_window_start_s"].as_f64().unwrap() < 0.06, "{v}");
+    let level = 20.0 * (0.3f64 / 2e-5).log10() - 40.0;
+    let t = json(&["simulate", "--tone", "1000", "--level-db-spl", &level.to_string(), "--duration", "0.06", "--json"]);
+    let (place, want) = (v["loudest_peak_place_m"].as_f64().unwrap(), t["peak_place_m"].as_f64().unwrap());
+    assert!((place - want).abs() < 0.2e-3, "loudest place {place} m, the tone's {want} m");
+    let out = corti(&["simulate", "--wav", wav.to_str().unwrap(), "--gain-db", "-40"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success() && text.contains("below the loudest"), "{text}");
+}
