@@ -71,7 +71,7 @@ pub struct NeuralArgs {
     #[arg(long, allow_negative_numbers = true)]
     pub tone: f64,
     /// Levels, dB SPL: `FROM:TO:STEP` or a comma-separated list.
-    #[arg(long, default_value = "0:90:5", allow_negative_numbers = true)]
+    #[arg(long, default_value = "0:90:5", allow_hyphen_values = true)]
     pub levels: String,
     /// Tone duration, s (each tone from rest, followed by 0.1 s of silence).
     #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]

@@ -430,11 +430,15 @@ fn neural_reports_three_fibre_types_per_level() {
     let bad = corti(&["neural", "--tone", "1000", "--levels", "60:20:5"]);
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--levels"), "{}", String::from_utf8_lossy(&bad.stderr));
+    // Levels below 0 dB SPL, as a range that starts with a minus sign.
+    let v = json(&["neural", "--tone", "1000", "--levels", "-20:-10:10", "--duration", "0.02", "--json"]);
+    assert_eq!(v["levels_db_spl"], serde_json::json!([-20.0, -10.0]), "{v}");
 }
 
 /// `corti simulate --cochleagram --neurogram`: PNGs of a tone and of a WAV file (written by
-/// Python, a 500 Hz tone in channel 0), at the documented sizes, listed in `files_written`; a name that is not
-/// `.png` and a dynamic range out of bounds are refused by name before anything runs.
+/// Python, a 500 Hz tone in channel 0), at the documented sizes, listed in `files_written`; a
+/// name that is not `.png` and a dynamic range out of bounds are refused by name before
+/// anything runs.
 #[test]
 fn cochleagrams_and_neurograms_of_tones_and_wav_files_are_written() {
     let dir = scratch("pictures");
