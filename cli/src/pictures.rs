@@ -110,118 +110,139 @@ pub fn draw(
     let x_m = cochlea.segment_table().x_m.clone();
     let gw = cochlea.config().params.greenwood;
     let cf: Vec<f64> = x_m.iter().map(|&x| gw.frequency_hz(x)).collect();
-    let mut gram = Cochleagram::new(&cf, dt, hop)?;
-    // `--save` keeps both displacements, and the frame means of the rates as they are.
-    let mut other = Cochleagram::new(&cf, dt, hop)?;
-    let neural = req.neurogram.is_some() || req.save.is_some();
-    let channels = NeuralDrive::evenly_spaced(n, CHANNELS);
-    let mut fibres = Fibres::new(channels.clone(), dt)?;
-    let neural_hop = hop.max((NEURAL_FRAME_S / dt).round() as usize);
-    let mut average = FibreAverage::new(channels.len(), neural_hop);
-    // Each channel's rate smoothed (one pole, time constant the longer of one period of its
-    // CF and half a frame) before the frame's mean, so that a frame holding a fraction of a
-    // phase-locked period more or less does not stripe the picture.
-    let alpha: Vec<f64> = channels.iter().map(|&c| -(-dt / (1.0 / cf[c]).max(0.5 * NEURAL_FRAME_S)).exp_m1()).collect();
-    let mut smooth: [Vec<f64>; 3] =
-        std::array::from_fn(|t| vec![FibreType::ALL[t].params().spontaneous_rate(); channels.len()]);
-    let mut rates: [Vec<Vec<f64>>; 3] = Default::default();
-    let mut raw_average = FibreAverage::new(channels.len(), neural_hop);
-    let mut raw: [Vec<Vec<f64>>; 3] = Default::default();
+    let (mut rl, mut bm) = (Cochleagram::new(&cf, dt, hop)?, Cochleagram::new(&cf, dt, hop)?);
+    let mut neural = (req.neurogram.is_some() || req.save.is_some())
+        .then(|| NeuralFrames::new(NeuralDrive::evenly_spaced(n, CHANNELS), &cf, dt, hop))
+        .transpose()?;
     let mut frames = Frames::<f64>::new(n, 1000);
     let mut block = vec![0.0; 1000];
-    let mut start = 0usize;
-    while start < steps {
+    for start in (0..steps).step_by(1000) {
         let len = 1000.min(steps - start);
         fill(start as u64, &mut block[..len])?;
         cochlea.step_block(&block[..len], &mut frames).context("simulating the sound")?;
         for j in 0..len {
-            let (shown, second) = match req.envelope {
-                Envelope::Rl => (frames.rl_displacement(j), frames.bm_displacement(j)),
-                Envelope::Bm => (frames.bm_displacement(j), frames.rl_displacement(j)),
-            };
-            gram.push(shown);
-            if req.save.is_some() {
-                other.push(second);
-            }
-            if neural {
-                let step = fibres.step(frames.rl_velocity(j));
-                if let Some(frame) = raw_average.push(step) {
-                    for (r, f) in raw.iter_mut().zip(frame) {
-                        r.push(f);
-                    }
-                }
-                for (m, r) in smooth.iter_mut().zip(step) {
-                    for ((m, &r), &a) in m.iter_mut().zip(r).zip(&alpha) {
-                        *m = a.mul_add(r - *m, *m);
-                    }
-                }
-                let [h, m, l] = &smooth;
-                if let Some(frame) = average.push([h, m, l]) {
-                    for (r, f) in rates.iter_mut().zip(frame) {
-                        r.push(f);
-                    }
-                }
+            rl.push(frames.rl_displacement(j));
+            bm.push(frames.bm_displacement(j));
+            if let Some(nf) = &mut neural {
+                nf.push(frames.rl_velocity(j));
             }
         }
-        start += len;
     }
+    let (rl, bm) = (rl.finish(), bm.finish());
     let ticks = cf_ticks(&gw, x_m.last().copied().unwrap_or(0.0));
     let mut written = Vec::new();
     if let Some(path) = &req.cochleagram {
-        let e = gram.finish();
-        cochleagram_png(path, req, &e, &x_m, &ticks)?;
+        let shown = match req.envelope {
+            Envelope::Rl => &rl,
+            Envelope::Bm => &bm,
+        };
+        cochleagram_png(path, req, shown, &x_m, &ticks)?;
         written.push(path.clone());
     }
+    let Some(neural) = neural else { return Ok(written) };
     if let Some(path) = &req.neurogram {
-        if rates[0].is_empty() {
-            bail!(
-                "{}: the sound is shorter than one frame ({} ms): no neurogram",
-                path.display(),
-                neural_hop as f64 * dt * 1e3
-            );
-        }
-        let rows_mm: Vec<f64> = channels.iter().map(|&s| x_m[s] * 1e3).collect();
-        let mut all: Vec<f64> = rates.iter().flatten().flatten().copied().filter(|r| r.is_finite()).collect();
-        all.sort_by(f64::total_cmp);
-        let q = all.get(((all.len() as f64 * NEURAL_SCALE_QUANTILE) as usize).min(all.len().saturating_sub(1)));
-        let top = (q.copied().unwrap_or(0.0) / 50.0).ceil().max(2.0) * 50.0;
-        let frames = rates[0].len();
-        let panels: Vec<Heatmap> = FibreType::ALL
-            .iter()
-            .zip(&rates)
-            .map(|(t, r)| Heatmap {
-                title: format!("Neurogram, {} fibres: {}", fibre_words(*t), req.what),
-                t_range_s: (0.0, frames as f64 * neural_hop as f64 * dt),
-                rows_mm: rows_mm.clone(),
-                values: (0..channels.len()).map(|c| r.iter().map(|f| f[c]).collect()).collect(),
-                value_range: (0.0, top),
-                value_label: format!("rate (spikes/s; ≥ {top:.0} at the top)"),
-                cf_ticks: ticks.clone(),
-            })
-            .collect();
-        heatmaps(path, WIDTH, PANEL, &panels)?;
+        neurogram_png(path, req, &neural, &x_m, &ticks)?;
         written.push(path.clone());
     }
     if let Some(path) = &req.save {
-        let (rl, bm) = match req.envelope {
-            Envelope::Rl => (gram.finish(), other.finish()),
-            Envelope::Bm => (other.finish(), gram.finish()),
-        };
         let arrays = Arrays {
             dt_s: dt,
             x_m: &x_m,
             cf_hz: &cf,
             rl: &rl,
             bm: &bm,
-            channels: &channels,
-            neural_frame_s: neural_hop as f64 * dt,
-            rates: &raw,
+            channels: &neural.channels,
+            neural_frame_s: neural.frame_s,
+            rates: &neural.raw,
             input_pa: input_pa()?,
         };
         arrays.write(path).with_context(|| format!("--save {}", path.display()))?;
         written.push(path.clone());
     }
     Ok(written)
+}
+
+/// The three fibre types' rates on the readout's channels, in frames of at least
+/// [`NEURAL_FRAME_S`]: as they are (`raw`, for `--save`), and smoothed for the neurogram.
+struct NeuralFrames {
+    channels: Vec<usize>,
+    fibres: Fibres,
+    /// Frame length, s.
+    frame_s: f64,
+    /// Per channel the smoother's step: one pole, time constant the longer of one period of
+    /// its CF and half a frame, so that a frame holding a fraction of a phase-locked period
+    /// more or less does not stripe the picture.
+    alpha: Vec<f64>,
+    smooth: [Vec<f64>; 3],
+    raw_average: FibreAverage,
+    shown_average: FibreAverage,
+    /// Per type, per frame, per channel, spikes/s.
+    raw: [Vec<Vec<f64>>; 3],
+    shown: [Vec<Vec<f64>>; 3],
+}
+
+impl NeuralFrames {
+    fn new(channels: Vec<usize>, cf_hz: &[f64], dt: f64, hop: usize) -> Result<Self> {
+        let fibres = Fibres::new(channels.clone(), dt)?;
+        let frame = hop.max((NEURAL_FRAME_S / dt).round() as usize);
+        let alpha = channels.iter().map(|&c| -(-dt / (1.0 / cf_hz[c]).max(0.5 * NEURAL_FRAME_S)).exp_m1()).collect();
+        let c = channels.len();
+        Ok(Self {
+            fibres,
+            frame_s: frame as f64 * dt,
+            alpha,
+            smooth: std::array::from_fn(|t| vec![FibreType::ALL[t].params().spontaneous_rate(); c]),
+            raw_average: FibreAverage::new(c, frame),
+            shown_average: FibreAverage::new(c, frame),
+            raw: Default::default(),
+            shown: Default::default(),
+            channels,
+        })
+    }
+
+    /// One model step of the RL velocity of every segment (m/s).
+    fn push(&mut self, rl_velocity: &[f64]) {
+        let step = self.fibres.step(rl_velocity);
+        if let Some(frame) = self.raw_average.push(step) {
+            self.raw.iter_mut().zip(frame).for_each(|(r, f)| r.push(f));
+        }
+        for (m, r) in self.smooth.iter_mut().zip(step) {
+            for ((m, &r), &a) in m.iter_mut().zip(r).zip(&self.alpha) {
+                *m = a.mul_add(r - *m, *m);
+            }
+        }
+        let [h, m, l] = &self.smooth;
+        if let Some(frame) = self.shown_average.push([h, m, l]) {
+            self.shown.iter_mut().zip(frame).for_each(|(r, f)| r.push(f));
+        }
+    }
+}
+
+fn neurogram_png(path: &Path, req: &Request, n: &NeuralFrames, x_m: &[f64], ticks: &[(f64, String)]) -> Result<()> {
+    let rates = &n.shown;
+    if rates[0].is_empty() {
+        bail!("{}: the sound is shorter than one frame ({} ms): no neurogram", path.display(), n.frame_s * 1e3);
+    }
+    let rows_mm: Vec<f64> = n.channels.iter().map(|&s| x_m[s] * 1e3).collect();
+    let mut all: Vec<f64> = rates.iter().flatten().flatten().copied().filter(|r| r.is_finite()).collect();
+    all.sort_by(f64::total_cmp);
+    let q = all.get(((all.len() as f64 * NEURAL_SCALE_QUANTILE) as usize).min(all.len().saturating_sub(1)));
+    let top = (q.copied().unwrap_or(0.0) / 50.0).ceil().max(2.0) * 50.0;
+    let frames = rates[0].len();
+    let panels: Vec<Heatmap> = FibreType::ALL
+        .iter()
+        .zip(rates)
+        .map(|(t, r)| Heatmap {
+            title: format!("Neurogram, {} fibres: {}", fibre_words(*t), req.what),
+            t_range_s: (0.0, frames as f64 * n.frame_s),
+            rows_mm: rows_mm.clone(),
+            values: (0..n.channels.len()).map(|c| r.iter().map(|f| f[c]).collect()).collect(),
+            value_range: (0.0, top),
+            value_label: format!("rate (spikes/s; ≥ {top:.0} at the top)"),
+            cf_ticks: ticks.to_vec(),
+        })
+        .collect();
+    heatmaps(path, WIDTH, PANEL, &panels)
 }
 
 /// What `--save FILE.npz` writes: NumPy arrays with their units in their names.

@@ -217,13 +217,15 @@ pub fn run_sound(args: &SimulateArgs, path: &Path) -> Result<(Summary, corti_mod
     let window_steps = ((SOUND_WINDOW_S * rate).round() as usize).min(n).max(1);
     let mut rl = WindowEnvelope::new(segments, Envelope::PeakAbs);
     let mut bm = WindowEnvelope::new(segments, Envelope::PeakAbs);
-    // Every window from the start, for the loudest one: (its start step, its envelope).
+    // Every window from the start, for the loudest one: (its start step, its largest |xi_r|,
+    // its envelope).
+    let top = |e: &[f64]| e.iter().copied().fold(0.0, f64::max);
     let mut window = WindowEnvelope::new(segments, Envelope::PeakAbs);
-    let mut loudest: Option<(usize, Vec<f64>)> = None;
+    let mut loudest: Option<(usize, f64, Vec<f64>)> = None;
     let mut keep_if_loudest = |start_step: usize, e: Vec<f64>| {
-        let top = e.iter().copied().fold(0.0, f64::max);
-        if loudest.as_ref().is_none_or(|(_, l)| top > l.iter().copied().fold(0.0, f64::max)) {
-            loudest = Some((start_step, e));
+        let t = top(&e);
+        if loudest.as_ref().is_none_or(|(_, l, _)| t > *l) {
+            loudest = Some((start_step, t, e));
         }
     };
     let mut block = vec![0.0; 1000];
@@ -253,12 +255,11 @@ pub fn run_sound(args: &SimulateArgs, path: &Path) -> Result<(Summary, corti_mod
     let gw = cfg.params.greenwood;
     let x = cochlea.segment_table().x_m.clone();
     let envelope = rl.take();
-    let top = |e: &[f64]| e.iter().copied().fold(0.0, f64::max);
     let (loudest_start, loudest_place, last_re_loudest) = match &loudest {
-        Some((at, e)) => (
+        Some((at, t, e)) => (
             Some(*at as f64 / rate),
             locate(e, &x, -20.0).map(|p| p.peak.place_m),
-            (top(e) > 0.0).then(|| 20.0 * (top(&envelope) / top(e)).max(1e-300).log10()),
+            (*t > 0.0).then(|| 20.0 * (top(&envelope) / t).max(1e-300).log10()),
         ),
         None => (None, None, None),
     };
@@ -320,9 +321,9 @@ fn pictures(
     Ok(files.iter().map(|p| p.display().to_string()).collect())
 }
 
-/// The characteristic frequency (Hz) of `place_m` on the model's Greenwood map.
-fn gw_cf(args: &SimulateArgs, place_m: f64) -> Result<f64> {
-    Ok(model_config(&args.model)?.params.greenwood.frequency_hz(place_m))
+/// Stapes velocities (m/s) as the pressures (Pa) that play them through the flat middle ear.
+fn pascals(velocity: &[f64]) -> Vec<f32> {
+    velocity.iter().map(|v| (v / STAPES_VELOCITY_PER_PA) as f32).collect()
 }
 
 /// `corti simulate`.
@@ -333,63 +334,66 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
         }
         return figure5(&args.model, &args.out);
     }
-    let sound_file = args.wav.as_ref().or(args.bag.as_ref());
     picture_request(args, String::new()).validate()?;
-    if let Some(path) = sound_file {
-        let (mut s, playback, cfg) = run_sound(args, path)?;
-        let name = path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
-        let req = picture_request(args, name);
-        let played = || {
-            let mut v = vec![0.0; s.steps];
-            playback.render_velocity_into(0, &mut v);
-            Ok(v.iter().map(|v| (v / STAPES_VELOCITY_PER_PA) as f32).collect())
-        };
-        s.files_written = pictures(
-            &req,
-            &cfg,
-            s.steps,
-            |start, block| {
-                playback.render_velocity_into(start, block);
-                Ok(())
-            },
-            played,
-        )?;
-        if args.json {
-            println!("{}", serde_json::to_string(&s)?);
-        } else {
-            println!(
-                "{}: dominant frequency {:.1} Hz, peak {:.3} dB SPL; place {:.3} mm ({}) over the last {:.0} ms",
-                path.display(),
-                s.frequency_hz,
-                s.level_db_spl,
-                s.peak_place_m * 1e3,
-                match (s.greenwood_place_m, s.place_error_m) {
-                    (Some(g), Some(e)) => format!("Greenwood {:.3} mm, error {:+.3} mm", g * 1e3, e * 1e3),
-                    _ => "no Greenwood place: the frequency lies outside the cochlea".to_string(),
-                },
-                s.window_s * 1e3
-            );
-            if let (Some(db), Some(at), Some(place)) =
-                (s.last_window_re_loudest_db, s.loudest_window_start_s, s.loudest_peak_place_m)
-            {
-                if db < -20.0 {
-                    println!(
-                        "  the last {:.0} ms are {:.0} dB below the loudest; at its loudest ({:.3}–{:.3} s) the place is {:.3} mm (CF {:.0} Hz)",
-                        s.window_s * 1e3,
-                        -db,
-                        at,
-                        at + s.window_s,
-                        place * 1e3,
-                        gw_cf(args, place)?
-                    );
-                }
-            }
-            for f in &s.files_written {
-                println!("wrote {f}");
-            }
-        }
+    match args.wav.as_ref().or(args.bag.as_ref()) {
+        Some(path) => simulate_sound(args, path),
+        None => simulate_tone(args),
+    }
+}
+
+/// A WAV file or a bag: its summary, pictures and arrays.
+fn simulate_sound(args: &SimulateArgs, path: &Path) -> Result<()> {
+    let (mut s, playback, cfg) = run_sound(args, path)?;
+    let name = path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
+    let played = || {
+        let mut v = vec![0.0; s.steps];
+        playback.render_velocity_into(0, &mut v);
+        Ok(pascals(&v))
+    };
+    let fill = |start, block: &mut [f64]| {
+        playback.render_velocity_into(start, block);
+        Ok(())
+    };
+    s.files_written = pictures(&picture_request(args, name), &cfg, s.steps, fill, played)?;
+    if args.json {
+        println!("{}", serde_json::to_string(&s)?);
         return Ok(());
     }
+    println!(
+        "{}: dominant frequency {:.1} Hz, peak {:.3} dB SPL; place {:.3} mm ({}) over the last {:.0} ms",
+        path.display(),
+        s.frequency_hz,
+        s.level_db_spl,
+        s.peak_place_m * 1e3,
+        match (s.greenwood_place_m, s.place_error_m) {
+            (Some(g), Some(e)) => format!("Greenwood {:.3} mm, error {:+.3} mm", g * 1e3, e * 1e3),
+            _ => "no Greenwood place: the frequency lies outside the cochlea".to_string(),
+        },
+        s.window_s * 1e3
+    );
+    if let (Some(db), Some(at), Some(place)) =
+        (s.last_window_re_loudest_db, s.loudest_window_start_s, s.loudest_peak_place_m)
+    {
+        if db < -20.0 {
+            println!(
+                "  the last {:.0} ms are {:.0} dB below the loudest; at its loudest ({:.3}–{:.3} s) the place is {:.3} mm (CF {:.0} Hz)",
+                s.window_s * 1e3,
+                -db,
+                at,
+                at + s.window_s,
+                place * 1e3,
+                cfg.params.greenwood.frequency_hz(place)
+            );
+        }
+    }
+    for f in &s.files_written {
+        println!("wrote {f}");
+    }
+    Ok(())
+}
+
+/// A tone: its summary, profile figure and CSV, pictures and arrays.
+fn simulate_tone(args: &SimulateArgs) -> Result<()> {
     let (mut s, r, cochlea) = run_tone(args)?;
     let req = picture_request(args, format!("{} Hz at {} dB SPL", s.frequency_hz, s.level_db_spl));
     let config = cochlea.config().clone();
@@ -398,67 +402,64 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
     let played = || {
         let mut v = vec![0.0; s.steps];
         stimulus.render_into(StapesInput::Velocity, config.params.dt_s, 1, &mut v).context("the tone")?;
-        Ok(v.iter().map(|v| (v / STAPES_VELOCITY_PER_PA) as f32).collect())
+        Ok(pascals(&v))
     };
-    s.files_written = pictures(
-        &req,
-        &config,
-        s.steps,
-        |start, block| stimulus.render_into(config.input, config.params.dt_s, start + 1, block).context("the tone"),
-        played,
-    )?;
+    let fill = |start, block: &mut [f64]| {
+        stimulus.render_into(config.input, config.params.dt_s, start + 1, block).context("the tone")
+    };
+    s.files_written = pictures(&req, &config, s.steps, fill, played)?;
     if let Some(path) = &args.csv {
         write_csv(path, &cochlea, &r)?;
     }
     if let Some(path) = &args.plot {
         plot_profile(path, &s, &cochlea, &r)?;
     }
-    let mut out = std::io::stdout().lock();
     if args.json {
-        writeln!(out, "{}", serde_json::to_string(&s)?)?;
-    } else {
-        writeln!(
-            out,
-            "Active cochlea (after Liu & Neely 2010): {} segments, dt = {} µs, {} integrator ({}), {} MET, {} stapes",
-            s.segments,
-            s.dt_s * 1e6,
-            s.integrator,
-            s.precision,
-            s.met,
-            match cochlea.config().params.stapes {
-                corti_model::active::Stapes::MiddleEar => "middle-ear loaded",
-                corti_model::active::Stapes::Rigid => "rigid",
-            }
-        )?;
-        writeln!(
-            out,
-            "Tone: {} Hz at {} dB SPL (stapes velocity {:.3e} m/s), {} ms; amplitude over the last {:.2} ms",
-            s.frequency_hz,
-            s.level_db_spl,
-            s.stapes_velocity_m_per_s,
-            s.duration_s * 1e3,
-            s.window_s * 1e3
-        )?;
-        writeln!(
-            out,
-            "Peak |xi_r|:      {:.4e} m at {:.3} mm from the base",
-            s.peak_amplitude_m,
-            s.peak_place_m * 1e3
-        )?;
-        match (s.greenwood_place_m, s.place_error_m) {
-            (Some(g), Some(e)) => writeln!(out, "Greenwood place:  {:.3} mm (peak error {:+.3} mm)", g * 1e3, e * 1e3)?,
-            _ => writeln!(
-                out,
-                "Greenwood place:  none ({})",
-                cochlea.config().params.greenwood.outside_words(s.frequency_hz)
-            )?,
+        println!("{}", serde_json::to_string(&s)?);
+        return Ok(());
+    }
+    print_tone(&s, &cochlea)
+}
+
+/// The plain-text summary of a tone run.
+fn print_tone(s: &Summary, cochlea: &Cochlea) -> Result<()> {
+    let mut out = std::io::stdout().lock();
+    writeln!(
+        out,
+        "Active cochlea (after Liu & Neely 2010): {} segments, dt = {} µs, {} integrator ({}), {} MET, {} stapes",
+        s.segments,
+        s.dt_s * 1e6,
+        s.integrator,
+        s.precision,
+        s.met,
+        match cochlea.config().params.stapes {
+            corti_model::active::Stapes::MiddleEar => "middle-ear loaded",
+            corti_model::active::Stapes::Rigid => "rigid",
         }
-        writeln!(out, "Peak |xi_b|:      {:.4e} m", s.bm_peak_amplitude_m)?;
-        let rate = (s.segments * s.steps) as f64 / s.compute_s.max(1e-9);
-        writeln!(out, "Computed {} steps in {:.3} s ({:.2e} section-samples/s)", s.steps, s.compute_s, rate)?;
-        for f in &s.files_written {
-            writeln!(out, "wrote {f}")?;
-        }
+    )?;
+    writeln!(
+        out,
+        "Tone: {} Hz at {} dB SPL (stapes velocity {:.3e} m/s), {} ms; amplitude over the last {:.2} ms",
+        s.frequency_hz,
+        s.level_db_spl,
+        s.stapes_velocity_m_per_s,
+        s.duration_s * 1e3,
+        s.window_s * 1e3
+    )?;
+    writeln!(out, "Peak |xi_r|:      {:.4e} m at {:.3} mm from the base", s.peak_amplitude_m, s.peak_place_m * 1e3)?;
+    match (s.greenwood_place_m, s.place_error_m) {
+        (Some(g), Some(e)) => writeln!(out, "Greenwood place:  {:.3} mm (peak error {:+.3} mm)", g * 1e3, e * 1e3)?,
+        _ => writeln!(
+            out,
+            "Greenwood place:  none ({})",
+            cochlea.config().params.greenwood.outside_words(s.frequency_hz)
+        )?,
+    }
+    writeln!(out, "Peak |xi_b|:      {:.4e} m", s.bm_peak_amplitude_m)?;
+    let rate = (s.segments * s.steps) as f64 / s.compute_s.max(1e-9);
+    writeln!(out, "Computed {} steps in {:.3} s ({:.2e} section-samples/s)", s.steps, s.compute_s, rate)?;
+    for f in &s.files_written {
+        writeln!(out, "wrote {f}")?;
     }
     Ok(())
 }
