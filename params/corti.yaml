@@ -11,6 +11,7 @@ cochlea:
     met: boltzmann           # boltzmann | linear | off (passive)
     integrator: trapezoidal  # trapezoidal | rk4
     precision: f64           # f64 | f32 (trapezoidal only; about twice as fast, within 1e-4 of f64)
+    threads: 1               # 1 | 2: two threads step one cochlea (trapezoidal; pays when both have a core)
     profile_rate_hz: 100.0   # cochlea/profile rate, Hz
     status_rate_hz: 100.0    # cochlea/status rate, Hz (the stimulus paces on it)
     max_block_samples: 100000

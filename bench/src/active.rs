@@ -10,7 +10,7 @@ use std::io::Write;
 use anyhow::{bail, Result};
 use serde::Serialize;
 
-use corti_model::active::{Cochlea, CochleaConfig, Frames, Integrator, Met, Precision, Sample, StapesInput};
+use corti_model::active::{Cochlea, CochleaConfig, Frames, Integrator, Met, Precision, Sample, StapesInput, Threads};
 use corti_model::stimulus::Stimulus;
 
 use crate::cpu_time::CpuTimer;
@@ -46,6 +46,9 @@ pub struct Measurement {
     /// The kernel's number type: `f64`, or `f32` (the opt-in single-precision trapezoidal
     /// kernel).
     pub precision: &'static str,
+    /// Threads stepping the one cochlea: 1, or 2 (the segments split between the caller's
+    /// thread and a worker; timed by the wall clock).
+    pub threads: usize,
     /// `linear` or `boltzmann`.
     pub met: &'static str,
     /// `tone_1khz_60db` or `click_60db`.
@@ -115,8 +118,13 @@ fn measure<T: Sample>(cfg: &CochleaConfig, input: &[f64], block: usize) -> Resul
     let mut frames = Frames::<T>::with_capacity(cochlea.segments(), block);
     let bytes = cochlea.streamed_bytes_per_step::<T>();
     let timer = CpuTimer::start();
+    let wall = std::time::Instant::now();
     for chunk in input.chunks(block) {
         cochlea.step_block(chunk, &mut frames)?;
+    }
+    // Two threads: the caller's CPU time would leave the worker's out.
+    if cfg.threads == Threads::Two {
+        return Ok((wall.elapsed().as_secs_f64(), false, bytes));
     }
     let (seconds, cpu) = timer.elapsed_s();
     Ok((seconds, cpu, bytes))
@@ -149,14 +157,17 @@ pub fn bench_active(args: &BenchArgs) -> Result<()> {
     let floor_ns_per_step = fma.map(|(ns, _)| 2.0 * base.params.segments as f64 * ns);
     let mut configurations = Vec::new();
     let kernels = [
-        (Integrator::Trapezoidal, Precision::F64),
-        (Integrator::Trapezoidal, Precision::F32),
-        (Integrator::Rk4, Precision::F64),
+        (Integrator::Trapezoidal, Precision::F64, Threads::One),
+        (Integrator::Trapezoidal, Precision::F64, Threads::Two),
+        (Integrator::Trapezoidal, Precision::F32, Threads::One),
+        (Integrator::Trapezoidal, Precision::F32, Threads::Two),
+        (Integrator::Rk4, Precision::F64, Threads::One),
     ];
-    for (integrator, precision) in kernels {
+    for (integrator, precision, threads) in kernels {
         for (met, mname) in [(Met::Linear, "linear"), (Met::Boltzmann, "boltzmann")] {
             for (sname, stimulus) in &stimuli {
-                let cfg = CochleaConfig { integrator, met, precision, input: StapesInput::Velocity, ..base.clone() };
+                let cfg =
+                    CochleaConfig { integrator, met, precision, threads, input: StapesInput::Velocity, ..base.clone() };
                 let input = stimulus.render(StapesInput::Velocity, dt, steps)?;
                 for frames in ["f64", "f32"] {
                     let (seconds, cpu_time, bytes) = if frames == "f64" {
@@ -168,6 +179,7 @@ pub fn bench_active(args: &BenchArgs) -> Result<()> {
                     configurations.push(Measurement {
                         integrator: integrator.as_str(),
                         precision: precision.as_str(),
+                        threads: threads.count(),
                         met: mname,
                         stimulus: sname,
                         frames,
@@ -209,7 +221,7 @@ pub fn bench_active(args: &BenchArgs) -> Result<()> {
 fn print_table(out: &mut impl Write, report: &Report) -> Result<()> {
     writeln!(
         out,
-        "corti bench active: one thread, N = {}, dt = {} µs, {} s simulated per configuration, blocks of {} steps, all outputs written every step",
+        "corti bench active: one cochlea on one thread (or two: threads 2), N = {}, dt = {} µs, {} s simulated per configuration, blocks of {} steps, all outputs written every step",
         report.segments,
         report.dt_s * 1e6,
         report.simulated_s,
@@ -225,9 +237,10 @@ fn print_table(out: &mut impl Write, report: &Report) -> Result<()> {
     }
     writeln!(
         out,
-        "{:<12} {:<9} {:<10} {:<15} {:<7} {:>20} {:>17} {:>18} {:>12} {:>8} {:>8} {:>6}",
+        "{:<12} {:<9} {:<7} {:<10} {:<15} {:<7} {:>20} {:>17} {:>18} {:>12} {:>8} {:>8} {:>6}",
         "integrator",
         "precision",
+        "threads",
         "MET",
         "stimulus",
         "frames",
@@ -242,9 +255,10 @@ fn print_table(out: &mut impl Write, report: &Report) -> Result<()> {
     for m in &report.configurations {
         writeln!(
             out,
-            "{:<12} {:<9} {:<10} {:<15} {:<7} {:>20.3e} {:>17.2} {:>18.2} {:>12.0} {:>8} {:>8} {:>6}",
+            "{:<12} {:<9} {:<7} {:<10} {:<15} {:<7} {:>20.3e} {:>17.2} {:>18.2} {:>12.0} {:>8} {:>8} {:>6}",
             m.integrator,
             m.precision,
+            m.threads,
             m.met,
             m.stimulus,
             m.frames,
@@ -257,8 +271,12 @@ fn print_table(out: &mut impl Write, report: &Report) -> Result<()> {
             m.streamed_gb_per_s.map_or("-".into(), |g| format!("{g:.1}"))
         )?;
     }
-    let cpu = report.configurations.iter().all(|m| m.cpu_time);
-    writeln!(out, "(times are {} seconds)", if cpu { "thread CPU" } else { "wall-clock" })?;
+    let one = report.configurations.iter().filter(|m| m.threads == 1).all(|m| m.cpu_time);
+    writeln!(
+        out,
+        "(times are {} seconds with one thread, wall-clock seconds with two; KB/step is per thread with two)",
+        if one { "thread CPU" } else { "wall-clock" }
+    )?;
     writeln!(
         out,
         "KB/step: what one trapezoidal step streams through the caches (coefficients, the pressure and remainder and the pending step in and out, the outputs; \

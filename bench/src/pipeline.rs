@@ -33,6 +33,9 @@ pub struct BenchPipelineArgs {
     /// The cochlea's trapezoidal kernel: `f64` (default) or `f32` (the node's `precision`).
     #[arg(long, default_value = "f64", value_parser = ["f64", "f32"])]
     pub precision: String,
+    /// Threads that step the cochlea: 1 (default) or 2 (the node's `threads`).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=2))]
+    pub threads: u8,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -62,6 +65,8 @@ pub struct PipelineReport {
     pub duration_s: f64,
     /// The cochlea's kernel precision (`f64` or `f32`).
     pub precision: String,
+    /// Threads stepping the cochlea (1 or 2).
+    pub threads: u8,
     /// Simulated seconds per wall second, `as_fast_as_possible`.
     pub real_time_factor: f64,
     /// Median stapes → place latency in real-time pace, s.
@@ -110,22 +115,32 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
     sorted[((q * (sorted.len() - 1) as f64).round() as usize).min(sorted.len() - 1)]
 }
 
-/// Runs the pipeline figures for a tone of `duration_s`, the cochlea in `precision`.
-pub fn pipeline(duration_s: f64, frequency_hz: f64, precision: &str) -> Result<PipelineReport> {
+/// Runs the pipeline figures for a tone of `duration_s`, the cochlea in `precision` on
+/// `threads` threads.
+pub fn pipeline(duration_s: f64, frequency_hz: f64, precision: &str, threads: u8) -> Result<PipelineReport> {
     if !(duration_s.is_finite() && (0.1..=600.0).contains(&duration_s)) {
         bail!("--duration {duration_s} is out of range: it must be in 0.1..=600 s");
     }
     // The cochlea's precision through a parameter file of its own (a `-p` would reach every node).
     let params = std::env::temp_dir().join(format!("corti-bench-pipeline-{}.yaml", std::process::id()));
-    std::fs::write(&params, format!("cochlea:\n  ros__parameters:\n    precision: {precision}\n"))
-        .with_context(|| format!("writing {}", params.display()))?;
+    std::fs::write(
+        &params,
+        format!("cochlea:\n  ros__parameters:\n    precision: {precision}\n    threads: {threads}\n"),
+    )
+    .with_context(|| format!("writing {}", params.display()))?;
     let ros = RosArgs { params_files: vec![params.clone()], ..RosArgs::default() };
-    let report = pipeline_with(duration_s, frequency_hz, precision, &ros);
+    let report = pipeline_with(duration_s, frequency_hz, precision, threads, &ros);
     let _ = std::fs::remove_file(&params);
     report
 }
 
-fn pipeline_with(duration_s: f64, frequency_hz: f64, precision: &str, ros: &RosArgs) -> Result<PipelineReport> {
+fn pipeline_with(
+    duration_s: f64,
+    frequency_hz: f64,
+    precision: &str,
+    threads: u8,
+    ros: &RosArgs,
+) -> Result<PipelineReport> {
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().context("starting tokio")?;
     let run = |pace: &str| {
         let opts = Launch {
@@ -154,6 +169,7 @@ fn pipeline_with(duration_s: f64, frequency_hz: f64, precision: &str, ros: &RosA
     Ok(PipelineReport {
         duration_s,
         precision: precision.to_string(),
+        threads,
         real_time_factor: duration_s / fast.wall_s,
         latency_p50_s: percentile(&lat, 0.5),
         latency_p99_s: percentile(&lat, 0.99),
@@ -236,13 +252,17 @@ pub fn frames(frames: u64, segments: usize, steps: usize) -> Result<FramesReport
 
 /// `corti bench pipeline`.
 pub fn from_cli_pipeline(a: &BenchPipelineArgs) -> Result<()> {
-    let r = pipeline(a.duration, a.frequency, &a.precision)?;
+    let r = pipeline(a.duration, a.frequency, &a.precision, a.threads)?;
     if a.json {
         println!("{}", serde_json::to_string(&r)?);
     } else {
         println!(
-            "pipeline, {} s tone at {} Hz, three nodes in one process, cochlea kernel {}:",
-            r.duration_s, a.frequency, r.precision
+            "pipeline, {} s tone at {} Hz, three nodes in one process, cochlea kernel {} on {} thread{}:",
+            r.duration_s,
+            a.frequency,
+            r.precision,
+            r.threads,
+            if r.threads == 1 { "" } else { "s" }
         );
         println!("  real-time factor (as_fast_as_possible)   {:>8.2}", r.real_time_factor);
         println!(

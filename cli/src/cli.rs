@@ -266,7 +266,7 @@ pub struct ModelArgs {
     /// A JSON model configuration (`{"params": {...}, "met": "boltzmann", "integrator":
     /// "trapezoidal", "input": "acceleration"}`; missing keys take their defaults, unknown keys
     /// are errors). Replaces the other model options.
-    #[arg(long, value_name = "FILE.json", conflicts_with_all = ["passive", "linear", "integrator", "precision", "segments", "dt"])]
+    #[arg(long, value_name = "FILE.json", conflicts_with_all = ["passive", "linear", "integrator", "precision", "threads", "segments", "dt"])]
     pub config: Option<PathBuf>,
     /// MET current off: the passive cochlea.
     #[arg(long, conflicts_with = "linear")]
@@ -280,6 +280,10 @@ pub struct ModelArgs {
     /// Number type of the trapezoidal kernel.
     #[arg(long, value_enum, default_value = "f64")]
     pub precision: PrecisionArg,
+    /// Threads that step the model: 1, or 2 (the segments split between this thread and a
+    /// worker, the pressure solve partitioned exactly; trapezoidal only).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=2))]
+    pub threads: u8,
     /// Number of segments N (8 to 20000).
     #[arg(long, default_value_t = 700)]
     pub segments: usize,

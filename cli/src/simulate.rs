@@ -7,7 +7,7 @@ use std::path::Path;
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
 
-use corti_model::active::{Cochlea, CochleaConfig, Met, StapesInput};
+use corti_model::active::{Cochlea, CochleaConfig, Met, StapesInput, Threads};
 use corti_model::analysis::{tone_response, ToneResponse};
 use corti_model::stimulus::{db_spl_to_stapes_velocity, Stimulus, STAPES_VELOCITY_PER_PA};
 
@@ -47,6 +47,7 @@ pub fn model_config(m: &ModelArgs) -> Result<CochleaConfig> {
         },
         integrator: m.integrator.into(),
         precision: m.precision.into(),
+        threads: Threads::from_count(i64::from(m.threads)).unwrap_or_default(),
         input: StapesInput::Acceleration,
         ..Default::default()
     };
@@ -88,6 +89,8 @@ pub struct Summary {
     pub integrator: &'static str,
     /// Number type of the trapezoidal kernel: `f64` or `f32`.
     pub precision: &'static str,
+    /// Threads that stepped the model: 1 or 2.
+    pub threads: usize,
     /// `boltzmann`, `linear` or `passive`.
     pub met: &'static str,
     /// Tone duration, s.
@@ -167,6 +170,7 @@ pub fn run_tone(args: &SimulateArgs) -> Result<(Summary, ToneResponse, Cochlea)>
         dt_s: cochlea.dt_s(),
         integrator: cfg.integrator.as_str(),
         precision: cfg.precision.as_str(),
+        threads: cfg.threads.count(),
         met: cfg.met.as_str(),
         duration_s: duration,
         window_s: r.window_steps as f64 * cochlea.dt_s(),
@@ -281,6 +285,7 @@ pub fn run_sound(args: &SimulateArgs, path: &Path) -> Result<(Summary, corti_mod
         dt_s: cochlea.dt_s(),
         integrator: cfg.integrator.as_str(),
         precision: cfg.precision.as_str(),
+        threads: cfg.threads.count(),
         met: cfg.met.as_str(),
         duration_s: n as f64 / rate,
         window_s: window_steps as f64 / rate,
@@ -426,11 +431,13 @@ fn print_tone(s: &Summary, cochlea: &Cochlea) -> Result<()> {
     let mut out = std::io::stdout().lock();
     writeln!(
         out,
-        "Active cochlea (after Liu & Neely 2010): {} segments, dt = {} µs, {} integrator ({}), {} MET, {} stapes",
+        "Active cochlea (after Liu & Neely 2010): {} segments, dt = {} µs, {} integrator ({}, {} thread{}), {} MET, {} stapes",
         s.segments,
         s.dt_s * 1e6,
         s.integrator,
         s.precision,
+        s.threads,
+        if s.threads == 1 { "" } else { "s" },
         s.met,
         match cochlea.config().params.stapes {
             corti_model::active::Stapes::MiddleEar => "middle-ear loaded",

@@ -119,6 +119,13 @@ fn simulate_options_change_the_model() {
     assert_eq!(rk4["segments"], 500);
     assert_eq!(rk4["dt_s"], 5e-6);
     assert!(rk4["place_error_m"].as_f64().unwrap().abs() < 0.5e-3);
+    // Two threads step the same model: the same place and amplitude to rounding.
+    let two = json(&["simulate", "--tone", "1000", "--threads", "2", "--json"]);
+    assert_eq!((active["threads"].clone(), two["threads"].clone()), (1.into(), 2.into()));
+    for key in ["peak_place_m", "peak_amplitude_m", "bm_peak_amplitude_m"] {
+        let (a, b) = (active[key].as_f64().unwrap(), two[key].as_f64().unwrap());
+        assert!((a - b).abs() <= 1e-9 * a.abs(), "{key}: {a} against {b}");
+    }
 }
 
 #[test]
@@ -184,6 +191,11 @@ fn bad_arguments_are_errors_that_name_the_field() {
         (vec!["simulate", "--tone", "1000", "--dt", "1e-7", "--duration", "5"], "5e7 steps: at most 2e7"),
         (vec!["simulate", "--tone", "1000", "--duration", "0.001"], "duration"),
         (vec!["simulate", "--figure", "7"], "--figure"),
+        (vec!["simulate", "--tone", "1000", "--threads", "3"], "--threads"),
+        (
+            vec!["simulate", "--tone", "1000", "--threads", "2", "--integrator", "rk4"],
+            "threads 2 needs integrator trapezoidal",
+        ),
         // Sound files draw nothing yet: refused, not silently ignored.
         (vec!["simulate", "--wav", "x.wav", "--plot", "x.png"], "--plot"),
         (vec!["simulate", "--bag", "b", "--csv", "x.csv"], "--csv"),
@@ -259,10 +271,14 @@ fn levels_compares_the_fe_derived_model() {
 fn bench_reports_rates_per_configuration() {
     let v = json(&["bench", "active", "--seconds", "0.01", "--json"]);
     let configs = v["configurations"].as_array().unwrap();
-    // trapezoidal f64 and f32, rk4 f64; linear and Boltzmann; tone and click; f64 and f32 frames.
-    assert_eq!(configs.len(), 24);
+    // trapezoidal f64 and f32 on one thread and on two, rk4 f64; linear and Boltzmann; tone
+    // and click; f64 and f32 frames.
+    assert_eq!(configs.len(), 40);
     let single = configs.iter().filter(|c| c["precision"] == "f32").count();
-    assert_eq!(single, 8);
+    assert_eq!(single, 16);
+    let two: Vec<_> = configs.iter().filter(|c| c["threads"] == 2).collect();
+    assert_eq!(two.len(), 16);
+    assert!(two.iter().all(|c| c["integrator"] == "trapezoidal" && c["cpu_time"] == false));
     assert!(configs.iter().filter(|c| c["precision"] == "f32").all(|c| c["integrator"] == "trapezoidal"));
     for c in configs {
         let rate = c["section_samples_per_s"].as_f64().unwrap();

@@ -6,7 +6,7 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use corti_model::active::{Cochlea, CochleaConfig, Frames, Integrator, Met, Precision};
+use corti_model::active::{Cochlea, CochleaConfig, Frames, Integrator, Met, Precision, Threads};
 use corti_model::stimulus::Stimulus;
 
 /// Counts every allocation of the process (this test binary runs one test).
@@ -38,15 +38,22 @@ static GLOBAL: Counting = Counting;
 #[test]
 fn step_block_allocates_nothing() {
     let input = Stimulus::tone(1000.0, 70.0, 0.01).render(Default::default(), 1e-5, 1000).unwrap();
-    for (integrator, precision) in [
-        (Integrator::Trapezoidal, Precision::F64),
-        (Integrator::Rk4, Precision::F64),
-        (Integrator::Trapezoidal, Precision::F32),
+    for (integrator, precision, threads) in [
+        (Integrator::Trapezoidal, Precision::F64, Threads::One),
+        (Integrator::Rk4, Precision::F64, Threads::One),
+        (Integrator::Trapezoidal, Precision::F32, Threads::One),
+        (Integrator::Trapezoidal, Precision::F64, Threads::Two),
+        (Integrator::Trapezoidal, Precision::F32, Threads::Two),
     ] {
         for met in [Met::Boltzmann, Met::Linear, Met::Off] {
-            let mut c = Cochlea::new(CochleaConfig { integrator, met, precision, ..Default::default() }).unwrap();
+            let config = CochleaConfig { integrator, met, precision, threads, ..Default::default() };
+            let mut c = Cochlea::new(config).unwrap();
             let mut f64s = Frames::new(c.segments(), 100);
             let mut f32s = Frames::new_f32(c.segments(), 100);
+            // One block first: a two-thread model's worker has started (its thread's own
+            // set-up is not stepping).
+            c.step_block(&input[..100], &mut f64s).unwrap();
+            c.reset();
             let saved = c.state().clone();
             let before = ALLOCATIONS.load(Ordering::Relaxed);
             for block in input.chunks(100) {
@@ -61,7 +68,7 @@ fn step_block_allocates_nothing() {
             assert_eq!(
                 after - before,
                 0,
-                "{integrator:?} {precision:?} {met:?}: {} allocations while stepping",
+                "{integrator:?} {precision:?} {threads:?} {met:?}: {} allocations while stepping",
                 after - before
             );
             assert!(f32s.pressure(49).iter().any(|p| *p != 0.0));

@@ -23,4 +23,5 @@ mod model {
     mod sound;
     mod speech;
     mod stability;
+    mod threads;
 }

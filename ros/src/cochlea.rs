@@ -28,7 +28,7 @@ use anyhow::{anyhow, Result};
 use futures::StreamExt;
 use serde::Deserialize;
 
-use corti_model::active::{Cochlea, CochleaConfig, Frames, Integrator, Met, Precision, StapesInput};
+use corti_model::active::{Cochlea, CochleaConfig, Frames, Integrator, Met, Precision, StapesInput, Threads};
 use corti_model::greenwood::Greenwood;
 use corti_wire::diagnostics::{Clock, DiagnosticArray, DiagnosticStatus, KeyValue};
 use corti_wire::msg::{CochleaGeometry, CochleaProfile, CochleaStatus, Header, StapesMotion, Time};
@@ -56,6 +56,10 @@ pub struct CochleaParams {
     /// The trapezoidal kernel's number type: `f64` (default) or `f32` (about twice as fast,
     /// within 1e-4 of f64; trapezoidal only).
     pub precision: Precision,
+    /// Threads that step the model: 1 (default) or 2 (the segments split between the model
+    /// thread and a worker, the pressure solve partitioned exactly; about 1.6–1.9× faster
+    /// where both have a core of their own, slower where they share one; trapezoidal only).
+    pub threads: usize,
     /// `cochlea/profile` rate, Hz (1 to 1000).
     pub profile_rate_hz: f64,
     /// `cochlea/status` rate, Hz (1 to 100).
@@ -91,6 +95,7 @@ impl Default for CochleaParams {
             met: Met::Boltzmann,
             integrator: Integrator::Trapezoidal,
             precision: Precision::F64,
+            threads: 1,
             profile_rate_hz: 100.0,
             status_rate_hz: 100.0,
             max_block_samples: 100_000,
@@ -118,6 +123,13 @@ impl CochleaParams {
             self.precision.as_str(),
             self.precision == Precision::F64 || self.integrator == Integrator::Trapezoidal,
             "f64 with integrator rk4 (f32 is a trapezoidal kernel)",
+        )?;
+        check("threads", self.threads, Threads::from_count(self.threads as i64).is_some(), "1 or 2")?;
+        check(
+            "threads",
+            self.threads,
+            self.threads == 1 || self.integrator == Integrator::Trapezoidal,
+            "1 with integrator rk4 (two threads step the trapezoidal kernel)",
         )?;
         check(
             "profile_rate_hz",
@@ -164,6 +176,7 @@ impl CochleaParams {
             met: self.met,
             integrator: self.integrator,
             precision: self.precision,
+            threads: Threads::from_count(self.threads as i64).unwrap_or_default(),
             input,
             ..Default::default()
         };
@@ -1177,6 +1190,15 @@ mod tests {
         assert!(e.contains("precision") && e.contains("trapezoidal"), "{e}");
         let e = parse(&[("precision", "f16")]).unwrap_err().to_string();
         assert!(e.contains("precision") && e.contains("f32"), "{e}");
+        let two = parse(&[("threads", "2")]).unwrap();
+        two.validate().unwrap();
+        assert_eq!(two.config(StapesInput::Velocity).unwrap().threads, Threads::Two);
+        for bad in ["0", "3"] {
+            let e = parse(&[("threads", bad)]).unwrap().validate().unwrap_err().to_string();
+            assert!(e.contains("threads") && e.contains("1 or 2"), "{e}");
+        }
+        let e = parse(&[("threads", "2"), ("integrator", "rk4")]).unwrap().validate().unwrap_err().to_string();
+        assert!(e.contains("threads") && e.contains("trapezoidal"), "{e}");
     }
 
     /// Two sources alternating on one `stapes_motion`: every switch is counted, and said once

@@ -149,6 +149,14 @@ impl<T: Sample> Frames<T> {
         self.get(Output::Pressure, j)
     }
 
+    /// The five outputs' storage (row `j` of output `k` starts at `ptr[k] + j · stride`),
+    /// the stride and the capacity in frames: for the split kernel, whose two threads write
+    /// disjoint segment ranges of the same rows.
+    pub(crate) fn raw_parts(&mut self) -> ([*mut T; 5], usize, usize) {
+        let [a, b, c, d, e] = &mut self.data;
+        ([a.as_mut_ptr(), b.as_mut_ptr(), c.as_mut_ptr(), d.as_mut_ptr(), e.as_mut_ptr()], self.stride, self.capacity)
+    }
+
     /// The padded rows `j` of the five outputs, for the integrators.
     pub(crate) fn rows_mut(&mut self, j: usize) -> [&mut [T]; 5] {
         let r = j * self.stride..(j + 1) * self.stride;

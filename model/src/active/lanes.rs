@@ -72,6 +72,9 @@ pub(crate) trait Simd: Copy + Default + PartialEq + std::fmt::Debug + Send + Syn
     /// `corti bench active` on a Zen 3 core (ns per step, alternating runs): f32 is 5–15 %
     /// faster with 2, f64 5–10 % slower (its groups are twice the size).
     const LAG: usize;
+    /// State values below this magnitude are flushed to zero every
+    /// [`FLUSH_INTERVAL_STEPS`](super::FLUSH_INTERVAL_STEPS) steps.
+    const FLUSH: f64;
     /// The Boltzmann constants of one group.
     type Met: Copy + Default + std::fmt::Debug + Send + Sync;
     /// The `LOG2_W` weight groups of a parallel scan over a group.
@@ -98,6 +101,10 @@ pub(crate) trait Simd: Copy + Default + PartialEq + std::fmt::Debug + Send + Syn
     fn edge<const DOWN: bool>(self) -> f64;
     /// Sum of the lanes, f64.
     fn total(self) -> f64;
+    /// Lane `l` as f64.
+    fn lane(&self, l: usize) -> f64;
+    /// Sets lane `l` to `v` (rounded to the lane type).
+    fn set_lane(&mut self, l: usize, v: f64);
     /// Writes the lanes into `W` output values.
     fn put<T: super::frames::Sample>(self, out: &mut [T]);
     /// `acc + w · self`, lane by lane in f64, fused (exact products in both kernels).
@@ -149,6 +156,14 @@ macro_rules! simd_ops {
             f64::from(if DOWN { self[$w - 1] } else { self[0] })
         }
         #[inline(always)]
+        fn lane(&self, l: usize) -> f64 {
+            f64::from(self[l])
+        }
+        #[inline(always)]
+        fn set_lane(&mut self, l: usize, v: f64) {
+            self[l] = v as $t;
+        }
+        #[inline(always)]
         fn total(self) -> f64 {
             self.iter().map(|&x| f64::from(x)).sum()
         }
@@ -174,6 +189,7 @@ impl Simd for Lane {
     const LOG2_W: usize = 2;
     const TINY: f64 = 1e-280;
     const LAG: usize = 1;
+    const FLUSH: f64 = super::FLUSH_BELOW;
     type Met = MetGroup;
     type Steps = [Self; 2];
     type Wide = [f64; 4];
@@ -207,6 +223,7 @@ impl Simd for Lane32 {
     const LOG2_W: usize = 3;
     const TINY: f64 = 1e-30;
     const LAG: usize = 2;
+    const FLUSH: f64 = super::FLUSH_BELOW_F32 as f64;
     type Met = MetGroup32;
     type Steps = [Self; 3];
     type Wide = [f64; 8];

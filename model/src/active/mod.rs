@@ -39,6 +39,7 @@ pub mod params;
 pub mod pressure;
 mod rk4;
 pub mod segments;
+mod split;
 mod trapezoidal;
 
 use serde::{Deserialize, Serialize};
@@ -46,6 +47,7 @@ use serde::{Deserialize, Serialize};
 pub use frames::{Frames, Output, Sample};
 pub use params::{
     ActiveParams, Helicotrema, Integrator, LogQuadratic, Met, ParamError, Precision, Stapes, StapesInput, StapesLoad,
+    Threads,
 };
 
 use micromechanics::Local;
@@ -81,6 +83,8 @@ pub struct CochleaConfig {
     pub input: StapesInput,
     /// The trapezoidal kernel's number type: f64 (default) or the opt-in f32.
     pub precision: Precision,
+    /// Threads that step the model: one (default) or two (trapezoidal only).
+    pub threads: Threads,
 }
 
 /// Errors of [`Cochlea::new`] and [`Cochlea::restore`].
@@ -105,6 +109,24 @@ pub enum ModelError {
     PrecisionNeedsTrapezoidal {
         /// The configured integrator.
         integrator: &'static str,
+    },
+    /// Two threads need the trapezoidal integrator.
+    #[error("threads 2 needs integrator trapezoidal (got {integrator})")]
+    ThreadsNeedTrapezoidal {
+        /// The configured integrator.
+        integrator: &'static str,
+    },
+    /// Too few segments to give each of two threads a group of its own.
+    #[error("threads 2 needs more segments than one SIMD lane group (got {segments})")]
+    TooFewSegmentsToSplit {
+        /// Segments of the model.
+        segments: usize,
+    },
+    /// The worker thread could not be started.
+    #[error("the cochlea's worker thread could not be started: {reason}")]
+    Thread {
+        /// What the system said.
+        reason: String,
     },
     /// A saved state does not fit this model.
     #[error("saved state has {found} segments, the model has {expected}")]
@@ -141,6 +163,10 @@ pub enum StepError {
         /// Segments per frame of the buffer.
         segments: usize,
     },
+    /// The worker thread of a two-thread model stopped (a bug). The model has been reset to
+    /// rest; the frames of this block are not valid.
+    #[error("the cochlea's worker thread stopped; the model was reset to rest")]
+    WorkerLost,
     /// The solution grew without bound (unstable parameters or time step). The model has been
     /// reset to rest; the frames of this block are not valid.
     #[error("the model diverged at step {step} of the block (|p| > {DIVERGED_PRESSURE_PA} Pa or not finite); it was reset to rest")]
@@ -257,15 +283,22 @@ enum Kernel {
     /// The single-precision kernel and its own copy of the segments' state (the model's
     /// [`State`] is brought up to date at the end of every block).
     Single(Box<Single>),
+    /// The trapezoidal kernel on two threads, f64 or f32; it holds its own copy of the
+    /// state (stored into the model's at the end of every block).
+    Split(Box<split::Split<lanes::Lane>>),
+    Split32(Box<split::Split<lanes::Lane32>>),
     Explicit(rk4::Explicit),
 }
 
 impl Kernel {
-    /// One trapezoidal step (of either precision) of the segments `groups` (the f64 state;
-    /// the single-precision kernel steps its own copy), storing the whole state if `keep`
+    /// One trapezoidal step (of either precision, on one thread or two) of the segments
+    /// `groups` (the f64 state; the single-precision and two-thread kernels step their own
+    /// copy) into row `j` of `out`, storing the whole state if `keep`
     /// ([`trapezoidal::Trapezoidal::step`]). Returns the RL's part of the helicotrema flow
-    /// (m³/s), or `None` on divergence; the explicit kernels are stepped elsewhere and report
-    /// divergence here.
+    /// (m³/s; a two-thread kernel's base half's part, the rest comes at the block's end), or
+    /// `None` on divergence; the explicit kernels are stepped elsewhere and report divergence
+    /// here.
+    #[allow(clippy::too_many_arguments)]
     fn trapezoidal_step<T: Sample>(
         &mut self,
         groups: &mut [lanes::StateGroup],
@@ -273,12 +306,43 @@ impl Kernel {
         boltzmann: bool,
         source0: f64,
         keep: bool,
-        out: [&mut [T]; 5],
-    ) -> Option<f64> {
-        match self {
-            Kernel::Trapezoidal(t) => t.step(groups, clock, boltzmann, source0, keep, out),
-            Kernel::Single(single) => single.kernel.step(&mut single.groups, clock, boltzmann, source0, keep, out),
+        out: &mut Frames<T>,
+        j: usize,
+    ) -> Result<Option<f64>, split::WorkerLost> {
+        Ok(match self {
+            Kernel::Trapezoidal(t) => t.step(groups, clock, boltzmann, source0, keep, out.rows_mut(j)),
+            Kernel::Single(single) => {
+                single.kernel.step(&mut single.groups, clock, boltzmann, source0, keep, out.rows_mut(j))
+            }
+            Kernel::Split(s) => s.step(j, boltzmann, keep, source0, clock.flow)?,
+            Kernel::Split32(s) => s.step(j, boltzmann, keep, source0, clock.flow)?,
             Kernel::Explicit(_) => None,
+        })
+    }
+
+    /// Starts a block of a two-thread kernel (nothing for the others).
+    fn begin_block<T: Sample>(
+        &mut self,
+        out: &mut Frames<T>,
+        len: usize,
+        boltzmann: bool,
+        st: &State,
+    ) -> Result<(), split::WorkerLost> {
+        match self {
+            Kernel::Split(s) => s.begin_block(out, len, boltzmann, st.steps, st.helicotrema_u_prev),
+            Kernel::Split32(s) => s.begin_block(out, len, boltzmann, st.steps, st.helicotrema_u_prev),
+            _ => Ok(()),
+        }
+    }
+
+    /// Ends a block of a two-thread kernel: the apex half's RL flow of the last step and the
+    /// helicotrema flow that step used, `Ok(None)` if the apex half diverged (`Ok(Some)` of
+    /// nothing for the other kernels). `abort`: the block stopped early.
+    fn end_block(&mut self, abort: bool) -> Result<Option<Option<(f64, f64)>>, split::WorkerLost> {
+        match self {
+            Kernel::Split(s) => s.end_block(abort).map(Some),
+            Kernel::Split32(s) => s.end_block(abort).map(Some),
+            _ => Ok(Some(None)),
         }
     }
 
@@ -286,6 +350,8 @@ impl Kernel {
     fn base_pressure(&self, groups: &[lanes::StateGroup]) -> f64 {
         match self {
             Kernel::Single(single) => single.groups.first().map_or(0.0, |g| f64::from(g.p[0])),
+            Kernel::Split(s) => s.base_pressure(),
+            Kernel::Split32(s) => s.base_pressure(),
             _ => groups.first().map_or(0.0, |g| g.p[0]),
         }
     }
@@ -403,11 +469,17 @@ impl Cochlea {
                     None => pressure.clone(),
                 };
                 let weights: Vec<f64> = (0..segments.len()).map(flow_weight).collect();
-                match config.precision {
-                    Precision::F64 => {
+                match (config.precision, config.threads) {
+                    (Precision::F64, Threads::Two) => {
+                        Kernel::Split(Box::new(split::Split::new(&locals, &t, p.dt_s, apex_weight, &weights)?))
+                    }
+                    (Precision::F32, Threads::Two) => {
+                        Kernel::Split32(Box::new(split::Split::new(&locals, &t, p.dt_s, apex_weight, &weights)?))
+                    }
+                    (Precision::F64, Threads::One) => {
                         Kernel::Trapezoidal(trapezoidal::Trapezoidal::new(&locals, &t, p.dt_s, apex_weight, &weights)?)
                     }
-                    Precision::F32 => {
+                    (Precision::F32, Threads::One) => {
                         let kernel = trapezoidal::Trapezoidal::new(&locals, &t, p.dt_s, apex_weight, &weights)?;
                         let groups = lanes::groups_of::<lanes::Lane32>(segments.len());
                         Kernel::Single(Box::new(Single { kernel, groups: vec![lanes::StateGroup::default(); groups] }))
@@ -417,6 +489,9 @@ impl Cochlea {
             Integrator::Rk4 | Integrator::ForwardEuler => {
                 if config.precision == Precision::F32 {
                     return Err(ModelError::PrecisionNeedsTrapezoidal { integrator: config.integrator.as_str() });
+                }
+                if config.threads == Threads::Two {
+                    return Err(ModelError::ThreadsNeedTrapezoidal { integrator: config.integrator.as_str() });
                 }
                 let t = match stapes {
                     Some(s) => loaded(-s.area_m2 / s.mass_kg),
@@ -489,6 +564,8 @@ impl Cochlea {
         match &self.kernel {
             Kernel::Trapezoidal(k) => Some(k.bytes_per_step(out)),
             Kernel::Single(s) => Some(s.kernel.bytes_per_step(out)),
+            Kernel::Split(s) => Some(s.bytes_per_step(out)),
+            Kernel::Split32(s) => Some(s.bytes_per_step(out)),
             Kernel::Explicit(_) => None,
         }
     }
@@ -531,6 +608,8 @@ impl Cochlea {
                 single.kernel.invalidate();
                 single.load(&self.state);
             }
+            Kernel::Split(s) => s.load(&self.state),
+            Kernel::Split32(s) => s.load(&self.state),
         }
     }
 
@@ -593,6 +672,12 @@ impl Cochlea {
         let boltzmann = self.config.met == Met::Boltzmann;
         let h = self.config.params.dt_s;
         let last = input.len().saturating_sub(1);
+        if self.kernel.begin_block(out, input.len(), boltzmann, &self.state).is_err() {
+            self.reset();
+            return Err(StepError::WorkerLost);
+        }
+        // The step at which the block stopped early, and why.
+        let mut stopped: Option<(usize, StepError)> = None;
         for (j, &sample) in input.iter().enumerate() {
             // The trapezoidal kernels store the whole state at the block's last step only.
             let keep = j == last;
@@ -617,14 +702,14 @@ impl Cochlea {
                         v_next,
                         h,
                     };
-                    (e.step(&mut self.state, boltzmann, &drive, stapes.as_ref(), out.rows_mut(j)), None)
+                    (Ok(e.step(&mut self.state, boltzmann, &drive, stapes.as_ref(), out.rows_mut(j))), None)
                 }
                 (kernel, None) => {
                     let s0 = self.stapes_source.mul_add(a_in, self.viscous_source * v_next);
-                    let rl = kernel.trapezoidal_step(groups, clock, boltzmann, s0, keep, out.rows_mut(j));
+                    let rl = kernel.trapezoidal_step(groups, clock, boltzmann, s0, keep, out, j);
                     self.state.a_st = a_in;
                     self.state.stapes_v = v_next;
-                    (rl.is_some(), rl)
+                    (rl.map(|r| r.is_some()), rl.ok().flatten())
                 }
                 (kernel, Some(s)) => {
                     // v_{n+1} = d0 + d1 p0_{n+1} and a_{n+1} = c0 + c1 p0_{n+1} (trapezoidal).
@@ -636,11 +721,11 @@ impl Cochlea {
                         / (1.0 + alpha);
                     let c0 = (2.0 * r * v_next - r * d0) / m;
                     let s0 = self.stapes_source.mul_add(c0, self.viscous_source * d0);
-                    let rl = kernel.trapezoidal_step(groups, clock, boltzmann, s0, keep, out.rows_mut(j));
+                    let rl = kernel.trapezoidal_step(groups, clock, boltzmann, s0, keep, out, j);
                     let p0 = kernel.base_pressure(groups);
                     self.state.stapes_v = d0 + d1 * p0;
                     self.state.a_st = c0 + c1 * p0;
-                    (rl.is_some(), rl)
+                    (rl.map(|r| r.is_some()), rl.ok().flatten())
                 }
             };
             if self.helicotrema.is_some() {
@@ -648,19 +733,47 @@ impl Cochlea {
                 self.state.helicotrema_u = self.helicotrema_flow(rl);
             }
             self.state.steps += 1;
-            if !ok {
-                self.reset();
-                return Err(StepError::Diverged { step: j });
+            match ok {
+                Ok(true) => {}
+                Ok(false) => {
+                    stopped = Some((j, StepError::Diverged { step: j }));
+                    break;
+                }
+                Err(split::WorkerLost) => {
+                    stopped = Some((j, StepError::WorkerLost));
+                    break;
+                }
             }
             if self.state.steps % FLUSH_INTERVAL_STEPS == 0 {
                 match &mut self.kernel {
                     Kernel::Single(single) => single.flush_tiny(),
+                    Kernel::Split(s) => s.flush_tiny(),
+                    Kernel::Split32(s) => s.flush_tiny(),
                     _ => self.state.flush_tiny(),
                 }
             }
         }
-        if let Kernel::Single(single) = &self.kernel {
-            single.store(&mut self.state);
+        // A two-thread kernel's apex half: its end of the block, the last flows and its state.
+        match self.kernel.end_block(stopped.is_some()) {
+            Err(split::WorkerLost) => stopped = Some((last, StepError::WorkerLost)),
+            Ok(None) => stopped = stopped.or(Some((last, StepError::Diverged { step: last }))),
+            Ok(Some(Some((rl, flow)))) if stopped.is_none() => {
+                if self.helicotrema.is_some() {
+                    self.state.helicotrema_u_prev = flow;
+                    self.state.helicotrema_u += rl;
+                }
+            }
+            Ok(Some(_)) => {}
+        }
+        if let Some((_, e)) = stopped {
+            self.reset();
+            return Err(e);
+        }
+        match &self.kernel {
+            Kernel::Single(single) => single.store(&mut self.state),
+            Kernel::Split(s) => s.store(&mut self.state),
+            Kernel::Split32(s) => s.store(&mut self.state),
+            _ => {}
         }
         if !self.state.is_sane() {
             self.reset();

@@ -130,6 +130,39 @@ impl Precision {
     }
 }
 
+/// How many threads step one cochlea.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Threads {
+    /// The caller's thread alone (the default).
+    #[default]
+    One,
+    /// The caller's thread steps the base half of the segments and a worker thread the
+    /// apex half, the pressure solve partitioned exactly between them, one exchange a
+    /// step. Trapezoidal integrator only; the results equal one thread's to rounding. It
+    /// pays where the two threads have a core each.
+    Two,
+}
+
+impl Threads {
+    /// The number of threads.
+    pub fn count(self) -> usize {
+        match self {
+            Self::One => 1,
+            Self::Two => 2,
+        }
+    }
+
+    /// `1` or `2` threads; `None` otherwise.
+    pub fn from_count(n: i64) -> Option<Self> {
+        match n {
+            1 => Some(Self::One),
+            2 => Some(Self::Two),
+            _ => None,
+        }
+    }
+}
+
 /// How the stapes meets the cochlear fluid.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]

@@ -43,7 +43,7 @@ const DYNAMIC: [usize; 3] = [U_R, U_O, V];
 
 /// The trapezoidal update of one group of segments.
 #[derive(Debug, Clone, Copy, Default)]
-struct UpdateGroup<S: Simd> {
+pub(super) struct UpdateGroup<S: Simd> {
     /// Rows `DYNAMIC` of `D = 2P - 2I`, `P = (I - h/2 A)⁻¹`: `d2[k][c]`.
     d2: [[S; STATES]; 3],
     /// Column `u_r` of those rows of `P` times `-h / (2 m)`: the new pressure's weight.
@@ -53,10 +53,10 @@ struct UpdateGroup<S: Simd> {
     /// Fluid row `ell`.
     ell: [S; STATES],
     /// The Boltzmann remainder.
-    met: S::Met,
+    pub(super) met: S::Met,
     /// `w_i dx` (m²): the weights of the RL velocities in the volume velocity through the
     /// helicotrema.
-    flow: S,
+    pub(super) flow: S,
 }
 
 impl<S: Simd> UpdateGroup<S> {
@@ -68,7 +68,7 @@ impl<S: Simd> UpdateGroup<S> {
     /// `y = w + [(w - q) + D w]`. The bracket is the step's change, small against `q`, so the
     /// rounding of `D` (f32: 6e-8 of `h A`, not of 1) barely moves the model's eigenvalues.
     #[inline(always)]
-    fn explicit(&self, x: &[S; STATES], p: S, nstar_h2: S, h2: S) -> ([S; STATES], S) {
+    pub(super) fn explicit(&self, x: &[S; STATES], p: S, nstar_h2: S, h2: S) -> ([S; STATES], S) {
         let mut w = *x;
         w[U_R] = self.hb2.fma(p, w[U_R]);
         w[V] = w[V].add(nstar_h2);
@@ -94,7 +94,7 @@ impl<S: Simd> UpdateGroup<S> {
     /// `q_{n+1} = y + (h/2) P b p_{n+1}`: `hb P[r][ur] p` in the velocity and potential rows,
     /// `h/2` times the velocity's in the displacement rows.
     #[inline(always)]
-    fn implicit(&self, y: &[S; STATES], p: S, h2: S) -> [S; STATES] {
+    pub(super) fn implicit(&self, y: &[S; STATES], p: S, h2: S) -> [S; STATES] {
         let mut q = [S::default(); STATES];
         let mut d = [S::default(); 3];
         for (k, &r) in DYNAMIC.iter().enumerate() {
@@ -109,9 +109,9 @@ impl<S: Simd> UpdateGroup<S> {
 
 /// The explicit part `y` of the pending step of one group and its eliminated fluid row `z`.
 #[derive(Debug, Clone, Copy, Default)]
-struct PendingGroup<S: Simd> {
-    y: [S; STATES],
-    z: S,
+pub(super) struct PendingGroup<S: Simd> {
+    pub(super) y: [S; STATES],
+    pub(super) z: S,
 }
 
 /// Which factorisation the pending right-hand side was eliminated with.
@@ -164,64 +164,14 @@ impl<S: Simd> Trapezoidal<S> {
         flow_weights: &[f64],
     ) -> Result<Self, ModelError> {
         let n = locals.len();
-        let w = S::W;
-        let groups = groups_of::<S>(n);
-        let np = groups * w;
-        let mets = S::mets(locals);
-        let mut modified = t.clone();
-        let eye = |r: usize, c: usize| f64::from(u8::from(r == c));
-        // Per coefficient, its padded column of segment values (f64), grouped at the end.
-        let mut d2 = vec![vec![vec![0.0; np]; STATES]; 3];
-        let mut pbs = vec![vec![0.0; np]; 3];
-        let mut hb2 = vec![0.0; np];
-        let mut ell = vec![vec![0.0; np]; STATES];
-        let mut flow = vec![0.0; np];
-        for (f, &w) in flow.iter_mut().zip(flow_weights) {
-            *f = w;
-        }
-        for (i, l) in locals.iter().enumerate() {
-            let lhs = Mat::<f64>::from_fn(STATES, STATES, |r, c| eye(r, c) - 0.5 * h * l.a[r][c]);
-            let p_inv = lhs.partial_piv_lu().inverse();
-            if !p_inv.col_iter().all(|c| c.iter().all(|x| x.is_finite())) {
-                return Err(ModelError::SingularUpdate { segment: i, dt_s: h });
-            }
-            let hb = 0.5 * h * l.b[U_R];
-            hb2[i] = 0.5 * hb;
-            // (h/2) P b, with the displacement rows from the trapezoidal identity.
-            let mut pb = [0.0; STATES];
-            for (row, &r) in DYNAMIC.iter().enumerate() {
-                for c in 0..STATES {
-                    d2[row][c][i] = 2.0 * p_inv[(r, c)] - 2.0 * eye(r, c);
-                }
-                pb[r] = hb * p_inv[(r, U_R)];
-                pbs[row][i] = pb[r];
-            }
-            pb[XI_R] = 0.5 * h * pb[U_R];
-            pb[XI_O] = 0.5 * h * pb[U_O];
-            let mut ell_pb = 0.0;
-            for ((column, &e), b) in ell.iter_mut().zip(&l.ell).zip(&pb) {
-                column[i] = e;
-                ell_pb += e * b;
-            }
-            modified.diag[i] -= ell_pb;
-        }
-        let lanes = |v: &[f64], g: usize| S::from_f64s(&v[g * w..(g + 1) * w]);
-        let update = (0..groups)
-            .map(|g| UpdateGroup {
-                d2: [0, 1, 2].map(|k| [0, 1, 2, 3, 4].map(|c| lanes(&d2[k][c], g))),
-                pb: [0, 1, 2].map(|k| lanes(&pbs[k], g)),
-                hb2: lanes(&hb2, g),
-                ell: [0, 1, 2, 3, 4].map(|c| lanes(&ell[c], g)),
-                met: mets[g],
-                flow: lanes(&flow, g),
-            })
-            .collect();
+        let np = groups_of::<S>(n) * S::W;
+        let (update, modified) = update_groups::<S>(locals, t, h, flow_weights)?;
         let (down, up) = chains::<S>(&modified, np).ok_or(ModelError::SingularPressure)?;
         Ok(Self {
             update,
             down,
             up,
-            pending_groups: vec![PendingGroup::default(); groups],
+            pending_groups: vec![PendingGroup::default(); np / S::W],
             pending: Pending::None,
             h,
             apex_weight,
@@ -321,24 +271,89 @@ impl<S: Simd> Trapezoidal<S> {
     }
 }
 
+/// Each group's trapezoidal update (`D = 2P - 2I`, `(h/2) P b`, the fluid row, the
+/// Boltzmann constants and the flow weights) and the constant pressure matrix of the implicit
+/// step, `T - diag(ell · (h/2) P b)`.
+pub(super) fn update_groups<S: Simd>(
+    locals: &[Local],
+    t: &Tridiagonal,
+    h: f64,
+    flow_weights: &[f64],
+) -> Result<(Vec<UpdateGroup<S>>, Tridiagonal), ModelError> {
+    let n = locals.len();
+    let w = S::W;
+    let groups = groups_of::<S>(n);
+    let np = groups * w;
+    let mets = S::mets(locals);
+    let mut modified = t.clone();
+    let eye = |r: usize, c: usize| f64::from(u8::from(r == c));
+    // Per coefficient, its padded column of segment values (f64), grouped at the end.
+    let mut d2 = vec![vec![vec![0.0; np]; STATES]; 3];
+    let mut pbs = vec![vec![0.0; np]; 3];
+    let mut hb2 = vec![0.0; np];
+    let mut ell = vec![vec![0.0; np]; STATES];
+    let mut flow = vec![0.0; np];
+    for (f, &w) in flow.iter_mut().zip(flow_weights) {
+        *f = w;
+    }
+    for (i, l) in locals.iter().enumerate() {
+        let lhs = Mat::<f64>::from_fn(STATES, STATES, |r, c| eye(r, c) - 0.5 * h * l.a[r][c]);
+        let p_inv = lhs.partial_piv_lu().inverse();
+        if !p_inv.col_iter().all(|c| c.iter().all(|x| x.is_finite())) {
+            return Err(ModelError::SingularUpdate { segment: i, dt_s: h });
+        }
+        let hb = 0.5 * h * l.b[U_R];
+        hb2[i] = 0.5 * hb;
+        // (h/2) P b, with the displacement rows from the trapezoidal identity.
+        let mut pb = [0.0; STATES];
+        for (row, &r) in DYNAMIC.iter().enumerate() {
+            for c in 0..STATES {
+                d2[row][c][i] = 2.0 * p_inv[(r, c)] - 2.0 * eye(r, c);
+            }
+            pb[r] = hb * p_inv[(r, U_R)];
+            pbs[row][i] = pb[r];
+        }
+        pb[XI_R] = 0.5 * h * pb[U_R];
+        pb[XI_O] = 0.5 * h * pb[U_O];
+        let mut ell_pb = 0.0;
+        for ((column, &e), b) in ell.iter_mut().zip(&l.ell).zip(&pb) {
+            column[i] = e;
+            ell_pb += e * b;
+        }
+        modified.diag[i] -= ell_pb;
+    }
+    let lanes = |v: &[f64], g: usize| S::from_f64s(&v[g * w..(g + 1) * w]);
+    let update = (0..groups)
+        .map(|g| UpdateGroup {
+            d2: [0, 1, 2].map(|k| [0, 1, 2, 3, 4].map(|c| lanes(&d2[k][c], g))),
+            pb: [0, 1, 2].map(|k| lanes(&pbs[k], g)),
+            hb2: lanes(&hb2, g),
+            ell: [0, 1, 2, 3, 4].map(|c| lanes(&ell[c], g)),
+            met: mets[g],
+            flow: lanes(&flow, g),
+        })
+        .collect();
+    Ok((update, modified))
+}
+
 /// Where the helicotrema flow enters the fluid rows: one lane of one group.
 #[derive(Debug, Clone, Copy)]
-struct Apex {
-    weight: f64,
-    group: usize,
-    lane: usize,
+pub(super) struct Apex {
+    pub(super) weight: f64,
+    pub(super) group: usize,
+    pub(super) lane: usize,
 }
 
 impl Apex {
     /// The term `weight · flow` of the last fluid row, at its group and lane.
-    fn term(&self, flow: f64) -> ApexTerm {
+    pub(super) fn term(&self, flow: f64) -> ApexTerm {
         ApexTerm { value: self.weight * flow, group: self.group, lane: self.lane }
     }
 }
 
 /// The helicotrema term of one right-hand side.
 #[derive(Debug, Clone, Copy)]
-struct ApexTerm {
+pub(super) struct ApexTerm {
     value: f64,
     group: usize,
     lane: usize,
@@ -347,7 +362,7 @@ struct ApexTerm {
 impl ApexTerm {
     /// Adds the term to the fluid row `r` of group `g`.
     #[inline(always)]
-    fn add<S: Simd>(&self, g: usize, r: S) -> S {
+    pub(super) fn add<S: Simd>(&self, g: usize, r: S) -> S {
         if g == self.group && self.value != 0.0 {
             let mut e = [0.0; 8];
             e[self.lane] = self.value;
