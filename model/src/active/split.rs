@@ -46,7 +46,8 @@ use super::pressure::{chains, DirGroup, Scan, Tridiagonal};
 use super::trapezoidal::{update_groups, Apex, ApexTerm, PendingGroup, UpdateGroup};
 use super::{ModelError, State, DIVERGED_PRESSURE_PA, FLUSH_INTERVAL_STEPS};
 
-/// Spins on a mailbox before yielding the core (the other thread may share it).
+/// Spins on a mailbox before yielding the core (the other thread may share it), where the
+/// process may run on two CPUs or more; with one, every wait yields at once.
 const SPINS_BEFORE_YIELD: u32 = 1 << 12;
 /// How long the worker spins for the next block before it parks: blocks that follow each
 /// other at once start without a wake-up, and a real-time stream (a block a millisecond)
@@ -244,7 +245,7 @@ impl Mailbox {
     /// Waits until number `seq` (or the one after it) is posted and returns the values of
     /// `seq`, or `None` on [`ABORT`] or when `gone()` says the other side will never post.
     /// Spins, yielding the core now and then.
-    fn wait(&self, seq: u64, gone: impl Fn() -> bool) -> Option<[f64; 3]> {
+    fn wait(&self, seq: u64, spins_before_yield: u32, gone: impl Fn() -> bool) -> Option<[f64; 3]> {
         let mut spins = 0u32;
         loop {
             let posted = self.seq.load(Ordering::Acquire);
@@ -256,7 +257,7 @@ impl Mailbox {
                 return Some(slot.each_ref().map(|a| f64::from_bits(a.load(Ordering::Relaxed))));
             }
             spins += 1;
-            if spins % SPINS_BEFORE_YIELD == 0 {
+            if spins % spins_before_yield == 0 {
                 if gone() {
                     return None;
                 }
@@ -359,6 +360,8 @@ struct Shared<S: Simd> {
     posted: AtomicU64,
     apex: Mutex<Half<S>>,
     shutdown: AtomicBool,
+    /// Spins before a wait yields the CPU.
+    spins: u32,
 }
 
 impl<S: Simd> Shared<S> {
@@ -462,6 +465,10 @@ impl<S: Simd> Split<S> {
             posted: AtomicU64::new(0),
             apex: Mutex::new(apex_half),
             shutdown: AtomicBool::new(false),
+            spins: match std::thread::available_parallelism() {
+                Ok(n) if n.get() >= 2 => SPINS_BEFORE_YIELD,
+                _ => 1,
+            },
         });
         let theirs = Arc::clone(&shared);
         let worker = std::thread::Builder::new()
@@ -579,7 +586,9 @@ impl<S: Simd> Split<S> {
         self.shared.to_apex.post(seq, [a, flow, 0.0]);
         let worker = self.worker.as_ref();
         let gone = || worker.is_none_or(JoinHandle::is_finished);
-        let Some([b, _, apex_abs]) = self.shared.to_base.wait(seq, gone) else { return Err(WorkerLost) };
+        let Some([b, _, apex_abs]) = self.shared.to_base.wait(seq, self.shared.spins, gone) else {
+            return Err(WorkerLost);
+        };
         if apex_abs.is_nan() || apex_abs >= DIVERGED_PRESSURE_PA {
             return Ok(None);
         }
@@ -607,7 +616,9 @@ impl<S: Simd> Split<S> {
         }
         let worker = self.worker.as_ref();
         let gone = || worker.is_none_or(JoinHandle::is_finished);
-        let Some([rl, abs, flow]) = self.shared.done.wait(block, gone) else { return Err(WorkerLost) };
+        let Some([rl, abs, flow]) = self.shared.done.wait(block, self.shared.spins, gone) else {
+            return Err(WorkerLost);
+        };
         Ok((abs < DIVERGED_PRESSURE_PA).then_some((rl, flow)))
     }
 }
@@ -740,7 +751,7 @@ fn run_block<S: Simd, T: Sample>(
         };
         shared.to_base.post(seq, [b, half.rl, half.abs]);
         let gone = || shared.shutdown.load(Ordering::Acquire);
-        let Some([a, base_flow, _]) = shared.to_apex.wait(seq, gone) else { break };
+        let Some([a, base_flow, _]) = shared.to_apex.wait(seq, shared.spins, gone) else { break };
         // At a block's first step the caller's flow is the whole; later it lacks this half's.
         flow = if j == 0 { base_flow } else { base_flow + half.rl };
         let p_m1 = k.iface.base_side(a, b);
