@@ -128,11 +128,12 @@ fn two_namespaces_stay_independent() {
 }
 
 /// The three node binaries as separate processes, renamed, in a namespace, with parameters
-/// from a file and from -p; `corti launch --external` drives them.
+/// from a file and from -p (the cochlea on two threads); `corti launch --external` drives
+/// them.
 #[test]
 fn separate_node_processes_with_ros_args() {
     let script = r#"
-        $B/corti_cochlea --ros-args -r __ns:=/ear -r __node:=my_cochlea -p profile_rate_hz:=200 2>cochlea.err &
+        $B/corti_cochlea --ros-args -r __ns:=/ear -r __node:=my_cochlea -p profile_rate_hz:=200 -p threads:=2 2>cochlea.err &
         C=$!
         $B/corti_stimulus --ros-args -r __ns:=/ear --params-file params/corti.yaml -p pace:=as_fast_as_possible 2>stimulus.err &
         S=$!
