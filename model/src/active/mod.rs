@@ -335,6 +335,15 @@ impl Kernel {
         }
     }
 
+    /// The unwinding guard of a two-thread kernel's block (none for the others).
+    fn block_guard(&self) -> Option<split::BlockGuard> {
+        match self {
+            Kernel::Split(s) => s.guard(),
+            Kernel::Split32(s) => s.guard(),
+            _ => None,
+        }
+    }
+
     /// Ends a block of a two-thread kernel: the apex half's RL flow of the last step and the
     /// helicotrema flow that step used, `Ok(None)` if the apex half diverged (`Ok(Some)` of
     /// nothing for the other kernels). `abort`: the block stopped early.
@@ -676,6 +685,9 @@ impl Cochlea {
             self.reset();
             return Err(StepError::WorkerLost);
         }
+        // Stops the worker should anything below panic: it must not write into frames freed
+        // by the unwinding.
+        let _guard = self.kernel.block_guard();
         // The step at which the block stopped early, and why.
         let mut stopped: Option<(usize, StepError)> = None;
         for (j, &sample) in input.iter().enumerate() {

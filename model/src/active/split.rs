@@ -680,6 +680,45 @@ impl<S: Simd> Half<S> {
     }
 }
 
+/// Ends a block if the caller unwinds in the middle of it (a bug, not an input): the worker is
+/// told to stop and waited for (at most a second), so that it writes no frame the caller's
+/// unwinding may free. Does nothing otherwise.
+pub(crate) struct BlockGuard {
+    shared: Arc<dyn Abort>,
+    block: u64,
+}
+
+/// A block that can be stopped from outside the kernel.
+trait Abort: Send + Sync {
+    /// Tells the worker to stop block `block` and waits (at most `limit`) until it has.
+    fn abort_and_wait(&self, block: u64, limit: std::time::Duration);
+}
+
+impl<S: Simd> Abort for Shared<S> {
+    fn abort_and_wait(&self, block: u64, limit: std::time::Duration) {
+        self.to_apex.seq.store(ABORT, Ordering::Release);
+        let start = std::time::Instant::now();
+        let _ = self.done.wait(block, self.spins, || start.elapsed() > limit);
+    }
+}
+
+impl Drop for BlockGuard {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            self.shared.abort_and_wait(self.block, std::time::Duration::from_secs(1));
+        }
+    }
+}
+
+impl<S: Simd> Split<S> {
+    /// The guard of the block being stepped (see [`BlockGuard`]).
+    pub(crate) fn guard(&self) -> Option<BlockGuard> {
+        let (block, _) = self.block?;
+        let shared: Arc<dyn Abort> = self.shared.clone();
+        Some(BlockGuard { shared, block })
+    }
+}
+
 impl<S: Simd> Drop for Split<S> {
     fn drop(&mut self) {
         if self.block.is_some() {
