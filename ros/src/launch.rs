@@ -591,6 +591,11 @@ fn print_row(opts: &Launch, row: &Row) -> Result<()> {
             row.characteristic_frequency_hz
         );
     }
+    if !opts.json {
+        if let [hsr, msr, lsr] = row.place_channel_rates_by_type[..] {
+            println!("{:>8}  auditory nerve at the place: HSR {hsr:.0}, MSR {msr:.0}, LSR {lsr:.0} spikes/s", row.ear);
+        }
+    }
     if !opts.json && (row.samples_lost > 0 || row.gaps_detected > 0 || row.samples_rejected > 0) {
         println!(
             "{:>8}  the cochlea lost {} samples ({} gaps, {} blocks rejected) meanwhile; {} of {} windows arrived",

@@ -93,6 +93,23 @@ fn two_threads_give_the_one_thread_outputs() {
     assert!(bad.is_empty(), "{bad:#?}");
 }
 
+/// Segment counts that do not fill the last lane group, or leave a half of one group: the
+/// padding and the helicotrema's lane land elsewhere, the outputs are still one thread's.
+#[test]
+fn two_threads_split_any_segment_count() {
+    let input = render(Stimulus::tone(2000.0, 50.0, 0.02), 0.02);
+    for n in [9, 17, 333, 701, 1203] {
+        let mut config = CochleaConfig::default();
+        config.params.segments = n;
+        let d = differences(&frames(&config, &input, 97), &frames(&two(config.clone()), &input, 97));
+        assert!(d.iter().all(|&e| e < 1e-9), "{n} segments: {}", show(&d));
+    }
+    let mut tiny = CochleaConfig { precision: Precision::F32, ..Default::default() };
+    tiny.params.segments = 8;
+    let e = Cochlea::new(two(tiny)).unwrap_err();
+    assert!(matches!(e, ModelError::TooFewSegmentsToSplit { segments: 8 }), "{e}");
+}
+
 /// The single-precision kernel on two threads against the f64 model, with the bound the
 /// one-thread f32 kernel is held to: 0.5 % of the peak in RL and BM displacement, here at
 /// every step (the other outputs are printed).
