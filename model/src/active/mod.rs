@@ -335,6 +335,26 @@ impl Kernel {
         }
     }
 
+    /// Sets tiny values of the state to zero: the model's, or the kernel's own copy.
+    fn flush_tiny(&mut self, st: &mut State) {
+        match self {
+            Kernel::Single(single) => single.flush_tiny(),
+            Kernel::Split(s) => s.flush_tiny(),
+            Kernel::Split32(s) => s.flush_tiny(),
+            _ => st.flush_tiny(),
+        }
+    }
+
+    /// Stores the kernel's own copy of the state, if it keeps one, into the model's.
+    fn store(&self, st: &mut State) {
+        match self {
+            Kernel::Single(single) => single.store(st),
+            Kernel::Split(s) => s.store(st),
+            Kernel::Split32(s) => s.store(st),
+            _ => {}
+        }
+    }
+
     /// The unwinding guard of a two-thread kernel's block (none for the others).
     fn block_guard(&self) -> Option<split::BlockGuard> {
         match self {
@@ -679,7 +699,6 @@ impl Cochlea {
             });
         }
         let boltzmann = self.config.met == Met::Boltzmann;
-        let h = self.config.params.dt_s;
         let last = input.len().saturating_sub(1);
         if self.kernel.begin_block(out, input.len(), boltzmann, &self.state).is_err() {
             self.reset();
@@ -688,111 +707,123 @@ impl Cochlea {
         // Stops the worker should anything below panic: it must not write into frames freed
         // by the unwinding.
         let _guard = self.kernel.block_guard();
-        // The step at which the block stopped early, and why.
-        let mut stopped: Option<(usize, StepError)> = None;
+        // Why the block stopped early, if it did.
+        let mut stopped = None;
         for (j, &sample) in input.iter().enumerate() {
             // The trapezoidal kernels store the whole state at the block's last step only.
-            let keep = j == last;
-            let v_prev = self.state.v_in;
-            let (v_next, a_in) = self.input_motion(sample);
-            self.state.v_in = v_next;
-            let clock = trapezoidal::Clock {
-                steps: self.state.steps,
-                flow: self.state.helicotrema_u,
-                flow_prev: self.state.helicotrema_u_prev,
-            };
-            let groups = &mut self.state.groups;
-            // Whether the step stayed finite, and the RL's helicotrema flow if the kernel
-            // summed it.
-            let (ok, rl) = match (&mut self.kernel, &self.stapes) {
-                (Kernel::Explicit(e), stapes) => {
-                    let drive = rk4::Drive {
-                        source: self.stapes_source,
-                        viscous: self.viscous_source,
-                        a_next: a_in,
-                        v_prev,
-                        v_next,
-                        h,
-                    };
-                    (Ok(e.step(&mut self.state, boltzmann, &drive, stapes.as_ref(), out.rows_mut(j))), None)
-                }
-                (kernel, None) => {
-                    let s0 = self.stapes_source.mul_add(a_in, self.viscous_source * v_next);
-                    let rl = kernel.trapezoidal_step(groups, clock, boltzmann, s0, keep, out, j);
-                    self.state.a_st = a_in;
-                    self.state.stapes_v = v_next;
-                    (rl.map(|r| r.is_some()), rl.ok().flatten())
-                }
-                (kernel, Some(s)) => {
-                    // v_{n+1} = d0 + d1 p0_{n+1} and a_{n+1} = c0 + c1 p0_{n+1} (trapezoidal).
-                    let (alpha, c1, d1) = stapes_trapezoidal(s, h);
-                    let (m, r, ast) = (s.mass_kg, s.resistance_n_s_per_m, s.area_m2);
-                    let beta = 0.5 * h / m;
-                    let p0 = kernel.base_pressure(groups);
-                    let d0 = (self.state.stapes_v * (1.0 - alpha) + beta * (2.0 * r * (v_prev + v_next) - ast * p0))
-                        / (1.0 + alpha);
-                    let c0 = (2.0 * r * v_next - r * d0) / m;
-                    let s0 = self.stapes_source.mul_add(c0, self.viscous_source * d0);
-                    let rl = kernel.trapezoidal_step(groups, clock, boltzmann, s0, keep, out, j);
-                    let p0 = kernel.base_pressure(groups);
-                    self.state.stapes_v = d0 + d1 * p0;
-                    self.state.a_st = c0 + c1 * p0;
-                    (rl.map(|r| r.is_some()), rl.ok().flatten())
-                }
-            };
-            if self.helicotrema.is_some() {
-                self.state.helicotrema_u_prev = self.state.helicotrema_u;
-                self.state.helicotrema_u = self.helicotrema_flow(rl);
-            }
-            self.state.steps += 1;
-            match ok {
+            match self.step_one(j, sample, j == last, boltzmann, out) {
                 Ok(true) => {}
                 Ok(false) => {
-                    stopped = Some((j, StepError::Diverged { step: j }));
+                    stopped = Some(StepError::Diverged { step: j });
                     break;
                 }
                 Err(split::WorkerLost) => {
-                    stopped = Some((j, StepError::WorkerLost));
+                    stopped = Some(StepError::WorkerLost);
                     break;
                 }
             }
             if self.state.steps % FLUSH_INTERVAL_STEPS == 0 {
-                match &mut self.kernel {
-                    Kernel::Single(single) => single.flush_tiny(),
-                    Kernel::Split(s) => s.flush_tiny(),
-                    Kernel::Split32(s) => s.flush_tiny(),
-                    _ => self.state.flush_tiny(),
-                }
+                self.kernel.flush_tiny(&mut self.state);
             }
         }
-        // A two-thread kernel's apex half: its end of the block, the last flows and its state.
-        match self.kernel.end_block(stopped.is_some()) {
-            Err(split::WorkerLost) => stopped = Some((last, StepError::WorkerLost)),
-            Ok(None) => stopped = stopped.or(Some((last, StepError::Diverged { step: last }))),
-            Ok(Some(Some((rl, flow)))) if stopped.is_none() => {
-                if self.helicotrema.is_some() {
-                    self.state.helicotrema_u_prev = flow;
-                    self.state.helicotrema_u += rl;
-                }
-            }
-            Ok(Some(_)) => {}
-        }
-        if let Some((_, e)) = stopped {
+        if let Some(e) = self.end_block(stopped, last) {
             self.reset();
             return Err(e);
         }
-        match &self.kernel {
-            Kernel::Single(single) => single.store(&mut self.state),
-            Kernel::Split(s) => s.store(&mut self.state),
-            Kernel::Split32(s) => s.store(&mut self.state),
-            _ => {}
-        }
+        self.kernel.store(&mut self.state);
         if !self.state.is_sane() {
             self.reset();
             return Err(StepError::Diverged { step: input.len().saturating_sub(1) });
         }
         out.set_len(input.len());
         Ok(())
+    }
+
+    /// Step `j` of a block, sample `sample`, into row `j` of `out` (the whole state stored if
+    /// `keep`): the input's motion, the stapes, the kernel and the helicotrema flow.
+    /// `Ok(false)` if the step diverged.
+    #[inline]
+    fn step_one<T: Sample>(
+        &mut self,
+        j: usize,
+        sample: f64,
+        keep: bool,
+        boltzmann: bool,
+        out: &mut Frames<T>,
+    ) -> Result<bool, split::WorkerLost> {
+        let h = self.config.params.dt_s;
+        let v_prev = self.state.v_in;
+        let (v_next, a_in) = self.input_motion(sample);
+        self.state.v_in = v_next;
+        let clock = trapezoidal::Clock {
+            steps: self.state.steps,
+            flow: self.state.helicotrema_u,
+            flow_prev: self.state.helicotrema_u_prev,
+        };
+        let groups = &mut self.state.groups;
+        // Whether the step stayed finite, and the RL's helicotrema flow if the kernel
+        // summed it.
+        let (ok, rl) = match (&mut self.kernel, &self.stapes) {
+            (Kernel::Explicit(e), stapes) => {
+                let drive = rk4::Drive {
+                    source: self.stapes_source,
+                    viscous: self.viscous_source,
+                    a_next: a_in,
+                    v_prev,
+                    v_next,
+                    h,
+                };
+                (Ok(e.step(&mut self.state, boltzmann, &drive, stapes.as_ref(), out.rows_mut(j))), None)
+            }
+            (kernel, None) => {
+                let s0 = self.stapes_source.mul_add(a_in, self.viscous_source * v_next);
+                let rl = kernel.trapezoidal_step(groups, clock, boltzmann, s0, keep, out, j);
+                self.state.a_st = a_in;
+                self.state.stapes_v = v_next;
+                (rl.map(|r| r.is_some()), rl.ok().flatten())
+            }
+            (kernel, Some(s)) => {
+                // v_{n+1} = d0 + d1 p0_{n+1} and a_{n+1} = c0 + c1 p0_{n+1} (trapezoidal).
+                let (alpha, c1, d1) = stapes_trapezoidal(s, h);
+                let (m, r, ast) = (s.mass_kg, s.resistance_n_s_per_m, s.area_m2);
+                let beta = 0.5 * h / m;
+                let p0 = kernel.base_pressure(groups);
+                let d0 = (self.state.stapes_v * (1.0 - alpha) + beta * (2.0 * r * (v_prev + v_next) - ast * p0))
+                    / (1.0 + alpha);
+                let c0 = (2.0 * r * v_next - r * d0) / m;
+                let s0 = self.stapes_source.mul_add(c0, self.viscous_source * d0);
+                let rl = kernel.trapezoidal_step(groups, clock, boltzmann, s0, keep, out, j);
+                let p0 = kernel.base_pressure(groups);
+                self.state.stapes_v = d0 + d1 * p0;
+                self.state.a_st = c0 + c1 * p0;
+                (rl.map(|r| r.is_some()), rl.ok().flatten())
+            }
+        };
+        if self.helicotrema.is_some() {
+            self.state.helicotrema_u_prev = self.state.helicotrema_u;
+            self.state.helicotrema_u = self.helicotrema_flow(rl);
+        }
+        self.state.steps += 1;
+        ok
+    }
+
+    /// A two-thread kernel's end of the block (nothing for the others): waits for the apex
+    /// half and brings the helicotrema flows up to date with its part. Returns why the block
+    /// failed: `stopped` (the base half's reason, if it stopped early), the worker's loss, or
+    /// the apex half's divergence at step `last`.
+    fn end_block(&mut self, stopped: Option<StepError>, last: usize) -> Option<StepError> {
+        match self.kernel.end_block(stopped.is_some()) {
+            Err(split::WorkerLost) => Some(StepError::WorkerLost),
+            Ok(None) => stopped.or(Some(StepError::Diverged { step: last })),
+            Ok(Some(Some((rl, flow)))) if stopped.is_none() => {
+                if self.helicotrema.is_some() {
+                    self.state.helicotrema_u_prev = flow;
+                    self.state.helicotrema_u += rl;
+                }
+                None
+            }
+            Ok(Some(_)) => stopped,
+        }
     }
 }
 
