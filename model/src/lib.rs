@@ -14,6 +14,8 @@
 //! - [`cochleagram`]: the envelope of a response over place and time, for any sound.
 //! - [`place`]: the peak of a profile along the cochlea and its characteristic frequency.
 //! - [`ear`]: the ear's composition, ear-canal pressure → middle ear → cochlea → neural drive.
+//! - [`hearing_loss`]: an audiogram's loss split into the OHCs' part (a smooth map of their gain
+//!   along the cochlea, fitted to the model's own thresholds) and the IHCs' (the neural drive).
 //! - [`check`]: the range errors every parameter type shares.
 //!
 //! SI units throughout (metres, seconds, pascals, volts); names carry the unit where a number
@@ -26,6 +28,7 @@ pub mod cochleagram;
 pub mod ear;
 pub mod fe;
 pub mod greenwood;
+pub mod hearing_loss;
 pub mod neural;
 pub mod place;
 pub mod sound;

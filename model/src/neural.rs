@@ -263,6 +263,9 @@ pub struct NeuralDrive {
     c_l: Vec<f64>,
     /// This step's RL velocity of each channel (m/s), gathered from the segments.
     input: Vec<f64>,
+    /// Per channel, the factor on the RL velocity that drives the IHC: 1, or below 1 for an
+    /// inner-hair-cell / neural hearing loss ([`crate::hearing_loss`]).
+    input_gain: Vec<f64>,
     rate: Vec<f64>,
     arch: faer::traits::pulp::Arch,
     /// The parameters and the constants derived from them, fixed at construction.
@@ -303,6 +306,7 @@ impl NeuralDrive {
             c_i: vec![c_i; n],
             c_l: vec![c_l; n],
             input: vec![0.0; n],
+            input_gain: vec![1.0; n],
             rate: vec![p.spontaneous_rate(); n],
             arch: faer::traits::pulp::Arch::new(),
             channels,
@@ -348,12 +352,24 @@ impl NeuralDrive {
     /// Advances one step with the RL velocity of every segment (m/s); returns each channel's
     /// instantaneous discharge rate, spikes/s. A non-finite input leaves the state as it was.
     pub fn step(&mut self, rl_velocity: &[f64]) -> &[f64] {
-        for (u, &seg) in self.input.iter_mut().zip(&self.channels) {
-            *u = rl_velocity.get(seg).copied().unwrap_or(f64::NAN);
+        for ((u, &seg), &g) in self.input.iter_mut().zip(&self.channels).zip(&self.input_gain) {
+            *u = rl_velocity.get(seg).copied().unwrap_or(f64::NAN) * g;
         }
         let Self { c, input, v, lowpass: [l1, l2, l3], c_i, c_l, rate, arch, dt, .. } = self;
         arch.dispatch(StepLanes { c: *c, dt: *dt, input, v, l1, l2, l3, c_i, c_l, rate });
         &self.rate
+    }
+
+    /// Sets each channel's factor on its IHC drive (`gains[k]` for channel `k`; 1 is the
+    /// normal ear, `10^(-dB/20)` an IHC loss of dB). Factors must be finite and in 0..=1;
+    /// a slice of another length is refused.
+    pub fn set_input_gains(&mut self, gains: &[f64]) -> Result<(), NeuralError> {
+        check("input_gains.len", gains.len() as f64, gains.len() == self.channels.len(), "the number of channels")?;
+        for &g in gains {
+            check("input_gains", g, (0.0..=1.0).contains(&g), "in 0..=1")?;
+        }
+        self.input_gain.copy_from_slice(gains);
+        Ok(())
     }
 
     /// Back to rest.
@@ -577,6 +593,12 @@ impl Fibres {
         self.drives[0].dt
     }
 
+    /// Sets each channel's factor on its IHC drive, for all three types
+    /// ([`NeuralDrive::set_input_gains`]).
+    pub fn set_input_gains(&mut self, gains: &[f64]) -> Result<(), NeuralError> {
+        self.drives.iter_mut().try_for_each(|d| d.set_input_gains(gains))
+    }
+
     /// Advances one step with the RL velocity of every segment (m/s); returns each type's
     /// rates (spikes/s), high, medium, low.
     pub fn step(&mut self, rl_velocity: &[f64]) -> [&[f64]; 3] {
@@ -584,8 +606,8 @@ impl Fibres {
         if !self.shared_ihc {
             return [h.step(rl_velocity), m.step(rl_velocity), l.step(rl_velocity)];
         }
-        for (u, &seg) in h.input.iter_mut().zip(&h.channels) {
-            *u = rl_velocity.get(seg).copied().unwrap_or(f64::NAN);
+        for ((u, &seg), &g) in h.input.iter_mut().zip(&h.channels).zip(&h.input_gain) {
+            *u = rl_velocity.get(seg).copied().unwrap_or(f64::NAN) * g;
         }
         let NeuralDrive { c, input, v, lowpass: [l1, l2, l3], c_i, c_l, rate, arch, dt, .. } = h;
         arch.dispatch(StepShared {

@@ -14,6 +14,7 @@ mod model {
     mod ear;
     mod errors;
     mod frequency_domain;
+    mod hearing_loss;
     mod integrators;
     mod level;
     mod neural;

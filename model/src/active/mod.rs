@@ -46,8 +46,8 @@ use serde::{Deserialize, Serialize};
 
 pub use frames::{Frames, Output, Sample};
 pub use params::{
-    ActiveParams, Helicotrema, Integrator, LogQuadratic, Met, ParamError, Precision, Stapes, StapesInput, StapesLoad,
-    Threads,
+    ohc_gain_at, ActiveParams, GainKnot, Helicotrema, Integrator, LogQuadratic, Met, ParamError, Precision, Stapes,
+    StapesInput, StapesLoad, Threads,
 };
 
 use micromechanics::Local;

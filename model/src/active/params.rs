@@ -38,6 +38,72 @@ impl LogQuadratic {
     }
 }
 
+/// One knot of the OHC gain map of a hearing loss: the factor `gain` (0–1) that multiplies
+/// the OHC gain `g(x)` at `place_m` (m from the stapes).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GainKnot {
+    /// Place, m from the stapes.
+    pub place_m: f64,
+    /// Factor on the OHC gain there: 1 normal, 0 no OHC amplification.
+    pub gain: f64,
+}
+
+/// The factor on the OHC gain at `x_m` of the map through `knots` (places increasing):
+/// Fritsch–Carlson monotone cubic (PCHIP) interpolation in place, so the map is smooth (C¹),
+/// never overshoots its knots (it stays in 0–1) and has no wiggles that would reflect waves;
+/// held at the end knots' values beyond them. No knots: 1 (the normal ear).
+pub fn ohc_gain_at(knots: &[GainKnot], x_m: f64) -> f64 {
+    let (Some(first), Some(last)) = (knots.first(), knots.last()) else { return 1.0 };
+    if x_m <= first.place_m {
+        return first.gain;
+    }
+    if x_m >= last.place_m {
+        return last.gain;
+    }
+    let n = knots.len();
+    let h = |k: usize| knots[k + 1].place_m - knots[k].place_m;
+    let slope = |k: usize| (knots[k + 1].gain - knots[k].gain) / h(k);
+    // The derivative at knot k: one-sided at the ends, the weighted harmonic mean of the
+    // neighbouring secants inside (zero where they differ in sign: a local extremum).
+    let derivative = |k: usize| -> f64 {
+        if n == 2 {
+            return slope(0);
+        }
+        if k == 0 || k == n - 1 {
+            let (d0, d1, h0, h1) = if k == 0 {
+                (slope(0), slope(1), h(0), h(1))
+            } else {
+                (slope(n - 2), slope(n - 3), h(n - 2), h(n - 3))
+            };
+            let d = ((2.0 * h0 + h1) * d0 - h0 * d1) / (h0 + h1);
+            if d.signum() != d0.signum() {
+                return 0.0;
+            }
+            if d0.signum() != d1.signum() && d.abs() > 3.0 * d0.abs() {
+                return 3.0 * d0;
+            }
+            return d;
+        }
+        let (d0, d1) = (slope(k - 1), slope(k));
+        if d0 * d1 <= 0.0 {
+            return 0.0;
+        }
+        let (w1, w2) = (2.0 * h(k) + h(k - 1), h(k) + 2.0 * h(k - 1));
+        (w1 + w2) / (w1 / d0 + w2 / d1)
+    };
+    let k = knots.partition_point(|g| g.place_m <= x_m).saturating_sub(1).min(n - 2);
+    let (a, b) = (knots[k], knots[k + 1]);
+    let hk = b.place_m - a.place_m;
+    let t = (x_m - a.place_m) / hk;
+    let (t2, t3) = (t * t, t * t * t);
+    let v = (2.0 * t3 - 3.0 * t2 + 1.0) * a.gain
+        + (t3 - 2.0 * t2 + t) * hk * derivative(k)
+        + (-2.0 * t3 + 3.0 * t2) * b.gain
+        + (t3 - t2) * hk * derivative(k + 1);
+    v.clamp(0.0, 1.0)
+}
+
 /// How the stapes drives the model: the kind of quantity in the input samples.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
@@ -280,6 +346,11 @@ pub struct ActiveParams {
     pub gain_taper_m: f64,
     /// Uniform scale of the OHC gain `g(x)` (default 1; 0 ≤ scale ≤ 2).
     pub gain_scale: f64,
+    /// A hearing loss of the outer hair cells: knots of a factor (0–1) on the OHC gain `g(x)`
+    /// along the cochlea, interpolated smoothly in place ([`ohc_gain_at`]); empty (the
+    /// default) is the normal ear. [`crate::hearing_loss`] fits them to an audiogram.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub ohc_gain_knots: Vec<GainKnot>,
     /// The stapes boundary: loaded by the middle ear (default) or rigid.
     pub stapes: Stapes,
     /// `R_me`, the acoustic resistance of the middle ear as the stapes sees it, Pa·s/m³
@@ -328,6 +399,7 @@ impl Default for ActiveParams {
             met_resting_open_probability: 0.5,
             gain_taper_m: 3e-3,
             gain_scale: 1.0,
+            ohc_gain_knots: Vec::new(),
             stapes: Stapes::MiddleEar,
             middle_ear_resistance_pa_s_per_m3: 2.0e10,
             middle_ear_mass_kg_per_m4: 1.0e5,
@@ -435,6 +507,23 @@ impl ActiveParams {
             ">= 0 and <= length_m",
         )?;
         check("gain_scale", self.gain_scale, (0.0..=2.0).contains(&self.gain_scale), ">= 0 and <= 2")?;
+        check("ohc_gain_knots", self.ohc_gain_knots.len() as f64, self.ohc_gain_knots.len() <= 64, "at most 64 knots")?;
+        let mut previous = f64::NEG_INFINITY;
+        for (k, knot) in self.ohc_gain_knots.iter().enumerate() {
+            let (x, g) = (knot.place_m, knot.gain);
+            if !(x.is_finite() && x > previous && (0.0..=self.length_m).contains(&x)) {
+                return Err(OutOfRange::new(
+                    format!("ohc_gain_knots[{k}].place_m"),
+                    x,
+                    "in 0..=length_m and above the previous knot's",
+                )
+                .into());
+            }
+            if !(0.0..=1.0).contains(&g) {
+                return Err(OutOfRange::new(format!("ohc_gain_knots[{k}].gain"), g, "in 0..=1").into());
+            }
+            previous = x;
+        }
         positive("middle_ear_resistance_pa_s_per_m3", self.middle_ear_resistance_pa_s_per_m3)?;
         positive("middle_ear_mass_kg_per_m4", self.middle_ear_mass_kg_per_m4)?;
         if let Some(fe) = &self.fe_segments {

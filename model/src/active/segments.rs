@@ -31,7 +31,7 @@ pub struct Segments {
     /// `Imax`, A.
     pub imax_a: Vec<f64>,
     /// `g(x)`: 1, rolling off as a raised cosine to 0 over the apical `gain_taper_m`, times
-    /// `gain_scale`.
+    /// `gain_scale` and the hearing loss's factor at the place (`ohc_gain_knots`).
     pub gain: Vec<f64>,
     /// `w = w0 + w1 x / L`, BM width, m.
     pub width_m: Vec<f64>,
@@ -93,7 +93,9 @@ impl Segments {
                 } else {
                     0.5 * (1.0 + (std::f64::consts::PI * (x - taper_start) / p.gain_taper_m).cos())
                 };
-                g * p.gain_scale
+                let loss =
+                    if p.ohc_gain_knots.is_empty() { 1.0 } else { super::params::ohc_gain_at(&p.ohc_gain_knots, x) };
+                g * p.gain_scale * loss
             })
             .collect();
         let mut out_maps = OhcMaps::at(p, &s);
