@@ -303,6 +303,13 @@ pub struct SimulateArgs {
     /// Tone frequency in hertz.
     #[arg(long, value_name = "HZ", required_unless_present_any = ["figure", "wav", "bag"], allow_negative_numbers = true)]
     pub tone: Option<f64>,
+    /// A hearing loss: the audiogram as pairs of frequency (Hz, 125–16000) and loss (dB HL,
+    /// 0–120), e.g. `250:10,1000:20,4000:60`. The OHC gain along the cochlea is fitted so that
+    /// the model's own threshold shifts match it (6–10 s); what the OHCs cannot account for is
+    /// applied as inner-hair-cell loss in the neural drive. The split is printed (and in
+    /// `--json`: `audiogram`, `hearing_loss`).
+    #[arg(long, value_name = "HZ:DB,…")]
+    pub audiogram: Option<String>,
     /// Play a WAV file instead (full scale = 1 Pa; see `--gain-db`, `--channel`,
     /// `--start-offset`; `--duration` 0 or absent: the whole file).
     #[arg(long, value_name = "FILE.wav", conflicts_with_all = ["tone", "figure", "bag"])]

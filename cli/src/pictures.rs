@@ -43,6 +43,8 @@ pub struct Request {
     pub what: String,
     /// The arrays' file (`--save FILE.npz`), if asked.
     pub save: Option<PathBuf>,
+    /// A hearing loss whose IHC part the neural drive applies, if any.
+    pub hearing_loss: Option<corti_model::hearing_loss::HearingLoss>,
 }
 
 /// Columns of a picture: frames of at least 1 ms, and at most this many of them.
@@ -114,6 +116,10 @@ pub fn draw(
     let mut neural = (req.neurogram.is_some() || req.save.is_some())
         .then(|| NeuralFrames::new(NeuralDrive::evenly_spaced(n, CHANNELS), &cf, dt, hop))
         .transpose()?;
+    if let (Some(neural), Some(loss)) = (neural.as_mut(), &req.hearing_loss) {
+        let gains: Vec<f64> = neural.channels.iter().map(|&c| loss.ihc_gain_at_place(x_m[c])).collect();
+        neural.fibres.set_input_gains(&gains)?;
+    }
     let mut frames = Frames::<f64>::new(n, 1000);
     let mut block = vec![0.0; 1000];
     for start in (0..steps).step_by(1000) {
@@ -358,6 +364,7 @@ mod tests {
             dynamic_range_db: 60.0,
             what: String::new(),
             save: None,
+            hearing_loss: None,
         };
         assert!(r.validate().unwrap_err().to_string().contains("a.jpg"));
         let r = Request { cochleagram: None, dynamic_range_db: 5.0, ..r };

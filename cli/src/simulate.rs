@@ -9,6 +9,7 @@ use serde::Serialize;
 
 use corti_model::active::{Cochlea, CochleaConfig, Met, StapesInput, Threads};
 use corti_model::analysis::{tone_response, ToneResponse};
+use corti_model::hearing_loss::{Audiogram, HearingLoss};
 use corti_model::stimulus::{db_spl_to_stapes_velocity, Stimulus, STAPES_VELOCITY_PER_PA};
 
 use crate::cli::{ModelArgs, SimulateArgs};
@@ -60,6 +61,40 @@ pub fn model_config(m: &ModelArgs) -> Result<CochleaConfig> {
     Ok(c)
 }
 
+/// `config` with the hearing loss of `--audiogram` fitted to it (and the fit), or as it is.
+fn with_hearing_loss(args: &SimulateArgs, config: CochleaConfig) -> Result<(CochleaConfig, Option<HearingLoss>)> {
+    let Some(text) = &args.audiogram else { return Ok((config, None)) };
+    let audiogram = Audiogram::parse(text).context("--audiogram")?;
+    config.params.validate().context("the model")?;
+    let loss = HearingLoss::fit(&config, &audiogram).context("fitting --audiogram to the model")?;
+    Ok((loss.apply(&config), Some(loss)))
+}
+
+/// The split of a hearing loss, one line per frequency of the fit's grid (`*` marks the
+/// audiogram's own points).
+fn print_hearing_loss(out: &mut impl Write, loss: &HearingLoss) -> Result<()> {
+    writeln!(
+        out,
+        "Hearing loss {} (threshold: the largest BM displacement reaching {:.3e} m, a 1 kHz tone at 0 dB SPL in the normal ear):",
+        loss.audiogram, loss.criterion_m
+    )?;
+    writeln!(out, "       Hz   loss dB HL   OHC dB   IHC dB   OHC gain   normal threshold dB SPL")?;
+    for s in &loss.split {
+        writeln!(
+            out,
+            "{} {:7.0}   {:10.1}   {:6.1}   {:6.1}   {:8.3}   {:8.1}",
+            if s.on_audiogram { '*' } else { ' ' },
+            s.frequency_hz,
+            s.loss_db_hl,
+            s.ohc_db,
+            s.ihc_db,
+            s.ohc_gain,
+            s.normal_threshold_db_spl
+        )?;
+    }
+    Ok(())
+}
+
 /// What `corti simulate --json` prints.
 #[derive(Debug, Serialize)]
 pub struct Summary {
@@ -103,6 +138,14 @@ pub struct Summary {
     pub compute_s: f64,
     /// The files written (`--cochleagram`, `--neurogram`, `--save`), in that order.
     pub files_written: Vec<String>,
+    /// The audiogram applied (`--audiogram`, as `HZ:DB,…`), null for the normal ear.
+    pub audiogram: Option<String>,
+    /// The fitted hearing loss, null without `--audiogram`: the threshold criterion
+    /// (`criterion_m`) and per frequency of the fit's grid (`split`) the loss (dB HL), the
+    /// model's threshold shift from the reduced OHC gain (`ohc_db`, the threshold shift
+    /// measured on the model), the rest as IHC loss (`ihc_db`), the OHC gain factor, and the
+    /// normal threshold (dB SPL).
+    pub hearing_loss: Option<HearingLoss>,
     /// Sounds only (null for tones): the start of the 10 ms window with the largest |xi_r|
     /// anywhere, s from the sound's start.
     pub loudest_window_start_s: Option<f64>,
@@ -132,7 +175,7 @@ fn check_steps(duration_s: f64, dt_s: f64) -> Result<()> {
 pub fn run_tone(args: &SimulateArgs) -> Result<(Summary, ToneResponse, Cochlea)> {
     let Some(f) = args.tone else { bail!("--tone is required (or --wav FILE, or --figure 5)") };
     let duration = args.duration.unwrap_or(0.025);
-    let cfg = model_config(&args.model)?;
+    let (cfg, loss) = with_hearing_loss(args, model_config(&args.model)?)?;
     // The model's own bounds first: the tone's bound below is measured in its dt.
     cfg.params.validate().context("the model")?;
     let nyquist = 0.5 / cfg.params.dt_s;
@@ -177,6 +220,8 @@ pub fn run_tone(args: &SimulateArgs) -> Result<(Summary, ToneResponse, Cochlea)>
         steps: (duration / cochlea.dt_s()).round() as usize,
         compute_s,
         files_written: Vec::new(),
+        audiogram: loss.as_ref().map(|l| l.audiogram.to_string()),
+        hearing_loss: loss,
         loudest_window_start_s: None,
         loudest_peak_place_m: None,
         last_window_re_loudest_db: None,
@@ -195,7 +240,7 @@ pub fn run_sound(args: &SimulateArgs, path: &Path) -> Result<(Summary, corti_mod
     use corti_io::source::SoundSource;
     use corti_model::place::{locate, Envelope, WindowEnvelope};
     use corti_model::sound::{dominant_frequency_hz, PlaybackSpec};
-    let mut cfg = model_config(&args.model)?;
+    let (mut cfg, loss) = with_hearing_loss(args, model_config(&args.model)?)?;
     cfg.input = StapesInput::Velocity;
     let duration = args.duration.unwrap_or(0.0);
     let source = match args.bag {
@@ -292,6 +337,8 @@ pub fn run_sound(args: &SimulateArgs, path: &Path) -> Result<(Summary, corti_mod
         steps: n,
         compute_s,
         files_written: Vec::new(),
+        audiogram: loss.as_ref().map(|l| l.audiogram.to_string()),
+        hearing_loss: loss,
         loudest_window_start_s: loudest_start,
         loudest_peak_place_m: loudest_place,
         last_window_re_loudest_db: last_re_loudest,
@@ -300,8 +347,9 @@ pub fn run_sound(args: &SimulateArgs, path: &Path) -> Result<(Summary, corti_mod
 }
 
 /// The pictures `args` asks for (none: an empty request).
-fn picture_request(args: &SimulateArgs, what: String) -> crate::pictures::Request {
+fn picture_request(args: &SimulateArgs, what: String, loss: Option<&HearingLoss>) -> crate::pictures::Request {
     crate::pictures::Request {
+        hearing_loss: loss.cloned(),
         cochleagram: args.cochleagram.clone(),
         neurogram: args.neurogram.clone(),
         envelope: args.envelope,
@@ -339,7 +387,7 @@ pub fn simulate(args: &SimulateArgs) -> Result<()> {
         }
         return figure5(&args.model, &args.out);
     }
-    picture_request(args, String::new()).validate()?;
+    picture_request(args, String::new(), None).validate()?;
     match args.wav.as_ref().or(args.bag.as_ref()) {
         Some(path) => simulate_sound(args, path),
         None => simulate_tone(args),
@@ -359,7 +407,7 @@ fn simulate_sound(args: &SimulateArgs, path: &Path) -> Result<()> {
         playback.render_velocity_into(start, block);
         Ok(())
     };
-    s.files_written = pictures(&picture_request(args, name), &cfg, s.steps, fill, played)?;
+    s.files_written = pictures(&picture_request(args, name, s.hearing_loss.as_ref()), &cfg, s.steps, fill, played)?;
     if args.json {
         println!("{}", serde_json::to_string(&s)?);
         return Ok(());
@@ -391,6 +439,9 @@ fn simulate_sound(args: &SimulateArgs, path: &Path) -> Result<()> {
             );
         }
     }
+    if let Some(loss) = &s.hearing_loss {
+        print_hearing_loss(&mut std::io::stdout().lock(), loss)?;
+    }
     for f in &s.files_written {
         println!("wrote {f}");
     }
@@ -400,7 +451,8 @@ fn simulate_sound(args: &SimulateArgs, path: &Path) -> Result<()> {
 /// A tone: its summary, profile figure and CSV, pictures and arrays.
 fn simulate_tone(args: &SimulateArgs) -> Result<()> {
     let (mut s, r, cochlea) = run_tone(args)?;
-    let req = picture_request(args, format!("{} Hz at {} dB SPL", s.frequency_hz, s.level_db_spl));
+    let req =
+        picture_request(args, format!("{} Hz at {} dB SPL", s.frequency_hz, s.level_db_spl), s.hearing_loss.as_ref());
     let config = cochlea.config().clone();
     let stimulus = Stimulus::tone(s.frequency_hz, s.level_db_spl, s.duration_s);
     // As the tone run renders it: block sample k is the input at step start + k + 1.
@@ -465,6 +517,9 @@ fn print_tone(s: &Summary, cochlea: &Cochlea) -> Result<()> {
     writeln!(out, "Peak |xi_b|:      {:.4e} m", s.bm_peak_amplitude_m)?;
     let rate = (s.segments * s.steps) as f64 / s.compute_s.max(1e-9);
     writeln!(out, "Computed {} steps in {:.3} s ({:.2e} section-samples/s)", s.steps, s.compute_s, rate)?;
+    if let Some(loss) = &s.hearing_loss {
+        print_hearing_loss(&mut out, loss)?;
+    }
     for f in &s.files_written {
         writeln!(out, "wrote {f}")?;
     }

@@ -582,3 +582,34 @@ fn a_sound_ending_in_silence_reports_its_loudest_window() {
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success() && text.contains("below the loudest"), "{text}");
 }
+
+/// `--audiogram`: a flat 30 dB loss fitted to the model (the split in the JSON: at 1 kHz the
+/// OHCs give the 30 dB within 1 dB, no IHC part) makes a 30 dB tone's response smaller than
+/// the normal ear's; the normal run says null; bad audiograms name the field and bound.
+#[test]
+fn an_audiogram_is_fitted_reported_and_applied() {
+    let args = ["simulate", "--tone", "1000", "--level-db-spl", "30", "--duration", "0.03", "--json"];
+    let normal = json(&args);
+    assert!(normal["audiogram"].is_null() && normal["hearing_loss"].is_null(), "{normal}");
+    let impaired = json(&[&args[..], &["--audiogram", "1000:30"]].concat());
+    assert_eq!(impaired["audiogram"], "1000:30");
+    let split = impaired["hearing_loss"]["split"].as_array().unwrap();
+    let at_1k = split.iter().find(|s| s["frequency_hz"] == 1000.0).unwrap();
+    assert_eq!(at_1k["on_audiogram"], true);
+    let ohc = at_1k["ohc_db"].as_f64().unwrap();
+    assert!((ohc - 30.0).abs() < 1.0 && at_1k["ihc_db"].as_f64().unwrap() < 1.0, "{at_1k}");
+    assert!(impaired["hearing_loss"]["criterion_m"].as_f64().unwrap() > 0.0);
+    let (n, i) = (normal["bm_peak_amplitude_m"].as_f64().unwrap(), impaired["bm_peak_amplitude_m"].as_f64().unwrap());
+    assert!(i < 0.5 * n, "a 30 dB tone: normal {n:e} m, impaired {i:e} m");
+    for (bad, needle) in [
+        ("1000:200", "loss_db_hl"),
+        ("1000:200", "0..=120"),
+        ("1k:20", "not a number"),
+        ("2000:10,1000:5", "frequency_hz"),
+    ] {
+        let out = corti(&["simulate", "--tone", "1000", "--audiogram", bad]);
+        assert!(!out.status.success(), "{bad}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "{bad}: {err}");
+    }
+}

@@ -382,7 +382,7 @@ fn with_knots(config: &CochleaConfig, places: &[f64], gains: &[f64]) -> CochleaC
     c
 }
 
-/// The frequencies of the fit, Hz: the knots' ([`anchors_hz`]), with points between them so
+/// The frequencies of the fit, Hz: the knots' (the audiogram's points and the octaves beyond), with points between them so
 /// that no two neighbours are more than half an octave apart. The OHC shift is measured at
 /// each, and the IHC part is what the audiogram asks beyond it.
 pub fn grid_hz(audiogram: &Audiogram) -> Vec<f64> {
