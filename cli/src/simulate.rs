@@ -348,6 +348,10 @@ pub fn run_sound(args: &SimulateArgs, path: &Path) -> Result<(Summary, corti_mod
 
 /// The pictures `args` asks for (none: an empty request).
 fn picture_request(args: &SimulateArgs, what: String, loss: Option<&HearingLoss>) -> crate::pictures::Request {
+    let what = match loss {
+        Some(l) => format!("{what}, hearing loss {} dB HL", l.audiogram),
+        None => what,
+    };
     crate::pictures::Request {
         hearing_loss: loss.cloned(),
         cochleagram: args.cochleagram.clone(),
