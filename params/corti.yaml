@@ -20,6 +20,7 @@ cochlea:
     publish_clock: false     # /clock from solver time (with every profile)
     stream_timeout_s: 1.0    # s without StapesMotion that end a running stream (0 = never)
     max_backlog_s: 0.06      # behind a real-time source, keep the newest 0.06 s and shed the rest (0 = never)
+    audiogram: ""            # a hearing loss, HZ:DB pairs in dB HL, e.g. "250:10,1000:20,4000:60" ("" = normal; fitted at start-up, 6-10 s)
 
 stimulus:
   ros__parameters:
@@ -45,3 +46,8 @@ readout:
     use_frames: true         # read the cochlea's iceoryx2 frames when local
     spike_fibres: 0          # fibres per channel and type on neural_spikes (0: no spikes)
     spike_seed: 1            # seed of the spike trains
+    cochleagram_rate_hz: 20.0    # cochleagram (sensor_msgs/Image) pictures per simulated second (0 = off)
+    cochleagram_span_s: 3.0      # s of simulated time across a picture
+    cochleagram_range_db: 60.0   # dB below the picture's largest value that it draws
+    cochleagram_rows: 350        # rows (place, base at the top)
+    cochleagram_encoding: rgb8   # rgb8 (viridis) | mono16

@@ -156,6 +156,7 @@ fn pipeline_with(
             bag: None,
             bag_topic: String::new(),
             gain_db: 0.0,
+            audiogram: None,
         };
         rt.block_on(launch::run(opts))
     };

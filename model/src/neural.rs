@@ -698,6 +698,11 @@ impl EnvelopeDrive {
         Self::with_fibres(Fibres::new(channels, dt_s)?, x_m, greenwood)
     }
 
+    /// Sets each channel's factor on its IHC drive ([`Fibres::set_input_gains`]).
+    pub fn set_input_gains(&mut self, gains: &[f64]) -> Result<(), NeuralError> {
+        self.fibres.set_input_gains(gains)
+    }
+
     /// `fibres` driven from profiles of segments at `x_m` (m).
     pub fn with_fibres(
         fibres: Fibres,

@@ -1,6 +1,7 @@
 //! Standard and foreign messages the nodes use: `diagnostic_msgs` for `/diagnostics`,
-//! `rosgraph_msgs/Clock` for `/clock`, and ros-drivers' `audio_common_msgs` audio for
-//! `stimulus/audio_in` (serde mirrors, field for field).
+//! `rosgraph_msgs/Clock` for `/clock`, ros-drivers' `audio_common_msgs` audio for
+//! `stimulus/audio_in`, and `sensor_msgs/Image` for the readout's live `cochleagram` (serde
+//! mirrors, field for field).
 
 use serde::{Deserialize, Serialize};
 
@@ -86,4 +87,23 @@ pub struct AudioDataStamped {
     pub header: Header,
     /// The samples.
     pub audio: AudioData,
+}
+
+/// `sensor_msgs/msg/Image`: a picture, row by row from the top.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Image {
+    /// Stamp and frame.
+    pub header: Header,
+    /// Rows.
+    pub height: u32,
+    /// Columns.
+    pub width: u32,
+    /// Pixel format: `rgb8`, `mono16`, … (`sensor_msgs/image_encodings`).
+    pub encoding: String,
+    /// 1 if multi-byte pixels are big-endian.
+    pub is_bigendian: u8,
+    /// Bytes per row.
+    pub step: u32,
+    /// `height × step` bytes.
+    pub data: Vec<u8>,
 }

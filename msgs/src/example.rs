@@ -70,6 +70,9 @@ impl Example for CochleaGeometry {
             position: vec![0.0058, 0.0175, 0.0292],
             characteristic_frequency: vec![10_000.0, 1200.0, 150.0],
             bulk_service: "corti/left/frames".into(),
+            audiogram: "1000:20,4000:60".into(),
+            ohc_gain: vec![0.0, 0.5, 0.9],
+            ihc_loss_db: vec![12.5, 0.0, 0.0],
         }
     }
 }

@@ -130,6 +130,12 @@ pub struct CochleaGeometry {
     pub characteristic_frequency: Vec<f32>,
     /// iceoryx2 service name, "" if off.
     pub bulk_service: String,
+    /// The hearing loss applied (`HZ:DB,…`, dB HL), "" for the normal ear.
+    pub audiogram: String,
+    /// Per segment, the factor on the OHC gain (empty: the normal ear).
+    pub ohc_gain: Vec<f32>,
+    /// Per segment, dB of inner-hair-cell / neural loss for the readout (empty: none).
+    pub ihc_loss_db: Vec<f32>,
 }
 
 /// `corti_msgs/msg/CochleaProfile`.

@@ -35,6 +35,8 @@ pub const CLOCK: &str = "/clock";
 pub const DIAGNOSTICS: &str = "/diagnostics";
 /// Spike trains of the readout's fibres (`spike_fibres` > 0).
 pub const NEURAL_SPIKES: &str = "neural_spikes";
+/// The readout's live cochleagram, `sensor_msgs/Image`.
+pub const COCHLEAGRAM: &str = "cochleagram";
 /// `NeuralDrive.header.frame_id` when the drive ran on the full-rate iceoryx2 frames.
 pub const NEURAL_FROM_FRAMES: &str = "iceoryx2";
 /// `NeuralDrive.header.frame_id` when the drive was rebuilt from `cochlea/profile`.
@@ -83,6 +85,7 @@ ros_type!(Clock, "rosgraph_msgs", "msg", "Clock");
 ros_type!(AudioData, "audio_common_msgs", "msg", "AudioData");
 ros_type!(AudioDataStamped, "audio_common_msgs", "msg", "AudioDataStamped");
 ros_type!(AudioInfo, "audio_common_msgs", "msg", "AudioInfo");
+ros_type!(Image, "sensor_msgs", "msg", "Image");
 
 ros_type!(Time, "builtin_interfaces", "msg", "Time");
 ros_type!(Header, "std_msgs", "msg", "Header");
@@ -122,9 +125,13 @@ pub fn ros2msg_definition<T: RosType>() -> Option<String> {
         "NeuralDrive" => include_str!("../ros/corti_msgs/msg/NeuralDrive.msg"),
         "NeuralSpikes" => include_str!("../ros/corti_msgs/msg/NeuralSpikes.msg"),
         "OtoacousticEmission" => include_str!("../ros/corti_msgs/msg/OtoacousticEmission.msg"),
+        // sensor_msgs/Image, field for field.
+        "Image" if T::PACKAGE == "sensor_msgs" => {
+            "std_msgs/Header header\nuint32 height\nuint32 width\nstring encoding\nuint8 is_bigendian\nuint32 step\nuint8[] data\n"
+        }
         _ => return None,
     };
-    if T::PACKAGE != "corti_msgs" {
+    if T::PACKAGE != "corti_msgs" && T::PACKAGE != "sensor_msgs" {
         return None;
     }
     let mut text = own.trim_end().to_string();

@@ -48,6 +48,9 @@ pub const ROS_DEFAULT: Qos =
 /// last 1000 (one second). With the default depth of 10, a reader that stalls for 10 ms
 /// loses frames.
 pub const DEEP: Qos = Qos { history: History::KeepLast(1000), ..ROS_DEFAULT };
+/// `cochleagram` images: reliable, keep last 2 (a slow viewer skips to the newest picture
+/// instead of queueing old ones).
+pub const IMAGE: Qos = Qos { history: History::KeepLast(2), ..ROS_DEFAULT };
 /// `stapes_motion`: reliable, keep last 200 (200 ms of 1 ms blocks).
 pub const STAPES_MOTION: Qos = Qos { history: History::KeepLast(200), ..ROS_DEFAULT };
 /// Latched topics (`cochlea/geometry`): reliable, transient local, depth 1.

@@ -7,7 +7,7 @@
 
 use std::marker::PhantomData;
 
-use crate::diagnostics::{AudioDataStamped, AudioInfo, Clock, DiagnosticArray};
+use crate::diagnostics::{AudioDataStamped, AudioInfo, Clock, DiagnosticArray, Image};
 use crate::msg::*;
 use crate::names::{self, RosType};
 use crate::qos::{self, Durability, History, Qos};
@@ -126,6 +126,9 @@ pub const CHARACTERISTIC_PLACE: Topic<CharacteristicPlace> =
 pub const NEURAL_DRIVE: Topic<NeuralDrive> = Topic::new(names::NEURAL_DRIVE, qos::DEEP, Publisher::Readout, true);
 /// `neural_spikes`: the spikes of each `neural_drive` frame, when `spike_fibres` > 0.
 pub const NEURAL_SPIKES: Topic<NeuralSpikes> = Topic::new(names::NEURAL_SPIKES, qos::DEEP, Publisher::Readout, true);
+/// `cochleagram`: the live cochleagram (`sensor_msgs/Image`, place × time), recorded when
+/// asked (`corti record --cochleagram`).
+pub const COCHLEAGRAM: Topic<Image> = Topic::new(names::COCHLEAGRAM, qos::IMAGE, Publisher::Readout, false);
 /// `/clock`: simulated time from the cochlea (`publish_clock`), or a clock outside.
 pub const CLOCK: Topic<Clock> = Topic::new(names::CLOCK, qos::ROS_DEFAULT, Publisher::Cochlea, false);
 /// `/diagnostics`: counters of every node.
@@ -133,7 +136,7 @@ pub const DIAGNOSTICS: Topic<DiagnosticArray> =
     Topic::new(names::DIAGNOSTICS, qos::ROS_DEFAULT, Publisher::EveryNode, false);
 
 /// Every topic.
-pub const ALL: [Row; 13] = [
+pub const ALL: [Row; 14] = [
     STAPES_MOTION.row,
     STIMULUS_STREAM.row,
     AUDIO_IN.row,
@@ -145,6 +148,7 @@ pub const ALL: [Row; 13] = [
     CHARACTERISTIC_PLACE.row,
     NEURAL_DRIVE.row,
     NEURAL_SPIKES.row,
+    COCHLEAGRAM.row,
     CLOCK.row,
     DIAGNOSTICS.row,
 ];

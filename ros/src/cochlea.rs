@@ -30,6 +30,7 @@ use serde::Deserialize;
 
 use corti_model::active::{Cochlea, CochleaConfig, Frames, Integrator, Met, Precision, StapesInput, Threads};
 use corti_model::greenwood::Greenwood;
+use corti_model::hearing_loss::{Audiogram, HearingLoss};
 use corti_wire::diagnostics::{Clock, DiagnosticArray, DiagnosticStatus, KeyValue};
 use corti_wire::msg::{CochleaGeometry, CochleaProfile, CochleaStatus, Header, StapesMotion, Time};
 use corti_wire::srv::{TriggerRequest, TriggerResponse};
@@ -84,6 +85,15 @@ pub struct CochleaParams {
     /// node's `as_fast_as_possible`) queues at most its `credit_s` (0.05 s) and loses nothing
     /// while that is smaller. (0 or 0.001 to 10; default 0.06.)
     pub max_backlog_s: f64,
+    /// A hearing loss: the audiogram as `HZ:DB,…` (125–16000 Hz increasing, 0–120 dB HL),
+    /// e.g. `250:10,1000:20,4000:60`; "" (default) is the normal ear. The node fits the OHC
+    /// gain along the cochlea to it at start-up (`corti_model::hearing_loss`, 6–10 s), says
+    /// the split on `/rosout`, and publishes the IHC part per segment in `cochlea/geometry`
+    /// for the readout to apply.
+    pub audiogram: String,
+    /// The fitted loss of `audiogram` (set by [`CochleaParams::fit_hearing_loss`]).
+    #[serde(skip)]
+    pub hearing_loss: Option<corti_model::hearing_loss::HearingLoss>,
 }
 
 impl Default for CochleaParams {
@@ -104,6 +114,8 @@ impl Default for CochleaParams {
             publish_clock: false,
             stream_timeout_s: 1.0,
             max_backlog_s: 0.06,
+            audiogram: String::new(),
+            hearing_loss: None,
         }
     }
 }
@@ -156,6 +168,28 @@ impl CochleaParams {
             self.max_backlog_s == 0.0 || (0.001..=10.0).contains(&self.max_backlog_s),
             "0 (never shed) or in 0.001..=10 s",
         )?;
+        self.audiogram()?;
+        Ok(())
+    }
+
+    /// The `audiogram` parameter read, `None` when it is "".
+    pub fn audiogram(&self) -> Result<Option<Audiogram>, ParamsError> {
+        if self.audiogram.trim().is_empty() {
+            return Ok(None);
+        }
+        Audiogram::parse(&self.audiogram)
+            .map(Some)
+            .map_err(|e| ParamsError::Typed { node: "cochlea".into(), message: format!("`audiogram`: {e}") })
+    }
+
+    /// Fits `audiogram` (if any) to the model of these parameters, so that every model built
+    /// from them has the loss. A normal audiogram is fitted too (and changes nothing).
+    pub fn fit_hearing_loss(&mut self) -> Result<()> {
+        self.hearing_loss = None;
+        if let Some(audiogram) = self.audiogram()? {
+            let config = self.config(StapesInput::Velocity)?;
+            self.hearing_loss = Some(HearingLoss::fit(&config, &audiogram)?);
+        }
         Ok(())
     }
 
@@ -187,6 +221,9 @@ impl CochleaParams {
                 c.params.with_fe_segments(corti_io::fe_params::read_segments(std::path::Path::new(&self.fe_params))?);
         }
         c.params.validate().map_err(|e| anyhow!("cochlea parameters: {e}"))?;
+        if let Some(loss) = &self.hearing_loss {
+            c = loss.apply(&c);
+        }
         Ok(c)
     }
 }
@@ -397,6 +434,16 @@ pub async fn run(
     mut shutdown: tokio::sync::watch::Receiver<bool>,
 ) -> Result<()> {
     params.validate()?;
+    let mut params = params;
+    if !params.audiogram.trim().is_empty() {
+        // Seconds of tones: off the async runtime.
+        params = tokio::task::spawn_blocking(move || {
+            let mut p = params;
+            p.fit_hearing_loss().map(|()| p)
+        })
+        .await
+        .map_err(|e| anyhow!("fitting the audiogram: {e}"))??;
+    }
     let mut first = Model::new(params.clone(), StapesInput::Velocity)?;
     let (bulk_service, frames_dropped, frames_warning) = start_frames(&params, &id, &mut first);
     let geometry = geometry(&first, bulk_service)?;
@@ -416,6 +463,9 @@ pub async fn run(
     geometry_pub.async_publish(geometry).await.map_err(|e| anyhow!("publishing geometry: {e:?}"))?;
     if let Some(line) = frames_warning {
         say!(node, Warn, "cochlea", "{line}");
+    }
+    if let Some(loss) = &params.hearing_loss {
+        say!(node, Info, "cochlea", "{}", hearing_loss_line(loss));
     }
 
     let (log_tx, mut log_rx) = tokio::sync::mpsc::channel::<String>(LOG_LINES);
@@ -672,7 +722,32 @@ fn geometry(model: &Model, bulk_service: String) -> Result<CochleaGeometry> {
         position: x.iter().map(|&v| v as f32).collect(),
         characteristic_frequency: x.iter().map(|&v| gw.frequency_hz(v) as f32).collect(),
         bulk_service,
+        audiogram: model.params.hearing_loss.as_ref().map(|l| l.audiogram.to_string()).unwrap_or_default(),
+        ohc_gain: match &model.params.hearing_loss {
+            Some(l) => x.iter().map(|&v| l.ohc_gain_at_place(v) as f32).collect(),
+            None => Vec::new(),
+        },
+        ihc_loss_db: match &model.params.hearing_loss {
+            Some(l) => x.iter().map(|&v| l.ihc_loss_db_at_place(v) as f32).collect(),
+            None => Vec::new(),
+        },
     })
+}
+
+/// What the node says of its hearing loss: per audiogram point, the OHC and IHC parts.
+fn hearing_loss_line(loss: &HearingLoss) -> String {
+    let points: Vec<String> = loss
+        .split
+        .iter()
+        .filter(|s| s.on_audiogram)
+        .map(|s| format!("{} Hz {} dB HL = OHC {:.1} + IHC {:.1} dB", s.frequency_hz, s.loss_db_hl, s.ohc_db, s.ihc_db))
+        .collect();
+    format!(
+        "hearing loss {} fitted (threshold criterion {:.3e} m of BM): {}",
+        loss.audiogram,
+        loss.criterion_m,
+        points.join("; ")
+    )
 }
 
 /// `cochlea/status` at `status_rate_hz`, and `/diagnostics` once a second.
@@ -1114,6 +1189,31 @@ pub fn diagnostics(name: &str, st: &CochleaStatus, fresh: Fresh, totals: Totals)
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `audiogram`: a bad one is refused naming the parameter; a fitted one gives every model
+    /// built from the parameters its OHC map, and the geometry carries it and the IHC part.
+    #[test]
+    fn an_audiogram_is_fitted_and_published_in_the_geometry() {
+        let bad = CochleaParams { audiogram: "1000:200".into(), ..Default::default() };
+        let e = bad.validate().unwrap_err().to_string();
+        assert!(e.contains("audiogram") && e.contains("0..=120"), "{e}");
+        let mut p = CochleaParams { audiogram: "1000:20,4000:60".into(), ..Default::default() };
+        p.validate().unwrap();
+        p.fit_hearing_loss().unwrap();
+        let c = p.config(StapesInput::Velocity).unwrap();
+        assert!(!c.params.ohc_gain_knots.is_empty());
+        let md = Model::new(p.clone(), StapesInput::Velocity).unwrap();
+        let g = geometry(&md, String::new()).unwrap();
+        assert_eq!(g.audiogram, "1000:20,4000:60");
+        assert_eq!((g.ohc_gain.len(), g.ihc_loss_db.len()), (700, 700));
+        assert!(g.ohc_gain.iter().all(|v| (0.0..=1.0).contains(v)) && g.ohc_gain.iter().any(|&v| v < 0.1));
+        // 60 dB at 4 kHz is beyond the OHCs (about 50 dB there): the rest is the IHCs', basally.
+        let at = |x: f32| g.ihc_loss_db[g.position.iter().position(|&p| p >= x).unwrap()];
+        assert!(at(0.012) > 5.0 && at(0.025) < 1.0, "{} {}", at(0.012), at(0.025));
+        let normal =
+            geometry(&Model::new(CochleaParams::default(), StapesInput::Velocity).unwrap(), String::new()).unwrap();
+        assert!(normal.audiogram.is_empty() && normal.ohc_gain.is_empty() && normal.ihc_loss_db.is_empty());
+    }
 
     #[test]
     fn diagnostics_warn_only_while_input_is_rejected() {

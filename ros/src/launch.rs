@@ -56,6 +56,11 @@ pub struct LaunchArgs {
     /// ROS 2 parameter files for the nodes (applied in order over the built-in defaults).
     #[arg(long = "params-file", value_name = "FILE.yaml")]
     pub params_files: Vec<PathBuf>,
+    /// A hearing loss for every cochlea: the audiogram as `HZ:DB,…` (dB HL), e.g.
+    /// `250:10,1000:20,4000:60` (the cochlea's `audiogram` parameter; its fit takes 6–10 s at
+    /// start-up).
+    #[arg(long, value_name = "HZ:DB,…")]
+    pub audiogram: Option<String>,
     /// Print one JSON object per tone instead of the table.
     #[arg(long)]
     pub json: bool,
@@ -92,6 +97,8 @@ pub struct Launch {
     pub bag_topic: String,
     /// Gain of the WAV file, dB (its full scale is 1 Pa).
     pub gain_db: f64,
+    /// The cochleae's `audiogram` (a hearing loss), if any.
+    pub audiogram: Option<String>,
 }
 
 /// One tone's result.
@@ -229,7 +236,11 @@ impl Nodes {
         let mut ros = opts.ros.clone();
         ros.namespace = Some(ns.to_string());
         ros.node_name = None;
-        let cid = Identity::new(&ros, "cochlea", ns)?;
+        let mut cros = ros.clone();
+        if let Some(a) = &opts.audiogram {
+            cros.params.push(("audiogram".into(), serde_yaml_ng::to_string(a)?.trim().to_string()));
+        }
+        let cid = Identity::new(&cros, "cochlea", ns)?;
         let cp: cochlea::CochleaParams = params::typed("cochlea", &cid.params)?;
         cp.validate()?;
         let mut sros = ros.clone();
@@ -401,6 +412,9 @@ impl Driver {
         let mut drive_stream = Box::pin(self.drives.async_stream());
         let mut announced = Box::pin(self.streams.async_stream());
         let mut status = Box::pin(self.status.async_stream());
+        // A cochlea that fits a hearing loss first subscribes seconds later: wait for its
+        // status (at most a minute; on a slow machine the tones then find it later).
+        let _ = tokio::time::timeout(Duration::from_secs(60), status.next()).await;
         for (f, spec) in items {
             let uri = matches!(spec.kind, StimulusSpec::WAV_FILE | StimulusSpec::BAG).then(|| spec.uri.clone());
             let reply = play(&self.client, spec, &self.ns).await?;
@@ -677,6 +691,7 @@ pub fn from_cli(a: &LaunchArgs) -> Result<()> {
         bag: a.bag.clone(),
         bag_topic: a.bag_topic.clone().unwrap_or_default(),
         gain_db: a.gain_db,
+        audiogram: a.audiogram.clone(),
     };
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().context("starting tokio")?;
     rt.block_on(async {

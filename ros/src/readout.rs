@@ -20,6 +20,12 @@
 //! ([`corti_model::neural::EnvelopeDrive`], `frame_id` = `cochlea/profile`). With `auto` a
 //! stream uses the frames if any of its frames arrives before its third profile, otherwise the
 //! profiles for the rest of the stream; `frames` and `profile` force one source.
+//!
+//! The live cochleagram (`cochleagram`, `sensor_msgs/Image`, [`cochleagram`]): every profile
+//! is a column of a scrolling place × time picture, published `cochleagram_rate_hz` times
+//! per simulated second, for `rqt_image_view`, RViz and Foxglove.
+
+pub mod cochleagram;
 
 use anyhow::{anyhow, Result};
 use futures::StreamExt;
@@ -77,6 +83,16 @@ pub struct ReadoutParams {
     pub spike_fibres: usize,
     /// Seed of the spike trains (the same seed and input give the same spikes; default 1).
     pub spike_seed: u64,
+    /// `cochleagram` pictures per simulated second (0: none; up to 100; default 20).
+    pub cochleagram_rate_hz: f64,
+    /// Simulated seconds across a `cochleagram` picture (0.1 to 60; default 3).
+    pub cochleagram_span_s: f64,
+    /// dB below a picture's largest value that it draws (10 to 120; default 60).
+    pub cochleagram_range_db: f64,
+    /// Rows (place) of a picture, at most the segments (8 to 4096; default 350).
+    pub cochleagram_rows: usize,
+    /// Pixel format: `rgb8` (viridis, default) or `mono16`.
+    pub cochleagram_encoding: cochleagram::Encoding,
 }
 
 impl Default for ReadoutParams {
@@ -91,6 +107,11 @@ impl Default for ReadoutParams {
             neural_source: NeuralSource::Auto,
             spike_fibres: 0,
             spike_seed: 1,
+            cochleagram_rate_hz: 20.0,
+            cochleagram_span_s: 3.0,
+            cochleagram_range_db: 60.0,
+            cochleagram_rows: 350,
+            cochleagram_encoding: cochleagram::Encoding::Rgb8,
         }
     }
 }
@@ -113,7 +134,25 @@ impl ReadoutParams {
             self.frame_rate_hz >= 1.0 && self.frame_rate_hz <= 10_000.0,
             "in 1..=10000 Hz",
         )?;
+        let rate = self.cochleagram_rate_hz;
+        check("cochleagram_rate_hz", rate, rate == 0.0 || (0.1..=100.0).contains(&rate), "0 (off) or in 0.1..=100 Hz")?;
+        let span = self.cochleagram_span_s;
+        check("cochleagram_span_s", span, (0.1..=60.0).contains(&span), "in 0.1..=60 s")?;
+        let range = self.cochleagram_range_db;
+        check("cochleagram_range_db", range, (10.0..=120.0).contains(&range), "in 10..=120 dB")?;
+        check("cochleagram_rows", self.cochleagram_rows, (8..=4096).contains(&self.cochleagram_rows), "in 8..=4096")?;
         Ok(())
+    }
+
+    /// The live cochleagram's settings.
+    pub fn cochleagram(&self) -> cochleagram::Settings {
+        cochleagram::Settings {
+            rate_hz: self.cochleagram_rate_hz,
+            span_s: self.cochleagram_span_s,
+            range_db: self.cochleagram_range_db,
+            rows: self.cochleagram_rows,
+            encoding: self.cochleagram_encoding,
+        }
     }
 }
 
@@ -135,6 +174,10 @@ pub struct Readout {
     fallback: Fallback,
     /// Non-finite inputs to the neural drive: the count, and the streams already said.
     nonfinite: NonFinite,
+    /// Per segment, dB of inner-hair-cell loss from `cochlea/geometry` (empty: none).
+    ihc_loss_db: Vec<f64>,
+    /// The scrolling picture of `cochleagram`.
+    picture: cochleagram::LiveCochleagram,
 }
 
 /// Frames (steps) and profiles whose values for the neural drive were not finite: the
@@ -171,11 +214,14 @@ pub struct ProfileOutput {
     pub drives: Vec<NeuralFrame>,
     /// The place of the window this profile completed, if it completed one.
     pub place: Option<CharacteristicPlace>,
+    /// The live cochleagram, when a picture is due.
+    pub image: Option<corti_wire::diagnostics::Image>,
 }
 
 impl Readout {
     /// A readout with `params`; `have_frames` says whether a frame subscriber runs.
     pub fn new(params: ReadoutParams, have_frames: bool) -> Self {
+        let params_picture = params.cochleagram();
         let fallback = Fallback::new(
             params.neural_source == NeuralSource::Profile
                 || (params.neural_source == NeuralSource::Auto && !have_frames),
@@ -192,6 +238,8 @@ impl Readout {
             neural: None,
             fallback,
             nonfinite: NonFinite::default(),
+            ihc_loss_db: Vec::new(),
+            picture: cochleagram::LiveCochleagram::new(params_picture),
         }
     }
 
@@ -212,7 +260,8 @@ impl Readout {
         }
         let x = self.positions(frame.segments);
         let (params, greenwood) = (&self.params, &self.greenwood);
-        let n = self.neural.get_or_insert_with(|| Neural::new(params, frame.segments, frame.dt_ns, &x, greenwood));
+        let ihc = &self.ihc_loss_db;
+        let n = self.neural.get_or_insert_with(|| Neural::new(params, frame.segments, frame.dt_ns, &x, greenwood, ihc));
         n.process(frame, params, &x, greenwood, &mut self.nonfinite)
     }
 
@@ -236,12 +285,28 @@ impl Readout {
         }
     }
 
-    /// The cochlea's geometry (latched); an inconsistent one is ignored.
+    /// The cochlea's geometry (latched); an inconsistent one is ignored. Its IHC loss (one
+    /// value per segment, each finite in 0..=200 dB; otherwise none) attenuates the neural
+    /// drive of each channel from the next frame or profile on.
     pub fn on_geometry(&mut self, g: &CochleaGeometry) {
         if g.position.len() == g.n_segments as usize && g.length > 0.0 && g.length.is_finite() {
             self.positions = Some(g.position.iter().map(|&x| f64::from(x)).collect());
             self.greenwood.length_m = g.length;
+            let valid = g.ihc_loss_db.len() == g.position.len()
+                && g.ihc_loss_db.iter().all(|d| d.is_finite() && (0.0..=200.0).contains(d));
+            let ihc: Vec<f64> = if valid { g.ihc_loss_db.iter().map(|&d| f64::from(d)).collect() } else { Vec::new() };
+            if ihc != self.ihc_loss_db {
+                self.ihc_loss_db = ihc.clone();
+                self.neural = None;
+                self.fallback.ihc_loss_db = ihc;
+                self.fallback.drive = None;
+            }
         }
+    }
+
+    /// The IHC loss the neural drive applies per segment, dB (empty: none).
+    pub fn ihc_loss_db(&self) -> &[f64] {
+        &self.ihc_loss_db
     }
 
     /// One profile. `window_s` and `threshold_db` are the live parameter values (`ros2 param
@@ -269,12 +334,13 @@ impl Readout {
             }
         }
         let drives = self.fallback.profile(p, &self.params, &x, &self.greenwood);
+        let image = self.picture.push(&p.rl_displacement, p.window, p.header.stamp);
         for (a, &v) in self.window_max.iter_mut().zip(&p.rl_displacement) {
             *a = a.max(f64::from(v).abs());
         }
         self.covered_s += p.window;
         if self.covered_s + 1e-12 < window_s {
-            return ProfileOutput { drives, place: None };
+            return ProfileOutput { drives, place: None, image };
         }
         let place = place::locate(&self.window_max, &x, threshold_db).map(|found| {
             let centre_s = p.header.stamp.seconds() - 0.5 * self.covered_s;
@@ -312,7 +378,7 @@ impl Readout {
         });
         self.window_max.iter_mut().for_each(|a| *a = 0.0);
         self.covered_s = 0.0;
-        ProfileOutput { drives, place }
+        ProfileOutput { drives, place, image }
     }
 }
 
@@ -359,6 +425,7 @@ pub async fn run(
     let geometry = crate::subscription(&mut node, &id, topics::COCHLEA_GEOMETRY)?;
     let streams = crate::subscription(&mut node, &id, topics::STIMULUS_STREAM)?;
     let place_pub = crate::publisher(&mut node, &id, topics::CHARACTERISTIC_PLACE)?;
+    let image_pub = crate::publisher(&mut node, &id, topics::COCHLEAGRAM)?;
     let drive_pub = crate::publisher(&mut node, &id, topics::NEURAL_DRIVE)?;
     let spikes_pub =
         if params.spike_fibres > 0 { Some(crate::publisher(&mut node, &id, topics::NEURAL_SPIKES)?) } else { None };
@@ -428,6 +495,9 @@ pub async fn run(
                 }
                 if let Some(msg) = out.place {
                     publish(&place_pub, msg, &counters, "places_published").await;
+                }
+                if let Some(msg) = out.image {
+                    publish(&image_pub, msg, &counters, "cochleagrams_published").await;
                 }
             }
         }
@@ -594,15 +664,21 @@ struct Neural {
     velocity: Vec<f64>,
     cf: Vec<f32>,
     step: u64,
+    /// Per segment, dB of IHC loss (empty: none).
+    ihc_loss_db: Vec<f64>,
 }
 
 impl Neural {
-    fn new(p: &ReadoutParams, segments: usize, dt_ns: u64, x: &[f64], gw: &Greenwood) -> Self {
+    fn new(p: &ReadoutParams, segments: usize, dt_ns: u64, x: &[f64], gw: &Greenwood, ihc_loss_db: &[f64]) -> Self {
         let channels = Drive::evenly_spaced(segments, p.neural_channels);
         let dt = dt_ns as f64 * 1e-9;
         let frame_steps = ((1.0 / (p.frame_rate_hz * dt)).round() as usize).max(1);
         let cf = channels.iter().map(|&c| gw.frequency_hz(x.get(c).copied().unwrap_or(0.0)) as f32).collect();
-        let drive = Fibres::new(channels.clone(), dt).ok();
+        let mut drive = Fibres::new(channels.clone(), dt).ok();
+        if let (Some(d), Some(gains)) = (drive.as_mut(), ihc_gains(&channels, ihc_loss_db)) {
+            // The gains are in 0..=1 by construction.
+            d.set_input_gains(&gains).ok();
+        }
         Self {
             drive,
             framer: Framer::new(p, channels.len(), frame_steps, dt),
@@ -611,6 +687,7 @@ impl Neural {
             velocity: vec![0.0; segments],
             cf,
             step: 0,
+            ihc_loss_db: ihc_loss_db.to_vec(),
         }
     }
 
@@ -624,7 +701,8 @@ impl Neural {
         nonfinite: &mut NonFinite,
     ) -> Vec<NeuralFrame> {
         if f.dt_ns != self.dt_ns || f.segments != self.velocity.len() {
-            *self = Self::new(p, f.segments, f.dt_ns, x, gw);
+            let ihc = std::mem::take(&mut self.ihc_loss_db);
+            *self = Self::new(p, f.segments, f.dt_ns, x, gw, &ihc);
         }
         let Some(drive) = self.drive.as_mut() else { return Vec::new() };
         if f.stream_id != self.stream {
@@ -653,6 +731,15 @@ impl Neural {
     }
 }
 
+/// Each channel's factor on its IHC drive, `10^(-dB/20)` of the IHC loss at its segment;
+/// `None` without a loss for these segments.
+fn ihc_gains(channels: &[usize], ihc_loss_db: &[f64]) -> Option<Vec<f64>> {
+    if ihc_loss_db.is_empty() {
+        return None;
+    }
+    channels.iter().map(|&c| ihc_loss_db.get(c).map(|d| 10f64.powf(-d / 20.0))).collect()
+}
+
 /// How many profiles of a stream `auto` waits for frames before it uses the profiles.
 const PROFILES_BEFORE_FALLBACK: usize = 3;
 
@@ -672,6 +759,8 @@ struct Fallback {
     last: Option<(u32, u64)>,
     drive: Option<(EnvelopeDrive, f64)>,
     framer: Option<Framer>,
+    /// Per segment, dB of IHC loss (empty: none).
+    ihc_loss_db: Vec<f64>,
 }
 
 impl Fallback {
@@ -685,6 +774,7 @@ impl Fallback {
             last: None,
             drive: None,
             framer: None,
+            ihc_loss_db: Vec::new(),
         }
     }
 
@@ -753,8 +843,14 @@ impl Fallback {
         };
         if rebuild {
             let channels = Drive::evenly_spaced(x.len(), params.neural_channels);
+            let gains = ihc_gains(&channels, &self.ihc_loss_db);
             match EnvelopeDrive::new(channels, x, *gw, dt) {
-                Ok(d) => self.drive = Some((d, dt)),
+                Ok(mut d) => {
+                    if let Some(g) = gains {
+                        d.set_input_gains(&g).ok();
+                    }
+                    self.drive = Some((d, dt));
+                }
                 Err(e) => {
                     eprintln!("readout: no neural drive from profiles: {e}");
                     return Vec::new();
@@ -857,6 +953,50 @@ mod tests {
         let said = r.take_log();
         assert_eq!(said.len(), 1, "{said:?}");
         assert!(said[0].contains("segment 123") && said[0].contains("stream 3"), "{said:?}");
+    }
+
+    /// The IHC loss of `cochlea/geometry` (20 dB on every segment) lowers the profile-driven
+    /// rates of a driven channel to those of a drive 20 dB weaker; a geometry whose loss is
+    /// malformed (a NaN, a negative value, the wrong length) is taken as no loss.
+    #[test]
+    fn the_geometry_s_ihc_loss_attenuates_the_neural_drive() {
+        let n = 700;
+        let geometry = |ihc: Vec<f32>| CochleaGeometry {
+            n_segments: n as u32,
+            length: 0.035,
+            position: (0..n).map(|i| (i as f32 + 0.5) * 0.035 / n as f32).collect(),
+            ihc_loss_db: ihc,
+            ..Default::default()
+        };
+        let profile = |k: u64, u: f32| CochleaProfile {
+            header: Header { stamp: Time::from_seconds(0.01 * k as f64), frame_id: String::new() },
+            stream_id: 3,
+            step_index: 1000 * k,
+            window: 0.01,
+            rl_displacement: vec![1e-9; n],
+            rl_velocity_rms: vec![u; n],
+            rl_displacement_rms: vec![u / (2.0 * std::f32::consts::PI * 1000.0); n],
+            ..Default::default()
+        };
+        let last_rate = |ihc: Vec<f32>, u: f32| {
+            let mut r =
+                Readout::new(ReadoutParams { neural_source: NeuralSource::Profile, ..Default::default() }, false);
+            r.on_geometry(&geometry(ihc));
+            let mut out = Vec::new();
+            for k in 1..=20 {
+                out.extend(r.on_profile(&profile(k, u), 0.01, -20.0).drives);
+            }
+            (out.last().expect("frames").drive.rate[50], r.ihc_loss_db().len())
+        };
+        let (normal, none) = last_rate(Vec::new(), 1e-5);
+        let (impaired, held) = last_rate(vec![20.0; n], 1e-4);
+        assert_eq!((none, held), (0, n));
+        assert!((impaired - normal).abs() < 1e-3 * normal, "20 dB loss at 10x the drive: {impaired} vs {normal}");
+        let (louder, _) = last_rate(Vec::new(), 1e-4);
+        assert!(louder > normal + 10.0, "the loss matters: {normal} -> {louder}");
+        for bad in [vec![f32::NAN; n], vec![-1.0; n], vec![20.0; n - 1]] {
+            assert_eq!(last_rate(bad, 1e-4).1, 0);
+        }
     }
 
     /// Under `auto`, frames that arrive after the fallback took a stream take it back; under

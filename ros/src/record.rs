@@ -59,6 +59,10 @@ pub struct RecordArgs {
     /// (0 = no frames; 100 = 1 kHz at the default 10 µs step).
     #[arg(long, default_value_t = 0)]
     pub frames_every: u64,
+    /// Also record the readout's live `cochleagram` pictures (`sensor_msgs/Image`; about
+    /// 0.3 MB each at 20 per simulated second with the defaults).
+    #[arg(long)]
+    pub cochleagram: bool,
 }
 
 /// One recorded topic.
@@ -234,6 +238,7 @@ pub async fn record(
     duration_s: f64,
     keep_free: u64,
     frames_every: u64,
+    cochleagram: bool,
 ) -> Result<Vec<(String, u64)>> {
     let ns = crate::args::normalise_namespace(namespace)?;
     let id = Identity::new(&RosArgs { namespace: Some(ns.clone()), ..Default::default() }, "corti_record", &ns)?;
@@ -242,7 +247,8 @@ pub async fn record(
     let mut node = id.node(&ctx)?;
     let resolved = |t: &str| id.resolve(t).map(|n| n.to_string());
     let (tx, mut rx) = tokio::sync::mpsc::channel::<(usize, Vec<u8>)>(4096);
-    for topic in RECORDED {
+    let asked: [&dyn Recorded; 1] = [&topics::COCHLEAGRAM];
+    for topic in RECORDED.iter().chain(asked.iter().filter(|_| cochleagram)) {
         let channel = rec.add_channel(&resolved(topic.row().name)?, topic.row().ros_type_name(), topic.definition())?;
         topic.forward(&mut node, &id, channel, tx.clone())?;
     }
@@ -385,7 +391,8 @@ pub fn from_cli(a: &RecordArgs) -> Result<()> {
     if !(a.keep_free_mb.is_finite() && a.keep_free_mb >= 0.0) {
         bail!("--keep-free-mb {} is out of range: it must be >= 0", a.keep_free_mb);
     }
-    let counts = rt.block_on(record(&out, &a.ns, a.duration, (a.keep_free_mb * 1e6) as u64, a.frames_every))?;
+    let counts =
+        rt.block_on(record(&out, &a.ns, a.duration, (a.keep_free_mb * 1e6) as u64, a.frames_every, a.cochleagram))?;
     for (topic, n) in counts {
         eprintln!("{topic}: {n} messages");
     }

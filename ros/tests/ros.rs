@@ -491,7 +491,7 @@ fn corti_record_writes_a_bag_that_rosbags_reads() {
         "$B/corti_cochlea --ros-args -r __ns:=/rec 2>/dev/null & C=$!
         $B/corti_stimulus --ros-args -r __ns:=/rec -p pace:=as_fast_as_possible 2>/dev/null & S=$!
         $B/corti_readout --ros-args -r __ns:=/rec -p spike_fibres:=2 2>/dev/null & R=$!
-        $B/corti record --output {bag} --ns /rec --duration 8 --frames-every 100 2>{dir}/record.err & P=$!
+        $B/corti record --output {bag} --ns /rec --duration 8 --frames-every 100 --cochleagram 2>{dir}/record.err & P=$!
         sleep 1
         $B/corti launch --external --ears rec --freqs 1000 --json; rc=$?
         wait $P; r=$?
@@ -548,6 +548,19 @@ fn corti_record_writes_a_bag_that_rosbags_reads() {
     assert!(v["snapshots_checked"].as_u64().unwrap_or(0) >= snapshots * 9 / 10, "{v}");
     assert!(v["snapshot_excess"].as_f64().unwrap_or(1.0) <= 0.0, "{v}");
     assert!(v["snapshot_max"].as_f64().unwrap_or(0.0) > 0.0, "{v}");
+    // The live cochleagram, recorded when asked: pictures of 350 rows of place by 3 s of
+    // 10 ms columns, whose newest lit column is brightest at the tone's row (its place over
+    // the 35 mm, base at the top) within 2 % of the length.
+    let image = &v["image"];
+    assert!(v["images"].as_u64().unwrap_or(0) >= 1, "{v}");
+    assert_eq!(
+        (image["height"].as_u64(), image["width"].as_u64(), image["encoding"].as_str()),
+        (Some(350), Some(300), Some("rgb8")),
+        "{v}"
+    );
+    let row = image["brightest_row"].as_f64().unwrap();
+    let expect = launched["peak_position_m"].as_f64().unwrap() / 0.035 * 350.0;
+    assert!((row - expect).abs() <= 7.0, "brightest row {row}, the tone's {expect:.1}");
     std::fs::remove_dir_all(dir).ok();
 }
 

@@ -39,6 +39,24 @@ def main():
                 m = store.deserialize_cdr(raw, c.msgtype)
                 out["neural_frames"] += 1
                 out["neural_channels"] = len(m.rate)
+            elif c.msgtype == "sensor_msgs/msg/Image":
+                # The live cochleagram: rows of place (base at the top), the newest column at
+                # the right. Where in it is the brightest pixel of the newest column?
+                m = store.deserialize_cdr(raw, c.msgtype)
+                h, w, step, data = int(m.height), int(m.width), int(m.step), bytes(m.data)
+                if len(data) != h * step:
+                    raise SystemExit(f"Image of {len(data)} bytes for {h} rows of {step}")
+                bpp = 3 if m.encoding == "rgb8" else 2
+                # Viridis brightens from dark blue to yellow: red + green grows with the value.
+                def value(r, j):
+                    at = r * step + j * bpp
+                    return data[at] + data[at + 1] if bpp == 3 else data[at] | (data[at + 1] << 8)
+                newest = [value(r, w - 1) for r in range(h)]
+                out["images"] = out.get("images", 0) + 1
+                if max(newest) > min(newest):
+                    out["image"] = {"height": h, "width": w, "encoding": m.encoding, "step": step,
+                                    "brightest_row": max(range(h), key=lambda r: newest[r]),
+                                    "stamp": m.header.stamp.sec + m.header.stamp.nanosec * 1e-9}
             elif c.msgtype == "corti_msgs/msg/NeuralSpikes":
                 m = store.deserialize_cdr(raw, c.msgtype)
                 if not len(m.channel) == len(m.fibre_type) == len(m.fibre) == len(m.time):
