@@ -11,9 +11,10 @@
 //! **Outer hair cells.** The OHC gain `g(x)` of every segment is multiplied by a factor
 //! `γ(x) ∈ [0, 1]`, a monotone cubic (PCHIP) through knots in place, flat beyond the end
 //! knots ([`crate::active::ohc_gain_at`]). The knots are the frequencies of a grid
-//! ([`grid_hz`]: the audiogram's points and the octaves from 125 Hz to 16 kHz, no two more
-//! than a third of an octave apart; the audiogram is interpolated linearly in log frequency
-//! between its points and held flat beyond them), each [`AMPLIFYING_OFFSET_M`] basal of where
+//! ([`grid_hz`]: the audiogram's points and the octaves from 125 Hz to 16 kHz, or to a
+//! quarter of the sampling rate, no two more than a third of an octave apart; the audiogram
+//! is interpolated linearly in log frequency between its points and held flat beyond them),
+//! each [`AMPLIFYING_OFFSET_M`] basal of where
 //! the normal ear's response to its frequency peaks, where the gain matters most for it. The
 //! knots' values are fitted on the nonlinear model in the time domain: a tone at each grid
 //! frequency at the level of its wanted threshold should give the criterion; each miss (dB)
@@ -238,7 +239,17 @@ impl HearingLoss {
         let mut normal = config.clone();
         normal.params.ohc_gain_knots.clear();
         normal.threads = Threads::One;
-        let grid = grid_hz(audiogram);
+        // Tones up to a quarter of the sampling rate (16 kHz at the default 10 µs step).
+        let top_hz = (0.25 / config.params.dt_s).min(FREQUENCY_RANGE_HZ.1);
+        if let Some((k, p)) = audiogram.points().iter().enumerate().find(|(_, p)| p.frequency_hz > top_hz) {
+            return Err(OutOfRange::new(
+                format!("points[{k}].frequency_hz"),
+                p.frequency_hz,
+                "at most a quarter of the model's sampling rate (1 / (4 dt_s))",
+            )
+            .into());
+        }
+        let grid = grid_hz(audiogram, top_hz);
         let losses: Vec<f64> = grid.iter().map(|&f| audiogram.loss_db_at(f)).collect();
         let mut cochlea = Cochlea::new(normal.clone())?;
         let criterion_m = largest_bm(&mut cochlea, 1000.0, 0.0)?.0;
@@ -382,11 +393,12 @@ fn with_knots(config: &CochleaConfig, places: &[f64], gains: &[f64]) -> CochleaC
     c
 }
 
-/// The frequencies of the fit, Hz: the knots' (the audiogram's points and the octaves beyond), with points between them so
-/// that no two neighbours are more than half an octave apart. The OHC shift is measured at
-/// each, and the IHC part is what the audiogram asks beyond it.
-pub fn grid_hz(audiogram: &Audiogram) -> Vec<f64> {
-    let anchors = anchors_hz(audiogram);
+/// The frequencies of the fit, Hz: the knots' (the audiogram's points and the octaves from
+/// 125 Hz up to `top_hz`), with points between them so that no two neighbours are more than
+/// [`GRID_OCTAVES`] apart. The OHC shift is measured at each, and the IHC part is what the
+/// audiogram asks beyond it.
+pub fn grid_hz(audiogram: &Audiogram, top_hz: f64) -> Vec<f64> {
+    let anchors = anchors_hz(audiogram, top_hz);
     let mut grid = vec![anchors[0]];
     for w in anchors.windows(2) {
         let octaves = (w[1] / w[0]).log2();
@@ -403,14 +415,14 @@ pub fn grid_hz(audiogram: &Audiogram) -> Vec<f64> {
 /// 16 kHz that are more than 0.3 octave from every point (so that the map is fitted over
 /// the whole cochlea, with the audiogram held flat beyond its ends, and no two knots are
 /// close enough to trade gain against each other).
-fn anchors_hz(audiogram: &Audiogram) -> Vec<f64> {
+fn anchors_hz(audiogram: &Audiogram, top_hz: f64) -> Vec<f64> {
     let (lo, hi) = FREQUENCY_RANGE_HZ;
     let points: Vec<f64> = audiogram.points().iter().map(|p| p.frequency_hz).collect();
     let mut anchors = points.clone();
     let octaves = (hi / lo).log2().round() as i32;
     for k in 0..=octaves {
         let f = lo * 2f64.powi(k);
-        if points.iter().all(|&p| (f / p).log2().abs() > 0.3) {
+        if f <= top_hz && points.iter().all(|&p| (f / p).log2().abs() > 0.3) {
             anchors.push(f);
         }
     }
@@ -528,6 +540,17 @@ mod tests {
         }
         let many = (0..17).map(|k| format!("{}:10", 200 + 100 * k)).collect::<Vec<_>>().join(",");
         assert!(Audiogram::parse(&many).unwrap_err().to_string().contains("1 to 16 points"));
+    }
+
+    #[test]
+    fn points_beyond_a_quarter_of_the_sampling_rate_are_refused() {
+        let mut c = CochleaConfig::default();
+        c.params.dt_s = 1e-4;
+        let e = HearingLoss::fit(&c, &Audiogram::parse("1000:10,4000:20").unwrap()).unwrap_err().to_string();
+        assert!(e.contains("points[1].frequency_hz") && e.contains("quarter"), "{e}");
+        let grid = grid_hz(&Audiogram::parse("1000:10").unwrap(), 2500.0);
+        assert!(grid.iter().all(|&f| f <= 2500.0) && grid.contains(&1000.0) && grid[0] == 125.0, "{grid:?}");
+        assert!(grid.windows(2).all(|w| (w[1] / w[0]).log2() <= GRID_OCTAVES + 1e-9), "{grid:?}");
     }
 
     #[test]

@@ -119,6 +119,30 @@ fn moderate_levels_land_near_greenwood() {
     }
 }
 
+/// A hearing loss on ROS: `corti launch --audiogram 1000:30` (the cochlea fits a flat 30 dB
+/// loss at start-up and says so on /rosout). A 1 kHz tone at 20 dB SPL, 10 dB below the
+/// impaired threshold, leaves the high-spontaneous fibres at the place near their
+/// spontaneous rate, where the normal ear drives them well above it.
+#[test]
+fn a_hearing_loss_quiets_the_auditory_nerve_at_the_place() {
+    let tone = "--freqs 1000 --level-db-spl 20 --duration 0.1 --json";
+    let script = format!("$B/corti launch {tone}; echo '--'; $B/corti launch {tone} --audiogram 1000:30");
+    let out = in_private_netns(domains::HEARING_LOSS, &script);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    let (normal, impaired) = stdout.split_once("--").expect("two runs");
+    let rate = |text: &str| -> f64 {
+        let rows: Vec<serde_json::Value> = json_lines(text);
+        assert_eq!(rows.len(), 1, "{text}");
+        rows[0]["place_channel_rates_by_type"][0].as_f64().unwrap_or(f64::NAN)
+    };
+    let (n, i) = (rate(normal), rate(impaired));
+    eprintln!("HSR at the place: normal {n:.1}, 30 dB loss {i:.1} spikes/s");
+    assert!(n > i + 20.0, "HSR at the place: normal {n:.1}, 30 dB loss {i:.1} spikes/s");
+    let said = String::from_utf8_lossy(&out.stderr);
+    assert!(said.contains("hearing loss 1000:30 fitted"), "{said}");
+}
+
 /// Two ears in two namespaces, each its own three nodes, do not hear each other.
 #[test]
 fn two_namespaces_stay_independent() {

@@ -56,6 +56,9 @@ pub const SOUND_ROOTS: u16 = 47;
 /// `dds_security_admits_the_keystore_and_refuses_the_rest`.
 pub const SROS2: u16 = 48;
 
+/// `a_hearing_loss_quiets_the_auditory_nerve_at_the_place`.
+pub const HEARING_LOSS: u16 = 49;
+
 /// A domain id the nodes must refuse (above ROS 2's range).
 pub const INVALID: u16 = 999;
 
@@ -88,6 +91,7 @@ pub const ALL: [u16; 27] = [
     SMALL_SHM,
     SOUND_ROOTS,
     SROS2,
+    HEARING_LOSS,
 ];
 
 #[cfg(test)]
