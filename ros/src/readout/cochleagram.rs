@@ -214,9 +214,10 @@ mod tests {
         let brightest = (0..100).max_by_key(|&r| px(last, r, 49)).unwrap();
         assert_eq!(brightest, 70);
         assert_eq!(px(last, 70, 49), 65535);
-        // 20 dB per 50 segments: 50 segments (7 rows) away is 20 dB of the 60 dB range down.
+        // A row shows the largest of its 7 segments: row 63 (segments 441–447) is 43 segments
+        // from the peak, 20 · 43 / 50 = 17.2 dB of the 60 dB range down.
         let v = f64::from(px(last, 63, 49)) / 65535.0;
-        assert!((v - 2.0 / 3.0).abs() < 0.03, "{v}");
+        assert!((v - (1.0 - 17.2 / 60.0)).abs() < 1e-4, "{v}");
         // The first picture has columns only at its right: the left is dark.
         assert_eq!(px(&pictures[0], 30, 0), 0);
         assert!(px(&pictures[0], 30, 49) > 60000);

@@ -63,7 +63,7 @@ pub const HEARING_LOSS: u16 = 49;
 pub const INVALID: u16 = 999;
 
 /// Every domain above that a test runs nodes in.
-pub const ALL: [u16; 27] = [
+pub const ALL: [u16; 28] = [
     PLAY_TONES,
     BAD_PARAMETERS,
     TWO_NAMESPACES,
