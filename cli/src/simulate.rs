@@ -92,6 +92,18 @@ fn print_hearing_loss(out: &mut impl Write, loss: &HearingLoss) -> Result<()> {
             s.normal_threshold_db_spl
         )?;
     }
+    if let Some(worst) =
+        loss.split.iter().max_by(|a, b| (a.ohc_db - a.loss_db_hl).total_cmp(&(b.ohc_db - b.loss_db_hl)))
+    {
+        let over = worst.ohc_db - worst.loss_db_hl;
+        if over > 1.0 {
+            writeln!(
+                out,
+                "  the OHC shift exceeds the loss by {over:.1} dB at {:.0} Hz: the audiogram is steeper there than the smooth OHC map can follow",
+                worst.frequency_hz
+            )?;
+        }
+    }
     Ok(())
 }
 
