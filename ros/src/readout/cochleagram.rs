@@ -68,6 +68,7 @@ pub struct LiveCochleagram {
     settings: Settings,
     /// The window of the columns, s (a new window length starts the picture again).
     window_s: f64,
+    /// Per column, per row: the largest |xi_r| in dB re 1 m.
     columns: VecDeque<Vec<f32>>,
     /// Simulated time since the last picture, s.
     since_s: f64,
@@ -97,10 +98,12 @@ impl LiveCochleagram {
         }
         let n = rl_peak_m.len();
         let rows = self.settings.rows.clamp(1, n);
+        // Each row's value in dB re 1 m, once per column (a picture then only shifts them).
         let column = (0..rows)
             .map(|r| {
                 let (a, b) = (r * n / rows, ((r + 1) * n / rows).max(r * n / rows + 1));
-                rl_peak_m[a..b].iter().fold(0.0f32, |m, v| if v.is_finite() { m.max(v.abs()) } else { m })
+                let v = rl_peak_m[a..b].iter().fold(0.0f32, |m, v| if v.is_finite() { m.max(v.abs()) } else { m });
+                20.0 * v.max(f32::MIN_POSITIVE).log10()
             })
             .collect();
         if self.columns.front().is_some_and(|c: &Vec<f32>| c.len() != rows) {
@@ -121,7 +124,8 @@ impl LiveCochleagram {
     /// The picture of the columns held, the oldest at the left (dark where none is yet).
     fn picture(&self, stamp: Time, rows: usize) -> Image {
         let width = self.width();
-        let top = self.columns.iter().flatten().fold(0.0f32, |m, &v| m.max(v)).max(FLOOR_M as f32);
+        let floor_db = 20.0 * (FLOOR_M as f32).log10();
+        let top_db = self.columns.iter().flatten().fold(floor_db, |m, &v| m.max(v));
         let range = self.settings.range_db;
         let bpp = self.settings.encoding.bytes_per_pixel();
         let step = width * bpp;
@@ -129,8 +133,7 @@ impl LiveCochleagram {
         let blank = width - self.columns.len();
         for (j, column) in self.columns.iter().enumerate() {
             for (r, &v) in column.iter().enumerate() {
-                let db = 20.0 * (f64::from(v.max(f32::MIN_POSITIVE)) / f64::from(top)).log10();
-                let t = ((db + range) / range).clamp(0.0, 1.0);
+                let t = ((f64::from(v - top_db) + range) / range).clamp(0.0, 1.0);
                 let at = r * step + (blank + j) * bpp;
                 match self.settings.encoding {
                     Encoding::Rgb8 => data[at..at + 3].copy_from_slice(&viridis(t)),
