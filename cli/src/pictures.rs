@@ -161,6 +161,7 @@ pub fn draw(
             neural_frame_s: neural.frame_s,
             rates: &neural.raw,
             input_pa: input_pa()?,
+            hearing_loss: req.hearing_loss.as_ref(),
         };
         arrays.write(path).with_context(|| format!("--save {}", path.display()))?;
         written.push(path.clone());
@@ -262,6 +263,7 @@ struct Arrays<'a> {
     neural_frame_s: f64,
     rates: &'a [Vec<Vec<f64>>; 3],
     input_pa: Vec<f32>,
+    hearing_loss: Option<&'a corti_model::hearing_loss::HearingLoss>,
 }
 
 impl Arrays<'_> {
@@ -290,6 +292,21 @@ impl Arrays<'_> {
         npz.add_array("sample_rate_hz", &aview0(&(1.0 / self.dt_s)))?;
         npz.add_array("frame_s", &aview0(&self.rl.frame_s))?;
         npz.add_array("neural_frame_s", &aview0(&self.neural_frame_s))?;
+        if let Some(loss) = self.hearing_loss {
+            // The loss applied (`--audiogram`): the OHC gain factor per segment, the IHC loss
+            // per channel (dB), and the fit's grid (Hz, dB HL, dB, dB).
+            let ohc: Vec<f64> = self.x_m.iter().map(|&x| loss.ohc_gain_at_place(x)).collect();
+            npz.add_array("ohc_gain", &Array1::from(ohc))?;
+            let ihc: Vec<f64> = self.channels.iter().map(|&c| loss.ihc_loss_db_at_place(self.x_m[c])).collect();
+            npz.add_array("channel_ihc_loss_db", &Array1::from(ihc))?;
+            let grid = |f: fn(&corti_model::hearing_loss::LossSplit) -> f64| {
+                Array1::from(loss.split.iter().map(f).collect::<Vec<_>>())
+            };
+            npz.add_array("audiogram_grid_hz", &grid(|s| s.frequency_hz))?;
+            npz.add_array("audiogram_loss_db_hl", &grid(|s| s.loss_db_hl))?;
+            npz.add_array("audiogram_ohc_db", &grid(|s| s.ohc_db))?;
+            npz.add_array("audiogram_ihc_db", &grid(|s| s.ihc_db))?;
+        }
         npz.finish()?;
         Ok(())
     }

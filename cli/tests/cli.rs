@@ -591,7 +591,18 @@ fn an_audiogram_is_fitted_reported_and_applied() {
     let args = ["simulate", "--tone", "1000", "--level-db-spl", "30", "--duration", "0.03", "--json"];
     let normal = json(&args);
     assert!(normal["audiogram"].is_null() && normal["hearing_loss"].is_null(), "{normal}");
-    let impaired = json(&[&args[..], &["--audiogram", "1000:30"]].concat());
+    let npz = scratch("audiogram").join("impaired.npz");
+    let npz_arg = npz.display().to_string();
+    let impaired = json(&[&args[..], &["--audiogram", "1000:30", "--save", &npz_arg]].concat());
+    // The arrays carry the loss applied: the OHC gain per segment, the IHC loss per channel,
+    // and the fit's grid.
+    let check = "import numpy as np, sys; a = np.load(sys.argv[1]); \
+        assert a['ohc_gain'].shape == (700,) and 0 <= a['ohc_gain'].min() < 0.9 and a['ohc_gain'].max() <= 1, a['ohc_gain']; \
+        assert a['channel_ihc_loss_db'].shape == (100,) and a['channel_ihc_loss_db'].min() >= 0; \
+        g = list(a['audiogram_grid_hz']); k = g.index(1000.0); \
+        assert abs(a['audiogram_ohc_db'][k] - 30) < 1 and a['audiogram_loss_db_hl'][k] == 30; print('ok')";
+    let out = std::process::Command::new("python3").args(["-c", check]).arg(&npz).output().expect("python3 runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert_eq!(impaired["audiogram"], "1000:30");
     let split = impaired["hearing_loss"]["split"].as_array().unwrap();
     let at_1k = split.iter().find(|s| s["frequency_hz"] == 1000.0).unwrap();
