@@ -436,6 +436,7 @@ pub async fn run(
     params.validate()?;
     let mut params = params;
     if !params.audiogram.trim().is_empty() {
+        say!(node, Info, "cochlea", "fitting the audiogram {} to the model (6–10 s on two cores)", params.audiogram);
         // Seconds of tones: off the async runtime.
         params = tokio::task::spawn_blocking(move || {
             let mut p = params;
