@@ -17,7 +17,7 @@ use faer::{c64, Mat};
 
 use super::micromechanics::{STATES, U_R, V, XI_O, XI_R};
 use super::pressure::Thomas;
-use super::{Cochlea, ModelError};
+use super::{Cochlea, CochleaConfig, ModelError};
 
 /// Errors of the linear analyses.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -327,6 +327,25 @@ impl Cochlea {
         }
         Ok(out)
     }
+}
+
+/// The cochlear input impedance `Z_c = p(0) / (A_st v_st)` at `frequency_hz`, Pa·s/m³
+/// (acoustic: base pressure per volume velocity of the stapes), of the linearised model of
+/// `config` (its MET linearised, or off) with the stapes moved rigidly, so that the cochlea
+/// alone answers (the middle ear's own load removed).
+pub fn input_impedance(config: &CochleaConfig, frequency_hz: f64) -> Result<c64, LinearError> {
+    let mut c = config.clone();
+    c.params.stapes = super::params::Stapes::Rigid;
+    c.threads = super::params::Threads::One;
+    c.met = match c.met {
+        super::params::Met::Off => super::params::Met::Off,
+        _ => super::params::Met::Linear,
+    };
+    let cochlea = Cochlea::new(c)?;
+    let r = cochlea.frequency_response(frequency_hz, c64::new(1.0, 0.0))?;
+    // A unit input acceleration moves a rigid stapes at v = 1 / (jω).
+    let v = c64::new(0.0, -1.0 / (2.0 * std::f64::consts::PI * frequency_hz));
+    Ok(r.pressure_pa[0] / (v * cochlea.config().params.stapes_area_m2))
 }
 
 /// Balances `a` in place by a diagonal similarity `D⁻¹ A D` with powers of two (Parlett &

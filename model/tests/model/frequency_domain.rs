@@ -2,7 +2,7 @@
 //! frequency-domain solve; and that solve matches a dense solve of the assembled state matrix.
 
 use super::common::{config, liu_neely, run};
-use corti_model::active::{Cochlea, Integrator, Met, Stapes};
+use corti_model::active::{Cochlea, CochleaConfig, Integrator, Met, Stapes};
 use corti_model::stimulus::db_spl_to_stapes_velocity;
 use faer::prelude::*;
 use faer::{c64, Mat};
@@ -73,4 +73,29 @@ fn segment_solve_matches_dense_state_space_solve() {
             assert!((x[(5 * i, 0)] - z).norm() < 1e-8 * peak, "{stapes:?}: segment {i}");
         }
     }
+}
+
+/// The cochlear input impedance (base pressure per stapes volume velocity, rigidly driven):
+/// about 2e10 Pa·s/m³ and nearly resistive above 500 Hz in human temporal bones (Aibara et
+/// al. 2001, Hear. Res. 152:100, as recalled; the middle-ear spec's independent check). The
+/// model: 1.9e10 at 1 kHz, within a factor 1.5 of 2e10 and within 30° of real from 500 Hz to
+/// 8 kHz, active and passive; and the default middle-ear resistance is matched to it (within
+/// 10 % at 1 kHz), so that the stapes absorbs what comes back from the cochlea.
+#[test]
+fn the_cochlear_input_impedance_is_the_human_one() {
+    use corti_model::active::linear::input_impedance;
+    for met in [Met::Boltzmann, Met::Off] {
+        let config = CochleaConfig { met, ..Default::default() };
+        for f in [500.0, 1000.0, 2000.0, 4000.0, 8000.0] {
+            let z = input_impedance(&config, f).unwrap();
+            let (m, phase) = (z.norm(), z.arg().to_degrees());
+            assert!((2e10 / 1.5..=2e10 * 1.5).contains(&m), "{met:?}, {f} Hz: |Z_c| = {m:.3e} Pa·s/m³");
+            assert!(phase.abs() < 30.0, "{met:?}, {f} Hz: phase {phase:.1}°");
+        }
+        let at_1k = input_impedance(&config, 1000.0).unwrap().norm();
+        assert!((1.5e10..=2.5e10).contains(&at_1k), "{met:?}: |Z_c(1 kHz)| = {at_1k:.3e}");
+        let r_me = config.params.middle_ear_resistance_pa_s_per_m3;
+        assert!((at_1k / r_me - 1.0).abs() < 0.1, "{met:?}: |Z_c| {at_1k:.3e} vs R_me {r_me:.3e}");
+    }
+    assert!(input_impedance(&CochleaConfig::default(), -1.0).is_err());
 }
