@@ -268,7 +268,7 @@ impl HearingLoss {
                 return Err(OutOfRange::new(
                     "segments",
                     config.params.segments as f64,
-                    "enough for each half octave of the audiogram to peak at a segment of its own",
+                    "enough for each third of an octave of the fit's grid to peak at a segment of its own",
                 )
                 .into());
             }
@@ -351,7 +351,8 @@ impl HearingLoss {
         if self.split.iter().all(|s| s.ohc_gain == 1.0) {
             return Vec::new();
         }
-        self.split.iter().rev().map(|s| GainKnot { place_m: s.place_m, gain: s.ohc_gain }).collect()
+        let (places, gains): (Vec<f64>, Vec<f64>) = self.split.iter().map(|s| (s.place_m, s.ohc_gain)).unzip();
+        knots_at(&places, &gains)
     }
 
     /// `config` with this loss's OHC gain map.
@@ -388,9 +389,14 @@ impl HearingLoss {
 /// `gains`.
 fn with_knots(config: &CochleaConfig, places: &[f64], gains: &[f64]) -> CochleaConfig {
     let mut c = config.clone();
-    c.params.ohc_gain_knots =
-        places.iter().zip(gains).rev().map(|(&place_m, &gain)| GainKnot { place_m, gain }).collect();
+    c.params.ohc_gain_knots = knots_at(places, gains);
     c
+}
+
+/// The knots of `gains` at `places` (decreasing, as the grid's frequencies increase), in
+/// increasing place as the map wants them.
+fn knots_at(places: &[f64], gains: &[f64]) -> Vec<GainKnot> {
+    places.iter().zip(gains).rev().map(|(&place_m, &gain)| GainKnot { place_m, gain }).collect()
 }
 
 /// The frequencies of the fit, Hz: the knots' (the audiogram's points and the octaves from

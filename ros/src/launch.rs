@@ -413,8 +413,10 @@ impl Driver {
         let mut announced = Box::pin(self.streams.async_stream());
         let mut status = Box::pin(self.status.async_stream());
         // A cochlea that fits a hearing loss first subscribes seconds later: wait for its
-        // status (at most a minute; on a slow machine the tones then find it later).
-        let _ = tokio::time::timeout(Duration::from_secs(60), status.next()).await;
+        // status (a minute; ten when this launcher gave it an audiogram, as the fit takes
+        // 6–10 s here and several times that on a slow, busy machine).
+        let wait = if opts.audiogram.is_some() { 600 } else { 60 };
+        let _ = tokio::time::timeout(Duration::from_secs(wait), status.next()).await;
         for (f, spec) in items {
             let uri = matches!(spec.kind, StimulusSpec::WAV_FILE | StimulusSpec::BAG).then(|| spec.uri.clone());
             let reply = play(&self.client, spec, &self.ns).await?;

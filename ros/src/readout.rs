@@ -904,14 +904,10 @@ pub fn stimulus_frequency(spec: &StimulusSpec, t_s: f64, peak_m: f64, gw: &Green
 mod tests {
     use super::*;
 
-    /// The fallback's frames carry the three fibre types on every channel: spontaneous rates
-    /// in silence (HSR > MSR > LSR), and a channel driven by the rms velocity of a profile
-    /// above its spontaneous rate in every type.
-    #[test]
-    fn profiles_drive_three_fibre_types() {
-        let mut r = Readout::new(ReadoutParams { neural_source: NeuralSource::Profile, ..Default::default() }, false);
-        let n = 700;
-        let profile = |k: u64, u: f32| CochleaProfile {
+    /// Profile `k` (10 ms windows) of stream 3 with `n` segments, every segment driven at the
+    /// rms RL velocity `u` (m/s) of a 1 kHz carrier.
+    fn driven_profile(k: u64, u: f32, n: usize) -> CochleaProfile {
+        CochleaProfile {
             header: Header { stamp: Time::from_seconds(0.01 * k as f64), frame_id: String::new() },
             stream_id: 3,
             step_index: 1000 * k,
@@ -920,7 +916,17 @@ mod tests {
             rl_velocity_rms: vec![u; n],
             rl_displacement_rms: vec![u / (2.0 * std::f32::consts::PI * 1000.0); n],
             ..Default::default()
-        };
+        }
+    }
+
+    /// The fallback's frames carry the three fibre types on every channel: spontaneous rates
+    /// in silence (HSR > MSR > LSR), and a channel driven by the rms velocity of a profile
+    /// above its spontaneous rate in every type.
+    #[test]
+    fn profiles_drive_three_fibre_types() {
+        let mut r = Readout::new(ReadoutParams { neural_source: NeuralSource::Profile, ..Default::default() }, false);
+        let n = 700;
+        let profile = |k: u64, u: f32| driven_profile(k, u, n);
         let mut quiet = Vec::new();
         let mut loud = Vec::new();
         for k in 1..=20 {
@@ -968,16 +974,7 @@ mod tests {
             ihc_loss_db: ihc,
             ..Default::default()
         };
-        let profile = |k: u64, u: f32| CochleaProfile {
-            header: Header { stamp: Time::from_seconds(0.01 * k as f64), frame_id: String::new() },
-            stream_id: 3,
-            step_index: 1000 * k,
-            window: 0.01,
-            rl_displacement: vec![1e-9; n],
-            rl_velocity_rms: vec![u; n],
-            rl_displacement_rms: vec![u / (2.0 * std::f32::consts::PI * 1000.0); n],
-            ..Default::default()
-        };
+        let profile = |k: u64, u: f32| driven_profile(k, u, n);
         let last_rate = |ihc: Vec<f32>, u: f32| {
             let mut r =
                 Readout::new(ReadoutParams { neural_source: NeuralSource::Profile, ..Default::default() }, false);

@@ -40,7 +40,7 @@
 use faer::c64;
 
 use super::linear::LinearError;
-use super::params::{ActiveParams, Met, Stapes};
+use super::params::{ActiveParams, Met};
 use super::{Cochlea, CochleaConfig, ModelError};
 use crate::fe::reduce::{shift_at, ActiveCalibration, CalibrationKnot, FeSegments, ShiftKnot};
 
@@ -147,12 +147,8 @@ fn with(set: &FeSegments, base: &ActiveParams, cal: &ActiveCalibration) -> Activ
 
 /// `|Z_c|` at 1 kHz, the passive cochlear input impedance with a rigid stapes, Pa·s/m³.
 fn input_impedance(set: &FeSegments, base: &ActiveParams, cal: &ActiveCalibration) -> Result<f64, CalibrationError> {
-    let mut rigid = with(set, base, cal);
-    rigid.stapes = Stapes::Rigid;
-    let (_, _, p0) = peak(&rigid, Met::Off, CALIBRATION_HZ)?;
-    // Rigid stapes: v = a / (jω) for the unit input acceleration; Z_c = p(0) / (Ast v).
-    let v = c64::new(0.0, -1.0 / (2.0 * std::f64::consts::PI * CALIBRATION_HZ));
-    Ok((p0 / (v * rigid.stapes_area_m2)).norm())
+    let config = CochleaConfig { params: with(set, base, cal), met: Met::Off, ..Default::default() };
+    Ok(super::linear::input_impedance(&config, CALIBRATION_HZ)?.norm())
 }
 
 /// The active gain at `frequency_hz` (peak `|xi_r|`, linearised over passive), dB.
