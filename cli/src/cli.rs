@@ -49,6 +49,9 @@ pub enum Command {
     /// Auditory-nerve fibres (high, medium and low spontaneous rate) of the channel whose CF is
     /// a tone: spontaneous, onset and adapted rates and phase locking against level.
     Neural(NeuralArgs),
+    /// Distortion-product otoacoustic emissions in the sealed ear canal of the two-port middle
+    /// ear: one point, a DP-gram (`--f2 FROM:TO:1/4oct`) or an I/O function (`--l2 FROM:TO:STEP`).
+    Dpoae(DpoaeArgs),
     /// DDS-Security (SROS2) keystores without a ROS install: `create-keystore DIR`, then
     /// `create-enclave DIR /NAME` for each enclave. The nodes use it with
     /// `ROS_SECURITY_ENABLE=true ROS_SECURITY_KEYSTORE=DIR` and `--ros-args --enclave /NAME`
@@ -59,6 +62,59 @@ pub enum Command {
         #[command(subcommand)]
         what: SecurityCommand,
     },
+}
+
+/// `corti dpoae`.
+#[derive(Debug, Clone, Args)]
+pub struct DpoaeArgs {
+    /// Model options (the middle ear is the two-port of `--middle-ear`).
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// `f2`, Hz, or a DP-gram `FROM:TO:1/Noct` (e.g. `1000:6000:1/4oct`, 11 points), or a
+    /// comma-separated list. Put on a 20 Hz grid (with the default window).
+    #[arg(long, default_value = "2000")]
+    pub f2: String,
+    /// `f2 / f1` wanted.
+    #[arg(long, default_value_t = 1.22, allow_negative_numbers = true)]
+    pub ratio: f64,
+    /// `L1`, dB re 20 µPa amplitude in the ear canal (ignored with `--scissors`).
+    #[arg(long, default_value_t = 65.0, allow_negative_numbers = true)]
+    pub l1: f64,
+    /// `L2`, dB re 20 µPa amplitude, or an I/O function `FROM:TO:STEP` or a list.
+    #[arg(long, default_value = "55", allow_hyphen_values = true)]
+    pub l2: String,
+    /// The scissors paradigm: `L1 = 0.4 L2 + 39` (Kummer et al. 1998).
+    #[arg(long)]
+    pub scissors: bool,
+    /// The middle ear: `two-port` (matched oval window, the forward gain normalised to 1e-4
+    /// (m/s)/Pa at 1 kHz), `talmadge` (Talmadge's oval window, normalised), `talmadge-21.4`
+    /// (Talmadge's oval window and ossicular gain, +9.6 dB).
+    #[arg(long, value_enum, default_value = "two-port")]
+    pub middle_ear: MiddleEarArg,
+    /// Stimulus duration, s.
+    #[arg(long, default_value_t = 0.2, allow_negative_numbers = true)]
+    pub duration: f64,
+    /// The analysed end of it, s.
+    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
+    pub window: f64,
+    /// One JSON object per point (one line each).
+    #[arg(long)]
+    pub json: bool,
+    /// Write the DP-gram or the I/O function as a PNG.
+    #[arg(long, value_name = "FILE.png")]
+    pub plot: Option<PathBuf>,
+}
+
+/// The two-port middle ear of `corti dpoae`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum MiddleEarArg {
+    /// The matched oval window (the default of `two_port`).
+    TwoPort,
+    /// Talmadge's oval window, the ossicular gain normalised.
+    Talmadge,
+    /// Talmadge's oval window and ossicular gain 21.4.
+    #[value(name = "talmadge-21.4")]
+    Talmadge214,
 }
 
 /// `corti neural`.
@@ -274,9 +330,10 @@ pub struct ModelArgs {
     /// Small-signal (linear) MET instead of the Boltzmann.
     #[arg(long)]
     pub linear: bool,
-    /// Time integrator.
-    #[arg(long, value_enum, default_value = "trapezoidal")]
-    pub integrator: IntegratorArg,
+    /// Time integrator (default trapezoidal; `corti dpoae`: rk4, whose emissions are converged
+    /// at 10 µs where the trapezoidal rule's are within about 3 dB).
+    #[arg(long, value_enum)]
+    pub integrator: Option<IntegratorArg>,
     /// Number type of the trapezoidal kernel.
     #[arg(long, value_enum, default_value = "f64")]
     pub precision: PrecisionArg,

@@ -8,11 +8,13 @@
 //!   or the paper's Fig. 5) and `corti stability`.
 //! - [`levels`]: `corti levels`, the characteristic place against level.
 //! - [`neural`]: `corti neural`, the three fibre types of a tone's CF channel against level.
+//! - [`dpoae`]: `corti dpoae`, distortion-product otoacoustic emissions.
 //! - [`fe`]: `corti fe`, the finite-element box model and its export for the active model.
 //! - [`pictures`]: cochleagrams and neurograms of any run of `corti simulate`.
 //! - [`figures`]: PNG figures with axes, units and legends.
 
 pub mod cli;
+pub mod dpoae;
 pub mod fe;
 pub mod figures;
 pub mod levels;

@@ -12,24 +12,29 @@ use crate::simulate::model_config;
 
 /// Levels from `FROM:TO:STEP` (inclusive) or a comma-separated list, dB SPL.
 pub fn parse_levels(spec: &str) -> Result<Vec<f64>> {
-    let num = |t: &str| t.trim().parse::<f64>().with_context(|| format!("--levels: {t:?} is not a number"));
+    parse_range("--levels", spec)
+}
+
+/// Values of option `flag` from `FROM:TO:STEP` (inclusive) or a comma-separated list.
+pub fn parse_range(flag: &str, spec: &str) -> Result<Vec<f64>> {
+    let num = |t: &str| t.trim().parse::<f64>().with_context(|| format!("{flag}: {t:?} is not a number"));
     let levels = if spec.contains(':') {
         let parts: Vec<&str> = spec.split(':').collect();
-        let [from, to, step] = parts.as_slice() else { bail!("--levels {spec:?}: give FROM:TO:STEP") };
+        let [from, to, step] = parts.as_slice() else { bail!("{flag} {spec:?}: give FROM:TO:STEP") };
         let (from, to, step) = (num(from)?, num(to)?, num(step)?);
         if !(step > 0.0 && step.is_finite() && from.is_finite() && to.is_finite() && to >= from) {
-            bail!("--levels {spec:?}: STEP must be > 0 and TO >= FROM");
+            bail!("{flag} {spec:?}: STEP must be > 0 and TO >= FROM");
         }
         let n = ((to - from) / step + 1e-9).floor() as usize + 1;
         if n > 200 {
-            bail!("--levels {spec:?}: {n} levels, at most 200");
+            bail!("{flag} {spec:?}: {n} values, at most 200");
         }
         (0..n).map(|i| from + step * i as f64).collect()
     } else {
         spec.split(',').map(num).collect::<Result<Vec<_>>>()?
     };
     if levels.is_empty() || levels.len() > 200 {
-        bail!("--levels {spec:?}: give 1 to 200 levels");
+        bail!("{flag} {spec:?}: give 1 to 200 values");
     }
     Ok(levels)
 }

@@ -12,7 +12,7 @@ use corti_model::analysis::{tone_response, ToneResponse};
 use corti_model::hearing_loss::{Audiogram, HearingLoss};
 use corti_model::stimulus::{db_spl_to_stapes_velocity, Stimulus, STAPES_VELOCITY_PER_PA};
 
-use crate::cli::{ModelArgs, SimulateArgs};
+use crate::cli::{IntegratorArg, ModelArgs, SimulateArgs};
 use crate::figures::{line_and_surface, line_plot, Curve, LinePlot, Surface};
 use corti_bench::cpu_time::CpuTimer;
 
@@ -46,7 +46,7 @@ pub fn model_config(m: &ModelArgs) -> Result<CochleaConfig> {
         } else {
             Met::Boltzmann
         },
-        integrator: m.integrator.into(),
+        integrator: m.integrator.unwrap_or(IntegratorArg::Trapezoidal).into(),
         precision: m.precision.into(),
         threads: Threads::from_count(i64::from(m.threads)).unwrap_or_default(),
         input: StapesInput::Acceleration,
@@ -510,6 +510,7 @@ fn print_tone(s: &Summary, cochlea: &Cochlea) -> Result<()> {
         match cochlea.config().params.stapes {
             corti_model::active::Stapes::MiddleEar => "middle-ear loaded",
             corti_model::active::Stapes::Rigid => "rigid",
+            corti_model::active::Stapes::TwoPort => "two-port middle ear and sealed ear canal",
         }
     )?;
     writeln!(

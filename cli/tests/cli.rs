@@ -624,3 +624,48 @@ fn an_audiogram_is_fitted_reported_and_applied() {
         assert!(err.contains(needle), "{bad}: {err}");
     }
 }
+
+/// `corti dpoae`: a point's JSON has the keys and the level convention; a DP-gram and
+/// an I/O function write their PNGs, the I/O its fitted slopes; bad input names the option.
+#[test]
+fn dpoae_reports_points_dp_grams_and_io_functions() {
+    let out = corti(&["dpoae", "--f2", "2000", "--json"]);
+    let lines = json_lines(&out);
+    assert_eq!(lines.len(), 1);
+    let p = &lines[0];
+    for key in
+        ["f1_hz", "f2_hz", "fdp_hz", "ldp_db_spl", "noise_floor_db_spl", "snr_db", "steady", "present", "other_dp"]
+    {
+        assert!(!p[key].is_null(), "{key} missing: {p}");
+    }
+    assert_eq!(p["level_ref"], "20uPa_amplitude");
+    assert_eq!(p["f1_hz"], 1640.0);
+    assert_eq!(p["fdp_hz"], 1280.0);
+    assert_eq!(p["scheme"], "rk4");
+    assert!(p["other_dp"].as_array().unwrap().iter().any(|c| c["name"] == "3f1-2f2"));
+    let dir = scratch("dpoae");
+    let gram = dir.join("gram.png");
+    let out = corti(&["dpoae", "--f2", "1000:2000:1/2oct", "--json", "--plot", gram.to_str().unwrap()]);
+    let lines = json_lines(&out);
+    let f2: Vec<f64> = lines.iter().map(|l| l["f2_hz"].as_f64().unwrap()).collect();
+    assert_eq!(f2, [1000.0, 1420.0, 2000.0], "{f2:?}");
+    assert_eq!(png_size(&gram), (900, 560));
+    let io = dir.join("io.png");
+    let out =
+        corti(&["dpoae", "--f2", "3000", "--l2", "20:50:10", "--scissors", "--json", "--plot", io.to_str().unwrap()]);
+    let lines = json_lines(&out);
+    assert_eq!(lines.len(), 5, "4 points and the fit");
+    assert_eq!(lines[0]["l1_db_spl"], 47.0);
+    assert!(lines[4]["io_fit"]["slope_low_db_per_db"].is_number(), "{}", lines[4]);
+    assert_eq!(png_size(&io), (900, 560));
+    for (args, needle) in [
+        (&["dpoae", "--ratio", "3"][..], "ratio"),
+        (&["dpoae", "--f2", "50"][..], "f2_hz"),
+        (&["dpoae", "--f2", "1000:2000:1/4oct", "--l2", "20:40:10"][..], "not both"),
+        (&["dpoae", "--l2", "x"][..], "--l2"),
+    ] {
+        let out = corti(args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains(needle), "{args:?}: {err}");
+    }
+}

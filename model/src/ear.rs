@@ -14,9 +14,11 @@
 //! The middle ear is flat today: stapes velocity `v_st = G p_ec` with `G = 1e-4 (m/s)/Pa`
 //! ([`STAPES_VELOCITY_PER_PA`]), the map the stimuli and recorded sounds use to turn a level
 //! or a pressure into stapes motion. The middle ear's *load* on the stapes as the cochlea sees
-//! it (`Stapes::MiddleEar`, a resistance and a mass) is part of the cochlea's parameters. A
-//! middle-ear model with dynamics (a two-port, for otoacoustic emissions) is a new variant of
-//! [`MiddleEarParams`] with its own coeffs and state, stepped in [`Ear::step_block`].
+//! it is the cochlea's stapes boundary: the resistive load (`Stapes::MiddleEar`, a resistance
+//! and a mass, the default) or the reciprocal two-port with a sealed ear canal
+//! (`Stapes::TwoPort`), whose states are stepped with the fluid because the base pressure at
+//! the new time enters them; its ear-canal pressure (the stimulus and the emission) comes out
+//! per step in [`Frames::ear_canal_pressure`](crate::active::Frames::ear_canal_pressure).
 
 use crate::active::{Cochlea, CochleaConfig, Frames, ModelError, Sample, StapesInput, StepError};
 use crate::check::{check, OutOfRange};

@@ -16,6 +16,8 @@
 //! - [`ear`]: the ear's composition, ear-canal pressure → middle ear → cochlea → neural drive.
 //! - [`hearing_loss`]: an audiogram's loss split into the OHCs' part (a smooth map of their gain
 //!   along the cochlea, fitted to the model's own thresholds) and the IHCs' (the neural drive).
+//! - [`oae`]: distortion-product otoacoustic emissions in the ear-canal pressure of the two-port
+//!   middle ear.
 //! - [`check`]: the range errors every parameter type shares.
 //!
 //! SI units throughout (metres, seconds, pascals, volts); names carry the unit where a number
@@ -30,6 +32,7 @@ pub mod fe;
 pub mod greenwood;
 pub mod hearing_loss;
 pub mod neural;
+pub mod oae;
 pub mod place;
 pub mod sound;
 pub mod stimulus;

@@ -17,7 +17,9 @@ mod model {
     mod hearing_loss;
     mod integrators;
     mod level;
+    mod middle_ear;
     mod neural;
+    mod oae;
     mod place;
     mod precision;
     mod self_oscillation;

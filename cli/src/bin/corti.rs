@@ -21,6 +21,7 @@ fn run(cli: &Cli) -> Result<()> {
         Command::Bench { what: BenchCommand::Neural(args) } => corti_bench::neural::bench(args),
         Command::Security { what } => security(what),
         Command::Neural(args) => corti::neural::run(args),
+        Command::Dpoae(args) => corti::dpoae::run(args),
     }
 }
 

@@ -64,6 +64,8 @@ pub struct Frames<T: Sample = f64> {
     capacity: usize,
     len: usize,
     data: [Vec<T>; 5],
+    /// Per frame: the stapes velocity (m/s) and the ear-canal pressure (Pa).
+    stapes: Vec<[f64; 2]>,
 }
 
 impl Frames<f64> {
@@ -91,6 +93,7 @@ impl<T: Sample> Frames<T> {
             capacity,
             len: 0,
             data: std::array::from_fn(|_| vec![T::default(); stride * capacity]),
+            stapes: vec![[0.0; 2]; capacity],
         }
     }
 
@@ -147,6 +150,24 @@ impl<T: Sample> Frames<T> {
     /// Pressure (Pa) of frame `j`.
     pub fn pressure(&self, j: usize) -> &[T] {
         self.get(Output::Pressure, j)
+    }
+
+    /// Stapes velocity (m/s) after step `j`. Panics if `j >= capacity()`.
+    pub fn stapes_velocity(&self, j: usize) -> f64 {
+        self.stapes[j][0]
+    }
+
+    /// Ear-canal pressure (Pa) after step `j`: with the two-port middle ear the probe's
+    /// source pressure plus the cochlea's emission, `p_src - K_ec G_me Ast x_s`; with the
+    /// other boundaries the source pressure `v_in / 1e-4` alone. Panics if `j >= capacity()`.
+    pub fn ear_canal_pressure(&self, j: usize) -> f64 {
+        self.stapes[j][1]
+    }
+
+    pub(crate) fn set_stapes(&mut self, j: usize, velocity_m_per_s: f64, ear_canal_pa: f64) {
+        if let Some(s) = self.stapes.get_mut(j) {
+            *s = [velocity_m_per_s, ear_canal_pa];
+        }
     }
 
     /// The five outputs' storage (row `j` of output `k` starts at `ptr[k] + j · stride`),

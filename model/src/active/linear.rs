@@ -60,6 +60,11 @@ pub struct FrequencyResponse {
     pub ohc_potential_v: Vec<c64>,
     /// Pressure, Pa.
     pub pressure_pa: Vec<c64>,
+    /// Stapes velocity, m/s.
+    pub stapes_velocity_m_per_s: c64,
+    /// Ear-canal pressure, Pa: the source pressure `v_in / 1e-4` minus, with the two-port, the
+    /// canal's compression `K_ec G_me Ast x_s` (what [`Frames::ear_canal_pressure`](super::Frames::ear_canal_pressure) holds).
+    pub ear_canal_pressure_pa: c64,
 }
 
 /// What the eigenvalues of the linearised model say.
@@ -107,7 +112,8 @@ impl Cochlea {
     ///
     /// With a rigid stapes `A` is 5N × 5N (segment-major `x[5 i + s]`) and `b` is per unit
     /// stapes acceleration (m/s²). With the middle-ear load the stapes velocity `v` is state
-    /// `5N`, `m v' = 2 r v_in - r v - Ast p(0)`, and `b` is per unit input velocity `v_in`
+    /// `5N` (and, with the two-port's stiffness, its displacement `x` state `5N + 1`),
+    /// `m v' = f v_in - r v - k x - Ast p(0)`, and `b` is per unit input velocity `v_in`
     /// (m/s): the fluid sees `a_st = v'`, whose `p(0)` part moves onto the diagonal of row 0.
     /// The viscous terms of the perilymph are included, except the rigid stapes's own
     /// `-R_f Ast v_in / dx` in row 0, a term of the input's integral that `b` cannot carry
@@ -117,7 +123,8 @@ impl Cochlea {
         let n = locals.len();
         let p = &self.config().params;
         let source = -p.fluid_density_kg_per_m3 * p.stapes_area_m2 / p.dx_m();
-        let stapes = p.stapes_load();
+        let stapes = self.stapes_load().copied();
+        let stiff = stapes.map_or(0.0, |s| s.stiffness_n_per_m);
         let tinv = match &stapes {
             None => self.pressure_inverse(self.pressure_matrix())?,
             Some(s) => {
@@ -127,7 +134,7 @@ impl Cochlea {
             }
         };
         let helicotrema = p.helicotrema();
-        let order = STATES * n + usize::from(stapes.is_some());
+        let order = STATES * n + usize::from(stapes.is_some()) + usize::from(stiff != 0.0);
         // With a helicotrema resistance the last fluid row's right-hand side holds
         // `source_per_flow · U`, `U = Ast v + Σ w_j u_r,j dx` (v = v_in when rigid).
         let dx = p.dx_m();
@@ -144,14 +151,15 @@ impl Cochlea {
         // p = T⁻¹ (L x + e_0 s_0): the stapes term per unit of the input (rigid: a_st) and,
         // loaded, per unit stapes velocity (`-source r / m`).
         let viscous = p.stapes_viscous_source();
-        let (s_input, s_v) = match &stapes {
-            None => (source, 0.0),
+        let (s_input, s_v, s_x) = match &stapes {
+            None => (source, 0.0, 0.0),
             Some(s) => (
-                source * 2.0 * s.resistance_n_s_per_m / s.mass_kg,
+                source * s.drive_n_s_per_m / s.mass_kg,
                 viscous - source * s.resistance_n_s_per_m / s.mass_kg,
+                -source * s.stiffness_n_per_m / s.mass_kg,
             ),
         };
-        let vs = STATES * n;
+        let (vs, xs) = (STATES * n, STATES * n + 1);
         let add_pressure_row = |a: &mut Mat<f64>, b: &mut [f64], row: usize, i: usize, weight: f64| {
             for (j, lj) in locals.iter().enumerate() {
                 let g = weight * tinv[(i, j)];
@@ -162,6 +170,9 @@ impl Cochlea {
             b[row] += weight * tinv[(i, 0)] * s_input;
             if stapes.is_some() {
                 a[(row, vs)] += weight * tinv[(i, 0)] * s_v;
+            }
+            if stiff != 0.0 {
+                a[(row, xs)] += weight * tinv[(i, 0)] * s_x;
             }
             if let Some(hel) = &helicotrema {
                 let g = weight * tinv[(i, n - 1)] * hel.source_per_flow;
@@ -177,10 +188,14 @@ impl Cochlea {
             add_pressure_row(&mut a, &mut b_st, STATES * i + U_R, i, li.b[U_R]);
         }
         if let Some(s) = &stapes {
-            // v' = (2 r v_in - r v - Ast p_0) / m.
+            // v' = (f v_in - r v - k x - Ast p_0) / m, x' = v.
             a[(vs, vs)] -= s.resistance_n_s_per_m / s.mass_kg;
-            b_st[vs] += 2.0 * s.resistance_n_s_per_m / s.mass_kg;
+            b_st[vs] += s.drive_n_s_per_m / s.mass_kg;
             add_pressure_row(&mut a, &mut b_st, vs, 0, -s.area_m2 / s.mass_kg);
+            if stiff != 0.0 {
+                a[(vs, xs)] -= stiff / s.mass_kg;
+                a[(xs, vs)] = 1.0;
+            }
         }
         Ok((a, b_st))
     }
@@ -253,14 +268,15 @@ impl Cochlea {
         let p_par = &self.config().params;
         let source = -p_par.fluid_density_kg_per_m3 * p_par.stapes_area_m2 / p_par.dx_m();
         // The stapes velocity per unit input acceleration and per pascal of p(0): rigid,
-        // v = a / (jω); loaded, v = (2 r a / (jω) - Ast p_0) / (jω m + r). Row 0's source is
-        // `source a_st + viscous v = (source jω + viscous) v`.
+        // v = a / (jω); loaded, v = (f a / (jω) - Ast p_0) / z with z = r + jω m + k / (jω).
+        // Row 0's source is `source a_st + viscous v = (source jω + viscous) v`.
         let zero = c64::new(0.0, 0.0);
-        let (v_per_input, v_per_p0) = match p_par.stapes_load() {
+        let (v_per_input, v_per_p0) = match self.stapes_load() {
             None => (c64::new(1.0, 0.0) / jw, zero),
             Some(s) => {
-                let z = c64::new(s.resistance_n_s_per_m, omega * s.mass_kg);
-                (c64::new(2.0 * s.resistance_n_s_per_m, 0.0) / (jw * z), c64::new(-s.area_m2, 0.0) / z)
+                let (re, im) = s.impedance(omega);
+                let z = c64::new(re, im);
+                (c64::new(s.drive_n_s_per_m, 0.0) / (jw * z), c64::new(-s.area_m2, 0.0) / z)
             }
         };
         let s_per_v = jw * source + p_par.stapes_viscous_source();
@@ -306,7 +322,16 @@ impl Cochlea {
         rhs[(0, 0)] = accel_amplitude * v_per_input * s_per_v;
         rhs[(n - 1, 0)] += last_rhs;
         let p = lu.solve(&rhs);
+        let p0 = p[(0, 0)];
+        let v_st = v_per_input * accel_amplitude + v_per_p0 * p0;
+        let source_pa = accel_amplitude / jw / crate::stimulus::STAPES_VELOCITY_PER_PA;
+        let ear_canal = match self.stapes_load().and_then(|s| s.ear_canal) {
+            Some(e) => source_pa - v_st / jw * e.pressure_per_displacement_pa_per_m,
+            None => source_pa,
+        };
         let mut out = FrequencyResponse {
+            stapes_velocity_m_per_s: v_st,
+            ear_canal_pressure_pa: ear_canal,
             frequency_hz,
             rl_displacement_m: Vec::with_capacity(n),
             bm_displacement_m: Vec::with_capacity(n),

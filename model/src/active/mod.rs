@@ -46,8 +46,8 @@ use serde::{Deserialize, Serialize};
 
 pub use frames::{Frames, Output, Sample};
 pub use params::{
-    ohc_gain_at, ActiveParams, GainKnot, Helicotrema, Integrator, LogQuadratic, Met, ParamError, Precision, Stapes,
-    StapesInput, StapesLoad, Threads,
+    ohc_gain_at, ActiveParams, EarCanal, GainKnot, Helicotrema, Integrator, LogQuadratic, Met, ParamError, Precision,
+    Stapes, StapesInput, StapesLoad, Threads, TwoPort,
 };
 
 use micromechanics::Local;
@@ -128,6 +128,13 @@ pub enum ModelError {
         /// What the system said.
         reason: String,
     },
+    /// The two-port's ossicular gain could not be normalised (the cochlea's linear
+    /// frequency solve failed at 1 kHz).
+    #[error("two_port.ossicular_gain: the normalisation to 1e-4 (m/s)/Pa at 1 kHz failed: {reason}")]
+    Normalisation {
+        /// What the solve said.
+        reason: String,
+    },
     /// A saved state does not fit this model.
     #[error("saved state has {found} segments, the model has {expected}")]
     StateMismatch {
@@ -190,6 +197,8 @@ pub struct State {
     pub(crate) a_st: f64,
     /// Stapes velocity at the current time, m/s (with the middle-ear load; 0 when rigid).
     pub(crate) stapes_v: f64,
+    /// Stapes displacement at the current time, m (a state of the two-port only; 0 otherwise).
+    pub(crate) stapes_x: f64,
     /// Input velocity `v_in` at the current time, m/s (the input integrated or differentiated).
     pub(crate) v_in: f64,
     /// Volume velocity through the helicotrema, m³/s (0 without its resistance).
@@ -209,6 +218,7 @@ impl State {
             input_hist: [0.0; 2],
             a_st: 0.0,
             stapes_v: 0.0,
+            stapes_x: 0.0,
             v_in: 0.0,
             helicotrema_u: 0.0,
             helicotrema_u_prev: 0.0,
@@ -222,6 +232,7 @@ impl State {
         self.input_hist = [0.0; 2];
         self.a_st = 0.0;
         self.stapes_v = 0.0;
+        self.stapes_x = 0.0;
         self.v_in = 0.0;
         self.helicotrema_u = 0.0;
         self.helicotrema_u_prev = 0.0;
@@ -250,6 +261,11 @@ impl State {
     /// Stapes velocity, m/s (the input velocity itself for a rigid stapes).
     pub fn stapes_velocity_m_per_s(&self) -> f64 {
         self.stapes_v
+    }
+
+    /// Stapes displacement, m (the two-port's; 0 for the other boundaries).
+    pub fn stapes_displacement_m(&self) -> f64 {
+        self.stapes_x
     }
 
     /// Pressure of every segment, Pa.
@@ -474,7 +490,7 @@ impl Cochlea {
         let pressure = Tridiagonal::pressure(p, &segments);
         let stapes_source = -p.fluid_density_kg_per_m3 * p.stapes_area_m2 / p.dx_m();
         let viscous_source = p.stapes_viscous_source();
-        let stapes = p.stapes_load();
+        let stapes = p.stapes_load(ossicular_gain(&config)?);
         let helicotrema = p.helicotrema();
         let apex_weight = helicotrema.map_or(0.0, |h| h.source_per_flow);
         // With the middle-ear load the stapes acceleration depends on p(0) at the same time
@@ -490,7 +506,7 @@ impl Cochlea {
                 let t = match stapes {
                     Some(s) => {
                         // s_0 = source a + viscous v, both affine in p(0).
-                        let (_, c1, d1) = stapes_trapezoidal(&s, p.dt_s);
+                        let (c1, d1) = stapes_trapezoidal(&s, p.dt_s);
                         let mut t = loaded(c1);
                         t.diag[0] -= viscous_source * d1;
                         t
@@ -615,6 +631,7 @@ impl Cochlea {
         self.state.input_hist = state.input_hist;
         self.state.a_st = state.a_st;
         self.state.stapes_v = state.stapes_v;
+        self.state.stapes_x = state.stapes_x;
         self.state.v_in = state.v_in;
         self.state.helicotrema_u = state.helicotrema_u;
         self.state.helicotrema_u_prev = state.helicotrema_u_prev;
@@ -639,6 +656,23 @@ impl Cochlea {
             }
             Kernel::Split(s) => s.load(&self.state),
             Kernel::Split32(s) => s.load(&self.state),
+        }
+    }
+
+    /// The stapes load the model steps with (`None` for a rigid stapes), the two-port's
+    /// ossicular gain resolved.
+    pub fn stapes_load(&self) -> Option<&StapesLoad> {
+        self.stapes.as_ref()
+    }
+
+    /// The ear-canal pressure at the current time, Pa: with the two-port
+    /// `p_ec = p_src - K_ec G_me Ast x_s` (the source pressure `p_src = v_in / 1e-4` and what
+    /// the cochlea sends back), otherwise the source pressure alone (no reverse path).
+    pub fn ear_canal_pressure_pa(&self) -> f64 {
+        let source = self.state.v_in / crate::stimulus::STAPES_VELOCITY_PER_PA;
+        match self.stapes.and_then(|s| s.ear_canal) {
+            Some(e) => e.pressure_per_displacement_pa_per_m.mul_add(-self.state.stapes_x, source),
+            None => source,
         }
     }
 
@@ -783,22 +817,30 @@ impl Cochlea {
                 (rl.map(|r| r.is_some()), rl.ok().flatten())
             }
             (kernel, Some(s)) => {
-                // v_{n+1} = d0 + d1 p0_{n+1} and a_{n+1} = c0 + c1 p0_{n+1} (trapezoidal).
-                let (alpha, c1, d1) = stapes_trapezoidal(s, h);
-                let (m, r, ast) = (s.mass_kg, s.resistance_n_s_per_m, s.area_m2);
-                let beta = 0.5 * h / m;
+                // The trapezoidal rule for `m v' = f v_in - r v - k x - Ast p0`, `x' = v`:
+                // v_{n+1} = d0 + d1 p0_{n+1} and a_{n+1} = c0 + c1 p0_{n+1}.
+                let (c1, d1) = stapes_trapezoidal(s, h);
+                let (m, r, k, f, ast) =
+                    (s.mass_kg, s.resistance_n_s_per_m, s.stiffness_n_per_m, s.drive_n_s_per_m, s.area_m2);
+                let (v0, x0) = (self.state.stapes_v, self.state.stapes_x);
+                let quarter_hhk = 0.25 * h * h * k;
                 let p0 = kernel.base_pressure(groups);
-                let d0 = (self.state.stapes_v * (1.0 - alpha) + beta * (2.0 * r * (v_prev + v_next) - ast * p0))
-                    / (1.0 + alpha);
-                let c0 = (2.0 * r * v_next - r * d0) / m;
+                let forcing = 0.5 * h * (f * (v_prev + v_next) - 2.0 * k * x0 - ast * p0);
+                let d0 = ((m - 0.5 * h * r - quarter_hhk) * v0 + forcing) / (m + 0.5 * h * r + quarter_hhk);
+                let c0 = (f * v_next - (r + 0.5 * h * k) * d0 - k * (0.5 * h).mul_add(v0, x0)) / m;
                 let s0 = self.stapes_source.mul_add(c0, self.viscous_source * d0);
                 let rl = kernel.trapezoidal_step(groups, clock, boltzmann, s0, keep, out, j);
                 let p0 = kernel.base_pressure(groups);
-                self.state.stapes_v = d0 + d1 * p0;
+                let v1 = d0 + d1 * p0;
+                if k != 0.0 {
+                    self.state.stapes_x = (0.5 * h).mul_add(v0 + v1, x0);
+                }
+                self.state.stapes_v = v1;
                 self.state.a_st = c0 + c1 * p0;
                 (rl.map(|r| r.is_some()), rl.ok().flatten())
             }
         };
+        out.set_stapes(j, self.state.stapes_v, self.ear_canal_pressure_pa());
         if self.helicotrema.is_some() {
             self.state.helicotrema_u_prev = self.state.helicotrema_u;
             self.state.helicotrema_u = self.helicotrema_flow(rl);
@@ -827,14 +869,38 @@ impl Cochlea {
     }
 }
 
-/// The trapezoidal rule for the loaded stapes: `alpha = h r / (2 m)`, `c1`, the weight of the
-/// new `p(0)` in the new stapes acceleration, `-Ast / (m (1 + alpha))` (m/s² per Pa), and
-/// `d1`, its weight in the new stapes velocity, `-h Ast / (2 m (1 + alpha))` (m/s per Pa).
-fn stapes_trapezoidal(s: &StapesLoad, h: f64) -> (f64, f64, f64) {
-    let alpha = 0.5 * h * s.resistance_n_s_per_m / s.mass_kg;
-    let c1 = -s.area_m2 / (s.mass_kg * (1.0 + alpha));
-    (alpha, c1, 0.5 * h * c1)
+/// The trapezoidal rule for the loaded stapes (`m v' = f v_in - r v - k x - Ast p0`):
+/// `c1`, the weight of the new `p(0)` in the new stapes acceleration,
+/// `(-(r + h k / 2) d1 - Ast) / m` (m/s² per Pa), and `d1`, its weight in the new stapes
+/// velocity, `-h Ast / (2 (m + h r / 2 + h² k / 4))` (m/s per Pa).
+fn stapes_trapezoidal(s: &StapesLoad, h: f64) -> (f64, f64) {
+    let (m, r, k, ast) = (s.mass_kg, s.resistance_n_s_per_m, s.stiffness_n_per_m, s.area_m2);
+    let d1 = -0.5 * h * ast / (m + 0.5 * h * r + 0.25 * h * h * k);
+    let c1 = (-(r + 0.5 * h * k) * d1 - ast) / m;
+    (c1, d1)
 }
+
+/// `G_me` of the configuration's two-port: its own value, or normalised so that the forward
+/// transfer `|v_s / p_ec| = G_me / |Z_me + Z_c|` at 1 kHz is 1e-4 (m/s)/Pa, with `Z_c` the
+/// cochlea's linearised input impedance (per unit area). 0 for the other boundaries.
+fn ossicular_gain(config: &CochleaConfig) -> Result<f64, ModelError> {
+    let p = &config.params;
+    if p.stapes != Stapes::TwoPort {
+        return Ok(0.0);
+    }
+    if let Some(g) = p.two_port.ossicular_gain {
+        return Ok(g);
+    }
+    let f = NORMALISATION_FREQUENCY_HZ;
+    let omega = 2.0 * std::f64::consts::PI * f;
+    let zc = linear::input_impedance(config, f).map_err(|e| ModelError::Normalisation { reason: e.to_string() })?
+        * p.stapes_area_m2;
+    let (re, im) = p.two_port.oval_window_impedance(omega);
+    Ok(crate::stimulus::STAPES_VELOCITY_PER_PA * ((re + zc.re).powi(2) + (im + zc.im).powi(2)).sqrt())
+}
+
+/// Where the two-port's forward transfer is normalised to the flat middle ear's, Hz.
+pub const NORMALISATION_FREQUENCY_HZ: f64 = 1000.0;
 
 #[cfg(test)]
 mod tests {

@@ -244,6 +244,102 @@ pub enum Stapes {
     /// reflects every wave that comes back from the cochlea, which lets the nonlinear model
     /// self-oscillate (see the model's spec).
     Rigid,
+    /// A reciprocal two-port between a sealed ear canal and the cochlea ([`TwoPort`]): a
+    /// Talmadge-type oval-window oscillator driven through the ossicles' gain `G_me` by the
+    /// ear-canal pressure, `σ (x_s'' + γ x_s') + K_ow x_s = G_me p_ec - p(0)`, with the canal a
+    /// closed cavity, `p_ec = p_src - K_ec G_me Ast x_s`. The input is the probe's source
+    /// pressure `p_src = v_in / (1e-4 (m/s)/Pa)`; the emission is what `p(0)` sends back
+    /// into `p_ec`.
+    TwoPort,
+}
+
+/// Air density in the ear canal, kg/m³.
+pub const AIR_DENSITY_KG_PER_M3: f64 = 1.2;
+/// Speed of sound in the ear canal, m/s.
+pub const AIR_SOUND_SPEED_M_PER_S: f64 = 343.0;
+
+/// The middle ear and ear canal of [`Stapes::TwoPort`], per unit footplate area (SI).
+///
+/// The default oval window is *matched*: its resistance `σ γ = 6e4 Pa·s/m` is the real part
+/// of this cochlea's input impedance near 1 kHz (1.9e10 Pa·s/m³ times `Ast`), with the
+/// resonance (1.59 kHz) of the Talmadge et al. (1998) lineage of models. [`TwoPort::talmadge`]
+/// is that lineage's own set (`σ = 2 kg/m²`, `γ = 5e3 1/s`, `K_ow = 2e8 N/m³`, ossicular
+/// gain 21.4), whose small resistance reflects 70–90 % of a retrograde wave at the stapes
+/// between 0.5 and 4 kHz: with it the nonlinear cochlea's response to a tone of 10–50 dB SPL
+/// there is not steady (the README's middle-ear section has the figures). The ear canal is a
+/// sealed cavity of 1 cm³, a typical residual volume behind a probe.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TwoPort {
+    /// `σ`, the oval window's mass per unit area, kg/m² (default 1; > 0).
+    pub oval_window_mass_kg_per_m2: f64,
+    /// `γ`, its damping rate, 1/s (default 6e4; > 0).
+    pub oval_window_damping_per_s: f64,
+    /// `K_ow`, its stiffness per unit area, N/m³ (default 1e8; >= 0).
+    pub oval_window_stiffness_n_per_m3: f64,
+    /// `G_me`, the ossicles' pressure-to-force gain (dimensionless; > 0 and <= 1000), or none
+    /// (the default): normalised so that the forward transfer `|v_s / p_ec|` at 1 kHz is the
+    /// flat middle ear's 1e-4 (m/s)/Pa (12.0 with the default cochlea and oval window, 7.07
+    /// with Talmadge's oval window, whose own value is 21.4).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ossicular_gain: Option<f64>,
+    /// `V_ec`, the sealed ear canal's volume, m³ (default 1e-6; > 0 and <= 1e-4). Its
+    /// stiffness is `K_ec = ρ_air c² / V_ec` (1.41e11 Pa/m³ at 1 cm³).
+    pub ear_canal_volume_m3: f64,
+}
+
+impl Default for TwoPort {
+    fn default() -> Self {
+        Self {
+            oval_window_mass_kg_per_m2: 1.0,
+            oval_window_damping_per_s: 6.0e4,
+            oval_window_stiffness_n_per_m3: 1.0e8,
+            ossicular_gain: None,
+            ear_canal_volume_m3: 1.0e-6,
+        }
+    }
+}
+
+impl TwoPort {
+    /// Talmadge's un-normalised ossicular gain.
+    pub const TALMADGE_GAIN: f64 = 21.4;
+
+    /// The Talmadge-lineage oval window (`σ = 2 kg/m²`, `γ = 5e3 1/s`, `K_ow = 2e8 N/m³`)
+    /// with the ossicular gain normalised (`None`) or Talmadge's 21.4.
+    pub fn talmadge(ossicular_gain: Option<f64>) -> Self {
+        Self {
+            oval_window_mass_kg_per_m2: 2.0,
+            oval_window_damping_per_s: 5.0e3,
+            oval_window_stiffness_n_per_m3: 2.0e8,
+            ossicular_gain,
+            ear_canal_volume_m3: 1.0e-6,
+        }
+    }
+
+    /// `K_ec = ρ_air c² / V_ec`, the ear canal's stiffness, Pa/m³ (pressure per volume).
+    pub fn ear_canal_stiffness_pa_per_m3(&self) -> f64 {
+        AIR_DENSITY_KG_PER_M3 * AIR_SOUND_SPEED_M_PER_S * AIR_SOUND_SPEED_M_PER_S / self.ear_canal_volume_m3
+    }
+
+    /// `Z_me = σ γ + jω σ + K_ow / (jω)`, the oval window's own impedance per unit area,
+    /// Pa·s/m, at `omega` rad/s, as (real, imaginary).
+    pub fn oval_window_impedance(&self, omega: f64) -> (f64, f64) {
+        let s = self.oval_window_mass_kg_per_m2;
+        (s * self.oval_window_damping_per_s, omega * s - self.oval_window_stiffness_n_per_m3 / omega)
+    }
+
+    fn validate(&self) -> Result<(), OutOfRange> {
+        let positive = |name: &'static str, v: f64| check(name, v, v > 0.0 && v.is_finite(), "> 0");
+        positive("two_port.oval_window_mass_kg_per_m2", self.oval_window_mass_kg_per_m2)?;
+        positive("two_port.oval_window_damping_per_s", self.oval_window_damping_per_s)?;
+        let k = self.oval_window_stiffness_n_per_m3;
+        check("two_port.oval_window_stiffness_n_per_m3", k, k >= 0.0 && k.is_finite(), ">= 0")?;
+        if let Some(g) = self.ossicular_gain {
+            check("two_port.ossicular_gain", g, g > 0.0 && g <= 1000.0, "> 0 and <= 1000")?;
+        }
+        let v = self.ear_canal_volume_m3;
+        check("two_port.ear_canal_volume_m3", v, v > 0.0 && v <= 1e-4, "> 0 and <= 1e-4 m³")
+    }
 }
 
 /// The helicotrema's resistance as the last fluid row sees it: with the half cell to the
@@ -259,15 +355,42 @@ pub struct Helicotrema {
 }
 
 /// The stapes and middle ear in mechanical units:
-/// `m v' = 2 r v_in - r v - Ast p(0)`, the stapes acceleration `a_st = v'` driving fluid row 0.
+/// `m v' = f v_in - r v - k x - Ast p(0)` with `x' = v`, the stapes acceleration `a_st = v'`
+/// driving fluid row 0. The resistive load has `k = 0` and `f = 2 r`; the two-port has
+/// `m = σ Ast`, `r = σ γ Ast`, `k = (K_ow + G_me² Ast K_ec) Ast` and `f = G_me Ast / 1e-4`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StapesLoad {
     /// `m`, kg.
     pub mass_kg: f64,
     /// `r`, N·s/m.
     pub resistance_n_s_per_m: f64,
+    /// `k`, N/m (0 for the resistive load: its displacement is then not a state).
+    pub stiffness_n_per_m: f64,
+    /// `f`, the force on the stapes per unit input velocity, N·s/m.
+    pub drive_n_s_per_m: f64,
     /// `Ast`, m².
     pub area_m2: f64,
+    /// The sealed ear canal of the two-port, if there is one.
+    pub ear_canal: Option<EarCanal>,
+}
+
+/// The ear-canal pressure of the two-port, `p_ec = s v_in - c x_s` (Pa).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EarCanal {
+    /// `s = 1 / (1e-4 (m/s)/Pa)`, the probe's source pressure per unit input velocity, Pa·s/m.
+    pub source_pa_s_per_m: f64,
+    /// `c = K_ec G_me Ast`, the canal's pressure per unit stapes displacement, Pa/m.
+    pub pressure_per_displacement_pa_per_m: f64,
+    /// `G_me`, the ossicular gain in use.
+    pub ossicular_gain: f64,
+}
+
+impl StapesLoad {
+    /// `z = r + jω m + k / (jω)`, the load's mechanical impedance at `omega` rad/s, N·s/m,
+    /// as (real, imaginary).
+    pub fn impedance(&self, omega: f64) -> (f64, f64) {
+        (self.resistance_n_s_per_m, omega * self.mass_kg - self.stiffness_n_per_m / omega)
+    }
 }
 
 /// Parameters of the active electromechanical cochlea (after Liu & Neely 2010).
@@ -361,6 +484,9 @@ pub struct ActiveParams {
     /// kg/m⁴ (default 1.0e5, i.e. `m = M_me Ast²` ≈ 1.0 mg, small enough that the load stays
     /// resistive, `ω m < r / 4`, up to 8 kHz; > 0).
     pub middle_ear_mass_kg_per_m4: f64,
+    /// The oval window, ossicles and sealed ear canal of [`Stapes::TwoPort`] (unused by the
+    /// other boundaries).
+    pub two_port: TwoPort,
     /// BM mechanics per segment from the FE box model (`corti fe --export`), or none (default).
     /// When set, `m = m_bm + m_nf`, `k` and `r` come from it instead of the maps above, and the
     /// fluid is that of the box: see [`ActiveParams::with_fe_segments`].
@@ -403,6 +529,7 @@ impl Default for ActiveParams {
             stapes: Stapes::MiddleEar,
             middle_ear_resistance_pa_s_per_m3: 2.0e10,
             middle_ear_mass_kg_per_m4: 1.0e5,
+            two_port: TwoPort::default(),
             fe_segments: None,
         }
     }
@@ -526,6 +653,7 @@ impl ActiveParams {
         }
         positive("middle_ear_resistance_pa_s_per_m3", self.middle_ear_resistance_pa_s_per_m3)?;
         positive("middle_ear_mass_kg_per_m4", self.middle_ear_mass_kg_per_m4)?;
+        self.two_port.validate()?;
         if let Some(fe) = &self.fe_segments {
             fe.validate()?;
             let n = fe.segments.len() as f64;
@@ -583,15 +711,40 @@ impl ActiveParams {
     }
 
     /// The middle-ear load of the stapes in mechanical units, or `None` for a rigid stapes.
-    pub fn stapes_load(&self) -> Option<StapesLoad> {
+    /// `ossicular_gain` is the two-port's `G_me` (used by [`Stapes::TwoPort`] only; the
+    /// cochlea resolves a normalised gain before it calls this).
+    pub fn stapes_load(&self, ossicular_gain: f64) -> Option<StapesLoad> {
+        let ast = self.stapes_area_m2;
         match self.stapes {
             Stapes::Rigid => None,
             Stapes::MiddleEar => {
-                let a2 = self.stapes_area_m2 * self.stapes_area_m2;
+                let a2 = ast * ast;
+                let r = self.middle_ear_resistance_pa_s_per_m3 * a2;
                 Some(StapesLoad {
                     mass_kg: self.middle_ear_mass_kg_per_m4 * a2,
-                    resistance_n_s_per_m: self.middle_ear_resistance_pa_s_per_m3 * a2,
-                    area_m2: self.stapes_area_m2,
+                    resistance_n_s_per_m: r,
+                    stiffness_n_per_m: 0.0,
+                    drive_n_s_per_m: 2.0 * r,
+                    area_m2: ast,
+                    ear_canal: None,
+                })
+            }
+            Stapes::TwoPort => {
+                let tp = &self.two_port;
+                let g = ossicular_gain;
+                let k_ec = tp.ear_canal_stiffness_pa_per_m3();
+                let source = 1.0 / crate::stimulus::STAPES_VELOCITY_PER_PA;
+                Some(StapesLoad {
+                    mass_kg: tp.oval_window_mass_kg_per_m2 * ast,
+                    resistance_n_s_per_m: tp.oval_window_mass_kg_per_m2 * tp.oval_window_damping_per_s * ast,
+                    stiffness_n_per_m: (tp.oval_window_stiffness_n_per_m3 + g * g * ast * k_ec) * ast,
+                    drive_n_s_per_m: g * ast * source,
+                    area_m2: ast,
+                    ear_canal: Some(EarCanal {
+                        source_pa_s_per_m: source,
+                        pressure_per_displacement_pa_per_m: k_ec * g * ast,
+                        ossicular_gain: g,
+                    }),
                 })
             }
         }

@@ -61,7 +61,8 @@ impl Explicit {
 
     /// One step to the input at the new time (`drive`). With a rigid stapes its acceleration
     /// is interpolated linearly over the step; with the middle-ear load (`stapes`) the stapes
-    /// velocity is one more state, `m v' = 2 r v_in - r v - Ast p(0)`, integrated by the same
+    /// velocity is one more state (and with the two-port's stiffness its displacement too),
+    /// `m v' = f v_in - r v - k x - Ast p(0)`, `x' = v`, integrated by the same
     /// method, and each stage's `p(0)` (from the loaded matrix, whose row 0 holds the `p(0)`
     /// part of the stapes acceleration) gives that stage's stapes acceleration. The state's
     /// pressure must belong to its state and its stapes acceleration (true at rest and after
@@ -80,13 +81,16 @@ impl Explicit {
         let method = *method;
         let (groups, a_st) = (&mut st.groups, st.a_st);
         let p0 = groups[0].p[0];
-        let w = st.stapes_v;
-        // The stapes: (m, r, Ast); `deriv` is v', `src` the part of s_0 = source · a without p(0).
+        let (w, x) = (st.stapes_v, st.stapes_x);
+        // The stapes: (m, r, k, f, Ast); `deriv` is v', `src` the part of s_0 = source · a
+        // without p(0).
         let v_mid = 0.5 * (v_prev + v_next);
-        let (m, r, ast) = stapes.map_or((1.0, 0.0, 0.0), |s| (s.mass_kg, s.resistance_n_s_per_m, s.area_m2));
-        let deriv = |vin: f64, w: f64, p0: f64| (2.0 * r * vin - r * w - ast * p0) / m;
-        let src = |vin: f64, w: f64| (source * (2.0 * r * vin - r * w) / m) + viscous * w;
-        let mut w_new = w;
+        let (m, r, stiff, f, ast) = stapes.map_or((1.0, 0.0, 0.0, 0.0, 0.0), |s| {
+            (s.mass_kg, s.resistance_n_s_per_m, s.stiffness_n_per_m, s.drive_n_s_per_m, s.area_m2)
+        });
+        let deriv = |vin: f64, w: f64, x: f64, p0: f64| (f * vin - r * w - stiff * x - ast * p0) / m;
+        let src = |vin: f64, w: f64, x: f64| (source * (f * vin - r * w - stiff * x) / m) + viscous * w;
+        let (mut w_new, mut x_new) = (w, x);
         let (ok, p_new) = arch.dispatch(
             #[inline(always)]
             || {
@@ -102,35 +106,42 @@ impl Explicit {
                     };
                 }
                 if method == Integrator::ForwardEuler {
-                    w_new = h.mul_add(deriv(v_prev, w, p0), w);
-                    let s_next = src(v_next, w_new);
+                    w_new = h.mul_add(deriv(v_prev, w, x, p0), w);
+                    x_new = h.mul_add(w, x);
+                    let s_next = src(v_next, w_new, x_new);
                     return match boltzmann {
                         true => k.euler::<T, true>(groups, stages, out, |_, _| s_next),
                         false => k.euler::<T, false>(groups, stages, out, |_, _| s_next),
                     };
                 }
-                // RK4 stages of the stapes velocity, fed by each sweep's p(0).
-                let k1 = deriv(v_prev, w, p0);
+                // RK4 stages of the stapes velocity and displacement, fed by each sweep's p(0).
+                let k1 = deriv(v_prev, w, x, p0);
                 let (mut w_stage, mut acc) = ((0.5 * h).mul_add(k1, w), k1);
+                let (mut x_stage, mut acc_x) = ((0.5 * h).mul_add(w, x), w);
                 let mut loaded = |sweep: usize, p0_stage: f64| -> f64 {
                     match sweep {
-                        1 => src(v_mid, w_stage),
+                        1 => src(v_mid, w_stage, x_stage),
                         2 => {
-                            let k2 = deriv(v_mid, w_stage, p0_stage);
+                            let k2 = deriv(v_mid, w_stage, x_stage, p0_stage);
                             acc += 2.0 * k2;
+                            acc_x += 2.0 * w_stage;
+                            x_stage = (0.5 * h).mul_add(w_stage, x);
                             w_stage = (0.5 * h).mul_add(k2, w);
-                            src(v_mid, w_stage)
+                            src(v_mid, w_stage, x_stage)
                         }
                         3 => {
-                            let k3 = deriv(v_mid, w_stage, p0_stage);
+                            let k3 = deriv(v_mid, w_stage, x_stage, p0_stage);
                             acc += 2.0 * k3;
+                            acc_x += 2.0 * w_stage;
+                            x_stage = h.mul_add(w_stage, x);
                             w_stage = h.mul_add(k3, w);
-                            src(v_next, w_stage)
+                            src(v_next, w_stage, x_stage)
                         }
                         _ => {
-                            let k4 = deriv(v_next, w_stage, p0_stage);
+                            let k4 = deriv(v_next, w_stage, x_stage, p0_stage);
                             w_new = (h / 6.0).mul_add(acc + k4, w);
-                            src(v_next, w_new)
+                            x_new = (h / 6.0).mul_add(acc_x + w_stage, x);
+                            src(v_next, w_new, x_new)
                         }
                     }
                 };
@@ -141,9 +152,12 @@ impl Explicit {
             },
         );
         match stapes {
-            Some(_) => {
+            Some(s) => {
                 st.stapes_v = w_new;
-                st.a_st = deriv(v_next, w_new, p_new);
+                if s.stiffness_n_per_m != 0.0 {
+                    st.stapes_x = x_new;
+                }
+                st.a_st = deriv(v_next, w_new, st.stapes_x, p_new);
             }
             None => {
                 st.stapes_v = v_next;

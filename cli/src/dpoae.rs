@@ -1,0 +1,256 @@
+//! `corti dpoae`: distortion-product otoacoustic emissions ([`corti_model::oae`]) at one point,
+//! over `f2` (a DP-gram) or over `L2` (an I/O function), as text, JSON lines and PNG.
+
+use anyhow::{bail, Context, Result};
+use serde::Serialize;
+
+use corti_model::active::{CochleaConfig, Integrator, Stapes, TwoPort};
+use corti_model::oae::{fit_io, measure, scissors_l1_db_spl, Dpoae, DpoaeParams, IoFit};
+
+use crate::cli::{DpoaeArgs, MiddleEarArg};
+use crate::figures::{line_plot, Curve, LinePlot};
+use crate::neural::parse_range;
+use crate::simulate::model_config;
+
+/// What every JSON object says about the levels.
+const LEVEL_REF: &str = "20uPa_amplitude";
+
+/// `f2` values: one number, a list, or `FROM:TO:1/Noct` (`FROM · 2^(k/N)` up to `TO`).
+pub fn parse_f2(spec: &str) -> Result<Vec<f64>> {
+    let parts: Vec<&str> = spec.split(':').collect();
+    if let [from, to, step] = parts.as_slice() {
+        if let Some(per) = step.trim().strip_prefix("1/").and_then(|s| s.strip_suffix("oct")) {
+            let num = |t: &str| t.trim().parse::<f64>().with_context(|| format!("--f2: {t:?} is not a number"));
+            let (from, to, per) = (num(from)?, num(to)?, num(per)?);
+            if !(from > 0.0 && to >= from && (1.0..=48.0).contains(&per) && to.is_finite()) {
+                bail!("--f2 {spec:?}: give FROM > 0, TO >= FROM and 1/N oct with N from 1 to 48");
+            }
+            let n = ((to / from).log2() * per + 1e-9).floor() as usize + 1;
+            if n > 200 {
+                bail!("--f2 {spec:?}: {n} values, at most 200");
+            }
+            return Ok((0..n).map(|k| from * 2f64.powf(k as f64 / per)).collect());
+        }
+    }
+    parse_range("--f2", spec)
+}
+
+/// The model of `a` with the two-port middle ear it names.
+fn config(a: &DpoaeArgs) -> Result<CochleaConfig> {
+    let mut c = model_config(&a.model)?;
+    if a.model.integrator.is_none() && a.model.config.is_none() {
+        c.integrator = Integrator::Rk4;
+    }
+    c.params.stapes = Stapes::TwoPort;
+    c.params.two_port = match a.middle_ear {
+        MiddleEarArg::TwoPort => {
+            TwoPort { ear_canal_volume_m3: c.params.two_port.ear_canal_volume_m3, ..TwoPort::default() }
+        }
+        MiddleEarArg::Talmadge => TwoPort::talmadge(None),
+        MiddleEarArg::Talmadge214 => TwoPort::talmadge(Some(TwoPort::TALMADGE_GAIN)),
+    };
+    c.params.validate().context("the model")?;
+    Ok(c)
+}
+
+#[derive(Debug, Serialize)]
+struct Point<'a> {
+    #[serde(flatten)]
+    dp: &'a Dpoae,
+    level_ref: &'static str,
+    middle_ear: &'static str,
+    v_ec_m3: f64,
+    dur_s: f64,
+    n_segments: usize,
+    dt_s: f64,
+    scheme: &'static str,
+    met: &'static str,
+    wall_s: f64,
+}
+
+#[derive(Debug, Serialize)]
+struct IoSummary<'a> {
+    io_fit: &'a IoFit,
+    f2_hz: f64,
+    level_ref: &'static str,
+}
+
+/// Runs `corti dpoae`.
+pub fn run(a: &DpoaeArgs) -> Result<()> {
+    let f2s = parse_f2(&a.f2)?;
+    let l2s = parse_range("--l2", &a.l2)?;
+    if f2s.len() > 1 && l2s.len() > 1 {
+        bail!("--f2 and --l2: give a range of one of them, not both");
+    }
+    let c = config(a)?;
+    let mut points = Vec::new();
+    for &f2 in &f2s {
+        for &l2 in &l2s {
+            let l1 = if a.scissors { scissors_l1_db_spl(l2) } else { a.l1 };
+            points.push(DpoaeParams {
+                f2_hz: f2,
+                ratio: a.ratio,
+                l1_db_spl: l1,
+                l2_db_spl: l2,
+                duration_s: a.duration,
+                window_s: a.window,
+                ..Default::default()
+            });
+        }
+    }
+    let results = run_points(&c, &points)?;
+    let io = (l2s.len() > 1).then(|| fit_io(&results.iter().map(|r| r.0.clone()).collect::<Vec<_>>()));
+    if let Some(path) = &a.plot {
+        plot(path, a, &results, io.as_ref())?;
+    }
+    let name = middle_ear_name(a.middle_ear);
+    if a.json {
+        for (dp, wall) in &results {
+            let point = Point {
+                dp,
+                level_ref: LEVEL_REF,
+                middle_ear: name,
+                v_ec_m3: c.params.two_port.ear_canal_volume_m3,
+                dur_s: a.duration,
+                n_segments: c.params.segments,
+                dt_s: c.params.dt_s,
+                scheme: c.integrator.as_str(),
+                met: c.met.as_str(),
+                wall_s: *wall,
+            };
+            println!("{}", serde_json::to_string(&point)?);
+        }
+        if let Some(fit) = &io {
+            println!(
+                "{}",
+                serde_json::to_string(&IoSummary { io_fit: fit, f2_hz: results[0].0.f2_hz, level_ref: LEVEL_REF })?
+            );
+        }
+        return Ok(());
+    }
+    println!(
+        "DPOAEs in the ear canal ({name} middle ear, G_me {:.2}); levels dB re 20 µPa amplitude (−3.01 dB for rms SPL)",
+        results.first().map_or(0.0, |r| r.0.ossicular_gain)
+    );
+    println!("  f2 Hz   f1 Hz   L1    L2   2f1-f2 Hz  Ldp dB  floor dB  SNR dB  steady  2f2-f1  3f1-2f2");
+    for (d, _) in &results {
+        let other = |n: &str| d.other_dp.iter().find(|c| c.name == n).map_or(f64::NAN, |c| c.level_db_spl);
+        println!(
+            "{:7.0} {:7.0} {:5.1} {:5.1} {:10.0} {:7.1} {:9.1} {:7.1}  {:>6} {:7.1} {:8.1}",
+            d.f2_hz,
+            d.f1_hz,
+            d.l1_db_spl,
+            d.l2_db_spl,
+            d.fdp_hz,
+            d.ldp_db_spl,
+            d.noise_floor_db_spl,
+            d.snr_db,
+            if d.steady { "yes" } else { "NO" },
+            other("2f2-f1"),
+            other("3f1-2f2"),
+        );
+    }
+    if let Some(fit) = &io {
+        let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.2}"));
+        println!(
+            "I/O: slope {} dB/dB at L2 <= 40, {} dB/dB at 40-65; threshold (DP pressure line) {} dB",
+            show(fit.slope_low_db_per_db),
+            show(fit.slope_mid_db_per_db),
+            show(fit.threshold_l2_db)
+        );
+    }
+    Ok(())
+}
+
+fn middle_ear_name(m: MiddleEarArg) -> &'static str {
+    match m {
+        MiddleEarArg::TwoPort => "two-port",
+        MiddleEarArg::Talmadge => "talmadge",
+        MiddleEarArg::Talmadge214 => "talmadge-21.4",
+    }
+}
+
+/// Each point on its own model, two at a time: `(result, wall seconds)` in order.
+fn run_points(c: &CochleaConfig, points: &[DpoaeParams]) -> Result<Vec<(Dpoae, f64)>> {
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, 2);
+    let mut out: Vec<Option<Result<(Dpoae, f64)>>> = (0..points.len()).map(|_| None).collect();
+    std::thread::scope(|s| {
+        for (t, chunk) in out.chunks_mut(points.len().div_ceil(threads).max(1)).enumerate() {
+            let start = t * points.len().div_ceil(threads).max(1);
+            s.spawn(move || {
+                for (k, slot) in chunk.iter_mut().enumerate() {
+                    let p = &points[start + k];
+                    let t0 = std::time::Instant::now();
+                    *slot = Some(
+                        measure(c, p)
+                            .map(|d| (d, t0.elapsed().as_secs_f64()))
+                            .with_context(|| format!("f2 {} Hz, L1/L2 {}/{} dB", p.f2_hz, p.l1_db_spl, p.l2_db_spl)),
+                    );
+                }
+            });
+        }
+    });
+    out.into_iter().map(|r| r.unwrap_or_else(|| bail!("a DPOAE point was not measured"))).collect()
+}
+
+/// The DP-gram (against `f2`) or the I/O function (against `L2`) with the noise floor.
+fn plot(path: &std::path::Path, a: &DpoaeArgs, results: &[(Dpoae, f64)], io: Option<&IoFit>) -> Result<()> {
+    let by_level = io.is_some();
+    let x = |d: &Dpoae| if by_level { d.l2_db_spl } else { d.f2_hz / 1000.0 };
+    let pts = |f: &dyn Fn(&Dpoae) -> f64| results.iter().map(|(d, _)| (x(d), f(d))).collect::<Vec<_>>();
+    let other = |name: &'static str| {
+        move |d: &Dpoae| d.other_dp.iter().find(|c| c.name == name).map_or(f64::NAN, |c| c.level_db_spl)
+    };
+    let mut curves = vec![
+        Curve { label: "2f1−f2".into(), points: pts(&|d| d.ldp_db_spl), thin: false },
+        Curve {
+            label: "noise floor (off-lattice bins; floored at −60)".into(),
+            points: pts(&|d| d.noise_floor_db_spl.max(-60.0)),
+            thin: true,
+        },
+        Curve { label: "2f2−f1".into(), points: pts(&other("2f2-f1")), thin: true },
+        Curve { label: "3f1−2f2".into(), points: pts(&other("3f1-2f2")), thin: true },
+    ];
+    let mut title = format!("DPOAE, {} middle ear", middle_ear_name(a.middle_ear));
+    if let Some(fit) = io {
+        // The fitted lines over their ranges.
+        let present: Vec<&Dpoae> = results.iter().map(|r| &r.0).filter(|d| d.present).collect();
+        for (lo, hi, slope) in
+            [(f64::NEG_INFINITY, 40.0, fit.slope_low_db_per_db), (40.0, 65.0, fit.slope_mid_db_per_db)]
+        {
+            let sel: Vec<&&Dpoae> = present.iter().filter(|d| d.l2_db_spl >= lo && d.l2_db_spl <= hi).collect();
+            if let (Some(b), Some(first), Some(last)) = (slope, sel.first(), sel.last()) {
+                let n = sel.len() as f64;
+                let (mx, my) = (
+                    sel.iter().map(|d| d.l2_db_spl).sum::<f64>() / n,
+                    sel.iter().map(|d| d.ldp_db_spl).sum::<f64>() / n,
+                );
+                let line = |l: f64| my + b * (l - mx);
+                curves.push(Curve {
+                    label: format!("fit {b:.2} dB/dB"),
+                    points: vec![(first.l2_db_spl, line(first.l2_db_spl)), (last.l2_db_spl, line(last.l2_db_spl))],
+                    thin: true,
+                });
+            }
+        }
+        title = format!("{title}: I/O at f2 = {:.0} Hz", results[0].0.f2_hz);
+    } else {
+        title = format!("{title}: DP-gram at L1/L2 = {:.0}/{:.0} dB", results[0].0.l1_db_spl, results[0].0.l2_db_spl);
+    }
+    let all: Vec<f64> = curves.iter().flat_map(|c| c.points.iter().map(|p| p.1)).filter(|v| v.is_finite()).collect();
+    let lo = all.iter().copied().fold(f64::INFINITY, f64::min).max(-60.0);
+    let hi = all.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let xs: Vec<f64> = results.iter().map(|(d, _)| x(d)).collect();
+    let (x0, x1) =
+        (xs.iter().copied().fold(f64::INFINITY, f64::min), xs.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+    let plot = LinePlot {
+        title,
+        x_label: if by_level { "L2 (dB re 20 µPa)".into() } else { "f2 (kHz)".into() },
+        y_label: "level in the ear canal (dB re 20 µPa amplitude)".into(),
+        x_range: if x1 > x0 { (x0, x1) } else { (x0 - 1.0, x1 + 1.0) },
+        y_range: (lo - 5.0, hi + 5.0),
+        curves,
+        markers: Vec::new(),
+    };
+    line_plot(path, (900, 560), &plot).with_context(|| format!("--plot {}", path.display()))
+}
