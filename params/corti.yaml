@@ -21,6 +21,7 @@ cochlea:
     stream_timeout_s: 1.0    # s without StapesMotion that end a running stream (0 = never)
     max_backlog_s: 0.06      # behind a real-time source, keep the newest 0.06 s and shed the rest (0 = never)
     audiogram: ""            # a hearing loss, HZ:DB pairs in dB HL, e.g. "250:10,1000:20,4000:60" ("" = normal; fitted at start-up, 6-10 s)
+    middle_ear: resistive    # resistive (default), two_port (reciprocal, with a sealed ear canal: publishes otoacoustic_emission and dpoae) or talmadge
 
 stimulus:
   ros__parameters:

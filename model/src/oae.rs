@@ -145,9 +145,20 @@ pub enum OaeError {
     Step(#[from] StepError),
 }
 
+/// The grid of an analysis window of `window_s`: `2 / window_s`, Hz (20 Hz for 0.1 s).
+pub fn grid_hz(window_s: f64) -> f64 {
+    2.0 / window_s
+}
+
+/// `f` on the grid of `window_s` (at least one grid step), Hz.
+pub fn on_grid(f_hz: f64, window_s: f64) -> f64 {
+    let grid = grid_hz(window_s);
+    (f_hz / grid).round().max(1.0) * grid
+}
+
 /// The primaries on the grid of `2 / window_s`: `(f1, f2)` in Hz.
 pub fn primaries(p: &DpoaeParams) -> (f64, f64) {
-    let grid = 2.0 / p.window_s;
+    let grid = grid_hz(p.window_s);
     let f2 = (p.f2_hz / grid).round().max(2.0) * grid;
     let f1 = (f2 / p.ratio / grid).round().max(1.0) * grid;
     (f1, f2)
@@ -228,6 +239,30 @@ pub struct Recording {
     pub dt_s: f64,
     /// `G_me` in use.
     pub ossicular_gain: f64,
+    /// Steps of the stream before sample 0: sample `k` is `p_ec` after step `first_step + k +
+    /// 1`, at time `(first_step + k + 1) dt` (the phases refer to the stream's time).
+    pub first_step: u64,
+}
+
+/// The probe's source levels (dB re 20 µPa amplitude of `p_src`, the stimulus levels of the
+/// flat middle ear's convention) that give primaries of `l1_db_spl` at `f1_hz` and `l2_db_spl`
+/// at `f2_hz` in the ear canal of `config`'s two-port, from its linearised model.
+pub fn source_levels(
+    config: &CochleaConfig,
+    [f1_hz, f2_hz]: [f64; 2],
+    [l1_db_spl, l2_db_spl]: [f64; 2],
+) -> Result<[f64; 2], OaeError> {
+    if config.params.stapes != Stapes::TwoPort {
+        return Err(OaeError::NoReversePath(config.params.stapes));
+    }
+    let mut lin = config.clone();
+    lin.threads = Threads::One;
+    if lin.met == Met::Boltzmann {
+        lin.met = Met::Linear;
+    }
+    let lin = Cochlea::new(lin)?;
+    let gain = |f: f64| -> Result<f64, LinearError> { Ok(20.0 * ear_canal_per_source(&lin, f)?.norm().log10()) };
+    Ok([l1_db_spl - gain(f1_hz)?, l2_db_spl - gain(f2_hz)?])
 }
 
 /// Runs the primaries of `p` through `config` and returns the ear-canal pressure.
@@ -240,16 +275,8 @@ pub fn record(config: &CochleaConfig, p: &DpoaeParams) -> Result<Recording, OaeE
     validate(p, config.params.dt_s)?;
     let (f1, f2) = primaries(p);
     // The calibration: the linearised model (its MET linear, or off) on one thread.
-    let mut lin = config.clone();
-    lin.threads = Threads::One;
-    if lin.met == Met::Boltzmann {
-        lin.met = Met::Linear;
-    }
-    let lin = Cochlea::new(lin)?;
-    let source = |f: f64, level: f64| -> Result<f64, LinearError> {
-        Ok(db_spl_to_pa(level) / ear_canal_per_source(&lin, f)?.norm())
-    };
-    let (a1, a2) = (source(f1, p.l1_db_spl)?, source(f2, p.l2_db_spl)?);
+    let [s1, s2] = source_levels(&config, [f1, f2], [p.l1_db_spl, p.l2_db_spl])?;
+    let (a1, a2) = (db_spl_to_pa(s1), db_spl_to_pa(s2));
     let mut cochlea = Cochlea::new(config)?;
     let gain = cochlea.stapes_load().and_then(|s| s.ear_canal).map_or(0.0, |e| e.ossicular_gain);
     let dt = cochlea.dt_s();
@@ -271,17 +298,18 @@ pub fn record(config: &CochleaConfig, p: &DpoaeParams) -> Result<Recording, OaeE
         out.extend((0..len).map(|k| frames.ear_canal_pressure(k)));
         done += len;
     }
-    Ok(Recording { ear_canal_pa: out, dt_s: dt, ossicular_gain: gain })
+    Ok(Recording { ear_canal_pa: out, dt_s: dt, ossicular_gain: gain, first_step: 0 })
 }
 
-/// Reads the distortion products of `p`'s primaries from a recording of them.
+/// Reads the distortion products of `p`'s primaries from a recording of them (at least the
+/// last `p.window_s` of the stream; what is before it is not used).
 pub fn analyse(p: &DpoaeParams, rec: &Recording) -> Dpoae {
     let (f1, f2) = primaries(p);
     let dt = rec.dt_s;
     let x = &rec.ear_canal_pa;
     let n = ((p.window_s / dt).round() as usize).min(x.len());
     let start = x.len() - n;
-    let t0 = (start + 1) as f64 * dt;
+    let t0 = (rec.first_step + start as u64 + 1) as f64 * dt;
     let window = &x[start..];
     let df = 1.0 / (n as f64 * dt);
     let level = |z: c64| pa_to_db_spl(z.norm().max(1e-300));
@@ -344,7 +372,7 @@ pub fn analyse(p: &DpoaeParams, rec: &Recording) -> Dpoae {
         other_dp: other.into_iter().chain([primary1, primary2]).collect(),
         lattice_hz: lattice as f64 * df,
         df_hz: df,
-        window_s: [t0 - dt, x.len() as f64 * dt],
+        window_s: [t0 - dt, (rec.first_step + x.len() as u64) as f64 * dt],
         ossicular_gain: rec.ossicular_gain,
     }
 }

@@ -47,6 +47,7 @@ impl Example for StimulusSpec {
             frequency: 1000.0,
             frequency2: 1200.0,
             level_db_spl: 60.0,
+            level2_db_spl: 50.0,
             phase: 0.5,
             duration: 0.2,
             ramp_duration: 0.0025,
@@ -178,8 +179,34 @@ impl Example for OtoacousticEmission {
         OtoacousticEmission {
             header: header(),
             stream_id: 8,
+            first_sample_index: 3000,
             sample_rate: 100_000.0,
             pressure: vec![1e-6, -2e-6, 5e-7],
+        }
+    }
+}
+
+impl Example for DpoaeResult {
+    fn example() -> Self {
+        DpoaeResult {
+            header: header(),
+            stream_id: 9,
+            f1: 1640.0,
+            f2: 2000.0,
+            fdp: 1280.0,
+            l1_db: 65.0,
+            l2_db: 55.0,
+            l1_measured_db: 64.98,
+            l2_measured_db: 55.01,
+            ldp_db: -3.5,
+            phase_rad: 1.25,
+            noise_floor_db: -101.8,
+            snr_db: 98.3,
+            present: true,
+            steady: true,
+            l_2f2_f1_db: -9.5,
+            l_3f1_2f2_db: 14.4,
+            level_ref: "20uPa_amplitude".into(),
         }
     }
 }

@@ -73,6 +73,8 @@ pub struct StimulusSpec {
     pub frequency2: f64,
     /// dB SPL re 20 µPa.
     pub level_db_spl: f64,
+    /// dB re 20 µPa, the second primary of a DPOAE.
+    pub level2_db_spl: f64,
     /// rad.
     pub phase: f64,
     /// s.
@@ -111,6 +113,8 @@ impl StimulusSpec {
     pub const WAV_FILE: u8 = 6;
     /// A rosbag2 bag.
     pub const BAG: u8 = 7;
+    /// DPOAE primaries (f1 < f2, L1, L2 in the ear canal).
+    pub const DPOAE: u8 = 8;
 }
 
 /// `corti_msgs/msg/CochleaGeometry` (latched).
@@ -298,15 +302,60 @@ impl NeuralSpikes {
     pub const LSR: u8 = 2;
 }
 
-/// `corti_msgs/msg/OtoacousticEmission`.
+/// `corti_msgs/msg/OtoacousticEmission`: the ear-canal pressure at the probe, stimulus
+/// included, one message per profile window.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct OtoacousticEmission {
-    /// Stamp.
+    /// Stamp: simulation time of the first sample.
+    pub header: Header,
+    /// Stream.
+    pub stream_id: u32,
+    /// Index of the first sample within the stream.
+    pub first_sample_index: u64,
+    /// Hz.
+    pub sample_rate: f64,
+    /// Pa, after each step.
+    pub pressure: Vec<f64>,
+}
+
+/// `corti_msgs/msg/DpoaeResult`: a DPOAE read from the end of a two-tone stream. Levels are
+/// dB re 20 µPa amplitude.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct DpoaeResult {
+    /// Stamp: simulation time of the stream's end.
     pub header: Header,
     /// Stream.
     pub stream_id: u32,
     /// Hz.
-    pub sample_rate: f64,
-    /// Pa.
-    pub pressure: Vec<f64>,
+    pub f1: f64,
+    /// Hz.
+    pub f2: f64,
+    /// Hz, `2 f1 - f2`.
+    pub fdp: f64,
+    /// dB, asked for.
+    pub l1_db: f64,
+    /// dB, asked for.
+    pub l2_db: f64,
+    /// dB, measured in the ear canal.
+    pub l1_measured_db: f64,
+    /// dB, measured in the ear canal.
+    pub l2_measured_db: f64,
+    /// dB.
+    pub ldp_db: f64,
+    /// rad.
+    pub phase_rad: f64,
+    /// dB.
+    pub noise_floor_db: f64,
+    /// dB.
+    pub snr_db: f64,
+    /// `snr_db >= 6`.
+    pub present: bool,
+    /// Steady over the window.
+    pub steady: bool,
+    /// dB, `2 f2 - f1`.
+    pub l_2f2_f1_db: f64,
+    /// dB, `3 f1 - 2 f2`.
+    pub l_3f1_2f2_db: f64,
+    /// `"20uPa_amplitude"`.
+    pub level_ref: String,
 }

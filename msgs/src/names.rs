@@ -37,6 +37,10 @@ pub const DIAGNOSTICS: &str = "/diagnostics";
 pub const NEURAL_SPIKES: &str = "neural_spikes";
 /// The readout's live cochleagram, `sensor_msgs/Image`.
 pub const COCHLEAGRAM: &str = "cochleagram";
+/// The ear-canal pressure (two-port middle ear).
+pub const OTOACOUSTIC_EMISSION: &str = "otoacoustic_emission";
+/// DPOAE results.
+pub const DPOAE: &str = "dpoae";
 /// `NeuralDrive.header.frame_id` when the drive ran on the full-rate iceoryx2 frames.
 pub const NEURAL_FROM_FRAMES: &str = "iceoryx2";
 /// `NeuralDrive.header.frame_id` when the drive was rebuilt from `cochlea/profile`.
@@ -99,6 +103,7 @@ ros_type!(StimulusStream, "corti_msgs", "msg", "StimulusStream");
 ros_type!(NeuralDrive, "corti_msgs", "msg", "NeuralDrive");
 ros_type!(NeuralSpikes, "corti_msgs", "msg", "NeuralSpikes");
 ros_type!(OtoacousticEmission, "corti_msgs", "msg", "OtoacousticEmission");
+ros_type!(DpoaeResult, "corti_msgs", "msg", "DpoaeResult");
 ros_type!(PlayStimulusRequest, "corti_msgs", "srv", "PlayStimulus_Request");
 ros_type!(PlayStimulusResponse, "corti_msgs", "srv", "PlayStimulus_Response");
 ros_type!(TriggerRequest, "std_srvs", "srv", "Trigger_Request");
@@ -125,6 +130,7 @@ pub fn ros2msg_definition<T: RosType>() -> Option<String> {
         "NeuralDrive" => include_str!("../ros/corti_msgs/msg/NeuralDrive.msg"),
         "NeuralSpikes" => include_str!("../ros/corti_msgs/msg/NeuralSpikes.msg"),
         "OtoacousticEmission" => include_str!("../ros/corti_msgs/msg/OtoacousticEmission.msg"),
+        "DpoaeResult" => include_str!("../ros/corti_msgs/msg/DpoaeResult.msg"),
         // sensor_msgs/Image, field for field.
         "Image" if T::PACKAGE == "sensor_msgs" => {
             "std_msgs/Header header\nuint32 height\nuint32 width\nstring encoding\nuint8 is_bigendian\nuint32 step\nuint8[] data\n"

@@ -129,6 +129,12 @@ pub const NEURAL_SPIKES: Topic<NeuralSpikes> = Topic::new(names::NEURAL_SPIKES, 
 /// `cochleagram`: the live cochleagram (`sensor_msgs/Image`, place × time), recorded when
 /// asked (`corti record --cochleagram`).
 pub const COCHLEAGRAM: Topic<Image> = Topic::new(names::COCHLEAGRAM, qos::IMAGE, Publisher::Readout, false);
+/// `otoacoustic_emission`: the ear-canal pressure at the probe, one message per profile
+/// window, when the cochlea has the two-port middle ear.
+pub const OTOACOUSTIC_EMISSION: Topic<OtoacousticEmission> =
+    Topic::new(names::OTOACOUSTIC_EMISSION, qos::DEEP, Publisher::Cochlea, true);
+/// `dpoae`: a DPOAE result at the end of each two-tone stream (two-port middle ear).
+pub const DPOAE: Topic<DpoaeResult> = Topic::new(names::DPOAE, qos::DEEP, Publisher::Cochlea, true);
 /// `/clock`: simulated time from the cochlea (`publish_clock`), or a clock outside.
 pub const CLOCK: Topic<Clock> = Topic::new(names::CLOCK, qos::ROS_DEFAULT, Publisher::Cochlea, false);
 /// `/diagnostics`: counters of every node.
@@ -136,7 +142,7 @@ pub const DIAGNOSTICS: Topic<DiagnosticArray> =
     Topic::new(names::DIAGNOSTICS, qos::ROS_DEFAULT, Publisher::EveryNode, false);
 
 /// Every topic.
-pub const ALL: [Row; 14] = [
+pub const ALL: [Row; 16] = [
     STAPES_MOTION.row,
     STIMULUS_STREAM.row,
     AUDIO_IN.row,
@@ -149,6 +155,8 @@ pub const ALL: [Row; 14] = [
     NEURAL_DRIVE.row,
     NEURAL_SPIKES.row,
     COCHLEAGRAM.row,
+    OTOACOUSTIC_EMISSION.row,
+    DPOAE.row,
     CLOCK.row,
     DIAGNOSTICS.row,
 ];

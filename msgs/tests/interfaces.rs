@@ -115,6 +115,7 @@ fn rosbags_and_rust_read_each_others_cdr() {
         case::<NeuralDrive>("neural_drive"),
         case::<NeuralSpikes>("neural_spikes"),
         case::<OtoacousticEmission>("otoacoustic_emission"),
+        case::<DpoaeResult>("dpoae_result"),
         case::<StimulusStream>("stimulus_stream"),
         case::<PlayStimulusRequest>("play_request"),
         case::<PlayStimulusResponse>("play_response"),
@@ -167,7 +168,12 @@ fn bad_payloads_are_errors_not_panics() {
 /// machine does not have).
 #[test]
 fn launch_file_and_rclpy_examples_compile() {
-    for f in ["launch/corti.launch.py", "examples/rclpy/play_tone.py", "examples/rclpy/listen.py"] {
+    for f in [
+        "launch/corti.launch.py",
+        "examples/rclpy/play_tone.py",
+        "examples/rclpy/listen.py",
+        "examples/rclpy/dpgram.py",
+    ] {
         let path = root().join(f);
         let code = "import ast, sys; ast.parse(open(sys.argv[1]).read(), sys.argv[1])";
         let out = Command::new("python3").args(["-c", code]).arg(&path).output().expect("python3 runs");

@@ -217,6 +217,7 @@ fn every_message_matches_its_msg_file() {
     check::<NeuralDrive>("NeuralDrive", &msg("NeuralDrive").0);
     check::<NeuralSpikes>("NeuralSpikes", &msg("NeuralSpikes").0);
     check::<OtoacousticEmission>("OtoacousticEmission", &msg("OtoacousticEmission").0);
+    check::<DpoaeResult>("DpoaeResult", &msg("DpoaeResult").0);
     check::<StimulusStream>("StimulusStream", &msg("StimulusStream").0);
     // The standard types as ROS 2 defines them.
     let header =
@@ -260,6 +261,7 @@ fn constants_match() {
             want("uint8", "NOISE", StimulusSpec::NOISE),
             want("uint8", "WAV_FILE", StimulusSpec::WAV_FILE),
             want("uint8", "BAG", StimulusSpec::BAG),
+            want("uint8", "DPOAE", StimulusSpec::DPOAE),
         ]
     );
     assert_eq!(
@@ -297,7 +299,7 @@ fn the_package_lists_every_interface() {
         })
         .collect();
     files.sort();
-    assert_eq!(files.len(), 11);
+    assert_eq!(files.len(), 12);
     for f in &files {
         assert!(cmake.contains(&format!("\"{f}\"")), "CMakeLists.txt does not list {f}");
     }

@@ -1,6 +1,9 @@
 //! The cochlea node: steps the active model on `stapes_motion`, publishes
 //! `cochlea/geometry` (latched), `cochlea/status` and `cochlea/profile`, serves
-//! `cochlea/reset`.
+//! `cochlea/reset`. With the two-port middle ear (`middle_ear` `two_port` or `talmadge`) it
+//! also publishes the ear-canal pressure on `otoacoustic_emission` (one message per profile
+//! window) and, when a DPOAE or on-grid two-tone stream ends, its DP on `dpoae` (the
+//! stream's stimulus from `stimulus/stream`).
 //!
 //! Every `StapesMotion` is checked before it touches the model: its sample rate must be the
 //! model's `1/dt`, its samples finite and between 1 and `max_block_samples`, its quantity one of
@@ -28,11 +31,16 @@ use anyhow::{anyhow, Result};
 use futures::StreamExt;
 use serde::Deserialize;
 
-use corti_model::active::{Cochlea, CochleaConfig, Frames, Integrator, Met, Precision, StapesInput, Threads};
+use corti_model::active::{
+    Cochlea, CochleaConfig, Frames, Integrator, Met, Precision, Stapes, StapesInput, Threads, TwoPort,
+};
 use corti_model::greenwood::Greenwood;
 use corti_model::hearing_loss::{Audiogram, HearingLoss};
 use corti_wire::diagnostics::{Clock, DiagnosticArray, DiagnosticStatus, KeyValue};
-use corti_wire::msg::{CochleaGeometry, CochleaProfile, CochleaStatus, Header, StapesMotion, Time};
+use corti_wire::msg::{
+    CochleaGeometry, CochleaProfile, CochleaStatus, DpoaeResult, Header, OtoacousticEmission, StapesMotion,
+    StimulusSpec, StimulusStream, Time,
+};
 use corti_wire::srv::{TriggerRequest, TriggerResponse};
 use corti_wire::{names, topics};
 use ros2_client::Node;
@@ -91,6 +99,11 @@ pub struct CochleaParams {
     /// the split on `/rosout`, and publishes the IHC part per segment in `cochlea/geometry`
     /// for the readout to apply.
     pub audiogram: String,
+    /// The middle ear as the cochlea sees it: `resistive` (default; the stapes loaded by a
+    /// resistance matched to the cochlea, one way), `two_port` (the reciprocal oval window and
+    /// sealed ear canal, matched; the ear-canal pressure and DPOAEs are published) or
+    /// `talmadge` (the same with Talmadge's oval window, which reflects more).
+    pub middle_ear: String,
     /// The fitted loss of `audiogram` (set by [`CochleaParams::fit_hearing_loss`]).
     #[serde(skip)]
     pub hearing_loss: Option<corti_model::hearing_loss::HearingLoss>,
@@ -115,6 +128,7 @@ impl Default for CochleaParams {
             stream_timeout_s: 1.0,
             max_backlog_s: 0.06,
             audiogram: String::new(),
+            middle_ear: "resistive".into(),
             hearing_loss: None,
         }
     }
@@ -168,6 +182,12 @@ impl CochleaParams {
             self.max_backlog_s == 0.0 || (0.001..=10.0).contains(&self.max_backlog_s),
             "0 (never shed) or in 0.001..=10 s",
         )?;
+        check(
+            "middle_ear",
+            self.middle_ear.as_str(),
+            matches!(self.middle_ear.as_str(), "resistive" | "two_port" | "talmadge"),
+            "resistive, two_port or talmadge",
+        )?;
         self.audiogram()?;
         Ok(())
     }
@@ -219,6 +239,14 @@ impl CochleaParams {
         if !self.fe_params.is_empty() {
             c.params =
                 c.params.with_fe_segments(corti_io::fe_params::read_segments(std::path::Path::new(&self.fe_params))?);
+        }
+        match self.middle_ear.as_str() {
+            "two_port" => c.params.stapes = Stapes::TwoPort,
+            "talmadge" => {
+                c.params.stapes = Stapes::TwoPort;
+                c.params.two_port = TwoPort::talmadge(None);
+            }
+            _ => {}
         }
         c.params.validate().map_err(|e| anyhow!("cochlea parameters: {e}"))?;
         if let Some(loss) = &self.hearing_loss {
@@ -322,6 +350,124 @@ struct Model {
     in_window: u64,
     expected_index: Option<u64>,
     frames_out: Option<crate::frames::FramePublisher>,
+    /// The ear-canal pressure of the two-port (`None` for the other middle ears).
+    emission: Option<Emission>,
+    /// Emissions and DP results for the model thread to publish.
+    pending: Vec<Outgoing>,
+    /// What `stimulus/stream` says each stream plays.
+    streams: Arc<Mutex<Streams>>,
+}
+
+/// The ear-canal pressure of the stream: the current profile window's block, and a ring of
+/// the stream's last DP analysis window (0.1 s), both allocated once.
+struct Emission {
+    block: Vec<f64>,
+    first_index: u64,
+    ring: Vec<f64>,
+    next: usize,
+    filled: usize,
+}
+
+impl Emission {
+    fn new(block_steps: usize, window_steps: usize) -> Self {
+        Self {
+            block: Vec::with_capacity(block_steps),
+            first_index: 0,
+            ring: vec![0.0; window_steps],
+            next: 0,
+            filled: 0,
+        }
+    }
+
+    fn clear(&mut self) {
+        self.block.clear();
+        self.next = 0;
+        self.filled = 0;
+    }
+
+    /// Sample `index` of the stream, Pa.
+    #[inline]
+    fn push(&mut self, index: u64, p: f64) {
+        if self.block.is_empty() {
+            self.first_index = index;
+        }
+        self.block.push(p);
+        self.ring[self.next] = p;
+        self.next = (self.next + 1) % self.ring.len();
+        self.filled = (self.filled + 1).min(self.ring.len());
+    }
+
+    /// The block so far as a message (and the block emptied), or `None` if it is empty.
+    fn take(&mut self, stream_id: u32, dt: f64) -> Option<OtoacousticEmission> {
+        if self.block.is_empty() {
+            return None;
+        }
+        let pressure = self.block.clone();
+        self.block.clear();
+        Some(OtoacousticEmission {
+            header: Header { stamp: Time::from_seconds(self.first_index as f64 * dt), frame_id: String::new() },
+            stream_id,
+            first_sample_index: self.first_index,
+            // 1 / dt to the µHz (1 / 1e-5 is 99999.99999999999 in f64).
+            sample_rate: (1e6 / dt).round() / 1e6,
+            pressure,
+        })
+    }
+
+    /// The full ring in time order, or `None` before the window has filled.
+    fn window(&self) -> Option<Vec<f64>> {
+        (self.filled == self.ring.len()).then(|| [&self.ring[self.next..], &self.ring[..self.next]].concat())
+    }
+}
+
+/// What the model thread publishes besides profiles.
+enum Outgoing {
+    Emission(OtoacousticEmission),
+    Dpoae(DpoaeResult),
+}
+
+/// The stimuli of the latest streams, as `stimulus/stream` announced them.
+#[derive(Default)]
+struct Streams(std::collections::VecDeque<(u32, StimulusSpec)>);
+
+impl Streams {
+    /// Streams remembered.
+    const KEEP: usize = 32;
+
+    fn note(&mut self, s: StimulusStream) {
+        self.0.retain(|(id, _)| *id != s.stream_id);
+        if self.0.len() >= Self::KEEP {
+            self.0.pop_front();
+        }
+        self.0.push_back((s.stream_id, s.stimulus));
+    }
+
+    fn get(&self, stream_id: u32) -> Option<&StimulusSpec> {
+        self.0.iter().rev().find(|(id, _)| *id == stream_id).map(|(_, s)| s)
+    }
+}
+
+/// The DP analysis of a stream's stimulus, if it is two primaries on the analysis grid:
+/// a DPOAE request, or a two-tone one whose tones are on the grid.
+fn dp_params(spec: &StimulusSpec, samples: u64, dt: f64) -> Option<corti_model::oae::DpoaeParams> {
+    use corti_model::oae::{on_grid, DpoaeParams};
+    let window = DpoaeParams::default().window_s;
+    let (l1, l2) = match spec.kind {
+        StimulusSpec::DPOAE => (spec.level_db_spl, spec.level2_db_spl),
+        StimulusSpec::TWO_TONE => (spec.level_db_spl, spec.level_db_spl),
+        _ => return None,
+    };
+    let (f1, f2) = (spec.frequency.min(spec.frequency2), spec.frequency.max(spec.frequency2));
+    let on = |f: f64| (f - on_grid(f, window)).abs() < 1e-6;
+    (f2 > f1 && f1 > 0.0 && on(f1) && on(f2)).then(|| DpoaeParams {
+        f2_hz: f2,
+        ratio: f2 / f1,
+        l1_db_spl: if spec.frequency <= spec.frequency2 { l1 } else { l2 },
+        l2_db_spl: if spec.frequency <= spec.frequency2 { l2 } else { l1 },
+        duration_s: samples as f64 * dt,
+        window_s: window,
+        ..Default::default()
+    })
 }
 
 /// The largest |value| of every segment over the current profile window (f32, as the
@@ -393,6 +539,11 @@ impl Model {
         let n = cochlea.segments();
         let window_steps = ((1.0 / (params.profile_rate_hz * params.dt_s)).round() as u64).max(1);
         let frames = Frames::new_f32(n, CHUNK_STEPS);
+        let dp_steps = (corti_model::oae::DpoaeParams::default().window_s / params.dt_s).round() as usize;
+        let emission = cochlea
+            .stapes_load()
+            .and_then(|s| s.ear_canal)
+            .map(|_| Emission::new(window_steps as usize, dp_steps.max(1)));
         Ok(Self {
             params,
             cochlea,
@@ -403,6 +554,9 @@ impl Model {
             in_window: 0,
             expected_index: None,
             frames_out: None,
+            emission,
+            pending: Vec::new(),
+            streams: Arc::new(Mutex::new(Streams::default())),
         })
     }
 
@@ -456,6 +610,19 @@ pub async fn run(
     let (motion_tx, mut motion_rx) = tokio::sync::mpsc::channel::<StapesMotion>(MOTION_IN_FLIGHT);
     let listener = listen(crate::subscription(&mut node, &id, topics::STAPES_MOTION)?, motion_tx);
     let clock_pub = if params.publish_clock { Some(crate::publisher(&mut node, &id, topics::CLOCK)?) } else { None };
+    let emission_pubs = if first.emission.is_some() {
+        Some((
+            crate::publisher(&mut node, &id, topics::OTOACOUSTIC_EMISSION)?,
+            crate::publisher(&mut node, &id, topics::DPOAE)?,
+        ))
+    } else {
+        None
+    };
+    let stream_task = if first.emission.is_some() {
+        Some(listen_streams(crate::subscription(&mut node, &id, topics::STIMULUS_STREAM)?, first.streams.clone()))
+    } else {
+        None
+    };
     let shared = Shared { counters: counters.clone(), backlog: backlog.clone(), failures: failures.clone() };
     let status_task = spawn_status(&mut node, &id, &params, shared.clone(), frames_dropped, shutdown.clone())?;
     let reset_task = spawn_reset(&mut node, &id, backlog.clone(), failures.clone())?;
@@ -470,7 +637,7 @@ pub async fn run(
     }
 
     let (log_tx, mut log_rx) = tokio::sync::mpsc::channel::<String>(LOG_LINES);
-    let outputs = Outputs { profile: profile_pub, clock: clock_pub, log: log_tx, failures };
+    let outputs = Outputs { profile: profile_pub, emission: emission_pubs, clock: clock_pub, log: log_tx, failures };
     let worker = {
         let shared = shared.clone();
         std::thread::Builder::new()
@@ -520,7 +687,26 @@ pub async fn run(
     let _ = tokio::task::spawn_blocking(move || worker.join()).await;
     status_task.abort();
     reset_task.abort();
+    if let Some(t) = stream_task {
+        t.abort();
+    }
     Ok(())
+}
+
+/// Notes what `stimulus/stream` announces (the stimulus of each stream, for its DP).
+fn listen_streams(
+    sub: ros2_client::Subscription<StimulusStream>,
+    streams: Arc<Mutex<Streams>>,
+) -> tokio::task::JoinHandle<()> {
+    tokio::spawn(async move {
+        let mut stream = Box::pin(sub.async_stream());
+        while let Some(m) = stream.next().await {
+            let Ok((m, _info)) = m else { continue };
+            if let Ok(mut s) = streams.lock() {
+                s.note(m);
+            }
+        }
+    })
 }
 
 /// `stapes_motion` messages on their way from the DDS reader to the queue.
@@ -564,6 +750,8 @@ struct Shared {
 /// Where the model thread's results go.
 struct Outputs {
     profile: ros2_client::Publisher<CochleaProfile>,
+    /// `otoacoustic_emission` and `dpoae`, with the two-port middle ear.
+    emission: Option<(ros2_client::Publisher<OtoacousticEmission>, ros2_client::Publisher<DpoaeResult>)>,
     clock: Option<ros2_client::Publisher<Clock>>,
     log: tokio::sync::mpsc::Sender<String>,
     failures: Arc<AtomicU64>,
@@ -602,12 +790,25 @@ fn model_thread(mut md: Model, shared: &Shared, out: &Outputs) {
                 let _ = reply.send(());
             }
         }
+        publish_pending(&mut md, out);
         snapshot(&shared.counters, &c);
         for line in log.drain(..) {
             if let Err(e) = out.log.try_send(line) {
                 eprintln!("cochlea: {}", e.into_inner());
             }
         }
+    }
+}
+
+/// Publishes (or, without the publishers, drops) the emissions and DP results waiting.
+fn publish_pending(md: &mut Model, out: &Outputs) {
+    for o in md.pending.drain(..) {
+        let Some((emission, dpoae)) = &out.emission else { continue };
+        let sent = match o {
+            Outgoing::Emission(m) => emission.publish(m).is_ok(),
+            Outgoing::Dpoae(d) => dpoae.publish(d).is_ok(),
+        };
+        count_failure(&out.failures, !sent);
     }
 }
 
@@ -621,6 +822,9 @@ fn snapshot(shared: &Mutex<Counters>, c: &Counters) {
 /// The model at rest and the stream state idle (the `reset` service).
 fn reset(md: &mut Model, c: &mut Counters) {
     md.cochlea.reset();
+    if let Some(e) = &mut md.emission {
+        e.clear();
+    }
     md.expected_index = None;
     md.in_window = 0;
     md.envelope.clear();
@@ -905,6 +1109,7 @@ fn step_block(
     if m.end_of_stream {
         c.state = StreamState::Ended;
         md.expected_index = None;
+        md.end_emission(c);
     }
     out
 }
@@ -940,6 +1145,7 @@ fn begin(
         match Model::new(md.params.clone(), input) {
             Ok(mut new) => {
                 new.frames_out = md.frames_out.take();
+                new.streams = md.streams.clone();
                 *md = new;
             }
             Err(e) => {
@@ -952,6 +1158,9 @@ fn begin(
     md.cochlea.reset();
     md.in_window = 0;
     md.envelope.clear();
+    if let Some(e) = &mut md.emission {
+        e.clear();
+    }
     md.expected_index = Some(m.first_sample_index);
     if m.stream_id != c.stream_id {
         c.previous_stream = Some(c.stream_id);
@@ -1029,6 +1238,9 @@ impl Model {
             max_abs(&mut self.envelope.v, self.frames.ohc_potential(s));
             add_squares(&mut self.envelope.u2, self.frames.rl_velocity(s));
             add_squares(&mut self.envelope.x2, self.frames.rl_displacement(s));
+            if let Some(e) = &mut self.emission {
+                e.push(c.step_index, self.frames.ear_canal_pressure(s));
+            }
             self.in_window += 1;
             c.step_index += 1;
             c.stepped += 1;
@@ -1047,9 +1259,50 @@ impl Model {
                 });
                 self.envelope.clear();
                 self.in_window = 0;
+                if let Some(m) = self.emission.as_mut().and_then(|e| e.take(c.stream_id, dt)) {
+                    self.pending.push(Outgoing::Emission(m));
+                }
             }
         }
         Ok(())
+    }
+
+    /// The stream has ended: the rest of its emission block, and its DP if its stimulus is two
+    /// primaries on the grid and the stream filled the analysis window.
+    fn end_emission(&mut self, c: &Counters) {
+        let dt = self.params.dt_s;
+        let Some(e) = self.emission.as_mut() else { return };
+        if let Some(m) = e.take(c.stream_id, dt) {
+            self.pending.push(Outgoing::Emission(m));
+        }
+        let spec = self.streams.lock().ok().and_then(|s| s.get(c.stream_id).cloned());
+        let (Some(spec), Some(window)) = (spec, e.window()) else { return };
+        let Some(p) = dp_params(&spec, c.step_index, dt) else { return };
+        let gain = self.cochlea.stapes_load().and_then(|s| s.ear_canal).map_or(0.0, |e| e.ossicular_gain);
+        let first_step = c.step_index.saturating_sub(window.len() as u64);
+        let rec = corti_model::oae::Recording { ear_canal_pa: window, dt_s: dt, ossicular_gain: gain, first_step };
+        let d = corti_model::oae::analyse(&p, &rec);
+        let other = |name: &str| d.other_dp.iter().find(|x| x.name == name).map_or(f64::NAN, |x| x.level_db_spl);
+        self.pending.push(Outgoing::Dpoae(DpoaeResult {
+            header: Header { stamp: Time::from_seconds(c.step_index as f64 * dt), frame_id: String::new() },
+            stream_id: c.stream_id,
+            f1: d.f1_hz,
+            f2: d.f2_hz,
+            fdp: d.fdp_hz,
+            l1_db: d.l1_db_spl,
+            l2_db: d.l2_db_spl,
+            l1_measured_db: d.l1_measured_db_spl,
+            l2_measured_db: d.l2_measured_db_spl,
+            ldp_db: d.ldp_db_spl,
+            phase_rad: d.phase_dp_rad,
+            noise_floor_db: d.noise_floor_db_spl,
+            snr_db: d.snr_db,
+            present: d.present,
+            steady: d.steady,
+            l_2f2_f1_db: other("2f2-f1"),
+            l_3f1_2f2_db: other("3f1-2f2"),
+            level_ref: "20uPa_amplitude".into(),
+        }));
     }
 
     /// Offers the chunk's `steps` RL displacements and velocities as one full-rate frame.
@@ -1084,6 +1337,9 @@ fn time_out(md: &mut Model, c: &mut Counters) -> Option<String> {
     md.expected_index = None;
     c.state = StreamState::Ended;
     c.timeouts += 1;
+    if let Some(m) = md.emission.as_mut().and_then(|e| e.take(c.stream_id, md.params.dt_s)) {
+        md.pending.push(Outgoing::Emission(m));
+    }
     Some(format!(
         "stream {} ended: no StapesMotion for {} s (stream_timeout_s), after {} steps (at {:.3} s of the stream)",
         c.stream_id,
@@ -1322,6 +1578,73 @@ mod tests {
         c.interrupt_said = None;
         let (_, log) = handle(&mut md, &mut c, &block(1, 100, 10));
         assert!(log.iter().any(|l| l.contains("8 more since") && l.contains("two sources")), "{log:?}");
+    }
+
+    /// With the two-port middle ear the node publishes the ear-canal pressure, one message per
+    /// profile window with consecutive sample indices, and at the end of a DPOAE stream (as the
+    /// stimulus node plans it) the DP the offline measurement finds (`corti_model::oae::
+    /// measure`, same model) within 0.05 dB; the resistive middle ear publishes neither.
+    #[test]
+    fn a_two_port_cochlea_publishes_the_ear_canal_pressure_and_the_dp() {
+        let spec = StimulusSpec {
+            kind: StimulusSpec::DPOAE,
+            frequency: 1640.0,
+            frequency2: 2000.0,
+            level_db_spl: 65.0,
+            level2_db_spl: 55.0,
+            duration: 0.2,
+            ramp_duration: 0.01,
+            ..Default::default()
+        };
+        let plan = crate::stimulus::plan(&spec, 1e5, 1).unwrap();
+        let n = plan.stream_samples() as usize;
+        let mut input = vec![0.0; n];
+        plan.render(0, 1e-5, &mut input);
+        for (middle_ear, two_port) in [("two_port", true), ("resistive", false)] {
+            let params = CochleaParams { frames: false, middle_ear: middle_ear.into(), ..Default::default() };
+            let (mut md, mut c) = (Model::new(params, StapesInput::Velocity).unwrap(), Counters::default());
+            let announced =
+                StimulusStream { stream_id: 3, stimulus: crate::stimulus::as_played(&spec), ..Default::default() };
+            md.streams.lock().unwrap().note(announced);
+            for (k, chunk) in input.chunks(100).enumerate() {
+                let m = StapesMotion {
+                    stream_id: 3,
+                    first_sample_index: (k * 100) as u64,
+                    sample_rate: 1e5,
+                    quantity: StapesMotion::VELOCITY,
+                    end_of_stream: (k + 1) * 100 >= n,
+                    samples: chunk.to_vec(),
+                    ..Default::default()
+                };
+                let _ = handle(&mut md, &mut c, &m);
+            }
+            let pending: Vec<Outgoing> = md.pending.drain(..).collect();
+            if !two_port {
+                assert!(pending.is_empty());
+                continue;
+            }
+            let blocks: Vec<&OtoacousticEmission> =
+                pending.iter().filter_map(|o| if let Outgoing::Emission(m) = o { Some(m) } else { None }).collect();
+            assert_eq!(blocks.len(), n / 1000);
+            for (k, b) in blocks.iter().enumerate() {
+                assert_eq!((b.first_sample_index, b.pressure.len(), b.sample_rate), ((k * 1000) as u64, 1000, 1e5));
+            }
+            let dp: Vec<&DpoaeResult> =
+                pending.iter().filter_map(|o| if let Outgoing::Dpoae(d) = o { Some(d) } else { None }).collect();
+            assert_eq!(dp.len(), 1);
+            let mut config = CochleaConfig::default();
+            config.params.stapes = Stapes::TwoPort;
+            let offline = corti_model::oae::measure(
+                &config,
+                &corti_model::oae::DpoaeParams { f2_hz: 2000.0, ratio: 2000.0 / 1640.0, ..Default::default() },
+            )
+            .unwrap();
+            let d = dp[0];
+            assert_eq!((d.f1, d.f2, d.fdp), (1640.0, 2000.0, 1280.0));
+            assert!((d.ldp_db - offline.ldp_db_spl).abs() < 0.05, "{} vs {}", d.ldp_db, offline.ldp_db_spl);
+            assert!((d.l1_measured_db - 65.0).abs() < 0.1 && (d.l2_measured_db - 55.0).abs() < 0.1, "{d:?}");
+            assert!(d.present && d.steady && d.level_ref == "20uPa_amplitude", "{d:?}");
+        }
     }
 
     fn block(stream_id: u32, first: u64, n: usize) -> StapesMotion {

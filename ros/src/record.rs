@@ -345,13 +345,15 @@ where
 }
 
 /// What `corti record` records: the rows of the topic table marked `recorded`.
-const RECORDED: [&dyn Recorded; 6] = [
+const RECORDED: [&dyn Recorded; 8] = [
     &topics::CHARACTERISTIC_PLACE,
     &topics::NEURAL_DRIVE,
     &topics::NEURAL_SPIKES,
     &topics::COCHLEA_PROFILE,
     &topics::COCHLEA_STATUS,
     &topics::STIMULUS_STREAM,
+    &topics::OTOACOUSTIC_EMISSION,
+    &topics::DPOAE,
 ];
 
 /// The snapshots of one frame at every `every`-th step of its stream (steps `k` with

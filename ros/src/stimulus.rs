@@ -245,8 +245,11 @@ pub enum PlanError {
         bound: &'static str,
     },
     /// An unknown stimulus kind.
-    #[error("kind = {0} is out of range: it must be 0..=7")]
+    #[error("kind = {0} is out of range: it must be 0..=8")]
     Kind(u8),
+    /// The DPOAE primaries could not be calibrated.
+    #[error("calibrating the DPOAE primaries: {0}")]
+    Calibration(String),
     /// A WAV or bag request without a file.
     #[error("uri is empty: it must name a WAV file or a bag (a path or file:// URI)")]
     EmptyUri,
@@ -376,12 +379,55 @@ pub fn plan(spec: &StimulusSpec, sample_rate_hz: f64, seed: u64) -> Result<Plan,
                 _ => Stimulus::Click { level_db_spl: spec.level_db_spl, width_s: 100e-6, delay_s: 0.0 },
             })
         }
+        StimulusSpec::DPOAE => Source::Synth(dpoae_primaries(spec, gate)?),
         other => return Err(PlanError::Kind(other)),
     };
     if let Source::Synth(s) = &source {
         s.validate()?;
     }
     Ok(Plan { source, delay_samples, samples: (spec.duration * sample_rate_hz).round().max(1.0) as u64, skip: 0 })
+}
+
+/// The primaries of a DPOAE request: `frequency` = f1 < `frequency2` = f2 on the 20 Hz grid
+/// of the cochlea's DP analysis, `level_db_spl` = L1 and `level2_db_spl` = L2 in the ear
+/// canal of the default two-port middle ear (the source levels from its linearised model),
+/// and no offset ramp (the analysis reads the stream's last 0.1 s).
+fn dpoae_primaries(spec: &StimulusSpec, gate: Gate) -> Result<Stimulus, PlanError> {
+    let window = corti_model::oae::DpoaeParams::default().window_s;
+    field(
+        "frequency",
+        spec.frequency,
+        spec.frequency >= 100.0 && spec.frequency <= 20_000.0,
+        ">= 100 and <= 20000 Hz",
+    )?;
+    field(
+        "frequency2",
+        spec.frequency2,
+        spec.frequency2 >= 1.05 * spec.frequency && spec.frequency2 <= 1.6 * spec.frequency,
+        "f2 / f1 >= 1.05 and <= 1.6",
+    )?;
+    for (name, l) in [("level_db_spl", spec.level_db_spl), ("level2_db_spl", spec.level2_db_spl)] {
+        field(name, l, (-20.0..=100.0).contains(&l), ">= -20 and <= 100 dB re 20 µPa in the ear canal")?;
+    }
+    field("duration", spec.duration, spec.duration >= 0.12, ">= 0.12 s for a DPOAE (the last 0.1 s is analysed)")?;
+    let f = [corti_model::oae::on_grid(spec.frequency, window), corti_model::oae::on_grid(spec.frequency2, window)];
+    let mut ear = corti_model::active::CochleaConfig::default();
+    ear.params.stapes = corti_model::active::Stapes::TwoPort;
+    let levels = corti_model::oae::source_levels(&ear, f, [spec.level_db_spl, spec.level2_db_spl])
+        .map_err(|e| PlanError::Calibration(e.to_string()))?;
+    Ok(Stimulus::TwoTone { frequency_hz: f, level_db_spl: levels, gate: Gate { offset_s: 0.0, ..gate } })
+}
+
+/// What a request plays, as the stream announcement says it: a DPOAE's primaries on the
+/// analysis grid; every other request as it came.
+pub fn as_played(spec: &StimulusSpec) -> StimulusSpec {
+    let mut played = spec.clone();
+    if spec.kind == StimulusSpec::DPOAE {
+        let window = corti_model::oae::DpoaeParams::default().window_s;
+        played.frequency = corti_model::oae::on_grid(spec.frequency, window);
+        played.frequency2 = corti_model::oae::on_grid(spec.frequency2, window);
+    }
+    played
 }
 
 /// The checks of a WAV or bag request that need no file.
@@ -823,7 +869,7 @@ fn announcement(
         stream_id,
         sample_rate: sample_rate_hz,
         samples: plan.stream_samples(),
-        stimulus: spec.clone(),
+        stimulus: as_played(spec),
         continues_stream_id,
         continues_from_sample,
     }
@@ -1086,6 +1132,43 @@ mod tests {
             duration: 0.1,
             ramp_duration: 0.0025,
             ..Default::default()
+        }
+    }
+
+    /// DPOAE primaries: on the 20 Hz grid (as the announcement says them), no offset ramp, the
+    /// source levels above the ear-canal ones by what the canal takes (within 1 dB from 1 to
+    /// 4 kHz); bad requests name the field and the bound.
+    #[test]
+    fn dpoae_primaries_are_put_on_the_grid_and_checked() {
+        let spec = StimulusSpec {
+            kind: StimulusSpec::DPOAE,
+            frequency: 1633.0,
+            frequency2: 2007.0,
+            level_db_spl: 65.0,
+            level2_db_spl: 55.0,
+            duration: 0.2,
+            ramp_duration: 0.01,
+            ..Default::default()
+        };
+        let played = as_played(&spec);
+        assert_eq!((played.frequency, played.frequency2), (1640.0, 2000.0));
+        let p = plan(&spec, 100_000.0, 1).unwrap();
+        let Source::Synth(Stimulus::TwoTone { frequency_hz, level_db_spl, gate }) = &p.source else {
+            panic!("{:?}", p.source)
+        };
+        assert_eq!(*frequency_hz, [1640.0, 2000.0]);
+        assert_eq!((gate.onset_s, gate.offset_s), (0.01, 0.0));
+        assert!((level_db_spl[0] - 65.0).abs() < 1.0 && (level_db_spl[1] - 55.0).abs() < 1.0, "{level_db_spl:?}");
+        for (bad, field) in [
+            (StimulusSpec { frequency2: 4000.0, ..spec.clone() }, "frequency2"),
+            (StimulusSpec { frequency2: 1600.0, ..spec.clone() }, "frequency2"),
+            (StimulusSpec { level2_db_spl: f64::NAN, ..spec.clone() }, "level2_db_spl"),
+            (StimulusSpec { level_db_spl: 120.0, ..spec.clone() }, "level_db_spl"),
+            (StimulusSpec { duration: 0.05, ramp_duration: 0.0, ..spec.clone() }, "duration"),
+            (StimulusSpec { frequency: 50.0, frequency2: 60.0, ..spec.clone() }, "frequency"),
+        ] {
+            let e = plan(&bad, 100_000.0, 1).unwrap_err().to_string();
+            assert!(e.starts_with(field), "{field}: {e}");
         }
     }
 

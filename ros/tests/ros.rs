@@ -143,6 +143,50 @@ fn a_hearing_loss_quiets_the_auditory_nerve_at_the_place() {
     assert!(said.contains("hearing loss 1000:30 fitted"), "{said}");
 }
 
+/// A DP-gram over DDS: a cochlea with the two-port middle ear and a stimulus node, asked by a
+/// Cyclone DDS peer for DPOAE primaries at three f2 (65/55 dB): each stream ends with a `dpoae`
+/// result, the DP the offline measurement finds with the same model (`corti dpoae
+/// --integrator trapezoidal`) within 0.1 dB, the primaries within 0.1 dB of the request, and
+/// its `otoacoustic_emission` blocks cover the stream (0.2 s) in sequence at 100 kHz.
+#[test]
+fn a_dp_gram_is_measured_over_dds() {
+    let peer = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/cyclone_dpoae.py");
+    let script = format!(
+        "$B/corti_cochlea --ros-args -r __ns:=/oae -p middle_ear:=two_port -p frames:=false & C=$!
+         $B/corti_stimulus --ros-args -r __ns:=/oae -p pace:=as_fast_as_possible & S=$!
+         python3 {peer} /oae 65 55 1500 2000 4000
+         rc=$?
+         kill -INT $C $S; wait
+         exit $rc"
+    );
+    let out = in_private_netns(domains::DPOAE, &script);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    let rows: Vec<serde_json::Value> = json_lines(&stdout);
+    assert_eq!(rows.len(), 3, "{stdout}");
+    for r in &rows {
+        let f2 = r["f2"].as_f64().unwrap();
+        let offline = std::process::Command::new(
+            std::path::Path::new(env!("CARGO_BIN_EXE_corti_cochlea")).with_file_name("corti"),
+        )
+        .args(["dpoae", "--integrator", "trapezoidal", "--f2", &f2.to_string(), "--json"])
+        .output()
+        .expect("corti dpoae runs");
+        assert!(offline.status.success(), "{}", String::from_utf8_lossy(&offline.stderr));
+        let want: serde_json::Value = serde_json::from_slice(&offline.stdout).unwrap();
+        let (got, want_db) = (r["ldp_db"].as_f64().unwrap(), want["ldp_db_spl"].as_f64().unwrap());
+        assert_eq!(r["f1"], want["f1_hz"], "{r}");
+        assert!((got - want_db).abs() < 0.1, "f2 {f2}: over DDS {got} dB, offline {want_db} dB");
+        assert!((r["l1_measured_db"].as_f64().unwrap() - 65.0).abs() < 0.1, "{r}");
+        assert!((r["l2_measured_db"].as_f64().unwrap() - 55.0).abs() < 0.1, "{r}");
+        assert_eq!(r["present"], true, "{r}");
+        assert_eq!(r["level_ref"], "20uPa_amplitude");
+        assert_eq!(r["emission_in_sequence"], true, "{r}");
+        assert_eq!(r["emission_samples"], 20_000, "{r}");
+        assert_eq!(r["emission_rate_hz"], 100_000.0, "{r}");
+    }
+}
+
 /// Two ears in two namespaces, each its own three nodes, do not hear each other.
 #[test]
 fn two_namespaces_stay_independent() {

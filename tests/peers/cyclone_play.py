@@ -23,7 +23,7 @@ def main():
     ns = sys.argv[1].rstrip("/")
     dp = DomainParticipant(int(os.environ.get("ROS_DOMAIN_ID", "0")))
     for uri in sys.argv[2:]:
-        spec = StimulusSpec(kind=WAV_FILE, frequency=0.0, frequency2=0.0, level_db_spl=0.0, phase=0.0,
+        spec = StimulusSpec(kind=WAV_FILE, frequency=0.0, frequency2=0.0, level_db_spl=0.0, level2_db_spl=0.0, phase=0.0,
                             duration=0.02, ramp_duration=0.0, delay=0.0, uri=uri, bag_topic="",
                             start_offset=0.0, gain_db=0.0, loop=False)
         reply = call(dp, f"{ns}/stimulus", "play", PlayRequest, PlayResponse, PlayRequest(spec))

@@ -153,6 +153,7 @@ class StimulusSpec(IdlStruct, typename="corti_msgs::msg::dds_::StimulusSpec_"):
     frequency: float64
     frequency2: float64
     level_db_spl: float64
+    level2_db_spl: float64
     phase: float64
     duration: float64
     ramp_duration: float64
@@ -162,6 +163,37 @@ class StimulusSpec(IdlStruct, typename="corti_msgs::msg::dds_::StimulusSpec_"):
     start_offset: float64
     gain_db: float64
     loop: bool
+
+
+@dataclass
+class OtoacousticEmission(IdlStruct, typename="corti_msgs::msg::dds_::OtoacousticEmission_"):
+    header: Header
+    stream_id: uint32
+    first_sample_index: uint64
+    sample_rate: float64
+    pressure: sequence[float64]
+
+
+@dataclass
+class DpoaeResult(IdlStruct, typename="corti_msgs::msg::dds_::DpoaeResult_"):
+    header: Header
+    stream_id: uint32
+    f1: float64
+    f2: float64
+    fdp: float64
+    l1_db: float64
+    l2_db: float64
+    l1_measured_db: float64
+    l2_measured_db: float64
+    ldp_db: float64
+    phase_rad: float64
+    noise_floor_db: float64
+    snr_db: float64
+    present: bool
+    steady: bool
+    l_2f2_f1_db: float64
+    l_3f1_2f2_db: float64
+    level_ref: str
 
 
 @dataclass

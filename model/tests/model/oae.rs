@@ -114,3 +114,18 @@ fn near_threshold_the_emission_grows_one_db_per_db_and_2f1_f2_leads() {
         }
     }
 }
+
+/// Every trapezoidal kernel steps the two-port alike: one thread or two (the segments split,
+/// the stapes on the base half's thread), f64 or f32, the same DP within 0.05 dB.
+#[test]
+fn every_trapezoidal_kernel_gives_the_same_emission() {
+    use corti_model::active::{Precision, Threads};
+    let p = DpoaeParams { f2_hz: 3000.0, ..Default::default() };
+    let base = measure(&ear(Met::Boltzmann, Integrator::Trapezoidal), &p).unwrap().ldp_db_spl;
+    for (threads, precision) in [(Threads::Two, Precision::F64), (Threads::One, Precision::F32)] {
+        let mut c = ear(Met::Boltzmann, Integrator::Trapezoidal);
+        (c.threads, c.precision) = (threads, precision);
+        let d = measure(&c, &p).unwrap().ldp_db_spl;
+        assert!((d - base).abs() < 0.05, "{threads:?} {precision:?}: {d} vs {base}");
+    }
+}

@@ -16,6 +16,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/NeuralDrive.msg"
   "msg/NeuralSpikes.msg"
   "msg/OtoacousticEmission.msg"
+  "msg/DpoaeResult.msg"
   "msg/StimulusStream.msg"
   "srv/PlayStimulus.srv"
   DEPENDENCIES builtin_interfaces std_msgs

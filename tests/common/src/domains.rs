@@ -59,11 +59,14 @@ pub const SROS2: u16 = 48;
 /// `a_hearing_loss_quiets_the_auditory_nerve_at_the_place`.
 pub const HEARING_LOSS: u16 = 49;
 
+/// `a_dp_gram_is_measured_over_dds`.
+pub const DPOAE: u16 = 50;
+
 /// A domain id the nodes must refuse (above ROS 2's range).
 pub const INVALID: u16 = 999;
 
 /// Every domain above that a test runs nodes in.
-pub const ALL: [u16; 28] = [
+pub const ALL: [u16; 29] = [
     PLAY_TONES,
     BAD_PARAMETERS,
     TWO_NAMESPACES,
@@ -92,6 +95,7 @@ pub const ALL: [u16; 28] = [
     SOUND_ROOTS,
     SROS2,
     HEARING_LOSS,
+    DPOAE,
 ];
 
 #[cfg(test)]
