@@ -368,6 +368,21 @@ struct Emission {
     filled: usize,
 }
 
+impl Model {
+    /// `samples` of the stream were never stepped (a gap, or shed behind a real-time
+    /// source): the emission block so far goes out as it is, and the DP window starts again
+    /// after them (a window with a hole in it is no DP).
+    fn skipped(&mut self, c: &Counters) {
+        let dt = self.params.dt_s;
+        let Some(e) = self.emission.as_mut() else { return };
+        if let Some(m) = e.take(c.stream_id, dt) {
+            self.pending.push(Outgoing::Emission(m));
+        }
+        e.next = 0;
+        e.filled = 0;
+    }
+}
+
 impl Emission {
     fn new(block_steps: usize, window_steps: usize) -> Self {
         Self {
@@ -1093,6 +1108,9 @@ fn step_block(
     };
     let Some(gap) = in_sequence(md, c, m, log) else { return Vec::new() };
     // The stream's position moves over what was never stepped.
+    if shed + gap > 0 {
+        md.skipped(c);
+    }
     c.step_index += shed + gap;
     md.expected_index = Some(m.first_sample_index + m.samples.len() as u64);
     let mut out = Vec::new();
@@ -1109,7 +1127,9 @@ fn step_block(
     if m.end_of_stream {
         c.state = StreamState::Ended;
         md.expected_index = None;
-        md.end_emission(c);
+        if let Some(line) = md.end_emission(c) {
+            log.push(line);
+        }
     }
     out
 }
@@ -1268,16 +1288,22 @@ impl Model {
     }
 
     /// The stream has ended: the rest of its emission block, and its DP if its stimulus is two
-    /// primaries on the grid and the stream filled the analysis window.
-    fn end_emission(&mut self, c: &Counters) {
+    /// primaries on the grid and the stream filled the analysis window without a gap. Returns
+    /// what to say when such a stream has no DP.
+    fn end_emission(&mut self, c: &Counters) -> Option<String> {
         let dt = self.params.dt_s;
-        let Some(e) = self.emission.as_mut() else { return };
+        let e = self.emission.as_mut()?;
         if let Some(m) = e.take(c.stream_id, dt) {
             self.pending.push(Outgoing::Emission(m));
         }
-        let spec = self.streams.lock().ok().and_then(|s| s.get(c.stream_id).cloned());
-        let (Some(spec), Some(window)) = (spec, e.window()) else { return };
-        let Some(p) = dp_params(&spec, c.step_index, dt) else { return };
+        let spec = self.streams.lock().ok().and_then(|s| s.get(c.stream_id).cloned())?;
+        let p = dp_params(&spec, c.step_index, dt)?;
+        let Some(window) = e.window() else {
+            return Some(format!(
+                "stream {} ended without {} s of ear-canal pressure free of gaps: no DP for it",
+                c.stream_id, p.window_s
+            ));
+        };
         let gain = self.cochlea.stapes_load().and_then(|s| s.ear_canal).map_or(0.0, |e| e.ossicular_gain);
         let first_step = c.step_index.saturating_sub(window.len() as u64);
         let rec = corti_model::oae::Recording { ear_canal_pa: window, dt_s: dt, ossicular_gain: gain, first_step };
@@ -1303,6 +1329,7 @@ impl Model {
             l_3f1_2f2_db: other("3f1-2f2"),
             level_ref: "20uPa_amplitude".into(),
         }));
+        None
     }
 
     /// Offers the chunk's `steps` RL displacements and velocities as one full-rate frame.
@@ -1645,6 +1672,54 @@ mod tests {
             assert!((d.l1_measured_db - 65.0).abs() < 0.1 && (d.l2_measured_db - 55.0).abs() < 0.1, "{d:?}");
             assert!(d.present && d.steady && d.level_ref == "20uPa_amplitude", "{d:?}");
         }
+    }
+
+    /// A gap in the last 0.1 s of a DPOAE stream: no DP (said), and the emission blocks around
+    /// the gap still say where their samples are.
+    #[test]
+    fn a_gap_in_the_dp_window_gives_no_dp() {
+        let spec = StimulusSpec {
+            kind: StimulusSpec::DPOAE,
+            frequency: 1640.0,
+            frequency2: 2000.0,
+            level_db_spl: 65.0,
+            level2_db_spl: 55.0,
+            duration: 0.15,
+            ..Default::default()
+        };
+        let params = CochleaParams { frames: false, middle_ear: "two_port".into(), ..Default::default() };
+        let (mut md, mut c) = (Model::new(params, StapesInput::Velocity).unwrap(), Counters::default());
+        md.streams.lock().unwrap().note(StimulusStream {
+            stream_id: 5,
+            stimulus: crate::stimulus::as_played(&spec),
+            ..Default::default()
+        });
+        let mut said = Vec::new();
+        for k in (0..150).filter(|&k| k != 120) {
+            let m = StapesMotion {
+                stream_id: 5,
+                first_sample_index: k * 100,
+                sample_rate: 1e5,
+                quantity: StapesMotion::VELOCITY,
+                end_of_stream: k == 149,
+                samples: vec![1e-6; 100],
+                ..Default::default()
+            };
+            said.extend(handle(&mut md, &mut c, &m).1);
+        }
+        assert!(said.iter().any(|l| l.contains("no DP")), "{said:?}");
+        let mut next = 0;
+        for o in &md.pending {
+            match o {
+                Outgoing::Dpoae(d) => panic!("a DP from a stream with a gap: {d:?}"),
+                Outgoing::Emission(b) => {
+                    assert!(b.first_sample_index >= next, "{} < {next}", b.first_sample_index);
+                    next = b.first_sample_index + b.pressure.len() as u64;
+                    assert!(!(12_000..12_100).contains(&b.first_sample_index), "a block from the gap");
+                }
+            }
+        }
+        assert_eq!(next, 15_000);
     }
 
     fn block(stream_id: u32, first: u64, n: usize) -> StapesMotion {
