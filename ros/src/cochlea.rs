@@ -1607,22 +1607,25 @@ mod tests {
         assert!(log.iter().any(|l| l.contains("8 more since") && l.contains("two sources")), "{log:?}");
     }
 
+    /// DPOAE primaries f1 = 1640, f2 = 2000 Hz at 65/55 dB.
+    fn dpoae_65_55() -> StimulusSpec {
+        StimulusSpec {
+            kind: StimulusSpec::DPOAE,
+            frequency: 1640.0,
+            frequency2: 2000.0,
+            level_db_spl: 65.0,
+            level2_db_spl: 55.0,
+            ..Default::default()
+        }
+    }
+
     /// With the two-port middle ear the node publishes the ear-canal pressure, one message per
     /// profile window with consecutive sample indices, and at the end of a DPOAE stream (as the
     /// stimulus node plans it) the DP the offline measurement finds (`corti_model::oae::
     /// measure`, same model) within 0.05 dB; the resistive middle ear publishes neither.
     #[test]
     fn a_two_port_cochlea_publishes_the_ear_canal_pressure_and_the_dp() {
-        let spec = StimulusSpec {
-            kind: StimulusSpec::DPOAE,
-            frequency: 1640.0,
-            frequency2: 2000.0,
-            level_db_spl: 65.0,
-            level2_db_spl: 55.0,
-            duration: 0.2,
-            ramp_duration: 0.01,
-            ..Default::default()
-        };
+        let spec = StimulusSpec { duration: 0.2, ramp_duration: 0.01, ..dpoae_65_55() };
         let plan = crate::stimulus::plan(&spec, 1e5, 1).unwrap();
         let n = plan.stream_samples() as usize;
         let mut input = vec![0.0; n];
@@ -1678,15 +1681,7 @@ mod tests {
     /// the gap still say where their samples are.
     #[test]
     fn a_gap_in_the_dp_window_gives_no_dp() {
-        let spec = StimulusSpec {
-            kind: StimulusSpec::DPOAE,
-            frequency: 1640.0,
-            frequency2: 2000.0,
-            level_db_spl: 65.0,
-            level2_db_spl: 55.0,
-            duration: 0.15,
-            ..Default::default()
-        };
+        let spec = StimulusSpec { duration: 0.15, ..dpoae_65_55() };
         let params = CochleaParams { frames: false, middle_ear: "two_port".into(), ..Default::default() };
         let (mut md, mut c) = (Model::new(params, StapesInput::Velocity).unwrap(), Counters::default());
         md.streams.lock().unwrap().note(StimulusStream {
