@@ -393,19 +393,27 @@ impl Driver {
         let mut node = lid.node(ctx)?;
         let client = play_client(&mut node, lid)?;
         let places = crate::subscription(&mut node, lid, topics::CHARACTERISTIC_PLACE)?;
-        let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
-        tokio::spawn(spinner.spin());
         let drives = crate::subscription(&mut node, lid, topics::NEURAL_DRIVE)?;
         let streams = crate::subscription(&mut node, lid, topics::STIMULUS_STREAM)?;
         let status = crate::subscription(&mut node, lid, topics::COCHLEA_STATUS)?;
+        // Every endpoint before the spinner, as in the nodes: RustDDS's endpoint creation and
+        // its discovery queries take two locks in opposite orders (RustDDS PR #440), and the
+        // spinner creates endpoints and handles discovery events of its own.
+        let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
+        tokio::spawn(spinner.spin());
         Ok(Self { ns, node, client, places, drives, streams, status })
     }
 
     /// Plays `items` one after another, pushing (and printing) a row for each.
     async fn play_all(&self, opts: &Launch, items: &[(f64, StimulusSpec)], rows: &mut Vec<Row>) -> Result<()> {
-        // Matching events can come before anyone waits for them: wait a little, then rely on
-        // retried calls (a request sent before the match is simply not answered).
-        let _ = tokio::time::timeout(Duration::from_secs(5), self.client.wait_for_service(&self.node)).await;
+        // Wait until the play service and the readout's places have matched: a tone played
+        // before its places are matched is lost in part or whole (with DDS-Security the
+        // handshakes take seconds on a loaded machine). Bounded: past MATCH_WAIT_S the
+        // launcher plays anyway and relies on retried calls (a request sent before the match
+        // is simply not answered).
+        let matched =
+            futures::future::join(self.client.wait_for_service(&self.node), self.places.wait_for_publisher(&self.node));
+        let _ = tokio::time::timeout(Duration::from_secs_f64(MATCH_WAIT_S), matched).await;
         // Let the stimulus → cochlea → readout topics match before the first tone.
         tokio::time::sleep(Duration::from_millis(1000)).await;
         let mut place_stream = Box::pin(self.places.async_stream());
@@ -491,6 +499,10 @@ impl Driver {
         }
     }
 }
+
+/// How long the launcher waits for its play service and its characteristic places to match
+/// before the first item, s.
+pub const MATCH_WAIT_S: f64 = 30.0;
 
 /// How long the launcher waits for the next window of what it plays before it gives up, s
 /// (the first window included: discovery, a cochlea restart).

@@ -29,11 +29,11 @@ pub type Entries = Vec<(usize, usize, f64)>;
 /// The parts of every stored entry (`kb, mb, c, h, q`): the value at `ω` is
 /// `kb (1 + iη) - ω² mb + c + h / (ρω²) - q / ρ`.
 pub(crate) const PARTS: usize = 5;
-const KB: usize = 0;
-const MB: usize = 1;
-const C: usize = 2;
-const H: usize = 3;
-const Q: usize = 4;
+pub(crate) const KB: usize = 0;
+pub(crate) const MB: usize = 1;
+pub(crate) const C: usize = 2;
+pub(crate) const H: usize = 3;
+pub(crate) const Q: usize = 4;
 
 /// The assembled matrices on one symmetric compressed-column pattern (both triangles stored).
 #[derive(Debug, Clone, PartialEq)]
@@ -180,6 +180,18 @@ impl System {
         for (o, p) in out.iter_mut().zip(&self.parts) {
             let re = p[KB] - w2 * p[MB] + p[C] + h_scale * p[H] + q_scale * p[Q];
             *o = c64::new(re, self.eta * p[KB]);
+        }
+    }
+
+    /// The same matrix with the viscous BM damping `damping[i]` (N·s/m per unit depth, per BM
+    /// unknown) in place of the hysteretic `iη K_b`: `iω b_i` on the BM diagonal.
+    pub fn values_viscous_into(&self, omega: f64, damping: &[f64], out: &mut [c64]) {
+        self.values_into(omega, out);
+        for o in out.iter_mut() {
+            o.im = 0.0;
+        }
+        for (i, &b) in damping.iter().enumerate() {
+            out[self.diag[i]].im = omega * b;
         }
     }
 

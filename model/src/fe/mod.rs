@@ -1,4 +1,5 @@
-//! The finite-element box model of the uncoiled cochlea, in the frequency domain.
+//! The finite-element box model of the uncoiled cochlea, in the frequency domain and in time
+//! ([`transient`]).
 //!
 //! A 2-D box per unit depth: scala vestibuli (SV, `0 < y < H`) and scala tympani (ST,
 //! `-H < y < 0`), separated by the basilar membrane (BM) on `y = 0`, `0 < x < L`, and joined by
@@ -17,6 +18,8 @@
 //! - [`mesh`]: the structured bilinear grid, graded toward the BM, and its unknowns.
 //! - [`assemble`]: `H`, `Q`, the traces `C = R_v - R_t`, the lumped BM and the stapes load.
 //! - [`solve`]: equilibrated real-equivalent `LDLᵀ` with one symbolic factorisation per mesh.
+//! - [`transient`]: the same system in the time domain (generalised-α, one real `LDLᵀ`).
+//! - [`wave`]: a recorded time-domain run and its envelope, steady state and peak place.
 //! - [`FeModel`]: one model, solved at one frequency ([`FeModel::solve`]) or a sweep in
 //!   parallel ([`FeModel::sweep`]), each giving an [`FeResponse`].
 //! - [`reduce`]: the FE results carried into the 1-D active model (condensed fluid mass,
@@ -28,6 +31,8 @@ mod order;
 pub mod params;
 pub mod reduce;
 pub mod solve;
+pub mod transient;
+pub mod wave;
 
 /// Complex double (re-exported for callers of the FE model).
 pub use faer::c64;
@@ -36,6 +41,7 @@ pub use assemble::System;
 pub use mesh::{Chamber, Mesh};
 pub use params::{check_frequency, FeParams, MeshParams, OutOfRange, Stiffness, MAX_FREQUENCY_HZ};
 pub use solve::{Factorisation, Ordering, SolveError, SolveInfo, Solver, Workspace};
+pub use transient::{Derivative, TimeDamping, Transient, TransientError, TransientParams};
 
 /// Fewest elements per wavelength that a solution may have; coarser meshes are rejected. The
 /// wavelength is `2π / κ` with `κ = max|dW/dx| / max|W|` over the BM, which is `|κ|` for a
@@ -205,6 +211,24 @@ impl FeModel {
         let b = self.system.rhs(self.params.stapes_displacement_m);
         let (x, info) = self.solver.solve(&values, &b, ws).map_err(|source| FeError::Solve { frequency_hz, source })?;
         self.response(frequency_hz, &x, info)
+    }
+
+    /// Solves at `frequency_hz` with the viscous BM damping `damping` (N·s/m per unit depth,
+    /// per BM unknown, e.g. [`transient::equivalent_damping`]) in place of `K(1 + iη)`, for
+    /// stapes displacement `us_m` (m): the steady state of the time-domain model.
+    pub fn solve_viscous(&self, frequency_hz: f64, damping: &[f64], us_m: f64) -> Result<FeResponse, FeError> {
+        check_frequency(frequency_hz)?;
+        let omega = 2.0 * std::f64::consts::PI * frequency_hz;
+        let mut values = vec![c64::new(0.0, 0.0); self.system.nnz()];
+        self.system.values_viscous_into(omega, damping, &mut values);
+        let b = self.system.rhs(us_m);
+        let (x, info) = self
+            .solver
+            .solve(&values, &b, &mut Workspace::default())
+            .map_err(|source| FeError::Solve { frequency_hz, source })?;
+        let mut r = self.response(frequency_hz, &x, info)?;
+        r.w_max_over_us = r.peak_displacement_m / us_m;
+        Ok(r)
     }
 
     /// Solves at one frequency.

@@ -1,0 +1,615 @@
+//! The box model in the time domain: the strongly coupled Eq. (6) stepped by generalised-α.
+//!
+//! Per unit depth, with `u = [W; p]` (BM displacements, then the free pressures):
+//!
+//! ```text
+//! M_b Ẅ + B Ẇ + K_b W + Cᵀ p = 0             BM, lumped (the frequency-domain row, iω → d/dt)
+//! Q p̈ + H p − ρ C Ẅ = ρ q a_s(t)             fluid: the acoustic wave equation (c finite)
+//! ```
+//!
+//! i.e. `M ü + B u̇ + K u = f` with `M = [M_b 0; −ρC Q]`, `K = [K_b Cᵀ; 0 H]` (neither
+//! symmetric) and `a_s` the stapes acceleration (m/s²), the piston moving along +x.
+//!
+//! **The scheme** is generalised-α (Chung & Hulbert 1993) with spectral radius at infinity
+//! `ρ∞ ∈ [0, 1]`: `α_m = (2ρ∞ − 1)/(ρ∞ + 1)`, `α_f = ρ∞/(ρ∞ + 1)`, `γ = ½ − α_m + α_f`,
+//! `β = ¼ (1 − α_m + α_f)²`, the equation enforced at `t_{n+1−α}`. It is second order and
+//! unconditionally stable for every such `ρ∞`; the amplification of a mode tends to `ρ∞` as
+//! `ωh → ∞`. `ρ∞ = 1` (the default) is Newmark's average acceleration, the trapezoidal rule: no
+//! numerical damping, and for a linear system without damping it conserves the discrete energy
+//! exactly ([`Transient::energy_j_per_m`]).
+//!
+//! **One factorisation.** The effective matrix `c_m M + c_b B + c_k K`
+//! (`c_m = (1 − α_m)/(β h²)`, `c_b = (1 − α_f) γ/(β h)`, `c_k = 1 − α_f`) with its BM rows divided
+//! by `c_k` and its fluid rows by `−ρ c_m` is the real symmetric quasi-definite
+//!
+//! ```text
+//! [ K_b + (c_m/c_k) M_b + (c_b/c_k) B     Cᵀ                    ]
+//! [ C                                     −(Q + (c_k/c_m) H)/ρ  ]
+//! ```
+//!
+//! — the frequency-domain matrix at `ω² = −c_m/c_k`. It is equilibrated, ordered by the same
+//! nested dissection as the frequency-domain solve, factorised once by a simplicial `LDLᵀ`
+//! (quasi-definite matrices have one for every ordering) and solved once per step.
+//!
+//! **Damping.** The hysteretic `K(1 + iη)` has no causal time-domain form. The BM gets instead
+//! the viscous `b(x) = η k(x) / ω_CF(x)`, `ω_CF = 2π f_Greenwood(x)`: the same loss at each place's
+//! characteristic frequency, `ωb/k = η f/f_CF` elsewhere ([`equivalent_damping`]). The
+//! frequency-domain model solves the same damping with [`FeModel::solve_viscous`].
+
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LdltRef, LltRef, SymbolicCholesky, SymmetricOrdering,
+};
+use faer::sparse::linalg::SupernodalThreshold;
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::{Conj, MatMut, Par, Side};
+use serde::{Deserialize, Serialize};
+
+use super::assemble::{C, H, KB, MB, Q};
+use super::mesh::{Chamber, NONE};
+use super::params::OutOfRange;
+use super::solve::{SolveError, MAX_RESIDUAL};
+use super::FeModel;
+use crate::check::check;
+
+/// Fewest time steps per period of the highest stimulus frequency.
+pub const MIN_STEPS_PER_PERIOD: f64 = 20.0;
+
+/// The BM damping of the time-domain model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TimeDamping {
+    /// `b(x) = η k(x) / ω_CF(x)` (default): the hysteretic loss at each place's CF.
+    EquivalentViscous,
+    /// None (the fluid has none either): the discrete energy is conserved.
+    Undamped,
+}
+
+/// The time stepping.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TransientParams {
+    /// Time step `h`, s (default 1e-5; > 0 and ≤ 1e-3).
+    pub dt_s: f64,
+    /// Generalised-α's spectral radius at infinity `ρ∞` (default 1: average acceleration, no
+    /// numerical damping; 0 damps the highest modes in one step; 0 ≤ ρ∞ ≤ 1).
+    pub spectral_radius: f64,
+    /// The BM damping.
+    pub damping: TimeDamping,
+}
+
+impl Default for TransientParams {
+    fn default() -> Self {
+        Self { dt_s: 1e-5, spectral_radius: 1.0, damping: TimeDamping::EquivalentViscous }
+    }
+}
+
+/// Errors of the time-domain model.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TransientError {
+    /// A parameter outside its bound.
+    #[error(transparent)]
+    OutOfRange(#[from] OutOfRange),
+    /// A spectral radius for which generalised-α is not unconditionally stable.
+    #[error(
+        "spectral_radius = {value}: generalised-α is unconditionally stable only for 0 <= spectral_radius <= 1 \
+         (1: average acceleration)"
+    )]
+    Unstable {
+        /// The value given.
+        value: f64,
+    },
+    /// The step does not resolve the stimulus.
+    #[error(
+        "dt_s = {dt_s} s is too long for {frequency_hz} Hz: at least {MIN_STEPS_PER_PERIOD} steps per period \
+         need dt_s <= {max_dt_s:.3e} s"
+    )]
+    StepTooLong {
+        /// The step, s.
+        dt_s: f64,
+        /// The stimulus frequency, Hz.
+        frequency_hz: f64,
+        /// The longest step that resolves it, s.
+        max_dt_s: f64,
+    },
+    /// The stapes acceleration is NaN or infinite.
+    #[error("stapes acceleration at step {step} is {value} m/s²: not finite")]
+    NotFinite {
+        /// The step.
+        step: u64,
+        /// The value.
+        value: f64,
+    },
+    /// The effective matrix could not be factorised accurately.
+    #[error("the effective matrix: {0}")]
+    Solve(#[from] SolveError),
+}
+
+impl TransientParams {
+    /// Checks the step and the spectral radius.
+    pub fn validate(&self) -> Result<(), TransientError> {
+        check("dt_s", self.dt_s, self.dt_s > 0.0 && self.dt_s <= 1e-3, "> 0 and <= 1e-3 s")?;
+        let r = self.spectral_radius;
+        if !(0.0..=1.0).contains(&r) {
+            return Err(TransientError::Unstable { value: r });
+        }
+        Ok(())
+    }
+
+    /// Checks that the step resolves `frequency_hz` ([`MIN_STEPS_PER_PERIOD`] per period).
+    pub fn check_resolves(&self, frequency_hz: f64) -> Result<(), TransientError> {
+        let max_dt_s = 1.0 / (MIN_STEPS_PER_PERIOD * frequency_hz);
+        if self.dt_s > max_dt_s * (1.0 + 1e-12) {
+            return Err(TransientError::StepTooLong { dt_s: self.dt_s, frequency_hz, max_dt_s });
+        }
+        Ok(())
+    }
+
+    /// `(α_m, α_f, β, γ)` of the spectral radius.
+    pub fn coefficients(&self) -> (f64, f64, f64, f64) {
+        let r = self.spectral_radius;
+        let am = (2.0 * r - 1.0) / (r + 1.0);
+        let af = r / (r + 1.0);
+        let gamma = 0.5 - am + af;
+        let beta = 0.25 * (1.0 - am + af).powi(2);
+        (am, af, beta, gamma)
+    }
+}
+
+/// The viscous BM damping per BM unknown, N·s/m per unit depth: `b_i = η k(x_i) dx / ω_CF(x_i)`.
+pub fn equivalent_damping(model: &FeModel) -> Vec<f64> {
+    let (p, m, s) = (model.params(), model.mesh(), model.system());
+    let mut b = vec![0.0; m.bm_unknowns];
+    for i in 1..m.nx {
+        let d = m.bm_dof(i);
+        let kb = s.parts[s.diag[d]][KB];
+        b[d] = p.loss_factor * kb / (2.0 * std::f64::consts::PI * p.greenwood.frequency_hz(m.x_m[i]));
+    }
+    b
+}
+
+/// Which time derivative of the state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Derivative {
+    /// `W` (m) and `p` (Pa).
+    Value,
+    /// `Ẇ` (m/s) and `ṗ` (Pa/s).
+    First,
+    /// `Ẅ` (m/s²) and `p̈` (Pa/s²).
+    Second,
+}
+
+/// A field of the whole box at one time, on the nodes (the layout of
+/// [`FeResponse`](super::FeResponse)).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Field {
+    /// Time, s.
+    pub t_s: f64,
+    /// BM displacement (or its derivative) at `x_i`, `i = 0..=nx`, positive toward SV.
+    pub bm: Vec<f64>,
+    /// SV pressure (or its derivative) at node `(i, j)`, at `[i * (ny + 1) + j]`.
+    pub sv: Vec<f64>,
+    /// ST pressure (or its derivative), 0 on the round window.
+    pub st: Vec<f64>,
+}
+
+/// `H`'s Cholesky factor over the pressure unknowns (for the fluid's kinetic energy).
+struct FluidStiffness {
+    symbolic: SymbolicCholesky<usize>,
+    values: Vec<f64>,
+}
+
+/// The time-domain model of one [`FeModel`]: the factorised effective matrix and the state.
+pub struct Transient<'m> {
+    model: &'m FeModel,
+    params: TransientParams,
+    /// `(α_m, α_f, β, γ)`.
+    alpha_m: f64,
+    alpha_f: f64,
+    beta: f64,
+    gamma: f64,
+    /// `M` and `K` entries on the system's pattern (both triangles).
+    m_vals: Vec<f64>,
+    k_vals: Vec<f64>,
+    /// BM damping per BM unknown, N·s/m.
+    damping: Vec<f64>,
+    /// Row scale × equilibration of every unknown: the solve's right-hand side is `rhs_scale ∘ r`.
+    rhs_scale: Vec<f64>,
+    /// Equilibration `E`: the unknown is `E ∘ y`.
+    equilibration: Vec<f64>,
+    symbolic: SymbolicCholesky<usize>,
+    l_values: Vec<f64>,
+    buffer: MemBuffer,
+    u: Vec<f64>,
+    v: Vec<f64>,
+    a: Vec<f64>,
+    rhs: Vec<f64>,
+    mv: Vec<f64>,
+    /// Stapes acceleration at the current time, m/s².
+    stapes_acceleration: f64,
+    steps: u64,
+    fluid: Option<FluidStiffness>,
+}
+
+impl std::fmt::Debug for Transient<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Transient").field("params", &self.params).field("steps", &self.steps).finish()
+    }
+}
+
+/// The lower triangle of a symmetric pattern: `(col_ptr, row_idx, source entry)`.
+fn lower(col_ptr: &[usize], row_idx: &[usize]) -> (Vec<usize>, Vec<usize>, Vec<usize>) {
+    let n = col_ptr.len() - 1;
+    let (mut cp, mut ri, mut src) = (vec![0usize; 1], Vec::new(), Vec::new());
+    for j in 0..n {
+        for (k, &i) in row_idx.iter().enumerate().take(col_ptr[j + 1]).skip(col_ptr[j]) {
+            if i >= j {
+                ri.push(i);
+                src.push(k);
+            }
+        }
+        cp.push(ri.len());
+    }
+    (cp, ri, src)
+}
+
+impl<'m> Transient<'m> {
+    /// Builds the effective matrix of `model` for `params` and factorises it; the state is at
+    /// rest at `t = 0`.
+    pub fn new(model: &'m FeModel, params: TransientParams) -> Result<Self, TransientError> {
+        params.validate()?;
+        let (sys, mesh) = (model.system(), model.mesh());
+        let (n, nb) = (sys.n, mesh.bm_unknowns);
+        let rho = sys.rho;
+        let (alpha_m, alpha_f, beta, gamma) = params.coefficients();
+        let h = params.dt_s;
+        let c_m = (1.0 - alpha_m) / (beta * h * h);
+        let c_b = (1.0 - alpha_f) * gamma / (beta * h);
+        let c_k = 1.0 - alpha_f;
+        let damping = match params.damping {
+            TimeDamping::EquivalentViscous => equivalent_damping(model),
+            TimeDamping::Undamped => vec![0.0; nb],
+        };
+        // M and K per entry (row r, column j).
+        let (mut m_vals, mut k_vals) = (vec![0.0; sys.nnz()], vec![0.0; sys.nnz()]);
+        let mut s_vals = vec![0.0; sys.nnz()];
+        for j in 0..n {
+            for k in sys.col_ptr[j]..sys.col_ptr[j + 1] {
+                let r = sys.row_idx[k];
+                let p = &sys.parts[k];
+                let (m, kk) = match (r < nb, j < nb) {
+                    (true, true) => (p[MB], p[KB]),
+                    (true, false) => (0.0, p[C]),
+                    (false, true) => (-rho * p[C], 0.0),
+                    (false, false) => (p[Q], p[H]),
+                };
+                m_vals[k] = m;
+                k_vals[k] = kk;
+                // The symmetric scaled effective matrix.
+                s_vals[k] = if r < nb {
+                    let b = if r == j { damping[r] } else { 0.0 };
+                    (c_m * m + c_b * b + c_k * kk) / c_k
+                } else {
+                    -(c_m * m + c_k * kk) / (rho * c_m)
+                };
+            }
+        }
+        let row_scale: Vec<f64> = (0..n).map(|r| if r < nb { 1.0 / c_k } else { -1.0 / (rho * c_m) }).collect();
+        // Equilibration E = |diag S|^(-1/2).
+        let mut equilibration = Vec::with_capacity(n);
+        for (index, &d) in sys.diag.iter().enumerate() {
+            let a = if d == NONE { 0.0 } else { s_vals[d].abs() };
+            if !(a.is_finite() && a > 0.0) {
+                return Err(SolveError::BadDiagonal { index, value: a }.into());
+            }
+            equilibration.push(1.0 / a.sqrt());
+        }
+        let (lcp, lri, src) = lower(&sys.col_ptr, &sys.row_idx);
+        let mut lvals = Vec::with_capacity(src.len());
+        for j in 0..n {
+            for &k in &src[lcp[j]..lcp[j + 1]] {
+                lvals.push(s_vals[k] * equilibration[sys.row_idx[k]] * equilibration[j]);
+            }
+        }
+        let order = super::order::nested_dissection(&sys.col_ptr, &sys.row_idx, &mesh.coords);
+        let mut inv = vec![0usize; n];
+        for (k, &v) in order.iter().enumerate() {
+            inv[v] = k;
+        }
+        let pattern = SymbolicSparseColMatRef::new_checked(n, n, &lcp, None, &lri);
+        let perm = faer::perm::PermRef::new_checked(&order, &inv, n);
+        let symbolic = factorize_symbolic_cholesky(
+            pattern,
+            Side::Lower,
+            SymmetricOrdering::Custom(perm),
+            CholeskySymbolicParams {
+                // One right-hand side per step: the simplicial factor has less fill than the
+                // supernodal one (1.46M against 2.04M entries at 42k unknowns) and its solve
+                // took 7.1 ms per step against 11.1 (23 against 45 ms at 165k).
+                supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SIMPLICIAL,
+                ..Default::default()
+            },
+        )
+        .map_err(|e| SolveError::Symbolic(format!("{e:?}")))?;
+        let req = StackReq::any_of(&[
+            symbolic.factorize_numeric_ldlt_scratch::<f64>(Par::Seq, Default::default()),
+            symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
+        ]);
+        let mut buffer = MemBuffer::new(req);
+        let mut l_values = vec![0.0; symbolic.len_val()];
+        let a = SparseColMatRef::new(pattern, &lvals);
+        symbolic
+            .factorize_numeric_ldlt(
+                &mut l_values,
+                a,
+                Side::Lower,
+                Default::default(),
+                Par::Seq,
+                MemStack::new(&mut buffer),
+                Default::default(),
+            )
+            .map_err(|_| SolveError::Singular { relative_residual: f64::NAN })?;
+        let rhs_scale = row_scale.iter().zip(&equilibration).map(|(r, e)| r * e).collect();
+        let mut t = Self {
+            model,
+            params,
+            alpha_m,
+            alpha_f,
+            beta,
+            gamma,
+            m_vals,
+            k_vals,
+            damping,
+            rhs_scale,
+            equilibration,
+            symbolic,
+            l_values,
+            buffer,
+            u: vec![0.0; n],
+            v: vec![0.0; n],
+            a: vec![0.0; n],
+            rhs: vec![0.0; n],
+            mv: vec![0.0; n],
+            stapes_acceleration: 0.0,
+            steps: 0,
+            fluid: None,
+        };
+        t.check_factor(&lcp, &lri, &lvals)?;
+        Ok(t)
+    }
+
+    /// The factor's accuracy on one right-hand side: `‖Â ŷ − b̂‖ / ‖b̂‖` of the equilibrated
+    /// matrix must stay below [`MAX_RESIDUAL`].
+    fn check_factor(&mut self, lcp: &[usize], lri: &[usize], lvals: &[f64]) -> Result<(), TransientError> {
+        let n = self.u.len();
+        let b: Vec<f64> = (0..n).map(|i| 1.0 + (i % 7) as f64 * 0.1).collect();
+        let mut y = b.clone();
+        self.solve_in_place(&mut y);
+        let mut r = b.clone();
+        for j in 0..n {
+            for k in lcp[j]..lcp[j + 1] {
+                let i = lri[k];
+                r[i] -= lvals[k] * y[j];
+                if i != j {
+                    r[j] -= lvals[k] * y[i];
+                }
+            }
+        }
+        let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let rel = norm(&r) / norm(&b);
+        if rel.is_nan() || rel > MAX_RESIDUAL {
+            return Err(SolveError::Singular { relative_residual: rel }.into());
+        }
+        Ok(())
+    }
+
+    fn solve_in_place(&mut self, x: &mut [f64]) {
+        let n = x.len();
+        let f = LdltRef::new(&self.symbolic, &self.l_values);
+        let rhs = MatMut::from_column_major_slice_mut(x, n, 1);
+        f.solve_in_place_with_conj(Conj::No, rhs, Par::Seq, MemStack::new(&mut self.buffer));
+    }
+
+    /// The model stepped.
+    pub fn model(&self) -> &FeModel {
+        self.model
+    }
+
+    /// The time stepping.
+    pub fn params(&self) -> &TransientParams {
+        &self.params
+    }
+
+    /// Steps taken.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Simulated time, s.
+    pub fn time_s(&self) -> f64 {
+        self.steps as f64 * self.params.dt_s
+    }
+
+    /// Entries of the effective matrix's factor.
+    pub fn factor_entries(&self) -> usize {
+        self.l_values.len()
+    }
+
+    /// The BM damping per BM unknown, N·s/m per unit depth.
+    pub fn damping_n_s_per_m(&self) -> &[f64] {
+        &self.damping
+    }
+
+    /// Advances one step to `t + h`, where the stapes acceleration is
+    /// `stapes_acceleration_m_per_s2`. No allocation.
+    pub fn step(&mut self, stapes_acceleration_m_per_s2: f64) -> Result<(), TransientError> {
+        if !stapes_acceleration_m_per_s2.is_finite() {
+            return Err(TransientError::NotFinite { step: self.steps + 1, value: stapes_acceleration_m_per_s2 });
+        }
+        let sys = self.model.system();
+        let nb = self.model.mesh().bm_unknowns;
+        let (h, am, af, beta, gamma) = (self.params.dt_s, self.alpha_m, self.alpha_f, self.beta, self.gamma);
+        let c_m = (1.0 - am) / (beta * h * h);
+        let cma = (1.0 - am) * (0.5 / beta - 1.0) - am;
+        let (cbu, cbv, cba) = (
+            (1.0 - af) * gamma / (beta * h),
+            -(af + (1.0 - af) * (1.0 - gamma / beta)),
+            -(1.0 - af) * h * (1.0 - 0.5 * gamma / beta),
+        );
+        for i in 0..self.u.len() {
+            self.mv[i] = c_m * (self.u[i] + h * self.v[i]) + cma * self.a[i];
+            self.rhs[i] = 0.0;
+        }
+        for j in 0..sys.n {
+            let (mj, uj) = (self.mv[j], af * self.u[j]);
+            for k in sys.col_ptr[j]..sys.col_ptr[j + 1] {
+                self.rhs[sys.row_idx[k]] += self.m_vals[k] * mj - self.k_vals[k] * uj;
+            }
+        }
+        for i in 0..nb {
+            self.rhs[i] += self.damping[i] * (cbu * self.u[i] + cbv * self.v[i] + cba * self.a[i]);
+        }
+        let a_mix = (1.0 - af) * stapes_acceleration_m_per_s2 + af * self.stapes_acceleration;
+        let rho = sys.rho;
+        for (r, &q) in self.rhs.iter_mut().zip(&sys.stapes_load) {
+            *r += rho * q * a_mix;
+        }
+        for (r, &s) in self.rhs.iter_mut().zip(&self.rhs_scale) {
+            *r *= s;
+        }
+        let mut x = std::mem::take(&mut self.rhs);
+        self.solve_in_place(&mut x);
+        for (i, &xi) in x.iter().enumerate() {
+            let u_new = self.equilibration[i] * xi;
+            let a_new = (u_new - self.u[i] - h * self.v[i]) / (beta * h * h) - (0.5 / beta - 1.0) * self.a[i];
+            self.v[i] += h * ((1.0 - gamma) * self.a[i] + gamma * a_new);
+            self.a[i] = a_new;
+            self.u[i] = u_new;
+        }
+        self.rhs = x;
+        self.stapes_acceleration = stapes_acceleration_m_per_s2;
+        self.steps += 1;
+        Ok(())
+    }
+
+    /// The state (or one of its derivatives) as unknowns `[W; p]`.
+    pub fn state(&self, which: Derivative) -> &[f64] {
+        match which {
+            Derivative::Value => &self.u,
+            Derivative::First => &self.v,
+            Derivative::Second => &self.a,
+        }
+    }
+
+    /// BM displacement (or derivative) on the nodes `x_i`, `i = 0..=nx` (0 at the fixed ends).
+    pub fn bm_into(&self, which: Derivative, out: &mut [f64]) {
+        let m = self.model.mesh();
+        let s = self.state(which);
+        for (i, o) in out.iter_mut().enumerate().take(m.nx + 1) {
+            let d = m.bm_dof(i);
+            *o = if d == NONE { 0.0 } else { s[d] };
+        }
+    }
+
+    /// The whole field now.
+    pub fn field(&self, which: Derivative) -> Field {
+        let m = self.model.mesh();
+        let s = self.state(which);
+        let at = |d: usize| if d == NONE { 0.0 } else { s[d] };
+        let mut bm = vec![0.0; m.nx + 1];
+        self.bm_into(which, &mut bm);
+        let rows = m.ny + 1;
+        let mut sv = vec![0.0; (m.nx_total + 1) * rows];
+        let mut st = vec![0.0; (m.nx_total + 1) * rows];
+        for i in 0..=m.nx_total {
+            for j in 0..rows {
+                sv[i * rows + j] = at(m.pressure_dof(Chamber::Vestibuli, i, j));
+                st[i * rows + j] = at(m.pressure_dof(Chamber::Tympani, i, j));
+            }
+        }
+        Field { t_s: self.time_s(), bm, sv, st }
+    }
+
+    /// The discrete energy per unit depth, J/m:
+    /// `½ẆᵀM_bẆ + ½WᵀK_bW + pᵀQp/(2ρ) + gᵀH⁻¹g/(2ρ)`, `g = Qṗ − ρCẆ` (the fluid's kinetic
+    /// energy `½ρ|v|²`, as `ρ v̇ = −∇p`). Constant without damping and stimulus (the average
+    /// acceleration scheme conserves it exactly). The first call factorises `H`.
+    pub fn energy_j_per_m(&mut self) -> Result<f64, TransientError> {
+        let sys = self.model.system();
+        let nb = self.model.mesh().bm_unknowns;
+        let np = sys.n - nb;
+        if self.fluid.is_none() {
+            self.fluid = Some(fluid_stiffness(sys, nb)?);
+        }
+        let rho = sys.rho;
+        let (u, v) = (&self.u, &self.v);
+        let mut e = 0.0;
+        let mut g = vec![0.0; np];
+        let mut qp = 0.0;
+        for j in 0..sys.n {
+            for k in sys.col_ptr[j]..sys.col_ptr[j + 1] {
+                let r = sys.row_idx[k];
+                let p = &sys.parts[k];
+                match (r < nb, j < nb) {
+                    (true, true) => e += 0.5 * (p[MB] * v[r] * v[j] + p[KB] * u[r] * u[j]),
+                    (false, true) => g[r - nb] -= rho * p[C] * v[j],
+                    (false, false) => {
+                        g[r - nb] += p[Q] * v[j];
+                        qp += p[Q] * u[r] * u[j];
+                    }
+                    (true, false) => {}
+                }
+            }
+        }
+        e += qp / (2.0 * rho);
+        let mut x = g.clone();
+        if let Some(f) = &self.fluid {
+            let req = f.symbolic.solve_in_place_scratch::<f64>(1, Par::Seq);
+            let mut buf = MemBuffer::new(req);
+            LltRef::new(&f.symbolic, &f.values).solve_in_place_with_conj(
+                Conj::No,
+                MatMut::from_column_major_slice_mut(&mut x, np, 1),
+                Par::Seq,
+                MemStack::new(&mut buf),
+            );
+        }
+        e += g.iter().zip(&x).map(|(a, b)| a * b).sum::<f64>() / (2.0 * rho);
+        Ok(e)
+    }
+}
+
+/// `H` over the pressure unknowns, factorised by Cholesky (it is positive definite: the round
+/// window holds `p = 0`).
+fn fluid_stiffness(sys: &super::System, nb: usize) -> Result<FluidStiffness, TransientError> {
+    let n = sys.n;
+    let np = n - nb;
+    let (mut cp, mut ri, mut vals) = (vec![0usize], Vec::new(), Vec::new());
+    for j in nb..n {
+        for k in sys.col_ptr[j]..sys.col_ptr[j + 1] {
+            let r = sys.row_idx[k];
+            if r >= j && sys.parts[k][H] != 0.0 {
+                ri.push(r - nb);
+                vals.push(sys.parts[k][H]);
+            }
+        }
+        cp.push(ri.len());
+    }
+    let pattern = SymbolicSparseColMatRef::new_checked(np, np, &cp, None, &ri);
+    let symbolic = factorize_symbolic_cholesky(pattern, Side::Lower, SymmetricOrdering::Amd, Default::default())
+        .map_err(|e| SolveError::Symbolic(format!("{e:?}")))?;
+    let mut values = vec![0.0; symbolic.len_val()];
+    let req = symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default());
+    let mut buf = MemBuffer::new(req);
+    symbolic
+        .factorize_numeric_llt(
+            &mut values,
+            SparseColMatRef::new(pattern, &vals),
+            Side::Lower,
+            Default::default(),
+            Par::Seq,
+            MemStack::new(&mut buf),
+            Default::default(),
+        )
+        .map_err(|_| SolveError::Singular { relative_residual: f64::NAN })?;
+    Ok(FluidStiffness { symbolic, values })
+}
