@@ -1,5 +1,6 @@
 //! `corti bench fe`: the FE box model's assembly, ordering, factorisation and solve at three
-//! mesh sizes, and a frequency sweep on all cores.
+//! mesh sizes, a frequency sweep on all cores, and the time domain's factorisation and cost per
+//! step on the same meshes against one frequency-domain solve.
 
 use std::time::Instant;
 
@@ -8,6 +9,8 @@ use clap::Args;
 use serde::Serialize;
 
 use corti_model::fe::reduce;
+use corti_model::fe::transient::{Transient, TransientParams};
+use corti_model::fe::wave;
 use corti_model::fe::{c64, FeModel, FeParams, Mesh, MeshParams, Ordering, Solver, System, Workspace};
 
 /// `corti bench fe`.
@@ -37,6 +40,17 @@ struct BenchMesh {
     numeric_factorisation_s: f64,
     amd_numeric_factorisation_s: f64,
     solve_per_frequency_s: f64,
+    /// Time domain: the effective matrix's one factorisation (assembly, ordering, `LDLᵀ`), s.
+    time_domain_factor_s: f64,
+    /// Its factor's entries.
+    time_domain_factor_entries: usize,
+    /// Wall time per step (one solve and the right-hand side), mean over the steps of a 1 kHz
+    /// tone's onset, s.
+    time_domain_per_step_s: f64,
+    /// Simulated milliseconds per wall second at 10 µs steps.
+    time_domain_simulated_ms_per_wall_s: f64,
+    /// Steps that cost as much as one frequency-domain solve.
+    time_domain_steps_per_frequency_solve: f64,
 }
 
 #[derive(Debug, Serialize)]
@@ -91,7 +105,23 @@ pub fn bench(args: &BenchFeArgs) -> Result<()> {
             model.solve_with(f, &mut ws)?;
             Ok(())
         })?;
+        let t = Instant::now();
+        let tp = TransientParams::default();
+        let mut transient = Transient::new(&model, tp)?;
+        let time_domain_factor_s = t.elapsed().as_secs_f64();
+        let steps = if model.unknowns() > 100_000 { 100 } else { 300 };
+        let acc = wave::tone_acceleration(f, params.stapes_displacement_m, 2.5e-3, tp.dt_s, steps)?;
+        let t = Instant::now();
+        for a in acc {
+            transient.step(a)?;
+        }
+        let per_step = t.elapsed().as_secs_f64() / steps as f64;
         meshes.push(BenchMesh {
+            time_domain_factor_s,
+            time_domain_factor_entries: transient.factor_entries(),
+            time_domain_per_step_s: per_step,
+            time_domain_simulated_ms_per_wall_s: tp.dt_s * 1e3 / per_step,
+            time_domain_steps_per_frequency_solve: solve / per_step,
             nx,
             ny,
             unknowns: mesh.unknowns(),
@@ -154,6 +184,19 @@ pub fn bench(args: &BenchFeArgs) -> Result<()> {
         );
     }
     println!("factorisation time grows as unknowns^{:.2}", report.factorisation_growth_exponent);
+    println!("time domain (10 µs steps, one real LDLᵀ, one solve per step):");
+    for m in &report.meshes {
+        println!(
+            "{:>10}  {:>9}  factor {:.3} s ({} entries), {:.3} ms per step, {:.2} simulated ms per wall s, one frequency-domain solve = {:.0} steps",
+            format!("{}×{}", m.nx, m.ny),
+            m.unknowns,
+            m.time_domain_factor_s,
+            m.time_domain_factor_entries,
+            m.time_domain_per_step_s * 1e3,
+            m.time_domain_simulated_ms_per_wall_s,
+            m.time_domain_steps_per_frequency_solve
+        );
+    }
     println!(
         "sweep: {} frequencies on {} unknowns, {} threads: {:.2} s",
         report.sweep_frequencies, report.sweep_unknowns, report.sweep_threads, report.sweep_wall_s

@@ -247,6 +247,55 @@ pub struct FeArgs {
     /// Passes of the calibration.
     #[arg(long, default_value_t = 3)]
     pub calibration_passes: usize,
+    /// Solve in the time domain (the compressible fluid's wave equation, generalised-α): the
+    /// travelling wave of `--tone`, `--click`, `--stimulus` or `--wav` at `--snapshots` (the
+    /// paper's Fig. 4 with `--plots`), and for a tone its steady state against the frequency
+    /// domain with the same damping.
+    #[arg(long)]
+    pub time_domain: bool,
+    /// Time domain: a tone of this frequency (Hz), stapes displacement `Us` of `--config`
+    /// (default 1 nm), raised-cosine onset `--onset`.
+    #[arg(long, value_name = "HZ")]
+    pub tone: Option<f64>,
+    /// Time domain: a 100 µs condensation click at 0 s, of level `--level`.
+    #[arg(long)]
+    pub click: bool,
+    /// Time domain: any stimulus of the stimulus module as JSON (`{"chirp": {...}}`, `{"noise":
+    /// {...}}`, `{"two_tone": {...}}`, with the fields of `corti_model::stimulus::Stimulus`).
+    #[arg(long, value_name = "FILE.json")]
+    pub stimulus: Option<PathBuf>,
+    /// Time domain: a WAV file (full scale 1 Pa, `--gain-db`), its first `--t-end` seconds.
+    #[arg(long, value_name = "FILE.wav")]
+    pub wav: Option<PathBuf>,
+    /// Time domain: gain of the WAV file, dB.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub gain_db: f64,
+    /// Time domain: level of the click, dB SPL peak-equivalent.
+    #[arg(long, default_value_t = 80.0, allow_negative_numbers = true)]
+    pub level: f64,
+    /// Time domain: simulated time, s (a tone runs on past it until its envelope is steady).
+    #[arg(long, default_value_t = 0.01, allow_negative_numbers = true)]
+    pub t_end: f64,
+    /// Time domain: times of the field snapshots, s (each in 0..=t_end; default a tenth, half
+    /// and all of `--t-end`: 1, 5 and 10 ms as in the paper's Fig. 4).
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    pub snapshots: Option<Vec<f64>>,
+    /// Time domain: step, s (default 10 µs, or 50 steps per period of a tone above 2 kHz).
+    #[arg(long, allow_negative_numbers = true)]
+    pub dt: Option<f64>,
+    /// Time domain: generalised-α's spectral radius at infinity (1: average acceleration, no
+    /// numerical damping; 0..=1).
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub spectral_radius: f64,
+    /// Time domain: no BM damping (the discrete energy is then conserved).
+    #[arg(long)]
+    pub undamped: bool,
+    /// Time domain: the tone's raised-cosine onset, s.
+    #[arg(long, default_value_t = 2.5e-3, allow_negative_numbers = true)]
+    pub onset: f64,
+    /// Time domain: the longest a tone runs to reach its steady state, s.
+    #[arg(long, default_value_t = 0.3, allow_negative_numbers = true)]
+    pub max_steady: f64,
 }
 
 /// `corti fe --calibrate`.

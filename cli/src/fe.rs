@@ -12,7 +12,7 @@ use corti_model::fe::{c64, FeModel, FeParams, FeResponse, MeshParams, Ordering};
 use crate::cli::{CalibrateArg, FeArgs};
 use crate::figures::{self, Curve, LinePlot, Surface};
 
-fn threads(requested: Option<usize>) -> usize {
+pub(crate) fn threads(requested: Option<usize>) -> usize {
     requested.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1)
 }
 
@@ -62,7 +62,7 @@ struct FeReport {
     export: Option<String>,
 }
 
-fn fe_params(config: Option<&Path>) -> Result<FeParams> {
+pub(crate) fn fe_params(config: Option<&Path>) -> Result<FeParams> {
     let Some(path) = config else { return Ok(FeParams::default()) };
     let text = corti_io::file::read_text(path).with_context(|| format!("reading --config {}", path.display()))?;
     let p: FeParams = serde_json::from_str(&text).with_context(|| format!("parsing --config {}", path.display()))?;
@@ -80,7 +80,7 @@ fn available_bytes() -> Option<u64> {
 
 /// Refuses a mesh whose model would not fit in the memory available, before anything of it
 /// is allocated (an allocation failure aborts the process without a word).
-fn check_memory(params: &FeParams, mesh: &MeshParams, threads: usize) -> Result<()> {
+pub(crate) fn check_memory(params: &FeParams, mesh: &MeshParams, threads: usize) -> Result<()> {
     mesh.validate().context("the mesh")?;
     let e = corti_model::fe::MemoryEstimate::of(params, mesh);
     let need = e.total_bytes(threads);
@@ -104,6 +104,9 @@ fn check_memory(params: &FeParams, mesh: &MeshParams, threads: usize) -> Result<
 
 /// `corti fe`.
 pub fn run(args: &FeArgs) -> Result<()> {
+    if args.time_domain {
+        return crate::fe_time::run(args);
+    }
     let params = fe_params(args.config.as_deref())?;
     if args.freqs.is_empty() {
         bail!("--freqs: give at least one frequency");

@@ -274,6 +274,21 @@ pub fn two_line_plots(path: &Path, size: (u32, u32), top: &LinePlot, bottom: &Li
     })
 }
 
+/// Writes one row per pair, a surface on the left and a line plot on the right, `row_height`
+/// pixels each.
+pub fn surface_and_line_rows(path: &Path, width: u32, row_height: u32, rows: &[(Surface, LinePlot)]) -> Result<()> {
+    ensure_font()?;
+    let n = rows.len().max(1);
+    let root = BitMapBackend::new(path, (width, row_height * n as u32)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    for (area, (surface, line)) in root.split_evenly((n, 1)).iter().zip(rows) {
+        let (left, right) = area.split_horizontally(width * 3 / 5);
+        draw_surface(&left, surface)?;
+        draw_lines(&right, line)?;
+    }
+    root.present().map_err(|e| anyhow!("{e}")).with_context(|| format!("writing {}", path.display()))
+}
+
 /// Writes two surfaces one above the other.
 pub fn two_surfaces(path: &Path, size: (u32, u32), top: &Surface, bottom: &Surface) -> Result<()> {
     two_panels(path, size, true, |a, b| {

@@ -10,12 +10,14 @@
 //! - [`neural`]: `corti neural`, the three fibre types of a tone's CF channel against level.
 //! - [`dpoae`]: `corti dpoae`, distortion-product otoacoustic emissions.
 //! - [`fe`]: `corti fe`, the finite-element box model and its export for the active model.
+//! - [`fe_time`]: `corti fe --time-domain`, the box model's travelling wave in time (Fig. 4).
 //! - [`pictures`]: cochleagrams and neurograms of any run of `corti simulate`.
 //! - [`figures`]: PNG figures with axes, units and legends.
 
 pub mod cli;
 pub mod dpoae;
 pub mod fe;
+pub mod fe_time;
 pub mod figures;
 pub mod levels;
 pub mod neural;

@@ -321,7 +321,7 @@ fn fibre_words(t: FibreType) -> &'static str {
 }
 
 /// Round characteristic frequencies and their places (mm) inside the cochlea's `length_m`.
-fn cf_ticks(gw: &corti_model::greenwood::Greenwood, length_m: f64) -> Vec<(f64, String)> {
+pub(crate) fn cf_ticks(gw: &corti_model::greenwood::Greenwood, length_m: f64) -> Vec<(f64, String)> {
     [50.0, 100.0, 200.0, 500.0, 1000.0, 2000.0, 5000.0, 10_000.0, 20_000.0]
         .iter()
         .filter_map(|&f| gw.place_on_cochlea_m(f).filter(|&x| x <= length_m).map(|x| (x * 1e3, hz_words(f))))

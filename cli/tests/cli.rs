@@ -669,3 +669,82 @@ fn dpoae_reports_points_dp_grams_and_io_functions() {
         assert!(!out.status.success() && err.contains(needle), "{args:?}: {err}");
     }
 }
+
+/// `corti fe --time-domain`: Fig. 4, the place × time picture and the steady-state JSON of a
+/// tone (its steady envelope on the frequency-domain solution with the same damping, and on
+/// Greenwood's place), and a click's wave moving apically.
+#[test]
+fn fe_time_domain_tone_and_click() {
+    let dir = scratch("fe-time");
+    let v = json(&[
+        "fe",
+        "--time-domain",
+        "--tone",
+        "1500",
+        "--nx",
+        "250",
+        "--ny",
+        "20",
+        "--t-end",
+        "0.006",
+        "--snapshots",
+        "0.001,0.003,0.006",
+        "--plots",
+        dir.to_str().unwrap(),
+        "--json",
+    ]);
+    for key in [
+        "frequency_hz",
+        "steady_peak_place_m",
+        "frequency_domain_peak_place_m",
+        "steady_envelope_rel_error",
+        "greenwood_place_m",
+    ] {
+        assert!(v[key].is_number(), "missing {key}: {v}");
+    }
+    assert_eq!(v["steady"], true, "{v}");
+    let place = v["steady_peak_place_m"].as_f64().unwrap();
+    assert!((place - v["frequency_domain_peak_place_m"].as_f64().unwrap()).abs() <= 0.2e-3, "{v}");
+    assert!((place - v["greenwood_place_m"].as_f64().unwrap()).abs() <= 0.5e-3, "{v}");
+    assert!(v["steady_envelope_rel_error"].as_f64().unwrap() <= 0.02, "{v}");
+    assert_eq!(v["snapshots"].as_array().unwrap().len(), 3, "{v}");
+    // The wave's peak moves toward its place while the tone builds up.
+    let over_time = v["peak_place_over_time"].as_array().unwrap();
+    assert!(over_time.len() >= 9, "{v}");
+    let first = over_time[0]["place_m"].as_f64().unwrap();
+    assert!(first < place - 2e-3, "the first period's peak {first} is not basal of {place}");
+    for key in ["steps", "factor_s", "per_step_s", "simulated_ms_per_wall_s", "frequency_domain_solve_s"] {
+        assert!(v["cost"][key].is_number(), "missing cost.{key}: {v}");
+    }
+    assert_eq!(v["damping_departure"].as_array().unwrap().len(), 6, "{v}");
+    for png in ["fig4_travelling_wave.png", "fe_place_time.png", "fe_steady_envelope.png"] {
+        let bytes = std::fs::read(dir.join(png)).unwrap_or_default();
+        assert!(bytes.len() > 10_000 && bytes.starts_with(b"\x89PNG"), "{png}");
+    }
+    let v = json(&["fe", "--time-domain", "--click", "--nx", "250", "--ny", "20", "--t-end", "0.006", "--json"]);
+    let at = v["peak_place_over_time"].as_array().unwrap();
+    let place = |k: usize| at[k]["place_m"].as_f64().unwrap();
+    assert!(place(at.len() - 1) > place(1) + 5e-3, "the click's wave does not travel: {v}");
+    assert!(v["steady"].is_null() && v["cost"]["steps"] == 600, "{v}");
+}
+
+#[test]
+fn fe_time_domain_bad_input_is_named() {
+    let err = |args: &[&str]| {
+        let out = corti(args);
+        assert!(!out.status.success(), "{args:?} succeeded");
+        String::from_utf8_lossy(&out.stderr).to_string()
+    };
+    let e = err(&["fe", "--time-domain", "--tone", "1000", "--dt", "1e-4"]);
+    assert!(e.contains("dt_s") && e.contains("5.000e-5"), "{e}");
+    let e = err(&["fe", "--time-domain", "--tone", "1000", "--spectral-radius", "1.2"]);
+    assert!(e.contains("spectral_radius") && e.contains("0 <= spectral_radius <= 1"), "{e}");
+    let e = err(&["fe", "--time-domain", "--tone", "2000", "--nx", "40", "--ny", "4"]);
+    assert!(e.contains("too coarse") && e.contains("nx"), "{e}");
+    let e = err(&["fe", "--time-domain"]);
+    assert!(e.contains("--tone") && e.contains("--click"), "{e}");
+    let e = err(&["fe", "--time-domain", "--tone", "1000", "--snapshots", "0.02"]);
+    assert!(e.contains("--snapshots") && e.contains("0.01"), "{e}");
+    let e = err(&["fe", "--time-domain", "--wav", "/nonexistent/x.wav", "--t-end", "0.001"]);
+    assert!(e.contains("x.wav"), "{e}");
+}
