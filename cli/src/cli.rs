@@ -287,15 +287,28 @@ pub struct FeArgs {
     /// numerical damping; 0..=1).
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub spectral_radius: f64,
-    /// Time domain: no BM damping (the discrete energy is then conserved).
-    #[arg(long)]
-    pub undamped: bool,
+    /// Time domain: the BM's causal damping: `constant-q` (a generalised Maxwell body with the
+    /// loss factor η from 50 Hz to 20 kHz, the stiffness exact at each place's CF), `viscous`
+    /// (`η k / ω_CF`) or `none` (the discrete energy is then conserved).
+    #[arg(long, value_enum, default_value_t = TimeDampingArg::ConstantQ)]
+    pub damping: TimeDampingArg,
     /// Time domain: the tone's raised-cosine onset, s.
     #[arg(long, default_value_t = 2.5e-3, allow_negative_numbers = true)]
     pub onset: f64,
     /// Time domain: the longest a tone runs to reach its steady state, s.
     #[arg(long, default_value_t = 0.3, allow_negative_numbers = true)]
     pub max_steady: f64,
+}
+
+/// `corti fe --time-domain --damping`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum TimeDampingArg {
+    /// A causal constant-Q body.
+    ConstantQ,
+    /// `b = η k / ω_CF`.
+    Viscous,
+    /// None.
+    None,
 }
 
 /// `corti fe --calibrate`.

@@ -7,12 +7,12 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
 
-use corti_model::fe::transient::{equivalent_damping, TimeDamping, Transient, TransientParams};
+use corti_model::fe::transient::{BmLaw, TimeDamping, Transient, TransientParams};
 use corti_model::fe::wave::{self, Record};
 use corti_model::fe::{FeModel, FeResponse, MeshParams, Ordering};
 use corti_model::stimulus::Stimulus;
 
-use crate::cli::FeArgs;
+use crate::cli::{FeArgs, TimeDampingArg};
 use crate::figures::{self, Curve, Heatmap, LinePlot, Surface};
 
 /// Frequencies at which the viscous damping's response is set against `K(1 + iη)`'s.
@@ -39,17 +39,19 @@ struct SnapshotRow {
     pressure_max_abs_pa: f64,
 }
 
-/// The viscous `η k / ω_CF` against the hysteretic `K(1 + iη)`, frequency domain, one frequency.
+/// The time domain's damping against the hysteretic `K(1 + iη)`, frequency domain, one
+/// frequency.
 #[derive(Debug, Serialize)]
 struct Departure {
     frequency_hz: f64,
     hysteretic_peak_place_m: Option<f64>,
-    viscous_peak_place_m: Option<f64>,
-    /// Viscous minus hysteretic, m.
+    /// The peak with the time domain's damping, m.
+    equivalent_peak_place_m: Option<f64>,
+    /// Equivalent minus hysteretic, m.
     place_shift_m: Option<f64>,
-    /// Viscous over hysteretic peak |W|.
+    /// Equivalent over hysteretic peak |W|.
     amplitude_ratio: Option<f64>,
-    /// `ωb/k = η f / f_CF` at the hysteretic peak (η there).
+    /// `Im K / Re K` of the equivalent damping at the hysteretic peak, at f (η there).
     loss_factor_at_peak: Option<f64>,
     /// Why a row is empty (a mesh too coarse at this frequency).
     error: Option<String>,
@@ -190,7 +192,11 @@ pub fn run(args: &FeArgs) -> Result<()> {
         bail!("--onset {}: out of range: >= 0 and <= --max-steady ({} s)", args.onset, args.max_steady);
     }
     let dt_s = args.dt.unwrap_or_else(|| tone.map_or(1e-5, |f| 1e-5_f64.min(1.0 / (50.0 * f))));
-    let damping = if args.undamped { TimeDamping::Undamped } else { TimeDamping::EquivalentViscous };
+    let damping = match args.damping {
+        TimeDampingArg::ConstantQ => TimeDamping::ConstantQ,
+        TimeDampingArg::Viscous => TimeDamping::EquivalentViscous,
+        TimeDampingArg::None => TimeDamping::Undamped,
+    };
     let tp = TransientParams { dt_s, spectral_radius: args.spectral_radius, damping };
     tp.validate().context("--dt / --spectral-radius")?;
     if let Some(f) = resolve_hz(&d) {
@@ -201,7 +207,7 @@ pub fn run(args: &FeArgs) -> Result<()> {
     let us = params.stapes_displacement_m;
     let eta = params.loss_factor;
     let model = FeModel::new(params, mesh, Ordering::NestedDissection).context("building the FE model")?;
-    let b = equivalent_damping(&model);
+    let law = BmLaw::of(&model, damping).context("--damping")?;
     // The frequency domain first: it refuses a mesh too coarse for the tone.
     let (fd, hyst, fd_solve_s) = match tone {
         Some(f) => {
@@ -209,10 +215,8 @@ pub fn run(args: &FeArgs) -> Result<()> {
             let hyst = model.solve(f).context("the frequency-domain solve (K(1 + iη))")?;
             let fd_solve_s = t0.elapsed().as_secs_f64();
             let fd = match damping {
-                TimeDamping::EquivalentViscous => {
-                    Some(model.solve_viscous(f, &b, us).context("the frequency-domain solve (viscous)")?)
-                }
                 TimeDamping::Undamped => None,
+                _ => Some(model.solve_law(f, &law, us).context("the frequency-domain solve (the same damping)")?),
             };
             (fd, Some(hyst), Some(fd_solve_s))
         }
@@ -293,7 +297,10 @@ pub fn run(args: &FeArgs) -> Result<()> {
                 }
             })
             .collect(),
-        damping_departure: departure(&model, &b, eta, args.threads),
+        damping_departure: match damping {
+            TimeDamping::Undamped => Vec::new(),
+            _ => departure(&model, &law, eta, args.threads),
+        },
         mesh: MeshRow { nx: m.nx, ny: m.ny, grading: args.grading },
         cost: Cost {
             steps: rec.steps,
@@ -337,29 +344,38 @@ fn peak_over_time(rec: &Record, tone: Option<f64>) -> Vec<PlaceAt> {
         .collect()
 }
 
-/// The viscous damping against `K(1 + iη)` in the frequency domain at [`DEPARTURE_HZ`].
-fn departure(model: &FeModel, b: &[f64], eta: f64, threads: Option<usize>) -> Vec<Departure> {
+/// The time domain's damping `law` against `K(1 + iη)` in the frequency domain at
+/// [`DEPARTURE_HZ`].
+fn departure(model: &FeModel, law: &BmLaw, eta: f64, threads: Option<usize>) -> Vec<Departure> {
     let us = model.params().stapes_displacement_m;
     let hyst = model.sweep(&DEPARTURE_HZ, crate::fe::threads(threads));
+    let (m, s) = (model.mesh(), model.system());
     DEPARTURE_HZ
         .iter()
         .zip(hyst)
         .map(|(&f, h)| {
-            let both = h.and_then(|h| Ok((model.solve_viscous(f, b, us)?, h)));
+            let both = h.and_then(|h| Ok((model.solve_law(f, law, us)?, h)));
             match both {
-                Ok((v, h)) => Departure {
-                    frequency_hz: f,
-                    hysteretic_peak_place_m: Some(h.peak_place_m),
-                    viscous_peak_place_m: Some(v.peak_place_m),
-                    place_shift_m: Some(v.peak_place_m - h.peak_place_m),
-                    amplitude_ratio: Some(v.peak_displacement_m / h.peak_displacement_m),
-                    loss_factor_at_peak: Some(eta * f / model.params().greenwood.frequency_hz(h.peak_place_m)),
-                    error: None,
-                },
+                Ok((v, h)) => {
+                    // The loss factor of the law at the hysteretic peak's node.
+                    let i = ((h.peak_place_m / m.dx_m()).round() as usize).clamp(1, m.nx - 1);
+                    let dof = m.bm_dof(i);
+                    let kb = s.bm_stiffness(dof);
+                    let k = law.stiffness(dof, kb, eta, 2.0 * std::f64::consts::PI * f);
+                    Departure {
+                        frequency_hz: f,
+                        hysteretic_peak_place_m: Some(h.peak_place_m),
+                        equivalent_peak_place_m: Some(v.peak_place_m),
+                        place_shift_m: Some(v.peak_place_m - h.peak_place_m),
+                        amplitude_ratio: Some(v.peak_displacement_m / h.peak_displacement_m),
+                        loss_factor_at_peak: Some(k.im / k.re),
+                        error: None,
+                    }
+                }
                 Err(e) => Departure {
                     frequency_hz: f,
                     hysteretic_peak_place_m: None,
-                    viscous_peak_place_m: None,
+                    equivalent_peak_place_m: None,
                     place_shift_m: None,
                     amplitude_ratio: None,
                     loss_factor_at_peak: None,
@@ -407,11 +423,11 @@ fn print_report(r: &Report) {
             s.pressure_max_abs_pa
         );
     }
-    println!("viscous η k/ω_CF against K(1 + iη) (frequency domain):");
+    println!("{:?} damping against K(1 + iη) (frequency domain):", r.damping);
     for d in &r.damping_departure {
         match (&d.error, d.place_shift_m, d.amplitude_ratio, d.loss_factor_at_peak) {
             (None, Some(s), Some(a), Some(l)) => println!(
-                "{:>7.0} Hz: peak moves {:+.3} mm, |W| peak × {:.3}, ωb/k at the peak {:.3}",
+                "{:>7.0} Hz: peak moves {:+.3} mm, |W| peak × {:.3}, loss factor at the peak {:.3}",
                 d.frequency_hz,
                 s * 1e3,
                 a,
@@ -513,7 +529,11 @@ fn plots(
         }];
         if let Some(fd) = fd {
             let e: Vec<f64> = fd.bm_displacement_m.iter().map(|z| z.norm()).collect();
-            curves.push(Curve { label: "frequency domain, same (viscous) damping".into(), points: nm(&e), thin: true });
+            curves.push(Curve {
+                label: format!("frequency domain, same ({:?}) damping", report.damping),
+                points: nm(&e),
+                thin: true,
+            });
         }
         let e: Vec<f64> = h.bm_displacement_m.iter().map(|z| z.norm()).collect();
         curves.push(Curve { label: "frequency domain, K(1 + iη)".into(), points: nm(&e), thin: true });

@@ -178,6 +178,8 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
         );
     }
     let items = demo_items(&opts)?;
+    let watchdog = Watchdog::start();
+    watchdog.expect("creating its DDS participants and endpoints", WATCH_MARGIN);
     let ears: Vec<String> = if opts.ears.is_empty() { vec!["/".into()] } else { opts.ears.clone() };
     // One DDS participant per node, as if each ran in its own process (ros2-client's graph
     // events, which service clients wait on, come from discovery between participants).
@@ -204,11 +206,12 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
     let mut rows = Vec::new();
     let mut result = Ok(());
     for driver in drivers {
-        if let Err(e) = driver.play_all(&opts, &items, &mut rows).await {
+        if let Err(e) = driver.play_all(&opts, &items, &mut rows, &watchdog).await {
             result = Err(e);
             break;
         }
     }
+    watchdog.expect("stopping its nodes and participants", WATCH_MARGIN);
     let _ = stop_tx.send(true);
     for t in nodes.tasks {
         match tokio::time::timeout(Duration::from_secs(5), t).await {
@@ -219,6 +222,7 @@ pub async fn run(opts: Launch) -> Result<Vec<Row>> {
     }
     drop(launcher_contexts);
     drop(nodes.contexts);
+    drop(watchdog);
     result.context("the demo sequence")?;
     Ok(rows)
 }
@@ -396,21 +400,31 @@ impl Driver {
         let drives = crate::subscription(&mut node, lid, topics::NEURAL_DRIVE)?;
         let streams = crate::subscription(&mut node, lid, topics::STIMULUS_STREAM)?;
         let status = crate::subscription(&mut node, lid, topics::COCHLEA_STATUS)?;
-        // Every endpoint before the spinner, as in the nodes: RustDDS's endpoint creation and
-        // its discovery queries take two locks in opposite orders (RustDDS PR #440), and the
-        // spinner creates endpoints and handles discovery events of its own.
+        // Every endpoint before the spinner, as in the nodes (the spinner creates endpoints of
+        // its own and handles discovery events): fewer DDS operations overlap.
         let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
         tokio::spawn(spinner.spin());
         Ok(Self { ns, node, client, places, drives, streams, status })
     }
 
     /// Plays `items` one after another, pushing (and printing) a row for each.
-    async fn play_all(&self, opts: &Launch, items: &[(f64, StimulusSpec)], rows: &mut Vec<Row>) -> Result<()> {
+    async fn play_all(
+        &self,
+        opts: &Launch,
+        items: &[(f64, StimulusSpec)],
+        rows: &mut Vec<Row>,
+        watchdog: &Watchdog,
+    ) -> Result<()> {
         // Wait until the play service and the readout's places have matched: a tone played
         // before its places are matched is lost in part or whole (with DDS-Security the
         // handshakes take seconds on a loaded machine). Bounded: past MATCH_WAIT_S the
         // launcher plays anyway and relies on retried calls (a request sent before the match
         // is simply not answered).
+        let wait = if opts.audiogram.is_some() { 600 } else { 60 };
+        watchdog.expect(
+            "waiting for the nodes to match",
+            Duration::from_secs_f64(MATCH_WAIT_S + 1.0 + wait as f64) + WATCH_MARGIN,
+        );
         let matched =
             futures::future::join(self.client.wait_for_service(&self.node), self.places.wait_for_publisher(&self.node));
         let _ = tokio::time::timeout(Duration::from_secs_f64(MATCH_WAIT_S), matched).await;
@@ -423,23 +437,33 @@ impl Driver {
         // A cochlea that fits a hearing loss first subscribes seconds later: wait for its
         // status (a minute; ten when this launcher gave it an audiogram, as the fit takes
         // 6–10 s here and several times that on a slow, busy machine).
-        let wait = if opts.audiogram.is_some() { 600 } else { 60 };
         let _ = tokio::time::timeout(Duration::from_secs(wait), status.next()).await;
         for (f, spec) in items {
             let uri = matches!(spec.kind, StimulusSpec::WAV_FILE | StimulusSpec::BAG).then(|| spec.uri.clone());
+            watchdog.expect("calling stimulus/play", Duration::from_secs(30) + WATCH_MARGIN);
             let reply = play(&self.client, spec, &self.ns).await?;
             if !reply.accepted {
                 let what = uri.clone().unwrap_or_else(|| format!("{f} Hz"));
                 bail!("{}: {what} rejected: {}", self.ns, reply.message);
             }
             let played = Instant::now();
-            let w =
-                windows(&mut place_stream, &mut announced, &mut status, reply.stream_id, spec.duration, played).await;
+            watchdog.expect("waiting for characteristic places", Duration::from_secs_f64(SILENCE_S) + WATCH_MARGIN);
+            let w = windows(
+                &mut place_stream,
+                &mut announced,
+                &mut status,
+                reply.stream_id,
+                spec.duration,
+                played,
+                watchdog,
+            )
+            .await;
             let wall_s = played.elapsed().as_secs_f64();
             let Some(p) = w.last.clone() else {
                 bail!("{}: no characteristic place arrived for stream {}", self.ns, reply.stream_id);
             };
-            let d = drives(&mut drive_stream, &w.chain).await;
+            watchdog.expect("reading the neural drive", WATCH_MARGIN);
+            let d = drives(&mut drive_stream, &w.chain, watchdog).await;
             let row = self.row(*f, uri, &reply, &p, &w, &d, wall_s);
             print_row(opts, &row)?;
             rows.push(row);
@@ -508,6 +532,67 @@ pub const MATCH_WAIT_S: f64 = 30.0;
 /// (the first window included: discovery, a cochlea restart).
 pub const SILENCE_S: f64 = 30.0;
 
+/// Exit status of a launcher whose phase overran its bound ([`Watchdog`]).
+pub const HUNG_EXIT_CODE: i32 = 75;
+
+/// The launcher's phases and their bounds: every wait of the launcher has its own timeout, so
+/// a phase that overruns its bound is blocked below it (a DDS participant that stopped
+/// answering its own thread). The watchdog's thread then says which phase and exits with
+/// [`HUNG_EXIT_CODE`] instead of letting the launcher hang unseen.
+#[derive(Clone)]
+pub struct Watchdog {
+    phase: std::sync::Arc<std::sync::Mutex<Option<(Instant, &'static str)>>>,
+}
+
+impl Watchdog {
+    /// Starts the watching thread (it ends when the last clone of the watchdog is dropped).
+    pub fn start() -> Self {
+        let w = Self { phase: Default::default() };
+        let phase = w.phase.clone();
+        std::thread::spawn(move || loop {
+            std::thread::sleep(Duration::from_millis(500));
+            if std::sync::Arc::strong_count(&phase) == 1 {
+                return;
+            }
+            let overrun = phase.lock().ok().and_then(|p| *p).filter(|(deadline, _)| Instant::now() > *deadline);
+            if let Some((_, what)) = overrun {
+                eprintln!(
+                    "error: the launcher made no progress while {what}, past that phase's bound; \
+                     something below its own timeouts is blocked (a DDS participant); exiting with {HUNG_EXIT_CODE}"
+                );
+                std::process::exit(HUNG_EXIT_CODE);
+            }
+        });
+        w
+    }
+
+    /// Enters phase `what`, which must end (or make progress again) within `bound`.
+    pub fn expect(&self, what: &'static str, bound: Duration) {
+        if let Ok(mut p) = self.phase.lock() {
+            *p = Some((Instant::now() + bound, what));
+        }
+    }
+
+    /// No phase: nothing to watch.
+    pub fn idle(&self) {
+        if let Ok(mut p) = self.phase.lock() {
+            *p = None;
+        }
+    }
+}
+
+impl Drop for Watchdog {
+    fn drop(&mut self) {
+        // The last clone but the thread's: nothing left to watch.
+        if std::sync::Arc::strong_count(&self.phase) <= 2 {
+            self.idle();
+        }
+    }
+}
+
+/// A phase's margin over the longest its own timeouts allow.
+const WATCH_MARGIN: Duration = Duration::from_secs(60);
+
 /// Windows of stream `stream_id`, and of the streams that continue it after a cochlea restart
 /// (`stimulus/stream`), until the item's end is reached to within a window (a continuation
 /// need not end on a window's edge), or nothing of it arrives for [`SILENCE_S`] (a slow
@@ -521,6 +606,7 @@ async fn windows(
     stream_id: u32,
     duration_s: f64,
     played: Instant,
+    watchdog: &Watchdog,
 ) -> Windows {
     let silence = Duration::from_secs_f64(SILENCE_S);
     let mut deadline = Instant::now() + silence;
@@ -560,6 +646,7 @@ async fn windows(
         };
         let Some(&(_, origin)) = w.chain.iter().find(|c| c.0 == p.stream_id) else { continue };
         deadline = Instant::now() + silence;
+        watchdog.expect("waiting for characteristic places", silence + WATCH_MARGIN);
         let end = origin + p.header.stamp.seconds();
         (w.reached_s, window) = (end, p.window);
         w.count += 1;
@@ -575,9 +662,11 @@ async fn drives(
     drive_stream: &mut (impl futures::Stream<Item = ros2_client::ReadResult<(NeuralDrive, ros2_client::MessageInfo)>>
               + Unpin),
     chain: &[(u32, f64)],
+    watchdog: &Watchdog,
 ) -> Drives {
     let mut d = Drives::default();
     while let Ok(Some(Ok((m, _)))) = tokio::time::timeout(Duration::from_millis(300), drive_stream.next()).await {
+        watchdog.expect("reading the neural drive", WATCH_MARGIN);
         if !chain.iter().any(|c| c.0 == m.stream_id) || m.header.stamp.seconds() < 0.02 {
             continue;
         }

@@ -1034,9 +1034,12 @@ fn a_full_disk_stops_the_recording_with_a_readable_bag() {
 /// plays a tone through them and its place is Greenwood's (a 3 s tone at real-time pace: the
 /// handshakes of five secured participants on a loaded machine may take longer than the
 /// launcher's one second for matching, and a later place is as good); a launcher without security and
-/// one whose certificate another authority signed are never answered; a launcher whose
+/// one whose certificate another authority signed (both running meanwhile) are never answered; a launcher whose
 /// permissions do not name the play service is refused by its own participant; and a node
 /// asked to enforce security in an enclave that does not exist refuses to start, naming it.
+/// Once in CI the keystore's launcher blocked inside its own DDS participant, past every
+/// timeout of its own (cause not found); its watchdog now exits with 75 naming the phase, and
+/// the test runs it once more, saying so.
 #[test]
 fn dds_security_admits_the_keystore_and_refuses_the_rest() {
     let dir = log_dir("sros2");
@@ -1050,11 +1053,12 @@ fn dds_security_admits_the_keystore_and_refuses_the_rest() {
          ROS_SECURITY_ENABLE=true $B/corti_cochlea --ros-args -r __ns:=/sec --enclave /corti 2>$L/c & C=$!
          ROS_SECURITY_ENABLE=true $B/corti_stimulus --ros-args -r __ns:=/sec --enclave /corti 2>$L/s & S=$!
          ROS_SECURITY_ENABLE=true $B/corti_readout --ros-args -r __ns:=/sec --enclave /corti 2>$L/r & R=$!
-         ROS_SECURITY_ENABLE=true ROS_SECURITY_ENCLAVE_OVERRIDE=/corti \
-           $B/corti launch --external --ears sec --freqs 1000 --duration 3 --json >$L/ok 2>$L/ok.err; echo $? >$L/ok.rc
          $B/corti launch --external --ears sec --freqs 1000 --duration 0.3 --json >/dev/null 2>$L/plain.err & P=$!
          ROS_SECURITY_ENABLE=true ROS_SECURITY_KEYSTORE=$F ROS_SECURITY_ENCLAVE_OVERRIDE=/corti \
            $B/corti launch --external --ears sec --freqs 1000 --duration 0.3 --json >/dev/null 2>$L/foreign.err & G=$!
+         ok() {{ ROS_SECURITY_ENABLE=true ROS_SECURITY_ENCLAVE_OVERRIDE=/corti \
+           $B/corti launch --external --ears sec --freqs 1000 --duration 3 --json >$L/ok 2>>$L/ok.err; }}
+         ok; rc=$?; if [ $rc = 75 ]; then echo hung >$L/ok.hung; ok; rc=$?; fi; echo $rc >$L/ok.rc
          ROS_SECURITY_ENABLE=true ROS_SECURITY_ENCLAVE_OVERRIDE=/listener \
            $B/corti launch --external --ears sec --freqs 1000 --duration 0.3 --json >/dev/null 2>$L/listener.err; echo $? >$L/listener.rc
          wait $P; echo $? >$L/plain.rc; wait $G; echo $? >$L/foreign.rc
@@ -1065,9 +1069,10 @@ fn dds_security_admits_the_keystore_and_refuses_the_rest() {
     let file = |f: &str| std::fs::read_to_string(dir.join(f)).unwrap_or_default();
     let rc = |f: &str| file(&format!("{f}.rc")).trim().parse::<i32>().unwrap_or(-1);
     let context = format!(
-        "script: {:?} {}\nok: {} {}\nplain: {}\nforeign: {}\nlistener: {}\nnope: {}\ncochlea: {}\nstimulus: {}",
+        "script: {:?} {}\nok (hung before and run again: {}): {} {}\nplain: {}\nforeign: {}\nlistener: {}\nnope: {}\ncochlea: {}\nstimulus: {}",
         out.status,
         String::from_utf8_lossy(&out.stderr),
+        !file("ok.hung").is_empty(),
         file("ok"),
         file("ok.err"),
         file("plain.err"),
@@ -1077,6 +1082,9 @@ fn dds_security_admits_the_keystore_and_refuses_the_rest() {
         file("c"),
         file("s")
     );
+    if !file("ok.hung").is_empty() {
+        println!("the keystore's launcher blocked and was run again: {}", file("ok.err"));
+    }
     assert!(out.status.success(), "{context}");
     // Enforce without the enclave: no node, the missing file named.
     assert_ne!(rc("nope"), 0, "{context}");

@@ -183,15 +183,19 @@ impl System {
         }
     }
 
-    /// The same matrix with the viscous BM damping `damping[i]` (N·s/m per unit depth, per BM
-    /// unknown) in place of the hysteretic `iη K_b`: `iω b_i` on the BM diagonal.
-    pub fn values_viscous_into(&self, omega: f64, damping: &[f64], out: &mut [c64]) {
+    /// The elastic BM stiffness `k(x_i) dx` of BM unknown `i`, N/m per unit depth.
+    pub fn bm_stiffness(&self, i: usize) -> f64 {
+        self.parts[self.diag[i]][KB]
+    }
+
+    /// The same matrix with the BM law `law` in place of `K_b (1 + iη)` on the BM diagonal
+    /// (`bm_unknowns` of them): `law.stiffness(i, …) − ω² m_i`.
+    pub fn values_law_into(&self, omega: f64, law: &super::transient::BmLaw, bm_unknowns: usize, out: &mut [c64]) {
         self.values_into(omega, out);
-        for o in out.iter_mut() {
-            o.im = 0.0;
-        }
-        for (i, &b) in damping.iter().enumerate() {
-            out[self.diag[i]].im = omega * b;
+        for i in 0..bm_unknowns {
+            let k = self.diag[i];
+            let p = &self.parts[k];
+            out[k] = law.stiffness(i, p[KB], self.eta, omega) - c64::new(omega * omega * p[MB], 0.0);
         }
     }
 

@@ -217,10 +217,16 @@ impl FeModel {
     /// per BM unknown, e.g. [`transient::equivalent_damping`]) in place of `K(1 + iη)`, for
     /// stapes displacement `us_m` (m): the steady state of the time-domain model.
     pub fn solve_viscous(&self, frequency_hz: f64, damping: &[f64], us_m: f64) -> Result<FeResponse, FeError> {
+        self.solve_law(frequency_hz, &transient::BmLaw::Viscous(damping.to_vec()), us_m)
+    }
+
+    /// Solves at `frequency_hz` with the BM law `law` (that of a time-domain damping:
+    /// [`transient::BmLaw::of`]) for stapes displacement `us_m` (m).
+    pub fn solve_law(&self, frequency_hz: f64, law: &transient::BmLaw, us_m: f64) -> Result<FeResponse, FeError> {
         check_frequency(frequency_hz)?;
         let omega = 2.0 * std::f64::consts::PI * frequency_hz;
         let mut values = vec![c64::new(0.0, 0.0); self.system.nnz()];
-        self.system.values_viscous_into(omega, damping, &mut values);
+        self.system.values_law_into(omega, law, self.mesh.bm_unknowns, &mut values);
         let b = self.system.rhs(us_m);
         let (x, info) = self
             .solver

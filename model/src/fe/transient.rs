@@ -59,7 +59,10 @@ pub const MIN_STEPS_PER_PERIOD: f64 = 20.0;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum TimeDamping {
-    /// `b(x) = η k(x) / ω_CF(x)` (default): the hysteretic loss at each place's CF.
+    /// A causal constant-Q BM (default, [`ConstantQ`]): the loss factor η at every frequency
+    /// of the band, the stiffness `k(x)` exactly at each place's CF.
+    ConstantQ,
+    /// `b(x) = η k(x) / ω_CF(x)`: the hysteretic loss at each place's CF, `η f / f_CF` elsewhere.
     EquivalentViscous,
     /// None (the fluid has none either): the discrete energy is conserved.
     Undamped,
@@ -80,7 +83,7 @@ pub struct TransientParams {
 
 impl Default for TransientParams {
     fn default() -> Self {
-        Self { dt_s: 1e-5, spectral_radius: 1.0, damping: TimeDamping::EquivalentViscous }
+        Self { dt_s: 1e-5, spectral_radius: 1.0, damping: TimeDamping::ConstantQ }
     }
 }
 
@@ -111,6 +114,17 @@ pub enum TransientError {
         frequency_hz: f64,
         /// The longest step that resolves it, s.
         max_dt_s: f64,
+    },
+    /// A loss factor the constant-Q body cannot fit.
+    #[error(
+        "loss_factor = {loss_factor}: the constant-Q BM misses it by {:.1} % in 50..=20000 Hz (at most 1 %); \
+         use damping equivalent_viscous or a loss factor up to about 0.5", worst * 100.0
+    )]
+    ConstantQ {
+        /// η.
+        loss_factor: f64,
+        /// The largest relative miss found.
+        worst: f64,
     },
     /// The stapes acceleration is NaN or infinite.
     #[error("stapes acceleration at step {step} is {value} m/s²: not finite")]
@@ -168,6 +182,137 @@ pub fn equivalent_damping(model: &FeModel) -> Vec<f64> {
     b
 }
 
+/// Lower and upper relaxation frequencies of [`ConstantQ`], Hz.
+pub const CONSTANT_Q_RELAXATION_HZ: (f64, f64) = (5.0, 100_000.0);
+/// Maxwell elements of [`ConstantQ`].
+pub const CONSTANT_Q_ELEMENTS: usize = 12;
+/// Largest relative miss of the loss factor that [`ConstantQ::fit`] accepts in its band.
+pub const CONSTANT_Q_TOLERANCE: f64 = 0.01;
+/// The band over which [`ConstantQ`] is fitted to a constant loss factor, Hz.
+pub const CONSTANT_Q_BAND_HZ: (f64, f64) = (50.0, 20_000.0);
+
+/// A causal constant-Q stiffness: a generalised Maxwell body, per unit of the elastic
+/// stiffness `k₀`,
+/// `K(ω)/k₀ = 1 + Σ_l a_l iω / (iω + ω_l)` — a spring `a_l k₀` in series with a dashpot
+/// `a_l k₀ / ω_l` per element, in parallel with `k₀`, so each element has a memory state
+/// `ζ̇_l = ω_l (W − ζ_l)` and force `a_l k₀ (W − ζ_l)`. The `ω_l` are log-spaced over
+/// [`CONSTANT_Q_RELAXATION_HZ`] and the `a_l ≥ 0` (every element passive) fitted by least
+/// squares so that `Im K / Re K = η` over [`CONSTANT_Q_BAND_HZ`]. Causality (Kramers–Kronig) then makes
+/// `Re K` grow with frequency, by about `(2η/π) ln` of the frequency ratio; the BM's `k₀(x)` is
+/// set so that `Re K = k(x)` at the place's CF, where the hysteretic model has it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConstantQ {
+    /// `ω_l / 2π`, Hz.
+    pub relaxation_hz: Vec<f64>,
+    /// `a_l`.
+    pub weights: Vec<f64>,
+}
+
+impl ConstantQ {
+    /// The fit for loss factor `eta`; refused where it misses `eta` by more than
+    /// [`CONSTANT_Q_TOLERANCE`] anywhere in the band (loss factors above about 0.5).
+    pub fn fit(eta: f64) -> Result<Self, TransientError> {
+        use faer::prelude::*;
+        let (lo, hi) = CONSTANT_Q_RELAXATION_HZ;
+        let n = CONSTANT_Q_ELEMENTS;
+        let relaxation_hz: Vec<f64> = (0..n).map(|l| lo * (hi / lo).powf(l as f64 / (n - 1) as f64)).collect();
+        let (b_lo, b_hi) = CONSTANT_Q_BAND_HZ;
+        let rows = 80;
+        // Im K − η Re K = Σ a_l (ω ω_l − η ω²)/(ω² + ω_l²) − η = 0 at every ω of the band.
+        let a = faer::Mat::<f64>::from_fn(rows, n, |r, l| {
+            let f = b_lo * (b_hi / b_lo).powf(r as f64 / (rows - 1) as f64);
+            let (w, wl) = (f, relaxation_hz[l]);
+            (w * wl - eta * w * w) / (w * w + wl * wl)
+        });
+        let b = faer::Mat::<f64>::from_fn(rows, 1, |_, _| eta);
+        // Non-negative weights (each element passive, so the body is): refit without the
+        // elements a fit made negative until none is.
+        let mut active: Vec<usize> = (0..n).collect();
+        let mut weights = vec![0.0; n];
+        while !active.is_empty() {
+            let sub = faer::Mat::<f64>::from_fn(rows, active.len(), |r, c| a[(r, active[c])]);
+            let x = sub.qr().solve_lstsq(&b);
+            if (0..active.len()).all(|c| x[(c, 0)] >= 0.0) {
+                for (c, &l) in active.iter().enumerate() {
+                    weights[l] = x[(c, 0)];
+                }
+                break;
+            }
+            active = (0..active.len()).filter(|&c| x[(c, 0)] >= 0.0).map(|c| active[c]).collect();
+        }
+        let body = Self { relaxation_hz, weights };
+        let worst = (0..rows)
+            .map(|r| {
+                let f = b_lo * (b_hi / b_lo).powf(r as f64 / (rows - 1) as f64);
+                let z = body.factor(2.0 * std::f64::consts::PI * f);
+                (z.im / z.re / eta - 1.0).abs()
+            })
+            .fold(0.0, f64::max);
+        if worst.is_nan() || worst > CONSTANT_Q_TOLERANCE {
+            return Err(TransientError::ConstantQ { loss_factor: eta, worst });
+        }
+        Ok(body)
+    }
+
+    /// `K(ω)/k₀` at angular frequency `omega` (rad/s).
+    pub fn factor(&self, omega: f64) -> faer::c64 {
+        let one = faer::c64::new(1.0, 0.0);
+        self.relaxation_hz.iter().zip(&self.weights).fold(one, |acc, (&f, &a)| {
+            let wl = 2.0 * std::f64::consts::PI * f;
+            acc + faer::c64::new(0.0, omega) * a / faer::c64::new(wl, omega)
+        })
+    }
+}
+
+/// The BM's law in the frequency domain, per BM unknown (N/m per unit depth).
+#[derive(Debug, Clone, PartialEq)]
+pub enum BmLaw {
+    /// `k (1 + iη)`.
+    Hysteretic,
+    /// `k + iω b_i`.
+    Viscous(Vec<f64>),
+    /// `k₀_i K(ω)/k₀` of a [`ConstantQ`] body.
+    ConstantQ {
+        /// The body.
+        body: ConstantQ,
+        /// `k₀` per BM unknown.
+        k0: Vec<f64>,
+    },
+    /// `k`.
+    Elastic,
+}
+
+impl BmLaw {
+    /// The law of `damping` on `model`.
+    pub fn of(model: &FeModel, damping: TimeDamping) -> Result<Self, TransientError> {
+        Ok(match damping {
+            TimeDamping::EquivalentViscous => Self::Viscous(equivalent_damping(model)),
+            TimeDamping::Undamped => Self::Elastic,
+            TimeDamping::ConstantQ => {
+                let (p, m, s) = (model.params(), model.mesh(), model.system());
+                let body = ConstantQ::fit(p.loss_factor)?;
+                let mut k0 = vec![0.0; m.bm_unknowns];
+                for i in 1..m.nx {
+                    let d = m.bm_dof(i);
+                    let w_cf = 2.0 * std::f64::consts::PI * p.greenwood.frequency_hz(m.x_m[i]);
+                    k0[d] = s.parts[s.diag[d]][KB] / body.factor(w_cf).re;
+                }
+                Self::ConstantQ { body, k0 }
+            }
+        })
+    }
+
+    /// The complex stiffness of BM unknown `i` whose elastic `kb` is `kb`, at `omega`.
+    pub fn stiffness(&self, i: usize, kb: f64, eta: f64, omega: f64) -> faer::c64 {
+        match self {
+            Self::Hysteretic => faer::c64::new(kb, eta * kb),
+            Self::Viscous(b) => faer::c64::new(kb, omega * b[i]),
+            Self::ConstantQ { body, k0 } => body.factor(omega) * k0[i],
+            Self::Elastic => faer::c64::new(kb, 0.0),
+        }
+    }
+}
+
 /// Which time derivative of the state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Derivative {
@@ -193,6 +338,15 @@ pub struct Field {
     pub st: Vec<f64>,
 }
 
+/// One Maxwell element of one BM unknown.
+#[derive(Debug, Clone, Copy)]
+struct Maxwell {
+    spring: f64,
+    g: f64,
+    zeta: f64,
+    force: f64,
+}
+
 /// `H`'s Cholesky factor over the pressure unknowns (for the fluid's kinetic energy).
 struct FluidStiffness {
     symbolic: SymbolicCholesky<usize>,
@@ -213,6 +367,9 @@ pub struct Transient<'m> {
     k_vals: Vec<f64>,
     /// BM damping per BM unknown, N·s/m.
     damping: Vec<f64>,
+    /// The constant-Q BM's Maxwell elements, per BM unknown and element (`[i * L + l]`):
+    /// spring `s` (N/m), trapezoidal `g = (ω_l h/2)/(1 + ω_l h/2)`, memory `ζ` (m), force (N).
+    maxwell: Vec<Maxwell>,
     /// Row scale × equilibration of every unknown: the solve's right-hand side is `rhs_scale ∘ r`.
     rhs_scale: Vec<f64>,
     /// Equilibration `E`: the unknown is `E ∘ y`.
@@ -266,10 +423,29 @@ impl<'m> Transient<'m> {
         let c_m = (1.0 - alpha_m) / (beta * h * h);
         let c_b = (1.0 - alpha_f) * gamma / (beta * h);
         let c_k = 1.0 - alpha_f;
-        let damping = match params.damping {
-            TimeDamping::EquivalentViscous => equivalent_damping(model),
-            TimeDamping::Undamped => vec![0.0; nb],
+        let law = BmLaw::of(model, params.damping)?;
+        let damping = match &law {
+            BmLaw::Viscous(b) => b.clone(),
+            _ => vec![0.0; nb],
         };
+        // The constant-Q BM: its elastic part k₀ on the diagonal, and per element the
+        // trapezoidal rule's `s (1 − g)` there too (its force at the new step is
+        // `s ((1 − g) W_{n+1} − (1 − 2g) ζ_n − g W_n)`).
+        let mut maxwell = Vec::new();
+        let mut bm_stiffness: Vec<f64> = (0..nb).map(|i| sys.parts[sys.diag[i]][KB]).collect();
+        let mut maxwell_diag = vec![0.0; nb];
+        if let BmLaw::ConstantQ { body, k0 } = &law {
+            for i in 0..nb {
+                bm_stiffness[i] = k0[i];
+                for (&f, &a) in body.relaxation_hz.iter().zip(&body.weights).filter(|(_, &a)| a > 0.0) {
+                    let half = std::f64::consts::PI * f * h;
+                    let g = half / (1.0 + half);
+                    let spring = a * k0[i];
+                    maxwell.push(Maxwell { spring, g, zeta: 0.0, force: 0.0 });
+                    maxwell_diag[i] += spring * (1.0 - g);
+                }
+            }
+        }
         // M and K per entry (row r, column j).
         let (mut m_vals, mut k_vals) = (vec![0.0; sys.nnz()], vec![0.0; sys.nnz()]);
         let mut s_vals = vec![0.0; sys.nnz()];
@@ -278,6 +454,7 @@ impl<'m> Transient<'m> {
                 let r = sys.row_idx[k];
                 let p = &sys.parts[k];
                 let (m, kk) = match (r < nb, j < nb) {
+                    (true, true) if r == j => (p[MB], bm_stiffness[r]),
                     (true, true) => (p[MB], p[KB]),
                     (true, false) => (0.0, p[C]),
                     (false, true) => (-rho * p[C], 0.0),
@@ -287,8 +464,8 @@ impl<'m> Transient<'m> {
                 k_vals[k] = kk;
                 // The symmetric scaled effective matrix.
                 s_vals[k] = if r < nb {
-                    let b = if r == j { damping[r] } else { 0.0 };
-                    (c_m * m + c_b * b + c_k * kk) / c_k
+                    let (b, extra) = if r == j { (damping[r], maxwell_diag[r]) } else { (0.0, 0.0) };
+                    (c_m * m + c_b * b + c_k * kk) / c_k + extra
                 } else {
                     -(c_m * m + c_k * kk) / (rho * c_m)
                 };
@@ -360,6 +537,7 @@ impl<'m> Transient<'m> {
             m_vals,
             k_vals,
             damping,
+            maxwell,
             rhs_scale,
             equilibration,
             symbolic,
@@ -469,6 +647,13 @@ impl<'m> Transient<'m> {
         for i in 0..nb {
             self.rhs[i] += self.damping[i] * (cbu * self.u[i] + cbv * self.v[i] + cba * self.a[i]);
         }
+        // The Maxwell forces at t_{n+1−α_f}: (1 − α_f) times their known part, α_f times now.
+        let per = self.maxwell.len() / nb.max(1);
+        for (k, e) in self.maxwell.iter().enumerate() {
+            let i = k / per.max(1);
+            let known = -e.spring * ((1.0 - 2.0 * e.g) * e.zeta + e.g * self.u[i]);
+            self.rhs[i] -= (1.0 - af) * known + af * e.force;
+        }
         let a_mix = (1.0 - af) * stapes_acceleration_m_per_s2 + af * self.stapes_acceleration;
         let rho = sys.rho;
         for (r, &q) in self.rhs.iter_mut().zip(&sys.stapes_load) {
@@ -479,6 +664,13 @@ impl<'m> Transient<'m> {
         }
         let mut x = std::mem::take(&mut self.rhs);
         self.solve_in_place(&mut x);
+        let per = self.maxwell.len() / nb.max(1);
+        for (k, e) in self.maxwell.iter_mut().enumerate() {
+            let i = k / per.max(1);
+            let w_new = self.equilibration[i] * x[i];
+            e.zeta = (1.0 - 2.0 * e.g) * e.zeta + e.g * (self.u[i] + w_new);
+            e.force = e.spring * (w_new - e.zeta);
+        }
         for (i, &xi) in x.iter().enumerate() {
             let u_new = self.equilibration[i] * xi;
             let a_new = (u_new - self.u[i] - h * self.v[i]) / (beta * h * h) - (0.5 / beta - 1.0) * self.a[i];
@@ -532,7 +724,8 @@ impl<'m> Transient<'m> {
 
     /// The discrete energy per unit depth, J/m:
     /// `½ẆᵀM_bẆ + ½WᵀK_bW + pᵀQp/(2ρ) + gᵀH⁻¹g/(2ρ)`, `g = Qṗ − ρCẆ` (the fluid's kinetic
-    /// energy `½ρ|v|²`, as `ρ v̇ = −∇p`). Constant without damping and stimulus (the average
+    /// energy `½ρ|v|²`, as `ρ v̇ = −∇p`), plus the constant-Q BM's springs `Σ ½ s (W − ζ)²`
+    /// (`K_b` then its elastic part `k₀`). Constant without damping and stimulus (the average
     /// acceleration scheme conserves it exactly). The first call factorises `H`.
     pub fn energy_j_per_m(&mut self) -> Result<f64, TransientError> {
         let sys = self.model.system();
@@ -551,7 +744,7 @@ impl<'m> Transient<'m> {
                 let r = sys.row_idx[k];
                 let p = &sys.parts[k];
                 match (r < nb, j < nb) {
-                    (true, true) => e += 0.5 * (p[MB] * v[r] * v[j] + p[KB] * u[r] * u[j]),
+                    (true, true) => e += 0.5 * (p[MB] * v[r] * v[j] + self.k_vals[k] * u[r] * u[j]),
                     (false, true) => g[r - nb] -= rho * p[C] * v[j],
                     (false, false) => {
                         g[r - nb] += p[Q] * v[j];
@@ -574,6 +767,8 @@ impl<'m> Transient<'m> {
             );
         }
         e += g.iter().zip(&x).map(|(a, b)| a * b).sum::<f64>() / (2.0 * rho);
+        // The constant-Q BM's Maxwell springs: ½ s (W − ζ)² = F² / 2s.
+        e += self.maxwell.iter().map(|m| 0.5 * m.force * m.force / m.spring).sum::<f64>();
         Ok(e)
     }
 }

@@ -3,7 +3,7 @@
 //! without damping, the orders of convergence in time and space, the group delay against the
 //! frequency-domain phase slope, and the fluid's volume balance at every step.
 
-use corti_model::fe::transient::{equivalent_damping, TimeDamping, Transient, TransientError, TransientParams};
+use corti_model::fe::transient::{BmLaw, ConstantQ, TimeDamping, Transient, TransientError, TransientParams};
 use corti_model::fe::wave::{self, Record};
 use corti_model::fe::{Derivative, FeModel, FeParams, MeshParams};
 use corti_model::stimulus::Stimulus;
@@ -35,17 +35,25 @@ fn last_periods(rec: &Record, f: f64, periods: f64) -> Vec<f64> {
 #[test]
 fn a_held_tone_settles_on_the_frequency_domain_solution_with_the_same_damping() {
     let m = model(FeParams::default(), MESH_10K);
-    let b = equivalent_damping(&m);
-    for f in [500.0, 1000.0, 2000.0, 4000.0] {
-        let rec = steady_tone(&m, f, dt_for(f), TimeDamping::EquivalentViscous);
+    let cases = [
+        (TimeDamping::ConstantQ, 500.0),
+        (TimeDamping::ConstantQ, 1000.0),
+        (TimeDamping::ConstantQ, 2000.0),
+        (TimeDamping::ConstantQ, 4000.0),
+        (TimeDamping::EquivalentViscous, 1000.0),
+        (TimeDamping::EquivalentViscous, 4000.0),
+    ];
+    for (damping, f) in cases {
+        let law = BmLaw::of(&m, damping).unwrap();
+        let rec = steady_tone(&m, f, dt_for(f), damping);
         let env = last_periods(&rec, f, 4.0);
-        let fd = m.solve_viscous(f, &b, US).unwrap();
+        let fd = m.solve_law(f, &law, US).unwrap();
         let fd_env: Vec<f64> = fd.bm_displacement_m.iter().map(|z| z.norm()).collect();
         let (place, peak) = wave::peak_place_m(&rec.bm_x_m, &env).unwrap();
         let worst = env.iter().zip(&fd_env).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max) / fd.peak_displacement_m;
         let peak_err = (peak / fd.peak_displacement_m - 1.0).abs();
         println!(
-            "{f} Hz: time domain {:.3} mm {:.4e} m, frequency domain {:.3} mm {:.4e} m, Greenwood {:.3} mm; \
+            "{damping:?} {f} Hz: time domain {:.3} mm {:.4e} m, frequency domain {:.3} mm {:.4e} m, Greenwood {:.3} mm; \
              envelope error {:.3} %, {} steps",
             place * 1e3,
             peak,
@@ -63,7 +71,8 @@ fn a_held_tone_settles_on_the_frequency_domain_solution_with_the_same_damping() 
 }
 
 /// Without damping the average-acceleration scheme conserves the discrete energy to round-off
-/// once the click has passed; generalised-α with ρ∞ < 1 and the viscous BM take energy out.
+/// once the click has passed; generalised-α with ρ∞ < 1, the viscous and the constant-Q BM take
+/// energy out at every step.
 #[test]
 fn without_damping_the_energy_is_conserved_to_round_off() {
     let m = model(FeParams::default(), MESH_10K);
@@ -89,6 +98,7 @@ fn without_damping_the_energy_is_conserved_to_round_off() {
     for params in [
         TransientParams { spectral_radius: 0.6, ..base },
         TransientParams { damping: TimeDamping::EquivalentViscous, ..base },
+        TransientParams { damping: TimeDamping::ConstantQ, ..base },
     ] {
         let e = energies(params);
         let lost = 1.0 - e[e.len() - 1] / e[0];
@@ -153,7 +163,7 @@ fn the_error_is_second_order_in_the_element_size() {
 #[test]
 fn a_tone_burst_arrives_at_its_place_after_the_group_delay() {
     let m = model(FeParams::default(), MESH_10K);
-    let b = equivalent_damping(&m);
+    let law = BmLaw::of(&m, TimeDamping::ConstantQ).unwrap();
     for f in [1000.0, 4000.0] {
         let dt = dt_for(f);
         let burst_s = 24.0 / f;
@@ -167,7 +177,7 @@ fn a_tone_burst_arrives_at_its_place_after_the_group_delay() {
         let acc = wave::stimulus_acceleration(&tone, dt, steps).unwrap();
         let mut t = Transient::new(&m, TransientParams { dt_s: dt, ..Default::default() }).unwrap();
         let rec = wave::run(&mut t, acc, &[], |_: &Record| false).unwrap();
-        let fd = m.solve_viscous(f, &b, US).unwrap();
+        let fd = m.solve_law(f, &law, US).unwrap();
         let node = (fd.peak_place_m / m.mesh().dx_m()).round() as usize;
         // The envelope at the node, one period at a time.
         let period = (1.0 / (f * dt)).round() as usize;
@@ -182,7 +192,7 @@ fn a_tone_burst_arrives_at_its_place_after_the_group_delay() {
         let shift = 0.5 * (y0 - y2) / (y0 - 2.0 * y1 + y2);
         let arrival = env[k].0 + shift * period as f64 * dt - burst_s / 2.0;
         let df = 0.01 * f;
-        let phase = |g: f64| m.solve_viscous(g, &b, US).unwrap().bm_displacement_m[node].arg();
+        let phase = |g: f64| m.solve_law(g, &law, US).unwrap().bm_displacement_m[node].arg();
         let mut dphi = phase(f + df) - phase(f - df);
         while dphi > std::f64::consts::PI {
             dphi -= 2.0 * std::f64::consts::PI;
@@ -257,7 +267,33 @@ fn bad_steps_and_schemes_are_refused_naming_the_bound() {
     assert!(e.to_string().contains("dt_s") && e.to_string().contains("> 0"), "{e}");
     let e = TransientParams { dt_s: 1e-4, ..Default::default() }.check_resolves(1000.0).unwrap_err();
     assert!(e.to_string().contains("dt_s <= 5.000e-5"), "{e}");
+    let loud = model(FeParams { loss_factor: 1.5, ..FeParams::default() }, MeshParams { nx: 50, ny: 4, grading: 1.0 });
+    let e = Transient::new(&loud, TransientParams::default()).unwrap_err();
+    assert!(e.to_string().contains("loss_factor = 1.5") && e.to_string().contains("equivalent_viscous"), "{e}");
+    assert!(Transient::new(&loud, TransientParams { damping: TimeDamping::EquivalentViscous, ..Default::default() })
+        .is_ok());
     let mut t = Transient::new(&m, TransientParams::default()).unwrap();
     assert!(matches!(t.step(f64::NAN), Err(TransientError::NotFinite { step: 1, .. })));
     assert_eq!(t.steps(), 0);
+}
+
+/// The constant-Q body: loss factor η within 1 % over its band (an independent evaluation of
+/// its fitted `K(ω)`), every element passive, and its stiffness growing with frequency as
+/// causality requires of a constant loss: `K ∝ (iω)^α` with `tan(απ/2) = η`, so
+/// `d ln Re K / d ln ω = (2/π) atan η`.
+#[test]
+fn the_constant_q_body_has_the_loss_factor_over_its_band() {
+    for eta in [0.05, 0.2, 0.5] {
+        let q = ConstantQ::fit(eta).unwrap();
+        assert!(q.weights.iter().all(|&a| a >= 0.0), "{:?}", q.weights);
+        let k = |f: f64| q.factor(2.0 * std::f64::consts::PI * f);
+        for k_f in (0..=40).map(|i| 50.0 * 400f64.powf(i as f64 / 40.0)) {
+            let z = k(k_f);
+            assert!((z.im / z.re / eta - 1.0).abs() <= 0.01, "η {eta}, {k_f} Hz: {}", z.im / z.re);
+        }
+        let slope = (k(2000.0).re / k(1000.0).re).ln() / 2f64.ln();
+        let kk = 2.0 / std::f64::consts::PI * eta.atan();
+        println!("η {eta}: d ln Re K / d ln ω = {slope:.4}, (2/π) atan η = {kk:.4}");
+        assert!((slope / kk - 1.0).abs() <= 0.03, "η {eta}: {slope} against {kk}");
+    }
 }
