@@ -295,7 +295,7 @@ pub struct FeArgs {
     /// Time domain: the tone's raised-cosine onset, s.
     #[arg(long, default_value_t = 2.5e-3, allow_negative_numbers = true)]
     pub onset: f64,
-    /// Time domain: the longest a tone runs to reach its steady state, s.
+    /// Time domain: the longest a tone runs to reach its steady state (at least `--t-end`), s.
     #[arg(long, default_value_t = 0.3, allow_negative_numbers = true)]
     pub max_steady: f64,
 }

@@ -71,7 +71,7 @@ pub(crate) fn fe_params(config: Option<&Path>) -> Result<FeParams> {
 }
 
 /// Memory this machine can give now, bytes (`MemAvailable` of `/proc/meminfo`), if known.
-fn available_bytes() -> Option<u64> {
+pub(crate) fn available_bytes() -> Option<u64> {
     let text = std::fs::read_to_string("/proc/meminfo").ok()?;
     let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
     let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;

@@ -21,6 +21,10 @@ const DEPARTURE_HZ: [f64; 6] = [200.0, 500.0, 1000.0, 2000.0, 4000.0, 8000.0];
 /// Longest simulated time, s.
 const MAX_T_END_S: f64 = 10.0;
 
+/// Largest record of the BM a run keeps (every step, every node), bytes; half the memory
+/// available when that is less.
+const MAX_RECORD_BYTES: u64 = 2_000_000_000;
+
 /// The place of the BM's largest excursion at one time.
 #[derive(Debug, Serialize)]
 struct PlaceAt {
@@ -181,15 +185,15 @@ pub fn run(args: &FeArgs) -> Result<()> {
     if let Some(&t) = snapshots.iter().find(|&&t| !(0.0..=args.t_end).contains(&t)) {
         bail!("--snapshots {t}: out of range: each in 0..={} s (--t-end)", args.t_end);
     }
-    if !(args.max_steady >= args.t_end && args.max_steady <= MAX_T_END_S) {
-        bail!("--max-steady {}: out of range: >= --t-end and <= {MAX_T_END_S} s", args.max_steady);
+    if !(args.max_steady > 0.0 && args.max_steady <= MAX_T_END_S) {
+        bail!("--max-steady {}: out of range: > 0 and <= {MAX_T_END_S} s", args.max_steady);
     }
     let tone = match d {
         Drive::Tone(f) => Some(f),
         _ => None,
     };
-    if tone.is_some() && !(args.onset >= 0.0 && args.onset <= args.max_steady) {
-        bail!("--onset {}: out of range: >= 0 and <= --max-steady ({} s)", args.onset, args.max_steady);
+    if tone.is_some() && !(args.onset >= 0.0 && args.onset <= args.max_steady.max(args.t_end)) {
+        bail!("--onset {}: out of range: >= 0 and <= the run (--t-end, --max-steady)", args.onset);
     }
     let dt_s = args.dt.unwrap_or_else(|| tone.map_or(1e-5, |f| 1e-5_f64.min(1.0 / (50.0 * f))));
     let damping = match args.damping {
@@ -227,6 +231,21 @@ pub fn run(args: &FeArgs) -> Result<()> {
     let factor_s = t0.elapsed().as_secs_f64();
     let end_steps = (args.t_end / dt_s).round() as usize;
     let max_steps = if tone.is_some() { ((args.max_steady / dt_s).round() as usize).max(end_steps) } else { end_steps };
+    // The run records the BM at every step: refuse a record that would not fit.
+    let record_bytes = (max_steps as u64 + 1) * (model.mesh().nx as u64 + 1) * 8;
+    let limit = crate::fe::available_bytes().map_or(MAX_RECORD_BYTES, |free| (free / 2).min(MAX_RECORD_BYTES));
+    if record_bytes > limit {
+        bail!(
+            "--t-end {} s{} at --dt {dt_s} s records {:.0} MB of the BM ({} steps × {} nodes), more than {:.0} MB; \
+             shorten it, take a longer --dt or a smaller --nx",
+            args.t_end,
+            if tone.is_some() { format!(" (a tone: up to --max-steady {} s)", args.max_steady) } else { String::new() },
+            record_bytes as f64 / 1e6,
+            max_steps + 1,
+            model.mesh().nx + 1,
+            limit as f64 / 1e6
+        );
+    }
     let acceleration = match &d {
         Drive::Tone(f) => wave::tone_acceleration(*f, us, args.onset, dt_s, max_steps)?,
         Drive::Other(_, s) => wave::stimulus_acceleration(s, dt_s, max_steps)?,

@@ -745,6 +745,8 @@ fn fe_time_domain_bad_input_is_named() {
     assert!(e.contains("--tone") && e.contains("--click"), "{e}");
     let e = err(&["fe", "--time-domain", "--tone", "1000", "--snapshots", "0.02"]);
     assert!(e.contains("--snapshots") && e.contains("0.01"), "{e}");
+    let e = err(&["fe", "--time-domain", "--click", "--t-end", "10"]);
+    assert!(e.contains("--t-end 10") && e.contains("MB of the BM"), "{e}");
     let e = err(&["fe", "--time-domain", "--wav", "/nonexistent/x.wav", "--t-end", "0.001"]);
     assert!(e.contains("x.wav"), "{e}");
 }
