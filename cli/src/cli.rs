@@ -280,7 +280,8 @@ pub struct FeArgs {
     /// and all of `--t-end`: 1, 5 and 10 ms as in the paper's Fig. 4).
     #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
     pub snapshots: Option<Vec<f64>>,
-    /// Time domain: step, s (default 10 µs, or 50 steps per period of a tone above 2 kHz).
+    /// Time domain: step, s (default 10 µs, or 50 steps per period of the stimulus's highest
+    /// frequency above 2 kHz: a tone's, a chirp's end, the upper of two tones).
     #[arg(long, allow_negative_numbers = true)]
     pub dt: Option<f64>,
     /// Time domain: generalised-α's spectral radius at infinity (1: average acceleration, no

@@ -195,7 +195,8 @@ pub fn run(args: &FeArgs) -> Result<()> {
     if tone.is_some() && !(args.onset >= 0.0 && args.onset <= args.max_steady.max(args.t_end)) {
         bail!("--onset {}: out of range: >= 0 and <= the run (--t-end, --max-steady)", args.onset);
     }
-    let dt_s = args.dt.unwrap_or_else(|| tone.map_or(1e-5, |f| 1e-5_f64.min(1.0 / (50.0 * f))));
+    // 10 µs, or 50 steps per period of the highest frequency the stimulus names.
+    let dt_s = args.dt.unwrap_or_else(|| resolve_hz(&d).map_or(1e-5, |f| 1e-5_f64.min(1.0 / (50.0 * f))));
     let damping = match args.damping {
         TimeDampingArg::ConstantQ => TimeDamping::ConstantQ,
         TimeDampingArg::Viscous => TimeDamping::EquivalentViscous,

@@ -704,6 +704,7 @@ fn fe_time_domain_tone_and_click() {
     }
     assert_eq!(v["steady"], true, "{v}");
     let place = v["steady_peak_place_m"].as_f64().unwrap();
+    let place_of_tone = place;
     assert!((place - v["frequency_domain_peak_place_m"].as_f64().unwrap()).abs() <= 0.2e-3, "{v}");
     assert!((place - v["greenwood_place_m"].as_f64().unwrap()).abs() <= 0.5e-3, "{v}");
     assert!(v["steady_envelope_rel_error"].as_f64().unwrap() <= 0.02, "{v}");
@@ -726,6 +727,59 @@ fn fe_time_domain_tone_and_click() {
     let place = |k: usize| at[k]["place_m"].as_f64().unwrap();
     assert!(place(at.len() - 1) > place(1) + 5e-3, "the click's wave does not travel: {v}");
     assert!(v["steady"].is_null() && v["cost"]["steps"] == 600, "{v}");
+    // A WAV file of a 1.5 kHz sine (half of full scale, 1 Pa, at -60 dB: 27.96 dB SPL) moves
+    // the BM as the same sine from the stimulus module does.
+    let wav = dir.join("tone.wav");
+    let make = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/peers/make_wav.py");
+    let st = Command::new("python3")
+        .args([make, wav.to_str().unwrap(), "--rate", "48000", "--freqs", "1500", "--seconds", "0.05"])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let args = ["fe", "--time-domain", "--nx", "250", "--ny", "20", "--t-end", "0.02", "--json", "--wav"];
+    let w = json(&[&args[..], &[wav.to_str().unwrap(), "--gain-db", "-60"]].concat());
+    let sine = dir.join("sine.json");
+    let level = 20.0 * (0.5e-3f64 / 20e-6).log10();
+    std::fs::write(
+        &sine,
+        format!(
+            r#"{{"tone": {{"frequency_hz": 1500, "level_db_spl": {level}, "phase_rad": 0, "gate": {{"duration_s": 0.05, "onset_s": 0, "offset_s": 0}}}}}}"#
+        ),
+    )
+    .unwrap();
+    let j = json(&[&args[..9], &["--stimulus", sine.to_str().unwrap()]].concat());
+    // Over the first 8 ms, before the apex's slow response to the sine's mean displacement
+    // (an abrupt sine of velocity moves the stapes by V/ω on average) takes the maximum over.
+    let at = |v: &serde_json::Value, k: usize, key: &str| v["peak_place_over_time"][k][key].as_f64().unwrap();
+    for k in 3..16 {
+        assert!((at(&w, k, "place_m") - at(&j, k, "place_m")).abs() <= 0.2e-3, "{k}: WAV {w}\nsine {j}");
+        assert!(
+            (at(&w, k, "displacement_m") / at(&j, k, "displacement_m") - 1.0).abs() <= 0.05,
+            "{k}: WAV {w}\nsine {j}"
+        );
+    }
+    assert!((at(&w, 15, "place_m") - place_of_tone).abs() <= 0.3e-3, "the sine's place against the tone's");
+    // A chirp to 8 kHz gets a step that resolves 8 kHz by default.
+    let chirp = dir.join("chirp.json");
+    std::fs::write(
+        &chirp,
+        r#"{"chirp": {"start_hz": 200, "end_hz": 8000, "level_db_spl": 60, "gate": {"duration_s": 0.004, "onset_s": 0.001, "offset_s": 0.001}}}"#,
+    )
+    .unwrap();
+    let c = json(&[
+        "fe",
+        "--time-domain",
+        "--nx",
+        "250",
+        "--ny",
+        "20",
+        "--t-end",
+        "0.004",
+        "--json",
+        "--stimulus",
+        chirp.to_str().unwrap(),
+    ]);
+    assert!(c["dt_s"].as_f64().unwrap() <= 1.0 / (50.0 * 8000.0) * (1.0 + 1e-9), "{c}");
 }
 
 #[test]
