@@ -32,9 +32,13 @@
 //! (quasi-definite matrices have one for every ordering) and solved once per step.
 //!
 //! **Damping.** The hysteretic `K(1 + iη)` has no causal time-domain form. The BM gets instead
-//! the viscous `b(x) = η k(x) / ω_CF(x)`, `ω_CF = 2π f_Greenwood(x)`: the same loss at each place's
-//! characteristic frequency, `ωb/k = η f/f_CF` elsewhere ([`equivalent_damping`]). The
-//! frequency-domain model solves the same damping with [`FeModel::solve_viscous`].
+//! ([`TimeDamping`]) either a causal constant-Q body ([`ConstantQ`], the default: generalised
+//! Maxwell elements with the loss factor η over 50 Hz–20 kHz and the stiffness `k(x)` at each
+//! place's CF; each element's memory state is stepped by the trapezoidal rule and its implicit
+//! part joins the BM diagonal of the one factor), or the viscous `b(x) = η k(x) / ω_CF(x)`,
+//! `ω_CF = 2π f_Greenwood(x)`: the same loss at each place's characteristic frequency,
+//! `ωb/k = η f/f_CF` elsewhere ([`equivalent_damping`]). The frequency-domain model solves the
+//! same law with [`FeModel::solve_law`] ([`BmLaw`]).
 
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::sparse::linalg::cholesky::{
