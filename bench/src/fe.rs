@@ -64,6 +64,22 @@ struct BenchReport {
     sweep_wall_s: f64,
 }
 
+/// The time domain on `model` (default stepping): its one factorisation (s), the factor's
+/// entries, and the wall time per step (s) over the onset of an `f` Hz tone.
+fn time_domain(model: &FeModel, f: f64) -> Result<(f64, usize, f64)> {
+    let t = Instant::now();
+    let tp = TransientParams::default();
+    let mut transient = Transient::new(model, tp)?;
+    let factor_s = t.elapsed().as_secs_f64();
+    let steps = if model.unknowns() > 100_000 { 100 } else { 300 };
+    let acc = wave::tone_acceleration(f, model.params().stapes_displacement_m, 2.5e-3, tp.dt_s, steps)?;
+    let t = Instant::now();
+    for a in acc {
+        transient.step(a)?;
+    }
+    Ok((factor_s, transient.factor_entries(), t.elapsed().as_secs_f64() / steps as f64))
+}
+
 fn fastest(repeat: usize, mut f: impl FnMut() -> Result<()>) -> Result<f64> {
     let mut best = f64::INFINITY;
     for _ in 0..repeat.max(1) {
@@ -105,20 +121,11 @@ pub fn bench(args: &BenchFeArgs) -> Result<()> {
             model.solve_with(f, &mut ws)?;
             Ok(())
         })?;
-        let t = Instant::now();
+        let (time_domain_factor_s, factor_entries, per_step) = time_domain(&model, f)?;
         let tp = TransientParams::default();
-        let mut transient = Transient::new(&model, tp)?;
-        let time_domain_factor_s = t.elapsed().as_secs_f64();
-        let steps = if model.unknowns() > 100_000 { 100 } else { 300 };
-        let acc = wave::tone_acceleration(f, params.stapes_displacement_m, 2.5e-3, tp.dt_s, steps)?;
-        let t = Instant::now();
-        for a in acc {
-            transient.step(a)?;
-        }
-        let per_step = t.elapsed().as_secs_f64() / steps as f64;
         meshes.push(BenchMesh {
             time_domain_factor_s,
-            time_domain_factor_entries: transient.factor_entries(),
+            time_domain_factor_entries: factor_entries,
             time_domain_per_step_s: per_step,
             time_domain_simulated_ms_per_wall_s: tp.dt_s * 1e3 / per_step,
             time_domain_steps_per_frequency_solve: solve / per_step,

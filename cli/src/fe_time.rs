@@ -174,10 +174,9 @@ fn wav_acceleration(path: &Path, gain_db: f64, dt_s: f64, steps: usize) -> Resul
     Ok((1..=steps).map(|k| (v[k + 1] - v[k - 1]) / (2.0 * dt_s)).collect())
 }
 
-/// `corti fe --time-domain`.
-pub fn run(args: &FeArgs) -> Result<()> {
-    let params = crate::fe::fe_params(args.config.as_deref())?;
-    let d = drive(args)?;
+/// The checked run settings of `args` for the stimulus `d`: the snapshot times (s) and the
+/// time stepping.
+fn settings(args: &FeArgs, d: &Drive) -> Result<(Vec<f64>, TransientParams)> {
     if !(args.t_end > 0.0 && args.t_end <= MAX_T_END_S) {
         bail!("--t-end {}: out of range: > 0 and <= {MAX_T_END_S} s", args.t_end);
     }
@@ -188,15 +187,11 @@ pub fn run(args: &FeArgs) -> Result<()> {
     if !(args.max_steady > 0.0 && args.max_steady <= MAX_T_END_S) {
         bail!("--max-steady {}: out of range: > 0 and <= {MAX_T_END_S} s", args.max_steady);
     }
-    let tone = match d {
-        Drive::Tone(f) => Some(f),
-        _ => None,
-    };
-    if tone.is_some() && !(args.onset >= 0.0 && args.onset <= args.max_steady.max(args.t_end)) {
+    if matches!(d, Drive::Tone(_)) && !(args.onset >= 0.0 && args.onset <= args.max_steady.max(args.t_end)) {
         bail!("--onset {}: out of range: >= 0 and <= the run (--t-end, --max-steady)", args.onset);
     }
     // 10 µs, or 50 steps per period of the highest frequency the stimulus names.
-    let dt_s = args.dt.unwrap_or_else(|| resolve_hz(&d).map_or(1e-5, |f| 1e-5_f64.min(1.0 / (50.0 * f))));
+    let dt_s = args.dt.unwrap_or_else(|| resolve_hz(d).map_or(1e-5, |f| 1e-5_f64.min(1.0 / (50.0 * f))));
     let damping = match args.damping {
         TimeDampingArg::ConstantQ => TimeDamping::ConstantQ,
         TimeDampingArg::Viscous => TimeDamping::EquivalentViscous,
@@ -204,9 +199,77 @@ pub fn run(args: &FeArgs) -> Result<()> {
     };
     let tp = TransientParams { dt_s, spectral_radius: args.spectral_radius, damping };
     tp.validate().context("--dt / --spectral-radius")?;
-    if let Some(f) = resolve_hz(&d) {
+    if let Some(f) = resolve_hz(d) {
         tp.check_resolves(f).context("--dt")?;
     }
+    Ok((snapshots, tp))
+}
+
+/// Refuses a run whose record of the BM (every step, `nodes` nodes) would not fit: more than
+/// [`MAX_RECORD_BYTES`] or half the memory available.
+fn check_record_fits(args: &FeArgs, tone: bool, dt_s: f64, steps: usize, nodes: usize) -> Result<()> {
+    let record_bytes = (steps as u64 + 1) * nodes as u64 * 8;
+    let limit = crate::fe::available_bytes().map_or(MAX_RECORD_BYTES, |free| (free / 2).min(MAX_RECORD_BYTES));
+    if record_bytes > limit {
+        bail!(
+            "--t-end {} s{} at --dt {dt_s} s records {:.0} MB of the BM ({} steps × {nodes} nodes), more than {:.0} MB; \
+             shorten it, take a longer --dt or a smaller --nx",
+            args.t_end,
+            if tone { format!(" (a tone: up to --max-steady {} s)", args.max_steady) } else { String::new() },
+            record_bytes as f64 / 1e6,
+            steps + 1,
+            limit as f64 / 1e6
+        );
+    }
+    Ok(())
+}
+
+/// A tone's steady state read from its run: the envelope over the last four periods, its
+/// peak (place m, |W| m), and its largest difference from the frequency-domain envelope `fd`
+/// relative to that one's peak.
+struct Steady {
+    envelope: Vec<f64>,
+    peak: Option<(f64, f64)>,
+    rel_error: Option<f64>,
+}
+
+fn steady_state(rec: &Record, f: f64, fd: Option<&FeResponse>) -> Steady {
+    let span = ((4.0 / f) / rec.dt_s).round() as usize;
+    let envelope = rec.envelope(f, rec.steps + 1 - span.min(rec.steps), rec.steps + 1);
+    let peak = wave::peak_place_m(&rec.bm_x_m, &envelope);
+    let rel_error = fd.map(|r| {
+        envelope.iter().zip(&r.bm_displacement_m).map(|(a, b)| (a - b.norm()).abs()).fold(0.0, f64::max)
+            / r.peak_displacement_m
+    });
+    Steady { envelope, peak, rel_error }
+}
+
+/// Each snapshot's largest |W| (and where) and largest |p|.
+fn snapshot_rows(rec: &Record) -> Vec<SnapshotRow> {
+    rec.snapshots
+        .iter()
+        .map(|s| {
+            let k = (0..s.bm.len()).fold(0, |b, i| if s.bm[i].abs() > s.bm[b].abs() { i } else { b });
+            SnapshotRow {
+                t_s: s.t_s,
+                bm_peak_place_m: rec.bm_x_m[k],
+                bm_max_abs_m: s.bm[k].abs(),
+                pressure_max_abs_pa: s.sv.iter().chain(&s.st).fold(0.0, |m: f64, p| m.max(p.abs())),
+            }
+        })
+        .collect()
+}
+
+/// `corti fe --time-domain`.
+pub fn run(args: &FeArgs) -> Result<()> {
+    let params = crate::fe::fe_params(args.config.as_deref())?;
+    let d = drive(args)?;
+    let (snapshots, tp) = settings(args, &d)?;
+    let (dt_s, damping) = (tp.dt_s, tp.damping);
+    let tone = match d {
+        Drive::Tone(f) => Some(f),
+        _ => None,
+    };
     let mesh = MeshParams { nx: args.nx, ny: args.ny, grading: args.grading };
     crate::fe::check_memory(&params, &mesh, 1)?;
     let us = params.stapes_displacement_m;
@@ -232,21 +295,7 @@ pub fn run(args: &FeArgs) -> Result<()> {
     let factor_s = t0.elapsed().as_secs_f64();
     let end_steps = (args.t_end / dt_s).round() as usize;
     let max_steps = if tone.is_some() { ((args.max_steady / dt_s).round() as usize).max(end_steps) } else { end_steps };
-    // The run records the BM at every step: refuse a record that would not fit.
-    let record_bytes = (max_steps as u64 + 1) * (model.mesh().nx as u64 + 1) * 8;
-    let limit = crate::fe::available_bytes().map_or(MAX_RECORD_BYTES, |free| (free / 2).min(MAX_RECORD_BYTES));
-    if record_bytes > limit {
-        bail!(
-            "--t-end {} s{} at --dt {dt_s} s records {:.0} MB of the BM ({} steps × {} nodes), more than {:.0} MB; \
-             shorten it, take a longer --dt or a smaller --nx",
-            args.t_end,
-            if tone.is_some() { format!(" (a tone: up to --max-steady {} s)", args.max_steady) } else { String::new() },
-            record_bytes as f64 / 1e6,
-            max_steps + 1,
-            model.mesh().nx + 1,
-            limit as f64 / 1e6
-        );
-    }
+    check_record_fits(args, tone.is_some(), dt_s, max_steps, model.mesh().nx + 1)?;
     let acceleration = match &d {
         Drive::Tone(f) => wave::tone_acceleration(*f, us, args.onset, dt_s, max_steps)?,
         Drive::Other(_, s) => wave::stimulus_acceleration(s, dt_s, max_steps)?,
@@ -263,20 +312,8 @@ pub fn run(args: &FeArgs) -> Result<()> {
     let m = model.mesh();
     let greenwood = &model.params().greenwood;
     let on_map = |x: f64| (0.0..=greenwood.length_m).contains(&x).then_some(x);
-    let (mut steady_env, mut steady) = (None, None);
-    if let Some(f) = tone {
-        let span = ((4.0 / f) / dt_s).round() as usize;
-        steady_env = Some(rec.envelope(f, rec.steps + 1 - span.min(rec.steps), rec.steps + 1));
-        steady = Some(rec.steps < max_steps);
-    }
-    let steady_peak = steady_env.as_ref().and_then(|e| wave::peak_place_m(&rec.bm_x_m, e));
-    let fd_env: Option<Vec<f64>> = fd.as_ref().map(|r| r.bm_displacement_m.iter().map(|z| z.norm()).collect());
-    let envelope_error = match (&steady_env, &fd_env, &fd) {
-        (Some(e), Some(g), Some(r)) => {
-            Some(e.iter().zip(g).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max) / r.peak_displacement_m)
-        }
-        _ => None,
-    };
+    let steady = tone.map(|f| steady_state(&rec, f, fd.as_ref()));
+    let steady_peak = steady.as_ref().and_then(|s| s.peak);
     let report = Report {
         stimulus: match &d {
             Drive::Tone(f) => format!("tone {f} Hz"),
@@ -290,12 +327,12 @@ pub fn run(args: &FeArgs) -> Result<()> {
         damping,
         t_end_s: args.t_end,
         simulated_s: rec.steps as f64 * dt_s,
-        steady,
+        steady: tone.map(|_| rec.steps < max_steps),
         steady_peak_place_m: steady_peak.map(|p| p.0),
         steady_peak_displacement_m: steady_peak.map(|p| p.1),
         frequency_domain_peak_place_m: fd.as_ref().map(|r| r.peak_place_m),
         frequency_domain_peak_displacement_m: fd.as_ref().map(|r| r.peak_displacement_m),
-        steady_envelope_rel_error: envelope_error,
+        steady_envelope_rel_error: steady.as_ref().and_then(|s| s.rel_error),
         steady_peak_rel_error: match (steady_peak, &fd) {
             (Some((_, p)), Some(r)) => Some((p / r.peak_displacement_m - 1.0).abs()),
             _ => None,
@@ -304,19 +341,7 @@ pub fn run(args: &FeArgs) -> Result<()> {
         hysteretic_peak_displacement_m: hyst.as_ref().map(|r| r.peak_displacement_m),
         greenwood_place_m: tone.and_then(|f| on_map(greenwood.place_m(f))),
         peak_place_over_time: peak_over_time(&rec, tone),
-        snapshots: rec
-            .snapshots
-            .iter()
-            .map(|s| {
-                let k = (0..s.bm.len()).fold(0, |b, i| if s.bm[i].abs() > s.bm[b].abs() { i } else { b });
-                SnapshotRow {
-                    t_s: s.t_s,
-                    bm_peak_place_m: rec.bm_x_m[k],
-                    bm_max_abs_m: s.bm[k].abs(),
-                    pressure_max_abs_pa: s.sv.iter().chain(&s.st).fold(0.0, |m: f64, p| m.max(p.abs())),
-                }
-            })
-            .collect(),
+        snapshots: snapshot_rows(&rec),
         damping_departure: match damping {
             TimeDamping::Undamped => Vec::new(),
             _ => departure(&model, &law, eta, args.threads),
@@ -333,7 +358,8 @@ pub fn run(args: &FeArgs) -> Result<()> {
         },
     };
     if let Some(dir) = &args.plots {
-        plots(&model, &rec, &report, fd.as_ref(), hyst.as_ref(), steady_env.as_deref(), dir)?;
+        let steady_env = steady.as_ref().map(|s| s.envelope.as_slice());
+        plots(&model, &rec, &report, fd.as_ref(), hyst.as_ref(), steady_env, dir)?;
     }
     if args.json {
         println!("{}", serde_json::to_string(&report)?);

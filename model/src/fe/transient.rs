@@ -180,7 +180,7 @@ pub fn equivalent_damping(model: &FeModel) -> Vec<f64> {
     let mut b = vec![0.0; m.bm_unknowns];
     for i in 1..m.nx {
         let d = m.bm_dof(i);
-        let kb = s.parts[s.diag[d]][KB];
+        let kb = s.bm_stiffness(d);
         b[d] = p.loss_factor * kb / (2.0 * std::f64::consts::PI * p.greenwood.frequency_hz(m.x_m[i]));
     }
     b
@@ -299,7 +299,7 @@ impl BmLaw {
                 for i in 1..m.nx {
                     let d = m.bm_dof(i);
                     let w_cf = 2.0 * std::f64::consts::PI * p.greenwood.frequency_hz(m.x_m[i]);
-                    k0[d] = s.parts[s.diag[d]][KB] / body.factor(w_cf).re;
+                    k0[d] = s.bm_stiffness(d) / body.factor(w_cf).re;
                 }
                 Self::ConstantQ { body, k0 }
             }
@@ -351,6 +351,125 @@ struct Maxwell {
     force: f64,
 }
 
+/// The equilibrated effective matrix's `LDLᵀ` factor and the buffer of its solves.
+struct EffectiveFactor {
+    symbolic: SymbolicCholesky<usize>,
+    l_values: Vec<f64>,
+    buffer: MemBuffer,
+}
+
+impl EffectiveFactor {
+    /// Orders `s_vals` (the symmetric matrix on `sys`'s pattern, already equilibrated by
+    /// `equilibration`) by `mesh`'s nested dissection, factorises it by a simplicial `LDLᵀ`
+    /// and checks the factor on one right-hand side: the relative residual must stay below
+    /// [`MAX_RESIDUAL`].
+    fn new(
+        sys: &super::System,
+        mesh: &super::Mesh,
+        s_vals: &[f64],
+        equilibration: &[f64],
+    ) -> Result<Self, TransientError> {
+        let n = sys.n;
+        let (lcp, lri, src) = lower(&sys.col_ptr, &sys.row_idx);
+        let mut lvals = Vec::with_capacity(src.len());
+        for j in 0..n {
+            for &k in &src[lcp[j]..lcp[j + 1]] {
+                lvals.push(s_vals[k] * equilibration[sys.row_idx[k]] * equilibration[j]);
+            }
+        }
+        let order = super::order::nested_dissection(&sys.col_ptr, &sys.row_idx, &mesh.coords);
+        let mut inv = vec![0usize; n];
+        for (k, &v) in order.iter().enumerate() {
+            inv[v] = k;
+        }
+        let pattern = SymbolicSparseColMatRef::new_checked(n, n, &lcp, None, &lri);
+        let perm = faer::perm::PermRef::new_checked(&order, &inv, n);
+        let symbolic = factorize_symbolic_cholesky(
+            pattern,
+            Side::Lower,
+            SymmetricOrdering::Custom(perm),
+            CholeskySymbolicParams {
+                // One right-hand side per step: the simplicial factor has less fill than the
+                // supernodal one (1.46M against 2.04M entries at 42k unknowns) and its solve
+                // took 7.1 ms per step against 11.1 (23 against 45 ms at 165k).
+                supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SIMPLICIAL,
+                ..Default::default()
+            },
+        )
+        .map_err(|e| SolveError::Symbolic(format!("{e:?}")))?;
+        let req = StackReq::any_of(&[
+            symbolic.factorize_numeric_ldlt_scratch::<f64>(Par::Seq, Default::default()),
+            symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
+        ]);
+        let mut buffer = MemBuffer::new(req);
+        let mut l_values = vec![0.0; symbolic.len_val()];
+        symbolic
+            .factorize_numeric_ldlt(
+                &mut l_values,
+                SparseColMatRef::new(pattern, &lvals),
+                Side::Lower,
+                Default::default(),
+                Par::Seq,
+                MemStack::new(&mut buffer),
+                Default::default(),
+            )
+            .map_err(|_| SolveError::Singular { relative_residual: f64::NAN })?;
+        let mut factor = Self { symbolic, l_values, buffer };
+        // The check: `‖Â ŷ − b̂‖ / ‖b̂‖` for one right-hand side, `Â` from its lower triangle.
+        let b: Vec<f64> = (0..n).map(|i| 1.0 + (i % 7) as f64 * 0.1).collect();
+        let mut y = b.clone();
+        factor.solve_in_place(&mut y);
+        let mut r = b.clone();
+        for j in 0..n {
+            for k in lcp[j]..lcp[j + 1] {
+                let i = lri[k];
+                r[i] -= lvals[k] * y[j];
+                if i != j {
+                    r[j] -= lvals[k] * y[i];
+                }
+            }
+        }
+        let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let rel = norm(&r) / norm(&b);
+        if rel.is_nan() || rel > MAX_RESIDUAL {
+            return Err(SolveError::Singular { relative_residual: rel }.into());
+        }
+        Ok(factor)
+    }
+
+    /// `x ← Â⁻¹ x`. No allocation.
+    fn solve_in_place(&mut self, x: &mut [f64]) {
+        let n = x.len();
+        let f = LdltRef::new(&self.symbolic, &self.l_values);
+        let rhs = MatMut::from_column_major_slice_mut(x, n, 1);
+        f.solve_in_place_with_conj(Conj::No, rhs, Par::Seq, MemStack::new(&mut self.buffer));
+    }
+}
+
+/// The constant-Q BM's Maxwell elements for step `h`, per BM unknown and element
+/// (`[i * L + l]`), and per BM unknown its elastic stiffness (`k₀`, or `k dx` for the other
+/// laws) and what the elements add to the effective diagonal: the trapezoidal rule's
+/// `s (1 − g)`, as an element's force at the new step is
+/// `s ((1 − g) W_{n+1} − (1 − 2g) ζ_n − g W_n)`.
+fn maxwell_elements(law: &BmLaw, sys: &super::System, nb: usize, h: f64) -> (Vec<Maxwell>, Vec<f64>, Vec<f64>) {
+    let mut maxwell = Vec::new();
+    let mut bm_stiffness: Vec<f64> = (0..nb).map(|i| sys.bm_stiffness(i)).collect();
+    let mut maxwell_diag = vec![0.0; nb];
+    if let BmLaw::ConstantQ { body, k0 } = law {
+        for i in 0..nb {
+            bm_stiffness[i] = k0[i];
+            for (&f, &a) in body.relaxation_hz.iter().zip(&body.weights).filter(|(_, &a)| a > 0.0) {
+                let half = std::f64::consts::PI * f * h;
+                let g = half / (1.0 + half);
+                let spring = a * k0[i];
+                maxwell.push(Maxwell { spring, g, zeta: 0.0, force: 0.0 });
+                maxwell_diag[i] += spring * (1.0 - g);
+            }
+        }
+    }
+    (maxwell, bm_stiffness, maxwell_diag)
+}
+
 /// `H`'s Cholesky factor over the pressure unknowns (for the fluid's kinetic energy).
 struct FluidStiffness {
     symbolic: SymbolicCholesky<usize>,
@@ -378,9 +497,7 @@ pub struct Transient<'m> {
     rhs_scale: Vec<f64>,
     /// Equilibration `E`: the unknown is `E ∘ y`.
     equilibration: Vec<f64>,
-    symbolic: SymbolicCholesky<usize>,
-    l_values: Vec<f64>,
-    buffer: MemBuffer,
+    factor: EffectiveFactor,
     u: Vec<f64>,
     v: Vec<f64>,
     a: Vec<f64>,
@@ -432,24 +549,7 @@ impl<'m> Transient<'m> {
             BmLaw::Viscous(b) => b.clone(),
             _ => vec![0.0; nb],
         };
-        // The constant-Q BM: its elastic part k₀ on the diagonal, and per element the
-        // trapezoidal rule's `s (1 − g)` there too (its force at the new step is
-        // `s ((1 − g) W_{n+1} − (1 − 2g) ζ_n − g W_n)`).
-        let mut maxwell = Vec::new();
-        let mut bm_stiffness: Vec<f64> = (0..nb).map(|i| sys.parts[sys.diag[i]][KB]).collect();
-        let mut maxwell_diag = vec![0.0; nb];
-        if let BmLaw::ConstantQ { body, k0 } = &law {
-            for i in 0..nb {
-                bm_stiffness[i] = k0[i];
-                for (&f, &a) in body.relaxation_hz.iter().zip(&body.weights).filter(|(_, &a)| a > 0.0) {
-                    let half = std::f64::consts::PI * f * h;
-                    let g = half / (1.0 + half);
-                    let spring = a * k0[i];
-                    maxwell.push(Maxwell { spring, g, zeta: 0.0, force: 0.0 });
-                    maxwell_diag[i] += spring * (1.0 - g);
-                }
-            }
-        }
+        let (maxwell, bm_stiffness, maxwell_diag) = maxwell_elements(&law, sys, nb, h);
         // M and K per entry (row r, column j).
         let (mut m_vals, mut k_vals) = (vec![0.0; sys.nnz()], vec![0.0; sys.nnz()]);
         let mut s_vals = vec![0.0; sys.nnz()];
@@ -485,53 +585,9 @@ impl<'m> Transient<'m> {
             }
             equilibration.push(1.0 / a.sqrt());
         }
-        let (lcp, lri, src) = lower(&sys.col_ptr, &sys.row_idx);
-        let mut lvals = Vec::with_capacity(src.len());
-        for j in 0..n {
-            for &k in &src[lcp[j]..lcp[j + 1]] {
-                lvals.push(s_vals[k] * equilibration[sys.row_idx[k]] * equilibration[j]);
-            }
-        }
-        let order = super::order::nested_dissection(&sys.col_ptr, &sys.row_idx, &mesh.coords);
-        let mut inv = vec![0usize; n];
-        for (k, &v) in order.iter().enumerate() {
-            inv[v] = k;
-        }
-        let pattern = SymbolicSparseColMatRef::new_checked(n, n, &lcp, None, &lri);
-        let perm = faer::perm::PermRef::new_checked(&order, &inv, n);
-        let symbolic = factorize_symbolic_cholesky(
-            pattern,
-            Side::Lower,
-            SymmetricOrdering::Custom(perm),
-            CholeskySymbolicParams {
-                // One right-hand side per step: the simplicial factor has less fill than the
-                // supernodal one (1.46M against 2.04M entries at 42k unknowns) and its solve
-                // took 7.1 ms per step against 11.1 (23 against 45 ms at 165k).
-                supernodal_flop_ratio_threshold: SupernodalThreshold::FORCE_SIMPLICIAL,
-                ..Default::default()
-            },
-        )
-        .map_err(|e| SolveError::Symbolic(format!("{e:?}")))?;
-        let req = StackReq::any_of(&[
-            symbolic.factorize_numeric_ldlt_scratch::<f64>(Par::Seq, Default::default()),
-            symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
-        ]);
-        let mut buffer = MemBuffer::new(req);
-        let mut l_values = vec![0.0; symbolic.len_val()];
-        let a = SparseColMatRef::new(pattern, &lvals);
-        symbolic
-            .factorize_numeric_ldlt(
-                &mut l_values,
-                a,
-                Side::Lower,
-                Default::default(),
-                Par::Seq,
-                MemStack::new(&mut buffer),
-                Default::default(),
-            )
-            .map_err(|_| SolveError::Singular { relative_residual: f64::NAN })?;
+        let factor = EffectiveFactor::new(sys, mesh, &s_vals, &equilibration)?;
         let rhs_scale = row_scale.iter().zip(&equilibration).map(|(r, e)| r * e).collect();
-        let mut t = Self {
+        Ok(Self {
             model,
             params,
             alpha_m,
@@ -544,9 +600,7 @@ impl<'m> Transient<'m> {
             maxwell,
             rhs_scale,
             equilibration,
-            symbolic,
-            l_values,
-            buffer,
+            factor,
             u: vec![0.0; n],
             v: vec![0.0; n],
             a: vec![0.0; n],
@@ -555,41 +609,7 @@ impl<'m> Transient<'m> {
             stapes_acceleration: 0.0,
             steps: 0,
             fluid: None,
-        };
-        t.check_factor(&lcp, &lri, &lvals)?;
-        Ok(t)
-    }
-
-    /// The factor's accuracy on one right-hand side: `‖Â ŷ − b̂‖ / ‖b̂‖` of the equilibrated
-    /// matrix must stay below [`MAX_RESIDUAL`].
-    fn check_factor(&mut self, lcp: &[usize], lri: &[usize], lvals: &[f64]) -> Result<(), TransientError> {
-        let n = self.u.len();
-        let b: Vec<f64> = (0..n).map(|i| 1.0 + (i % 7) as f64 * 0.1).collect();
-        let mut y = b.clone();
-        self.solve_in_place(&mut y);
-        let mut r = b.clone();
-        for j in 0..n {
-            for k in lcp[j]..lcp[j + 1] {
-                let i = lri[k];
-                r[i] -= lvals[k] * y[j];
-                if i != j {
-                    r[j] -= lvals[k] * y[i];
-                }
-            }
-        }
-        let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
-        let rel = norm(&r) / norm(&b);
-        if rel.is_nan() || rel > MAX_RESIDUAL {
-            return Err(SolveError::Singular { relative_residual: rel }.into());
-        }
-        Ok(())
-    }
-
-    fn solve_in_place(&mut self, x: &mut [f64]) {
-        let n = x.len();
-        let f = LdltRef::new(&self.symbolic, &self.l_values);
-        let rhs = MatMut::from_column_major_slice_mut(x, n, 1);
-        f.solve_in_place_with_conj(Conj::No, rhs, Par::Seq, MemStack::new(&mut self.buffer));
+        })
     }
 
     /// The model stepped.
@@ -614,7 +634,7 @@ impl<'m> Transient<'m> {
 
     /// Entries of the effective matrix's factor.
     pub fn factor_entries(&self) -> usize {
-        self.l_values.len()
+        self.factor.l_values.len()
     }
 
     /// The BM damping per BM unknown, N·s/m per unit depth.
@@ -667,7 +687,7 @@ impl<'m> Transient<'m> {
             *r *= s;
         }
         let mut x = std::mem::take(&mut self.rhs);
-        self.solve_in_place(&mut x);
+        self.factor.solve_in_place(&mut x);
         let per = self.maxwell.len() / nb.max(1);
         for (k, e) in self.maxwell.iter_mut().enumerate() {
             let i = k / per.max(1);

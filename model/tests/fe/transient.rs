@@ -234,7 +234,7 @@ fn the_fluid_volume_balances_at_every_step() {
             continue;
         }
         let (pv, acc_f) = (t.field(Derivative::Value), t.field(Derivative::Second));
-        let rows = p_rows(&m);
+        let rows = m.mesh().ny + 1;
         let nx = m.mesh().nx;
         let (x, y) = (&m.mesh().x_m, &m.mesh().y_m);
         let d1 = |p0: f64, p1: f64, p2: f64, h: f64| (-3.0 * p0 + 4.0 * p1 - p2) / (2.0 * h);
@@ -252,10 +252,6 @@ fn the_fluid_volume_balances_at_every_step() {
     }
     println!("volume residual at most {:.3} % of the stapes' volume acceleration", worst * 100.0);
     assert!(worst <= 0.005, "{:.3} %", worst * 100.0);
-}
-
-fn p_rows(m: &FeModel) -> usize {
-    m.mesh().ny + 1
 }
 
 #[test]
