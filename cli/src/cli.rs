@@ -100,9 +100,27 @@ pub struct DpoaeArgs {
     /// One JSON object per point (one line each).
     #[arg(long)]
     pub json: bool,
-    /// Write the DP-gram or the I/O function as a PNG.
+    /// Write the DP-gram or the I/O function (with `--sources`: the source profile) as a PNG.
     #[arg(long, value_name = "FILE.png")]
     pub plot: Option<PathBuf>,
+    /// Where the emission comes from (one point only): each segment's share of 2f1−f2,
+    /// 3f1−2f2, 4f1−3f2 and 2f2−f1 in the ear canal, their sum against the recording, and how
+    /// much of it cancels ([`corti_model::oae::source_profile`]).
+    #[arg(long)]
+    pub sources: bool,
+    /// What `--sources` linearises the MET about: `working-point` (each segment's mean slope
+    /// under the primaries) or `rest`.
+    #[arg(long, value_enum, default_value = "working-point")]
+    pub linearise: LineariseArg,
+}
+
+/// The linearisation of `corti dpoae --sources`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum LineariseArg {
+    /// Each segment's mean MET slope under the primaries.
+    WorkingPoint,
+    /// The small-signal MET at rest.
+    Rest,
 }
 
 /// The two-port middle ear of `corti dpoae`.

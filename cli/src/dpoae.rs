@@ -5,9 +5,13 @@ use anyhow::{bail, Context, Result};
 use serde::Serialize;
 
 use corti_model::active::{CochleaConfig, Integrator, Stapes, TwoPort};
-use corti_model::oae::{fit_io, measure, scissors_l1_db_spl, Dpoae, DpoaeParams, IoFit};
+use corti_model::greenwood::Greenwood;
+use corti_model::oae::{
+    c64, fit_io, measure, scissors_l1_db_spl, source_profile, Dpoae, DpoaeParams, IoFit, Linearisation, SourceProfile,
+};
+use corti_model::stimulus::pa_to_db_spl;
 
-use crate::cli::{DpoaeArgs, MiddleEarArg};
+use crate::cli::{DpoaeArgs, LineariseArg, MiddleEarArg};
 use crate::figures::{line_plot, Curve, LinePlot};
 use crate::neural::parse_range;
 use crate::simulate::model_config;
@@ -83,19 +87,16 @@ pub fn run(a: &DpoaeArgs) -> Result<()> {
         bail!("--f2 and --l2: give a range of one of them, not both");
     }
     let c = config(a)?;
+    if a.sources {
+        let (&[f2], &[l2]) = (f2s.as_slice(), l2s.as_slice()) else {
+            bail!("--sources: give one --f2 and one --l2 (the profile is of one point)");
+        };
+        return sources(a, &c, &point(a, f2, l2));
+    }
     let mut points = Vec::new();
     for &f2 in &f2s {
         for &l2 in &l2s {
-            let l1 = if a.scissors { scissors_l1_db_spl(l2) } else { a.l1 };
-            points.push(DpoaeParams {
-                f2_hz: f2,
-                ratio: a.ratio,
-                l1_db_spl: l1,
-                l2_db_spl: l2,
-                duration_s: a.duration,
-                window_s: a.window,
-                ..Default::default()
-            });
+            points.push(point(a, f2, l2));
         }
     }
     let results = run_points(&c, &points)?;
@@ -160,6 +161,19 @@ pub fn run(a: &DpoaeArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The measurement of `a` at `f2` (Hz) and `L2` (dB), `L1` fixed or by the scissors paradigm.
+fn point(a: &DpoaeArgs, f2: f64, l2: f64) -> DpoaeParams {
+    DpoaeParams {
+        f2_hz: f2,
+        ratio: a.ratio,
+        l1_db_spl: if a.scissors { scissors_l1_db_spl(l2) } else { a.l1 },
+        l2_db_spl: l2,
+        duration_s: a.duration,
+        window_s: a.window,
+        ..Default::default()
+    }
 }
 
 fn middle_ear_name(m: MiddleEarArg) -> &'static str {
@@ -253,4 +267,184 @@ fn plot(path: &std::path::Path, a: &DpoaeArgs, results: &[(Dpoae, f64)], io: Opt
         markers: Vec::new(),
     };
     line_plot(path, (900, 560), &plot).with_context(|| format!("--plot {}", path.display()))
+}
+
+/// One product's source profile in `--sources --json`.
+#[derive(Debug, Serialize)]
+struct SourcesJson<'a> {
+    name: &'static str,
+    frequency_hz: f64,
+    f1_hz: f64,
+    f2_hz: f64,
+    l1_db_spl: f64,
+    l2_db_spl: f64,
+    /// The product in the recorded ear-canal pressure.
+    measured_db_spl: f64,
+    measured_phase_rad: f64,
+    /// `|Σ_i share_i|`: what the sources explain.
+    explained_db_spl: f64,
+    explained_phase_rad: f64,
+    /// `Σ_i |share_i|`: the sources in phase.
+    in_phase_db_spl: f64,
+    /// `|Σ share| / Σ |share|`.
+    coherence: f64,
+    /// The segment of the largest share, m from the stapes.
+    peak_place_m: f64,
+    linearisation: &'static str,
+    place_m: &'a [f64],
+    share_db_spl: Vec<f64>,
+    share_phase_rad: Vec<f64>,
+    met_slope: &'a [f64],
+    level_ref: &'static str,
+}
+
+/// `corti dpoae --sources`: the source profile of one point as text, JSON or a PNG.
+fn sources(a: &DpoaeArgs, c: &CochleaConfig, p: &DpoaeParams) -> Result<()> {
+    let (f1, f2) = corti_model::oae::primaries(p);
+    let about = match a.linearise {
+        LineariseArg::WorkingPoint => Linearisation::WorkingPoint,
+        LineariseArg::Rest => Linearisation::Rest,
+    };
+    let nyquist = 0.5 / c.params.dt_s;
+    let products: Vec<&str> = [
+        ("2f1-f2", 2.0 * f1 - f2),
+        ("3f1-2f2", 3.0 * f1 - 2.0 * f2),
+        ("4f1-3f2", 4.0 * f1 - 3.0 * f2),
+        ("2f2-f1", 2.0 * f2 - f1),
+    ]
+    .into_iter()
+    .filter(|&(_, f)| f > 0.0 && f < nyquist)
+    .map(|(n, _)| n)
+    .collect();
+    let prof = source_profile(c, p, &products, about)
+        .with_context(|| format!("f2 {} Hz, L1/L2 {}/{} dB", p.f2_hz, p.l1_db_spl, p.l2_db_spl))?;
+    let about_name = match about {
+        Linearisation::WorkingPoint => "working_point",
+        Linearisation::Rest => "rest",
+    };
+    let db = |z: f64| pa_to_db_spl(z.max(1e-300));
+    let peak = |s: &SourceProfile| {
+        let i =
+            (0..s.share_pa.len()).max_by(|&i, &j| s.share_pa[i].norm().total_cmp(&s.share_pa[j].norm())).unwrap_or(0);
+        s.place_m.get(i).copied().unwrap_or(f64::NAN)
+    };
+    if let Some(path) = &a.plot {
+        plot_sources(path, a, p, &prof)?;
+    }
+    if a.json {
+        for s in &prof {
+            let j = SourcesJson {
+                name: s.name,
+                frequency_hz: s.frequency_hz,
+                f1_hz: f1,
+                f2_hz: f2,
+                l1_db_spl: p.l1_db_spl,
+                l2_db_spl: p.l2_db_spl,
+                measured_db_spl: db(s.measured_pa.norm()),
+                measured_phase_rad: s.measured_pa.arg(),
+                explained_db_spl: db(s.sum_pa.norm()),
+                explained_phase_rad: s.sum_pa.arg(),
+                in_phase_db_spl: db(s.in_phase_pa),
+                coherence: s.sum_pa.norm() / s.in_phase_pa.max(1e-300),
+                peak_place_m: peak(s),
+                linearisation: about_name,
+                place_m: &s.place_m,
+                share_db_spl: s.share_pa.iter().map(|z| db(z.norm())).collect(),
+                share_phase_rad: s.share_pa.iter().map(|z| z.arg()).collect(),
+                met_slope: &s.met_slope,
+                level_ref: LEVEL_REF,
+            };
+            println!("{}", serde_json::to_string(&j)?);
+        }
+        return Ok(());
+    }
+    println!(
+        "Sources of the DPOAE at f1 {f1:.0} Hz, f2 {f2:.0} Hz, L1/L2 {:.1}/{:.1} dB (MET linearised about {}); dB re 20 µPa amplitude",
+        p.l1_db_spl,
+        p.l2_db_spl,
+        about_name.replace('_', " ")
+    );
+    println!("  product   f Hz  recorded  explained  in phase  coherence  largest share at");
+    for s in &prof {
+        println!(
+            "  {:8} {:5.0} {:9.1} {:10.1} {:9.1} {:10.4} {:10.2} mm",
+            s.name,
+            s.frequency_hz,
+            db(s.measured_pa.norm()),
+            db(s.sum_pa.norm()),
+            db(s.in_phase_pa),
+            s.sum_pa.norm() / s.in_phase_pa.max(1e-300),
+            peak(s) * 1e3
+        );
+    }
+    println!("Per 1 mm band: the band's summed share, dB (and the running sum from the stapes, dB)");
+    let header: Vec<String> = prof.iter().map(|s| format!("{:>18}", s.name)).collect();
+    println!("  x mm  {}", header.join(""));
+    let n = prof.first().map_or(0, |s| s.place_m.len());
+    let dx = c.params.dx_m();
+    let per_band = ((1e-3 / dx).round() as usize).max(1);
+    let mut running = vec![c64::new(0.0, 0.0); prof.len()];
+    for start in (0..n).step_by(per_band) {
+        let end = (start + per_band).min(n);
+        let cells: Vec<String> = prof
+            .iter()
+            .zip(running.iter_mut())
+            .map(|(s, r)| {
+                let band: c64 = s.share_pa[start..end].iter().sum();
+                *r += band;
+                format!("{:>9.1} ({:>6.1})", db(band.norm()), db(r.norm()))
+            })
+            .collect();
+        println!("  {:4.0}  {}", prof[0].place_m[start] * 1e3, cells.join(""));
+    }
+    Ok(())
+}
+
+/// The source profile: each product's share per mm along the cochlea and its running sum
+/// from the stapes, with the Greenwood places of f2 and of 2f1−f2.
+fn plot_sources(path: &std::path::Path, a: &DpoaeArgs, p: &DpoaeParams, prof: &[SourceProfile]) -> Result<()> {
+    let (f1, f2) = corti_model::oae::primaries(p);
+    let mut curves = Vec::new();
+    for s in prof.iter().filter(|s| s.name == "2f1-f2" || s.name == "3f1-2f2") {
+        let dx_mm = s.place_m.get(1).zip(s.place_m.first()).map_or(1.0, |(b, a)| (b - a) * 1e3);
+        let level = |pa: f64| pa_to_db_spl(pa.max(1e-300));
+        let per_mm: Vec<f64> = s.share_pa.iter().map(|z| level(z.norm() / dx_mm)).collect();
+        let running: Vec<f64> = s
+            .share_pa
+            .iter()
+            .scan(c64::new(0.0, 0.0), |r, z| {
+                *r += *z;
+                Some(level(r.norm()))
+            })
+            .collect();
+        let name = s.name.replace('-', "−");
+        for (label, ys, thin) in [
+            (format!("{name} share per mm"), per_mm, false),
+            (format!("{name} running sum from the stapes"), running, true),
+        ] {
+            curves.push(Curve { label, points: s.place_m.iter().map(|x| x * 1e3).zip(ys).collect(), thin });
+        }
+    }
+    let all: Vec<f64> = curves.iter().flat_map(|c| c.points.iter().map(|p| p.1)).filter(|v| v.is_finite()).collect();
+    let hi = all.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let g = Greenwood::HUMAN;
+    let plot = LinePlot {
+        title: format!(
+            "DPOAE sources, {} middle ear: f2 {f2:.0} Hz, f2/f1 {:.3}, L1/L2 {:.0}/{:.0} dB",
+            middle_ear_name(a.middle_ear),
+            f2 / f1,
+            p.l1_db_spl,
+            p.l2_db_spl,
+        ),
+        x_label: "place (mm from the stapes)".into(),
+        y_label: "ear-canal pressure (dB re 20 µPa amplitude; per mm for the shares)".into(),
+        x_range: (0.0, g.length_m * 1e3),
+        y_range: (hi - 80.0, hi + 5.0),
+        curves,
+        markers: vec![
+            (g.place_m(f2) * 1e3, "Greenwood place of f2".into()),
+            (g.place_m(2.0 * f1 - f2) * 1e3, "Greenwood place of 2f1−f2".into()),
+        ],
+    };
+    line_plot(path, (1000, 560), &plot).with_context(|| format!("--plot {}", path.display()))
 }

@@ -670,6 +670,65 @@ fn dpoae_reports_points_dp_grams_and_io_functions() {
     }
 }
 
+/// `corti dpoae --sources`: one JSON object per product whose shares add up to the recorded DP
+/// (superposition, checked in the model's tests; here that the CLI reports it), one share per
+/// segment; the text table and the PNG; a range refused.
+#[test]
+fn dpoae_sources_profile_one_point() {
+    let dir = scratch("dpoae-sources");
+    let png = dir.join("sources.png");
+    let out = corti(&[
+        "dpoae",
+        "--f2",
+        "3000",
+        "--l2",
+        "40",
+        "--scissors",
+        "--sources",
+        "--json",
+        "--plot",
+        png.to_str().unwrap(),
+    ]);
+    let lines = json_lines(&out);
+    let names: Vec<&str> = lines.iter().map(|l| l["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["2f1-f2", "3f1-2f2", "4f1-3f2", "2f2-f1"]);
+    for l in &lines {
+        let (m, e) = (l["measured_db_spl"].as_f64().unwrap(), l["explained_db_spl"].as_f64().unwrap());
+        assert!((m - e).abs() < 0.2, "{m} vs {e}: {}", l["name"]);
+        let c = l["coherence"].as_f64().unwrap();
+        assert!(c > 0.0 && c <= 1.0, "{c}");
+        assert_eq!(l["share_db_spl"].as_array().unwrap().len(), 700);
+        assert_eq!(l["linearisation"], "working_point");
+        assert_eq!(l["level_ref"], "20uPa_amplitude");
+    }
+    assert_eq!(png_size(&png), (1000, 560));
+    let out = corti(&["dpoae", "--f2", "2000", "--sources", "--linearise", "rest"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success() && text.contains("about rest") && text.contains("coherence"), "{text}");
+    let out = corti(&["dpoae", "--f2", "1000,2000", "--sources"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("--sources"), "{err}");
+}
+
+/// `corti … | head`: a reader that closes the pipe early ends the command with status 141 and no
+/// panic (the JSON of `--sources` is some 160 KB, more than a pipe holds).
+#[test]
+fn a_closed_stdout_ends_the_command_quietly() {
+    use std::io::Read;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_corti"))
+        .args(["dpoae", "--f2", "2000", "--sources", "--json"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("corti runs");
+    let mut first = [0u8; 100];
+    child.stdout.take().expect("stdout").read_exact(&mut first).expect("some output");
+    let out = child.wait_with_output().expect("corti ends");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(141), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+}
+
 /// `corti fe --time-domain`: Fig. 4, the place × time picture and the steady-state JSON of a
 /// tone (its steady envelope on the frequency-domain solution with the same damping, and on
 /// Greenwood's place), and a click's wave moving apically.

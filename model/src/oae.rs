@@ -21,7 +21,7 @@
 //! *present* when it is at least 6 dB above the floor; the response is *steady* when the two
 //! halves of the window agree within 1 dB at `f_dp` and the floor is below −30 dB SPL.
 
-use faer::c64;
+pub use faer::c64;
 
 use crate::active::linear::LinearError;
 use crate::active::{Cochlea, CochleaConfig, Frames, Met, ModelError, Stapes, StapesInput, StepError, Threads};
@@ -143,6 +143,10 @@ pub enum OaeError {
     /// A step failed (the model diverged).
     #[error(transparent)]
     Step(#[from] StepError),
+    /// A product name that is not one of the components, or whose frequency is not between 0
+    /// and the Nyquist frequency.
+    #[error("products: {0:?} is not one of 2f1-f2, 2f2-f1, 3f1-2f2, 4f1-3f2, f2-f1, f1, f2 with a frequency between 0 and fs/2")]
+    UnknownProduct(String),
 }
 
 /// The grid of an analysis window of `window_s`: `2 / window_s`, Hz (20 Hz for 0.1 s).
@@ -267,6 +271,18 @@ pub fn source_levels(
 
 /// Runs the primaries of `p` through `config` and returns the ear-canal pressure.
 pub fn record(config: &CochleaConfig, p: &DpoaeParams) -> Result<Recording, OaeError> {
+    play(config, p, |_, _, _| {})
+}
+
+/// Plays the primaries of `p` into `config`'s two-port (calibrated in the ear canal) and
+/// records the ear-canal pressure; `on_block(cochlea, frames, first)` sees every block's
+/// frames, `first` the index of its first step (0-based: frame `k` is after step `first + k +
+/// 1`).
+fn play(
+    config: &CochleaConfig,
+    p: &DpoaeParams,
+    mut on_block: impl FnMut(&Cochlea, &Frames, usize),
+) -> Result<Recording, OaeError> {
     let mut config = config.clone();
     if config.params.stapes != Stapes::TwoPort {
         return Err(OaeError::NoReversePath(config.params.stapes));
@@ -296,9 +312,174 @@ pub fn record(config: &CochleaConfig, p: &DpoaeParams) -> Result<Recording, OaeE
         }
         cochlea.step_block(&input[..len], &mut frames)?;
         out.extend((0..len).map(|k| frames.ear_canal_pressure(k)));
+        on_block(&cochlea, &frames, done);
         done += len;
     }
     Ok(Recording { ear_canal_pa: out, dt_s: dt, ossicular_gain: gain, first_step: 0 })
+}
+
+/// What [`source_profile`] linearises the MET about.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Linearisation {
+    /// Rest: `I(z) ≈ z`. The sources are then the whole remainder `I(z) - z`, including
+    /// the primaries' suppression of the product's own amplification, which shows as large
+    /// sources of opposite sign near the product's place.
+    Rest,
+    /// Each segment's mean slope under the primaries, `s_i = <I'(z_i(t))>` over the window:
+    /// the product travels through the cochlea as the primaries leave it, and the sources are
+    /// what is left, `I(z) - s_i z`.
+    WorkingPoint,
+}
+
+/// Where one distortion product in the ear canal comes from (see [`source_profile`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SourceProfile {
+    /// Which product, as [`Component::name`].
+    pub name: &'static str,
+    /// Its frequency, Hz.
+    pub frequency_hz: f64,
+    /// Segment centres, m from the stapes.
+    pub place_m: Vec<f64>,
+    /// Each segment's share of the ear-canal pressure, complex amplitude (Pa) re
+    /// `cos(2π f t)`: `G_i N_i`, the linearised model's answer at the probe to the segment's
+    /// Boltzmann remainder at this frequency.
+    pub share_pa: Vec<c64>,
+    /// The MET slope `s_i` each segment was linearised about (1: rest).
+    pub met_slope: Vec<f64>,
+    /// `Σ_i share_pa[i]`, Pa: the emission the sources explain.
+    pub sum_pa: c64,
+    /// The product in the recorded ear-canal pressure, Pa (the same window).
+    pub measured_pa: c64,
+    /// `Σ_i |share_pa[i]|`, Pa: what the sources would give in phase. `|sum_pa|` over it is
+    /// the coherence of the generator (1: no cancellation).
+    pub in_phase_pa: f64,
+}
+
+/// The sources of the distortion products of a DPOAE run, segment by segment.
+///
+/// The nonlinear model is a linearisation of itself, each segment's MET `I(z) ≈ s_i z`
+/// (`z = alpha_d xi_r + alpha_v u_r`, A), driven by the remainder `n_i(t) = I(z_i(t)) - s_i
+/// z_i(t)` of every segment; the split is exact for any `s_i` ([`Linearisation`]). In the
+/// steady state each product at the probe is therefore `p_ec(f) = Σ_i G_i(f) N_i(f)`: `N_i`
+/// the remainder's complex amplitude at `f` over the analysis window (from the model's
+/// frames), `G_i` the linearisation's ear-canal pressure per ampere injected at segment `i`
+/// ([`Cochlea::met_current_to_stapes`], `p_ec = -c v_s / (jω)`). `sum_pa` against
+/// `measured_pa` checks the decomposition (superposition in the frequency domain against the
+/// time-stepped model); `share_pa` says where the emission is generated and how much of it
+/// cancels on the way to the base (`|sum_pa| / in_phase_pa`). The run is [`record`]'s (the same
+/// primaries and calibration); `products` are names of [`Component`] (`"2f1-f2"`,
+/// `"3f1-2f2"`, …).
+pub fn source_profile(
+    config: &CochleaConfig,
+    p: &DpoaeParams,
+    products: &[&str],
+    about: Linearisation,
+) -> Result<Vec<SourceProfile>, OaeError> {
+    let (f1, f2) = primaries(p);
+    let mut freqs = Vec::with_capacity(products.len());
+    for &name in products {
+        let (name, f) = product(name, f1, f2).ok_or_else(|| OaeError::UnknownProduct(name.to_owned()))?;
+        if !(f > 0.0 && f < 0.5 / config.params.dt_s) {
+            return Err(OaeError::UnknownProduct(name.to_owned()));
+        }
+        freqs.push((name, f));
+    }
+    let dt = config.params.dt_s;
+    let total = (p.duration_s / dt).round() as usize;
+    let window = ((p.window_s / dt).round() as usize).min(total);
+    let start = total - window;
+    let n = config.params.segments;
+    // Σ_k I(z_i) e^{-jω t_k} and Σ_k z_i e^{-jω t_k} per product and segment, and Σ_k I'(z_i).
+    let mut acc_i = vec![vec![c64::new(0.0, 0.0); n]; freqs.len()];
+    let mut acc_z = vec![vec![c64::new(0.0, 0.0); n]; freqs.len()];
+    let mut slope = vec![0.0; n];
+    let mut rot = vec![c64::new(0.0, 0.0); freqs.len()];
+    // A linear or absent MET has no remainder: I(z) = z and slope 1 (then every share is 0).
+    let boltzmann = config.met == Met::Boltzmann;
+    let rec = play(config, p, |cochlea, frames, first| {
+        let locals = cochlea.locals();
+        for k in 0..frames.len() {
+            let step = first + k;
+            if step < start {
+                continue;
+            }
+            let t = (step + 1) as f64 * dt;
+            for (r, &(_, f)) in rot.iter_mut().zip(&freqs) {
+                let ph = -2.0 * std::f64::consts::PI * f * t;
+                *r = c64::new(ph.cos(), ph.sin());
+            }
+            let (xi, u) = (frames.rl_displacement(k), frames.rl_velocity(k));
+            for (i, l) in locals.iter().enumerate() {
+                if l.met_gain == 0.0 {
+                    continue;
+                }
+                let z = l.alpha_d.mul_add(xi[i], l.alpha_v * u[i]);
+                let (current, ds) = if boltzmann { (l.boltzmann.current(z), l.boltzmann.slope(z)) } else { (z, 1.0) };
+                slope[i] += ds;
+                for ((ai, az), r) in acc_i.iter_mut().zip(acc_z.iter_mut()).zip(&rot) {
+                    ai[i] += *r * current;
+                    az[i] += *r * z;
+                }
+            }
+        }
+    })?;
+    let mut lin = config.clone();
+    lin.threads = Threads::One;
+    lin.input = StapesInput::Velocity;
+    if lin.met == Met::Boltzmann {
+        lin.met = Met::Linear;
+    }
+    let lin = Cochlea::new(lin)?;
+    let canal = lin.stapes_load().and_then(|s| s.ear_canal).ok_or(OaeError::NoReversePath(config.params.stapes))?;
+    let t0 = (start + 1) as f64 * dt;
+    let x = &rec.ear_canal_pa[start..];
+    // The working point: each segment's mean small-signal slope over the window (1 at rest;
+    // a segment without a MET keeps 1, its remainder is 0 either way).
+    let slopes: Vec<f64> = match about {
+        Linearisation::Rest => vec![1.0; n],
+        Linearisation::WorkingPoint => slope
+            .iter()
+            .zip(lin.locals())
+            .map(|(s, l)| if l.met_gain == 0.0 { 1.0 } else { s / window as f64 })
+            .collect(),
+    };
+    let mut out = Vec::with_capacity(freqs.len());
+    for (((name, f), ai), az) in freqs.into_iter().zip(acc_i).zip(acc_z) {
+        let jw = c64::new(0.0, 2.0 * std::f64::consts::PI * f);
+        let g = lin.met_current_to_stapes(f, (about == Linearisation::WorkingPoint).then_some(&slopes[..]))?;
+        let scale = 2.0 / window as f64;
+        // N_i = I(z_i) - s_i z_i at f.
+        let share: Vec<c64> = g
+            .iter()
+            .zip(ai.iter().zip(&az).zip(&slopes))
+            .map(|(gi, ((a, b), s))| -*gi / jw * canal.pressure_per_displacement_pa_per_m * ((*a - *b * *s) * scale))
+            .collect();
+        out.push(SourceProfile {
+            name,
+            frequency_hz: f,
+            place_m: lin.segment_table().x_m.clone(),
+            sum_pa: share.iter().sum(),
+            in_phase_pa: share.iter().map(|z| z.norm()).sum(),
+            share_pa: share,
+            met_slope: slopes.clone(),
+            measured_pa: amplitude(x, t0, dt, f),
+        });
+    }
+    Ok(out)
+}
+
+/// The product `name` (as [`Component::name`]) of `f1 < f2`: its name and frequency, Hz.
+fn product(name: &str, f1: f64, f2: f64) -> Option<(&'static str, f64)> {
+    const PRODUCTS: [(&str, f64, f64); 7] = [
+        ("2f1-f2", 2.0, -1.0),
+        ("2f2-f1", -1.0, 2.0),
+        ("3f1-2f2", 3.0, -2.0),
+        ("4f1-3f2", 4.0, -3.0),
+        ("f2-f1", -1.0, 1.0),
+        ("f1", 1.0, 0.0),
+        ("f2", 0.0, 1.0),
+    ];
+    PRODUCTS.iter().find(|(n, _, _)| *n == name).map(|&(n, a, b)| (n, a * f1 + b * f2))
 }
 
 /// Reads the distortion products of `p`'s primaries from a recording of them (at least the

@@ -41,7 +41,21 @@ fn security(what: &SecurityCommand) -> Result<()> {
     Ok(())
 }
 
+/// `corti … | head`: when the reader closes stdout, the command ends quietly with status 141
+/// (what SIGPIPE gives a C tool), not with a panic and its backtrace.
+fn quiet_on_broken_pipe() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let msg = info.payload_as_str().unwrap_or("");
+        if msg.starts_with("failed printing to stdout") && msg.contains("Broken pipe") {
+            std::process::exit(141);
+        }
+        default(info);
+    }));
+}
+
 fn main() {
+    quiet_on_broken_pipe();
     let cli = Cli::parse();
     if let Err(e) = run(&cli) {
         eprintln!("error: {}", corti_ros::explain(&e));

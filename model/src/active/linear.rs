@@ -40,6 +40,14 @@ pub enum LinearError {
         /// The frequency in hertz.
         frequency_hz: f64,
     },
+    /// The MET slopes given are not one finite number per segment.
+    #[error("met_slope: {len} values given for {segments} segments (one finite slope each)")]
+    BadSlopes {
+        /// Values given.
+        len: usize,
+        /// Segments of the model.
+        segments: usize,
+    },
     /// The model could not be built.
     #[error(transparent)]
     Model(#[from] ModelError),
@@ -241,37 +249,171 @@ impl Cochlea {
         frequency_hz: f64,
         accel_amplitude: c64,
     ) -> Result<FrequencyResponse, LinearError> {
+        let sys = PhasorSystem::new(self, frequency_hz, None)?;
+        let n = sys.h.len();
+        let jw = sys.jw;
+        let mut rhs = Mat::<c64>::zeros(n, 1);
+        rhs[(0, 0)] = accel_amplitude * sys.v_per_input * sys.s_per_v;
+        rhs[(n - 1, 0)] += sys.last_rhs_per_input * accel_amplitude;
+        let p = sys.lu.solve(&rhs);
+        let p0 = p[(0, 0)];
+        let v_st = sys.v_per_input * accel_amplitude + sys.v_per_p0 * p0;
+        let source_pa = accel_amplitude / jw / crate::stimulus::STAPES_VELOCITY_PER_PA;
+        let ear_canal = match self.stapes_load().and_then(|s| s.ear_canal) {
+            Some(e) => source_pa - v_st / jw * e.pressure_per_displacement_pa_per_m,
+            None => source_pa,
+        };
+        let mut out = FrequencyResponse {
+            stapes_velocity_m_per_s: v_st,
+            ear_canal_pressure_pa: ear_canal,
+            frequency_hz,
+            rl_displacement_m: Vec::with_capacity(n),
+            bm_displacement_m: Vec::with_capacity(n),
+            rl_velocity_m_per_s: Vec::with_capacity(n),
+            ohc_potential_v: Vec::with_capacity(n),
+            pressure_pa: Vec::with_capacity(n),
+        };
+        for (i, hi) in sys.h.iter().enumerate() {
+            let pi = p[(i, 0)];
+            if !(pi.re.is_finite() && pi.im.is_finite()) {
+                return Err(LinearError::Singular { frequency_hz });
+            }
+            out.rl_displacement_m.push(hi[XI_R] * pi);
+            out.bm_displacement_m.push((hi[XI_R] + hi[XI_O]) * pi);
+            out.rl_velocity_m_per_s.push(hi[U_R] * pi);
+            out.ohc_potential_v.push(hi[V] * pi);
+            out.pressure_pa.push(pi);
+        }
+        Ok(out)
+    }
+
+    /// The linearised model's answer at the stapes to a MET current injected in each segment:
+    /// element `i` is the stapes velocity (m/s) per ampere of complex amplitude of a current
+    /// `ΔI_i(t) = Re(ΔI e^{jωt})` added to segment `i`'s MET current (the term `g ΔI / (C +
+    /// Cg)` of its `V'`), with no input at the stapes. The middle ear's own load answers with
+    /// the cochlea; with the two-port's ear canal the probe records `p_ec = -c v / (jω)` of it
+    /// (`c` = [`super::params::EarCanal::pressure_per_displacement_pa_per_m`]).
+    ///
+    /// This is the Green's function of the emission: the nonlinear model is the linearised one
+    /// driven by the Boltzmann remainder `n_i = I(z_i) - z_i` of every segment, so a
+    /// distortion product at the stapes is exactly `Σ_i G_i N_i(f_dp)`, `N_i` the remainder's
+    /// complex amplitude at `f_dp` (the linearised model's superposition; see
+    /// [`crate::oae::source_profile`]). One transposed solve of the fluid system gives every
+    /// `G_i` at once (`p(0) = yᵀ r` with `Mᵀ y = e_0`).
+    ///
+    /// `met_slope`, if given, linearises each segment's MET about a working point instead of
+    /// rest: `I(z) ≈ s_i z` (`s_i` dimensionless, 1 at rest; one per segment). The split
+    /// `I(z) = s_i z + (I(z) - s_i z)` is exact for any `s_i`, so the model is then this
+    /// linearisation driven by `I(z) - s_i z`; with `s_i` the mean slope under the primaries,
+    /// `G_i` is the path a distortion product actually takes (its amplification suppressed where
+    /// the primaries saturate the MET).
+    pub fn met_current_to_stapes(&self, frequency_hz: f64, met_slope: Option<&[f64]>) -> Result<Vec<c64>, LinearError> {
+        if let Some(s) = met_slope {
+            if s.len() != self.segments() || s.iter().any(|x| !x.is_finite()) {
+                return Err(LinearError::BadSlopes { len: s.len(), segments: self.segments() });
+            }
+        }
+        let sys = PhasorSystem::new(self, frequency_hz, met_slope)?;
+        let n = sys.h.len();
+        let jw = sys.jw;
+        let zero = c64::new(0.0, 0.0);
+        let mut e0 = Mat::<c64>::zeros(n, 1);
+        e0[(0, 0)] = c64::new(1.0, 0.0);
+        let y = sys.lu.solve_transpose(&e0);
+        let helicotrema = self.config().params.helicotrema();
+        let widths = &self.segment_table().width_m;
+        let dx = self.config().params.dx_m();
+        let y_last = y[(n - 1, 0)];
+        let mut out = Vec::with_capacity(n);
+        for (i, l) in self.locals().iter().enumerate() {
+            let l = &sloped(l, met_slope.map(|s| s[i]));
+            // g_i = (jω I - A_i)⁻¹ e_V met_gain: the segment's states per ampere.
+            let g = local_solve(l, jw, |r| if r == V { l.met_gain } else { 0.0 })
+                .ok_or(LinearError::Singular { frequency_hz })?;
+            // Its fluid row `ell · g` on the right of row i; with a helicotrema resistance the
+            // RL velocity's flow also on the right of the last row.
+            let mut r: c64 = (0..STATES).map(|c| g[c] * l.ell[c]).sum();
+            let mut total = y[(i, 0)] * r;
+            if let Some(hel) = &helicotrema {
+                r = g[U_R] * (hel.source_per_flow * widths[i] * dx);
+                total += y_last * r;
+            }
+            let v = sys.v_per_p0 * total;
+            if !(v.re.is_finite() && v.im.is_finite()) {
+                return Err(LinearError::Singular { frequency_hz });
+            }
+            out.push(if sys.v_per_p0 == zero { zero } else { v });
+        }
+        Ok(out)
+    }
+}
+
+/// Segment `l` with its small-signal MET scaled by `slope` (`I'(z) = slope`), or as it is.
+fn sloped(l: &super::micromechanics::Local, slope: Option<f64>) -> super::micromechanics::Local {
+    let mut l = *l;
+    if let Some(s) = slope {
+        l.a[V][XI_R] *= s;
+        l.a[V][U_R] *= s;
+    }
+    l
+}
+
+/// `(jω I - A_i)⁻¹ f` for segment `l` and the input column `f(r)`, or `None` if singular.
+fn local_solve(l: &super::micromechanics::Local, jw: c64, f: impl Fn(usize) -> f64) -> Option<[c64; STATES]> {
+    let m = Mat::<c64>::from_fn(STATES, STATES, |r, c| {
+        let d = if r == c { jw } else { c64::new(0.0, 0.0) };
+        d - c64::new(l.a[r][c], 0.0)
+    });
+    let rhs = Mat::<c64>::from_fn(STATES, 1, |r, _| c64::new(f(r), 0.0));
+    let x = m.partial_piv_lu().solve(&rhs);
+    let hi: [c64; STATES] = std::array::from_fn(|r| x[(r, 0)]);
+    hi.iter().all(|z| z.re.is_finite() && z.im.is_finite()).then_some(hi)
+}
+
+/// The linearised model at one frequency with the segments eliminated: each segment's
+/// `q_i = h_i p_i`, `h_i = (jω I - A_i)⁻¹ b_i`, turns the fluid rows into one complex
+/// tridiagonal system `M p = r` (with a dense last row when the helicotrema is resistive),
+/// factored by faer's sparse LU.
+struct PhasorSystem {
+    jw: c64,
+    /// `h_i`, the segment states per pascal.
+    h: Vec<[c64; STATES]>,
+    lu: faer::sparse::linalg::solvers::Lu<usize, c64>,
+    /// The stapes velocity per unit input acceleration (rigid: `1 / (jω)`).
+    v_per_input: c64,
+    /// The stapes velocity per pascal of `p(0)` (0 when rigid).
+    v_per_p0: c64,
+    /// Row 0's source per unit stapes velocity.
+    s_per_v: c64,
+    /// The last row's right-hand side per unit input acceleration (the helicotrema's flow).
+    last_rhs_per_input: c64,
+}
+
+impl PhasorSystem {
+    /// The system at `frequency_hz`, each segment's small-signal MET scaled by `met_slope[i]`
+    /// if given (see [`Cochlea::met_current_to_stapes`]).
+    fn new(cochlea: &Cochlea, frequency_hz: f64, met_slope: Option<&[f64]>) -> Result<Self, LinearError> {
         if !(frequency_hz.is_finite() && frequency_hz > 0.0) {
             return Err(LinearError::BadFrequency { value: frequency_hz });
         }
         let omega = 2.0 * std::f64::consts::PI * frequency_hz;
         let jw = c64::new(0.0, omega);
-        let locals = self.locals();
+        let locals = cochlea.locals();
         let n = locals.len();
         let singular = LinearError::Singular { frequency_hz };
-        // h_i = (jω I - A_i)⁻¹ b_i: the segment states per pascal.
         let mut h = Vec::with_capacity(n);
-        for l in locals {
-            let m = Mat::<c64>::from_fn(STATES, STATES, |r, c| {
-                let d = if r == c { jw } else { c64::new(0.0, 0.0) };
-                d - c64::new(l.a[r][c], 0.0)
-            });
-            let rhs = Mat::<c64>::from_fn(STATES, 1, |r, _| c64::new(l.b[r], 0.0));
-            let x = m.partial_piv_lu().solve(&rhs);
-            let hi: [c64; STATES] = std::array::from_fn(|r| x[(r, 0)]);
-            if hi.iter().any(|z| !(z.re.is_finite() && z.im.is_finite())) {
-                return Err(singular);
-            }
-            h.push(hi);
+        for (i, l) in locals.iter().enumerate() {
+            let l = sloped(l, met_slope.map(|s| s[i]));
+            h.push(local_solve(&l, jw, |r| l.b[r]).ok_or(singular.clone())?);
         }
-        let t = self.pressure_matrix();
-        let p_par = &self.config().params;
+        let t = cochlea.pressure_matrix();
+        let p_par = &cochlea.config().params;
         let source = -p_par.fluid_density_kg_per_m3 * p_par.stapes_area_m2 / p_par.dx_m();
         // The stapes velocity per unit input acceleration and per pascal of p(0): rigid,
         // v = a / (jω); loaded, v = (f a / (jω) - Ast p_0) / z with z = r + jω m + k / (jω).
         // Row 0's source is `source a_st + viscous v = (source jω + viscous) v`.
         let zero = c64::new(0.0, 0.0);
-        let (v_per_input, v_per_p0) = match self.stapes_load() {
+        let (v_per_input, v_per_p0) = match cochlea.stapes_load() {
             None => (c64::new(1.0, 0.0) / jw, zero),
             Some(s) => {
                 let (re, im) = s.impedance(omega);
@@ -283,15 +425,15 @@ impl Cochlea {
         // With a helicotrema resistance, row N-1 holds `-source_per_flow · U` on the left,
         // `U = Ast v + Σ w_j u_r,j dx`: a dense last row (and a term of the input on the right).
         let mut last_row = vec![zero; n];
-        let mut last_rhs = zero;
+        let mut last_rhs_per_input = zero;
         if let Some(hel) = p_par.helicotrema() {
             let spf = c64::new(hel.source_per_flow, 0.0);
-            let widths = &self.segment_table().width_m;
+            let widths = &cochlea.segment_table().width_m;
             for (j, (hj, w)) in h.iter().zip(widths).enumerate() {
                 last_row[j] -= spf * hj[U_R] * (w * p_par.dx_m());
             }
             last_row[0] -= spf * v_per_p0 * p_par.stapes_area_m2;
-            last_rhs = spf * v_per_input * p_par.stapes_area_m2 * accel_amplitude;
+            last_rhs_per_input = spf * v_per_input * p_par.stapes_area_m2;
         }
         let mut triplets = Vec::with_capacity(4 * n);
         for i in 0..n {
@@ -317,40 +459,8 @@ impl Cochlea {
             triplets.push(Triplet::new(i, i + 1, c64::new(t.sup[i], 0.0)));
         }
         let sys = SparseColMat::<usize, c64>::try_new_from_triplets(n, n, &triplets).map_err(|_| singular.clone())?;
-        let lu = sys.sp_lu().map_err(|_| singular.clone())?;
-        let mut rhs = Mat::<c64>::zeros(n, 1);
-        rhs[(0, 0)] = accel_amplitude * v_per_input * s_per_v;
-        rhs[(n - 1, 0)] += last_rhs;
-        let p = lu.solve(&rhs);
-        let p0 = p[(0, 0)];
-        let v_st = v_per_input * accel_amplitude + v_per_p0 * p0;
-        let source_pa = accel_amplitude / jw / crate::stimulus::STAPES_VELOCITY_PER_PA;
-        let ear_canal = match self.stapes_load().and_then(|s| s.ear_canal) {
-            Some(e) => source_pa - v_st / jw * e.pressure_per_displacement_pa_per_m,
-            None => source_pa,
-        };
-        let mut out = FrequencyResponse {
-            stapes_velocity_m_per_s: v_st,
-            ear_canal_pressure_pa: ear_canal,
-            frequency_hz,
-            rl_displacement_m: Vec::with_capacity(n),
-            bm_displacement_m: Vec::with_capacity(n),
-            rl_velocity_m_per_s: Vec::with_capacity(n),
-            ohc_potential_v: Vec::with_capacity(n),
-            pressure_pa: Vec::with_capacity(n),
-        };
-        for (i, hi) in h.iter().enumerate() {
-            let pi = p[(i, 0)];
-            if !(pi.re.is_finite() && pi.im.is_finite()) {
-                return Err(singular);
-            }
-            out.rl_displacement_m.push(hi[XI_R] * pi);
-            out.bm_displacement_m.push((hi[XI_R] + hi[XI_O]) * pi);
-            out.rl_velocity_m_per_s.push(hi[U_R] * pi);
-            out.ohc_potential_v.push(hi[V] * pi);
-            out.pressure_pa.push(pi);
-        }
-        Ok(out)
+        let lu = sys.sp_lu().map_err(|_| singular)?;
+        Ok(Self { jw, h, lu, v_per_input, v_per_p0, s_per_v, last_rhs_per_input })
     }
 }
 

@@ -129,3 +129,74 @@ fn every_trapezoidal_kernel_gives_the_same_emission() {
         assert!((d - base).abs() < 0.05, "{threads:?} {precision:?}: {d} vs {base}");
     }
 }
+
+/// Superposition: the nonlinear model is its linearisation driven by each segment's MET
+/// remainder, so the ear-canal DP computed as `Σ_i G_i N_i` (each `G_i` from one transposed
+/// frequency-domain solve, each `N_i` from the time-stepped model's frames) is the DP the
+/// probe records, for 2f1−f2 and 3f1−2f2, linearised about rest or about the primaries'
+/// working point, at a loud and a soft point: within 0.2 dB and 0.02 rad (RK4 at 10 µs is
+/// converged to about 0.03 dB). With the MET linear there is no source at all.
+#[test]
+fn the_dp_sources_along_the_cochlea_add_up_to_the_emission() {
+    use corti_model::oae::{source_profile, Linearisation};
+    let c = ear(Met::Boltzmann, Integrator::Rk4);
+    for (f2, l1, l2) in [(2000.0, 65.0, 55.0), (3000.0, 51.0, 30.0)] {
+        let p = DpoaeParams { f2_hz: f2, l1_db_spl: l1, l2_db_spl: l2, ..Default::default() };
+        for about in [Linearisation::Rest, Linearisation::WorkingPoint] {
+            let prof = source_profile(&c, &p, &["2f1-f2", "3f1-2f2"], about).unwrap();
+            for s in &prof {
+                let db = 20.0 * (s.sum_pa.norm() / s.measured_pa.norm()).log10();
+                let dphi = (s.sum_pa / s.measured_pa).arg();
+                assert!(
+                    db.abs() < 0.2 && dphi.abs() < 0.02,
+                    "{f2} Hz {l1}/{l2} {about:?} {}: {db:.3} dB, {dphi:.4} rad",
+                    s.name
+                );
+                assert!(s.in_phase_pa >= s.sum_pa.norm() && s.place_m.len() == c.params.segments, "{s:?}");
+                // At rest the slopes are 1; under the primaries the MET is compressed (< 1) at least somewhere.
+                let min = s.met_slope.iter().copied().fold(f64::INFINITY, f64::min);
+                match about {
+                    Linearisation::Rest => assert!(s.met_slope.iter().all(|&x| x == 1.0)),
+                    Linearisation::WorkingPoint => assert!(min < 0.99 && min > 0.0, "{min}"),
+                }
+            }
+        }
+    }
+    let lin = source_profile(
+        &ear(Met::Linear, Integrator::Rk4),
+        &DpoaeParams::default(),
+        &["2f1-f2"],
+        Linearisation::WorkingPoint,
+    )
+    .unwrap();
+    assert!(lin[0].share_pa.iter().all(|z| z.norm() == 0.0), "{:?}", lin[0].sum_pa);
+    let e = source_profile(&c, &DpoaeParams::default(), &["5f1-4f2"], Linearisation::Rest).unwrap_err().to_string();
+    assert!(e.contains("5f1-4f2") && e.contains("3f1-2f2"), "{e}");
+}
+
+/// Near threshold the emission comes from around the place of f2, as in real ears (the
+/// distortion sources of the wave-interference picture lie where the primaries' waves overlap
+/// near x2): at L2 = 10 dB (scissors, L1 = 43 dB), f2 = 1, 2 and 4 kHz, the shares of 2f1−f2
+/// within 1 mm of x2 (Greenwood) sum to within 4 dB of the recorded DP, and those basal of it
+/// sum to at least 4 dB less than they do.
+#[test]
+fn near_threshold_the_emission_comes_from_around_the_place_of_f2() {
+    use corti_model::greenwood::Greenwood;
+    use corti_model::oae::{c64, source_profile, Linearisation};
+    let c = ear(Met::Boltzmann, Integrator::Rk4);
+    for f2 in [1000.0, 2000.0, 4000.0] {
+        let l2 = 10.0;
+        let p = DpoaeParams { f2_hz: f2, l1_db_spl: scissors_l1_db_spl(l2), l2_db_spl: l2, ..Default::default() };
+        let s = source_profile(&c, &p, &["2f1-f2"], Linearisation::WorkingPoint).unwrap().remove(0);
+        let x2 = Greenwood::HUMAN.place_m(f2);
+        let sum = |keep: &dyn Fn(f64) -> bool| -> f64 {
+            let z: c64 = s.place_m.iter().zip(&s.share_pa).filter(|(x, _)| keep(**x)).map(|(_, z)| *z).sum();
+            20.0 * z.norm().log10()
+        };
+        let near = sum(&|x| (x - x2).abs() <= 1e-3);
+        let basal = sum(&|x| x < x2 - 1e-3);
+        let recorded = 20.0 * s.measured_pa.norm().log10();
+        assert!((near - recorded).abs() < 4.0, "{f2} Hz: near x2 {near:.1} dB, recorded {recorded:.1} dB");
+        assert!(basal < near - 4.0, "{f2} Hz: basal {basal:.1} dB, near x2 {near:.1} dB");
+    }
+}
