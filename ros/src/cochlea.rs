@@ -32,7 +32,7 @@ use futures::StreamExt;
 use serde::Deserialize;
 
 use corti_model::active::{
-    Cochlea, CochleaConfig, Frames, Integrator, Met, Precision, Stapes, StapesInput, Threads, TwoPort,
+    Cochlea, CochleaConfig, Frames, Integrator, Met, Precision, Stapes, StapesInput, Threads, TwoPort, WindowEnvelope,
 };
 use corti_model::greenwood::Greenwood;
 use corti_model::hearing_loss::{Audiogram, HearingLoss};
@@ -345,7 +345,10 @@ struct Model {
     /// The chunk's outputs in f32: what the frames and profiles carry (the f64 values
     /// rounded, value for value), written so by the kernel itself.
     frames: Frames<f32>,
-    envelope: Envelope,
+    /// The largest |value| of every segment over the current profile window (f32, as the
+    /// profile carries it: the maximum of the rounded values is the rounded maximum), and the
+    /// sums of squares of the RL velocity and displacement for their rms.
+    envelope: WindowEnvelope,
     window_steps: u64,
     in_window: u64,
     expected_index: Option<u64>,
@@ -485,57 +488,6 @@ fn dp_params(spec: &StimulusSpec, samples: u64, dt: f64) -> Option<corti_model::
     })
 }
 
-/// The largest |value| of every segment over the current profile window (f32, as the
-/// profile carries it: the maximum of the rounded values is the rounded maximum), and the
-/// sums of squares of the RL velocity and displacement for their rms.
-struct Envelope {
-    /// RL displacement, m.
-    rl: Vec<f32>,
-    /// BM displacement, m.
-    bm: Vec<f32>,
-    /// OHC potential, V.
-    v: Vec<f32>,
-    /// Σ u_r², m²/s² (f64: the squares of the smallest f32 values are below f32's range).
-    u2: Vec<f64>,
-    /// Σ ξ_r², m².
-    x2: Vec<f64>,
-}
-
-impl Envelope {
-    fn new(n: usize) -> Self {
-        Self { rl: vec![0.0; n], bm: vec![0.0; n], v: vec![0.0; n], u2: vec![0.0; n], x2: vec![0.0; n] }
-    }
-
-    fn clear(&mut self) {
-        for e in [&mut self.rl, &mut self.bm, &mut self.v] {
-            e.fill(0.0);
-        }
-        self.u2.fill(0.0);
-        self.x2.fill(0.0);
-    }
-
-    /// `sqrt(Σ / steps)` of a sum of squares.
-    fn rms(sum: &[f64], steps: u64) -> Vec<f32> {
-        let k = 1.0 / steps.max(1) as f64;
-        sum.iter().map(|s| (s * k).sqrt() as f32).collect()
-    }
-}
-
-/// `acc[i] = max(acc[i], |x[i]|)` (branch-free, so that it vectorises).
-fn max_abs(acc: &mut [f32], x: &[f32]) {
-    for (a, &v) in acc.iter_mut().zip(x) {
-        *a = a.max(v.abs());
-    }
-}
-
-/// `acc[i] += x[i]²` in f64 (so that it vectorises).
-fn add_squares(acc: &mut [f64], x: &[f32]) {
-    for (a, &v) in acc.iter_mut().zip(x) {
-        let v = f64::from(v);
-        *a += v * v;
-    }
-}
-
 /// Steps per call of the model (the frame buffer holds this many).
 const CHUNK_STEPS: usize = 100;
 
@@ -564,7 +516,7 @@ impl Model {
             cochlea,
             input,
             frames,
-            envelope: Envelope::new(n),
+            envelope: WindowEnvelope::new(n),
             window_steps,
             in_window: 0,
             expected_index: None,
@@ -1252,30 +1204,35 @@ impl Model {
             self.offer_frame(chunk.len(), c);
         }
         let dt = self.params.dt_s;
-        for s in 0..chunk.len() {
-            max_abs(&mut self.envelope.rl, self.frames.rl_displacement(s));
-            max_abs(&mut self.envelope.bm, self.frames.bm_displacement(s));
-            max_abs(&mut self.envelope.v, self.frames.ohc_potential(s));
-            add_squares(&mut self.envelope.u2, self.frames.rl_velocity(s));
-            add_squares(&mut self.envelope.x2, self.frames.rl_displacement(s));
-            if let Some(e) = &mut self.emission {
-                e.push(c.step_index, self.frames.ear_canal_pressure(s));
+        let mut from = 0;
+        while from < chunk.len() {
+            // Up to the end of the chunk or of the profile window, whichever comes first.
+            let to =
+                chunk.len().min(from + (self.window_steps - self.in_window.min(self.window_steps)).max(1) as usize);
+            self.envelope.add(&self.frames, from..to);
+            for s in from..to {
+                if let Some(e) = &mut self.emission {
+                    e.push(c.step_index, self.frames.ear_canal_pressure(s));
+                }
+                c.step_index += 1;
             }
-            self.in_window += 1;
-            c.step_index += 1;
-            c.stepped += 1;
+            let steps = (to - from) as u64;
+            self.in_window += steps;
+            c.stepped += steps;
+            from = to;
             if self.in_window >= self.window_steps {
+                let e = &self.envelope;
                 out.push(CochleaProfile {
                     header: Header { stamp: Time::from_seconds(c.step_index as f64 * dt), frame_id: String::new() },
                     stream_id: c.stream_id,
                     step_index: c.step_index,
                     reduction: CochleaProfile::PEAK_ABS,
                     window: self.window_steps as f64 * dt,
-                    rl_displacement: self.envelope.rl.clone(),
-                    bm_displacement: self.envelope.bm.clone(),
-                    ohc_potential: self.envelope.v.clone(),
-                    rl_velocity_rms: Envelope::rms(&self.envelope.u2, self.window_steps),
-                    rl_displacement_rms: Envelope::rms(&self.envelope.x2, self.window_steps),
+                    rl_displacement: e.rl_peak_m.clone(),
+                    bm_displacement: e.bm_peak_m.clone(),
+                    ohc_potential: e.ohc_peak_v.clone(),
+                    rl_velocity_rms: WindowEnvelope::rms(&e.rl_velocity_sq, self.window_steps),
+                    rl_displacement_rms: WindowEnvelope::rms(&e.rl_displacement_sq, self.window_steps),
                 });
                 self.envelope.clear();
                 self.in_window = 0;
@@ -1334,7 +1291,7 @@ impl Model {
 
     /// Offers the chunk's `steps` RL displacements and velocities as one full-rate frame.
     fn offer_frame(&mut self, steps: usize, c: &Counters) {
-        let n_seg = self.envelope.rl.len();
+        let n_seg = self.envelope.rl_peak_m.len();
         let Some(publisher) = self.frames_out.as_mut() else { return };
         let mut data = publisher.buffer(steps * crate::frames::OUTPUTS * n_seg);
         for s in 0..steps {
@@ -1730,6 +1687,22 @@ mod tests {
 
     /// Bad blocks are rejected and counted, gaps counted, overlaps refused; the model keeps
     /// stepping on the good ones (no iceoryx2 here: frames off).
+    #[test]
+    fn profiles_end_where_their_window_ends_inside_a_chunk() {
+        // 400 profiles a second: windows of 250 steps end inside the model's chunks of 100.
+        let params = CochleaParams { frames: false, segments: 100, profile_rate_hz: 400.0, ..Default::default() };
+        let (mut md, mut c) = (Model::new(params, StapesInput::Velocity).unwrap(), Counters::default());
+        let (profiles, log) = handle(&mut md, &mut c, &block(1, 0, 1130));
+        assert!(log.is_empty(), "{log:?}");
+        let ends: Vec<u64> = profiles.iter().map(|p| p.step_index).collect();
+        assert_eq!(ends, [250, 500, 750, 1000]);
+        assert_eq!((c.step_index, c.stepped, md.in_window), (1130, 1130, 130));
+        // The next block completes the window that was open.
+        let (profiles, _) = handle(&mut md, &mut c, &block(1, 1130, 120));
+        assert_eq!(profiles.iter().map(|p| p.step_index).collect::<Vec<_>>(), [1250]);
+        assert!(profiles[0].rl_displacement.iter().any(|v| *v > 0.0));
+    }
+
     #[test]
     fn blocks_are_checked_counted_and_stepped() {
         let params = CochleaParams { frames: false, segments: 100, ..Default::default() };

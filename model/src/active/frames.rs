@@ -185,3 +185,80 @@ impl<T: Sample> Frames<T> {
         [&mut a[r.clone()], &mut b[r.clone()], &mut c[r.clone()], &mut d[r.clone()], &mut e[r]]
     }
 }
+
+/// Per segment, over a window of steps of single-precision frames: the largest `|xi_r|` (m),
+/// `|xi_b|` (m) and `|V|` (V), and the sums of `u_r²` (m²/s²) and `xi_r²` (m²), in f64 (the
+/// squares of the smallest f32 values are below f32's range). What the cochlea node's
+/// `cochlea/profile` publishes; one fused, SIMD-dispatched pass over each step's rows.
+#[derive(Debug, Clone)]
+pub struct WindowEnvelope {
+    /// `max |xi_r|`, m.
+    pub rl_peak_m: Vec<f32>,
+    /// `max |xi_b|`, m.
+    pub bm_peak_m: Vec<f32>,
+    /// `max |V|`, V.
+    pub ohc_peak_v: Vec<f32>,
+    /// `Σ u_r²`, m²/s².
+    pub rl_velocity_sq: Vec<f64>,
+    /// `Σ xi_r²`, m².
+    pub rl_displacement_sq: Vec<f64>,
+    arch: faer::traits::pulp::Arch,
+}
+
+impl WindowEnvelope {
+    /// An empty window of `segments` segments.
+    pub fn new(segments: usize) -> Self {
+        Self {
+            rl_peak_m: vec![0.0; segments],
+            bm_peak_m: vec![0.0; segments],
+            ohc_peak_v: vec![0.0; segments],
+            rl_velocity_sq: vec![0.0; segments],
+            rl_displacement_sq: vec![0.0; segments],
+            arch: faer::traits::pulp::Arch::new(),
+        }
+    }
+
+    /// Empties the window.
+    pub fn clear(&mut self) {
+        for e in [&mut self.rl_peak_m, &mut self.bm_peak_m, &mut self.ohc_peak_v] {
+            e.fill(0.0);
+        }
+        self.rl_velocity_sq.fill(0.0);
+        self.rl_displacement_sq.fill(0.0);
+    }
+
+    /// Adds frames `steps` of `frames` (whose segments must be this window's; extra segments
+    /// are ignored, missing ones leave their values as they are).
+    pub fn add(&mut self, frames: &Frames<f32>, steps: std::ops::Range<usize>) {
+        let Self { rl_peak_m, bm_peak_m, ohc_peak_v, rl_velocity_sq, rl_displacement_sq, arch } = self;
+        arch.dispatch(
+            #[inline(always)]
+            || {
+                for j in steps {
+                    let (xr, xb) = (frames.rl_displacement(j), frames.bm_displacement(j));
+                    let (u, v) = (frames.rl_velocity(j), frames.ohc_potential(j));
+                    let rows = rl_peak_m
+                        .iter_mut()
+                        .zip(bm_peak_m.iter_mut())
+                        .zip(ohc_peak_v.iter_mut())
+                        .zip(rl_velocity_sq.iter_mut().zip(rl_displacement_sq.iter_mut()))
+                        .zip(xr.iter().zip(xb).zip(u.iter().zip(v)));
+                    for ((((pr, pb), pv), (su, sx)), ((&xr, &xb), (&u, &v))) in rows {
+                        *pr = pr.max(xr.abs());
+                        *pb = pb.max(xb.abs());
+                        *pv = pv.max(v.abs());
+                        let (u, x) = (f64::from(u), f64::from(xr));
+                        *su += u * u;
+                        *sx += x * x;
+                    }
+                }
+            },
+        );
+    }
+
+    /// `sqrt(Σ / steps)` of one of the sums, as f32.
+    pub fn rms(sum: &[f64], steps: u64) -> Vec<f32> {
+        let k = 1.0 / steps.max(1) as f64;
+        sum.iter().map(|s| (s * k).sqrt() as f32).collect()
+    }
+}

@@ -44,7 +44,7 @@ mod trapezoidal;
 
 use serde::{Deserialize, Serialize};
 
-pub use frames::{Frames, Output, Sample};
+pub use frames::{Frames, Output, Sample, WindowEnvelope};
 pub use params::{
     ohc_gain_at, ActiveParams, EarCanal, GainKnot, Helicotrema, Integrator, LogQuadratic, Met, ParamError, Precision,
     Stapes, StapesInput, StapesLoad, Threads, TwoPort,

@@ -100,3 +100,52 @@ fn f32_frames_are_the_rounded_f64_frames() {
         }
     }
 }
+
+/// The window envelope of the cochlea node's profiles (one fused SIMD pass over each step's
+/// rows) is exactly the plain per-segment maximum and sum of squares, for any split of a
+/// window into ranges of steps: a 2 kHz tone at 60 dB, 250 steps in frames of 100, windows
+/// split at 37, 100 and 213 steps.
+#[test]
+fn the_window_envelope_is_the_plain_maximum_and_sum_of_squares() {
+    use corti_model::active::WindowEnvelope;
+    let mut c = Cochlea::new(CochleaConfig::default()).unwrap();
+    let n = c.segments();
+    let input = Stimulus::tone(2000.0, 60.0, 0.0025).render(Default::default(), 1e-5, 250).expect("render");
+    let mut env = WindowEnvelope::new(n);
+    let (mut peak, mut sq) = (vec![[0f32; 3]; n], vec![[0f64; 2]; n]);
+    let mut frames = Frames::new_f32(n, 100);
+    let cuts = [37usize, 100, 213];
+    let mut step = 0;
+    for block in input.chunks(100) {
+        c.step_block(block, &mut frames).unwrap();
+        let mut from = 0;
+        for cut in cuts.iter().filter(|&&k| k > step && k < step + block.len()).map(|k| k - step).chain([block.len()]) {
+            env.add(&frames, from..cut);
+            from = cut;
+        }
+        for j in 0..block.len() {
+            for i in 0..n {
+                let (xr, xb, u, v) = (
+                    frames.rl_displacement(j)[i],
+                    frames.bm_displacement(j)[i],
+                    frames.rl_velocity(j)[i],
+                    frames.ohc_potential(j)[i],
+                );
+                peak[i] = [peak[i][0].max(xr.abs()), peak[i][1].max(xb.abs()), peak[i][2].max(v.abs())];
+                sq[i][0] += f64::from(u) * f64::from(u);
+                sq[i][1] += f64::from(xr) * f64::from(xr);
+            }
+        }
+        step += block.len();
+    }
+    assert!(peak.iter().any(|p| p[0] > 0.0), "the tone moves the cochlea");
+    for i in 0..n {
+        assert_eq!([env.rl_peak_m[i], env.bm_peak_m[i], env.ohc_peak_v[i]], peak[i], "segment {i}");
+        assert_eq!([env.rl_velocity_sq[i], env.rl_displacement_sq[i]], sq[i], "segment {i}");
+    }
+    env.clear();
+    assert!(
+        env.rl_peak_m.iter().chain(&env.ohc_peak_v).all(|&x| x == 0.0) && env.rl_velocity_sq.iter().all(|&x| x == 0.0)
+    );
+    assert_eq!(WindowEnvelope::rms(&[4.0, 0.0], 4), [1.0, 0.0]);
+}
