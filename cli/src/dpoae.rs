@@ -306,16 +306,12 @@ fn sources(a: &DpoaeArgs, c: &CochleaConfig, p: &DpoaeParams) -> Result<()> {
         LineariseArg::Rest => Linearisation::Rest,
     };
     let nyquist = 0.5 / c.params.dt_s;
-    let products: Vec<&str> = [
-        ("2f1-f2", 2.0 * f1 - f2),
-        ("3f1-2f2", 3.0 * f1 - 2.0 * f2),
-        ("4f1-3f2", 4.0 * f1 - 3.0 * f2),
-        ("2f2-f1", 2.0 * f2 - f1),
-    ]
-    .into_iter()
-    .filter(|&(_, f)| f > 0.0 && f < nyquist)
-    .map(|(n, _)| n)
-    .collect();
+    let products: Vec<&str> = ["2f1-f2", "3f1-2f2", "4f1-3f2", "2f2-f1"]
+        .into_iter()
+        .filter_map(|n| corti_model::oae::product(n, f1, f2))
+        .filter(|&(_, f)| f > 0.0 && f < nyquist)
+        .map(|(n, _)| n)
+        .collect();
     let prof = source_profile(c, p, &products, about)
         .with_context(|| format!("f2 {} Hz, L1/L2 {}/{} dB", p.f2_hz, p.l1_db_spl, p.l2_db_spl))?;
     let about_name = match about {

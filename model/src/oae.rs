@@ -468,8 +468,10 @@ pub fn source_profile(
     Ok(out)
 }
 
-/// The product `name` (as [`Component::name`]) of `f1 < f2`: its name and frequency, Hz.
-fn product(name: &str, f1: f64, f2: f64) -> Option<(&'static str, f64)> {
+/// The product `name` (as [`Component::name`]: `"2f1-f2"`, `"2f2-f1"`, `"3f1-2f2"`,
+/// `"4f1-3f2"`, `"f2-f1"`, `"f1"`, `"f2"`) of `f1 < f2`: its name and frequency in Hz (which
+/// may be negative or beyond the Nyquist frequency), or `None` for another name.
+pub fn product(name: &str, f1: f64, f2: f64) -> Option<(&'static str, f64)> {
     const PRODUCTS: [(&str, f64, f64); 7] = [
         ("2f1-f2", 2.0, -1.0),
         ("2f2-f1", -1.0, 2.0),
@@ -525,8 +527,7 @@ pub fn analyse(p: &DpoaeParams, rec: &Recording) -> Dpoae {
         level(amplitude(&window[half..], t0 + half as f64 * dt, dt, fdp)),
     ];
     let mut other = Vec::new();
-    for (name, m, k) in [("2f2-f1", -1.0, 2.0), ("3f1-2f2", 3.0, -2.0), ("4f1-3f2", 4.0, -3.0), ("f2-f1", -1.0, 1.0)] {
-        let f = m * f1 + k * f2;
+    for (name, f) in ["2f2-f1", "3f1-2f2", "4f1-3f2", "f2-f1"].into_iter().filter_map(|n| product(n, f1, f2)) {
         if f > 0.0 && f < 0.5 / dt {
             other.push(component(name, f));
         }

@@ -1207,8 +1207,7 @@ impl Model {
         let mut from = 0;
         while from < chunk.len() {
             // Up to the end of the chunk or of the profile window, whichever comes first.
-            let to =
-                chunk.len().min(from + (self.window_steps - self.in_window.min(self.window_steps)).max(1) as usize);
+            let to = chunk.len().min(from + self.window_steps.saturating_sub(self.in_window).max(1) as usize);
             self.envelope.add(&self.frames, from..to);
             for s in from..to {
                 if let Some(e) = &mut self.emission {
@@ -1685,8 +1684,8 @@ mod tests {
         }
     }
 
-    /// Bad blocks are rejected and counted, gaps counted, overlaps refused; the model keeps
-    /// stepping on the good ones (no iceoryx2 here: frames off).
+    /// A profile ends where its window ends, also inside one of the model's chunks, and a
+    /// window left open at a block's end is completed by the next block.
     #[test]
     fn profiles_end_where_their_window_ends_inside_a_chunk() {
         // 400 profiles a second: windows of 250 steps end inside the model's chunks of 100.
@@ -1703,6 +1702,8 @@ mod tests {
         assert!(profiles[0].rl_displacement.iter().any(|v| *v > 0.0));
     }
 
+    /// Bad blocks are rejected and counted, gaps counted, overlaps refused; the model keeps
+    /// stepping on the good ones (no iceoryx2 here: frames off).
     #[test]
     fn blocks_are_checked_counted_and_stepped() {
         let params = CochleaParams { frames: false, segments: 100, ..Default::default() };
