@@ -35,6 +35,9 @@ pub fn parse_f2(spec: &str) -> Result<Vec<f64>> {
             }
             return Ok((0..n).map(|k| from * 2f64.powf(k as f64 / per)).collect());
         }
+        if step.trim().ends_with("oct") {
+            bail!("--f2 {spec:?}: an octave step is written 1/N oct with N from 1 to 48, e.g. 1000:6000:1/4oct");
+        }
     }
     parse_range("--f2", spec)
 }
@@ -443,4 +446,20 @@ fn plot_sources(path: &std::path::Path, a: &DpoaeArgs, p: &DpoaeParams, prof: &[
         ],
     };
     line_plot(path, (1000, 560), &plot).with_context(|| format!("--plot {}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_f2;
+
+    #[test]
+    fn f2_ranges_in_octave_steps_and_their_errors() {
+        let f = parse_f2("1000:2000:1/2oct").unwrap_or_default();
+        assert_eq!(f.len(), 3);
+        assert!((f[1] - 1000.0 * 2f64.sqrt()).abs() < 1e-9 && (f[2] - 2000.0).abs() < 1e-9);
+        for bad in ["1000:6000:0oct", "1000:6000:2oct", "1000:6000:1/0oct", "1000:6000:1/49oct"] {
+            let e = parse_f2(bad).err().map(|e| format!("{e:#}")).unwrap_or_default();
+            assert!(e.contains("1/N oct") && e.contains("48"), "{bad}: {e}");
+        }
+    }
 }
