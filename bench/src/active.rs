@@ -82,6 +82,8 @@ pub struct Measurement {
 pub struct Report {
     /// The CPU (`/proc/cpuinfo` model name).
     pub cpu_model: String,
+    /// The instruction set the kernels run in ([`corti_model::active::instruction_set`]).
+    pub instruction_set: &'static str,
     /// Latency of one dependent FMA, ns, measured in this run (absent without FMA).
     pub fma_latency_ns: Option<f64>,
     /// The floor of one trapezoidal step: two dependent chains of N FMAs, ns.
@@ -100,12 +102,12 @@ pub struct Report {
     pub every_step: Vec<(&'static str, &'static str)>,
 }
 
-const TRAPEZOIDAL_STEP: &str = "one fused sweep over the segments in 256-bit groups (4 f64 or, with precision f32, 8 f32 lanes), alternating direction: \
+const TRAPEZOIDAL_STEP: &str = "one fused sweep over the segments in groups of 8 lanes (f64: one AVX-512 register or two AVX2 halves; f32: one 256-bit register), alternating direction: \
 back-substitution of this step's pressure solve (log2(lanes)-step parallel scan + one FMA on the chain per group), \
 local update q = y + (h/2) P b p, output of 5 quantities, Boltzmann remainder (exp + divide; in f32 without cancellation, see met::remainder_f32) with AB2; \
 one group (f64) or two (f32) behind: the next step's explicit part y = 2P (v/2) - q in the velocity and potential rows \
 (15 FMA; displacements from xi' = u) and its elimination (the other Thomas factorisation)";
-const RK4_STEP: &str = "five fused sweeps over the segments in 4-lane groups, alternating direction: \
+const RK4_STEP: &str = "five fused sweeps over the segments in 8-lane f64 groups, alternating direction: \
 stage 1 derivative at the known pressure; stages 2-4 each substitute their pressure (a parallel-scan \
 recurrence), evaluate the derivative with the Boltzmann MET, form the next stage state and eliminate its \
 fluid rows one group behind; the fifth sweep substitutes the new pressure and writes the output (four \
@@ -199,6 +201,7 @@ pub fn bench_active(args: &BenchArgs) -> Result<()> {
     }
     let report = Report {
         cpu_model: crate::fma::cpu_model(),
+        instruction_set: corti_model::active::instruction_set(),
         fma_latency_ns: fma.map(|(ns, _)| ns),
         floor_ns_per_step,
         segments: base.params.segments,
@@ -230,10 +233,10 @@ fn print_table(out: &mut impl Write, report: &Report) -> Result<()> {
     match (report.fma_latency_ns, report.floor_ns_per_step) {
         (Some(fma), Some(floor)) => writeln!(
             out,
-            "CPU {}: one dependent FMA {fma:.3} ns; floor of a step (2 N FMA latencies) {floor:.0} ns",
-            report.cpu_model
+            "CPU {} ({}): one dependent FMA {fma:.3} ns; floor of a step (2 N FMA latencies) {floor:.0} ns",
+            report.cpu_model, report.instruction_set
         )?,
-        _ => writeln!(out, "CPU {}: no hardware FMA, no floor", report.cpu_model)?,
+        _ => writeln!(out, "CPU {} ({}): no hardware FMA, no floor", report.cpu_model, report.instruction_set)?,
     }
     writeln!(
         out,

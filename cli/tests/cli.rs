@@ -296,6 +296,8 @@ fn bench_reports_rates_per_configuration() {
         }
     }
     assert!(v["cpu_model"].is_string());
+    let isa = v["instruction_set"].as_str().unwrap();
+    assert!(["avx512", "avx2+fma", "portable"].contains(&isa), "instruction set {isa}");
 }
 
 #[test]

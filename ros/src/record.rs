@@ -362,7 +362,7 @@ pub fn decimate(frame: &crate::frames::Frame, every: u64) -> Vec<CochleaProfile>
     let n = frame.segments;
     let dt = frame.dt_ns as f64 * 1e-9;
     (0..frame.steps)
-        .filter(|s| every > 0 && (frame.first_step + *s as u64 + 1) % every == 0)
+        .filter(|s| every > 0 && (frame.first_step + *s as u64 + 1).is_multiple_of(every))
         .filter_map(|s| {
             let at = s * crate::frames::OUTPUTS * n;
             let rl = frame.data.get(at..at + n)?;

@@ -1086,7 +1086,7 @@ impl Live {
     fn push(&mut self, data: &[u8], p: &StimulusParams) -> Result<Vec<StapesMotion>, String> {
         self.last = std::time::Instant::now();
         let frame = p.audio_in_format.width() * p.audio_in_channels;
-        if data.len() % frame != 0 {
+        if !data.len().is_multiple_of(frame) {
             return Err(format!(
                 "{} bytes is not a whole number of {}-channel {} frames ({frame} bytes each)",
                 data.len(),

@@ -85,7 +85,7 @@ impl Frames<f32> {
 impl<T: Sample> Frames<T> {
     /// A buffer for up to `capacity` steps of a `segments`-segment model.
     pub fn with_capacity(segments: usize, capacity: usize) -> Self {
-        // Whole groups of either kernel's lane count (4 f64 or 8 f32).
+        // Whole groups of either kernel's lane count (8 f64 or 8 f32).
         let stride = segments.div_ceil(8) * 8;
         Self {
             segments,

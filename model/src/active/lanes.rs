@@ -2,14 +2,18 @@
 //! reaches every coefficient of a group and each arithmetic line of the kernels becomes one
 //! SIMD instruction. Vectors of segment values are padded to a multiple of `W` with zeros.
 //!
-//! [`Simd`] abstracts the group over its number type: four f64 ([`Lane`], the model's own
-//! precision) or eight f32 ([`Lane32`], the opt-in single-precision kernel); both fill one
-//! 256-bit register.
+//! [`Simd`] abstracts the group over its number type: eight f64 ([`Lane`], the model's own
+//! precision: one 512-bit register with AVX-512, two 256-bit halves with AVX2) or eight f32
+//! ([`Lane32`], the opt-in single-precision kernel: one 256-bit register). The width is the
+//! same on every CPU, so the results do not depend on the instruction set.
 
 use super::micromechanics::{Local, STATES, U_O, U_R, V, XI_O, XI_R};
 
-/// Lanes per f64 group (four f64 fill one 256-bit register).
-pub(crate) const W: usize = 4;
+/// Lanes per f64 group: eight f64 fill one AVX-512 register. Measured with `corti bench
+/// active` (docs/active-model.md, "Eight f64 lanes"): on a Zen 5 core with AVX-512 the
+/// Boltzmann step is 1.2–1.4× faster than with four lanes; on AVX2 cores, where a group is
+/// two 256-bit halves, it is as fast as four lanes to within 0–10 %.
+pub(crate) const W: usize = 8;
 
 /// `W` segment values.
 pub(crate) type Lane = [f64; W];
@@ -185,15 +189,15 @@ macro_rules! simd_ops {
 }
 
 impl Simd for Lane {
-    const W: usize = 4;
-    const LOG2_W: usize = 2;
+    const W: usize = 8;
+    const LOG2_W: usize = 3;
     const TINY: f64 = 1e-280;
     const LAG: usize = 1;
     const FLUSH: f64 = super::FLUSH_BELOW;
     type Met = MetGroup;
-    type Steps = [Self; 2];
-    type Wide = [f64; 4];
-    simd_ops!(f64, 4);
+    type Steps = [Self; 3];
+    type Wide = [f64; 8];
+    simd_ops!(f64, 8);
     fn mets(locals: &[Local]) -> Vec<MetGroup> {
         MetGroup::all(locals)
     }

@@ -54,6 +54,27 @@ use micromechanics::Local;
 use pressure::Tridiagonal;
 use segments::Segments;
 
+/// The instruction set the kernels are dispatched to on this CPU (chosen at run time):
+/// `avx512` (x86-64-v4: a group of eight f64 segments is one 512-bit register), `avx2+fma`
+/// (x86-64-v3: two 256-bit halves), or `portable` (the compiler's code for the build
+/// target; on x86-64 without AVX2 and FMA every `mul_add` is a correctly rounded software
+/// call). The results are the same in each: the groups have the same width everywhere.
+pub fn instruction_set() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use faer::traits::pulp::Arch;
+        match Arch::new() {
+            Arch::V4(_) => "avx512",
+            Arch::V3(_) => "avx2+fma",
+            _ => "portable",
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        "portable"
+    }
+}
+
 /// A pressure magnitude (Pa) no physical stimulus reaches in the cochlea: beyond it the
 /// integration is declared diverged.
 pub const DIVERGED_PRESSURE_PA: f64 = 1e9;
@@ -756,7 +777,7 @@ impl Cochlea {
                     break;
                 }
             }
-            if self.state.steps % FLUSH_INTERVAL_STEPS == 0 {
+            if self.state.steps.is_multiple_of(FLUSH_INTERVAL_STEPS) {
                 self.kernel.flush_tiny(&mut self.state);
             }
         }

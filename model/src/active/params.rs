@@ -175,12 +175,13 @@ impl Integrator {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum Precision {
-    /// f64 throughout, four segments a 256-bit group: the model as specified (the default).
+    /// f64 throughout, eight segments a group (one AVX-512 register, or two AVX2 halves): the
+    /// model as specified (the default).
     #[default]
     F64,
     /// The opt-in single-precision kernel: state, coefficients and pressure solve in f32,
-    /// eight segments a 256-bit group, the Boltzmann remainder in f64 (it is a small
-    /// difference of large terms). Trapezoidal integrator only. It matches the f64 model
+    /// eight segments a 256-bit group, the Boltzmann remainder in a form without the
+    /// cancellation of its large terms (`met::remainder_f32`). Trapezoidal integrator only. It matches the f64 model
     /// within 0.5 % in amplitude and 0.02 mm in place from 0 to 100 dB SPL (the model tests
     /// check this).
     F32,

@@ -175,7 +175,7 @@ impl<S: Simd> Scan<S> {
     pub(crate) fn new(b: &[f64], down: bool) -> Self {
         let w = S::W;
         let ord: Vec<usize> = if down { (0..w).collect() } else { (0..w).rev().collect() };
-        let mut steps = [vec![0.0; w], vec![0.0; w], vec![0.0; w]];
+        let mut steps = vec![vec![0.0; w]; S::LOG2_W];
         let mut beta = vec![0.0; w];
         let mut prod = 1.0;
         for (j, &k) in ord.iter().enumerate() {

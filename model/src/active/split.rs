@@ -257,7 +257,7 @@ impl Mailbox {
                 return Some(slot.each_ref().map(|a| f64::from_bits(a.load(Ordering::Relaxed))));
             }
             spins += 1;
-            if spins % spins_before_yield == 0 {
+            if spins.is_multiple_of(spins_before_yield) {
                 if gone() {
                     return None;
                 }
@@ -743,7 +743,7 @@ fn work<S: Simd>(shared: &Shared<S>, k: Constants) {
                 return;
             }
             spins = spins.wrapping_add(1);
-            if spins % 256 != 0 || idle.elapsed() < SPIN_BEFORE_PARK {
+            if !spins.is_multiple_of(256) || idle.elapsed() < SPIN_BEFORE_PARK {
                 std::hint::spin_loop();
             } else {
                 std::thread::park_timeout(std::time::Duration::from_millis(50));
@@ -800,7 +800,7 @@ fn run_block<S: Simd, T: Sample>(
         #[allow(unsafe_code)]
         let out = unsafe { rows.part(j, &range) };
         half.step_apex(job.boltzmann, keep, p_m1, k.h, k.apex.term(flow), out);
-        if (job.steps + j as u64 + 1) % FLUSH_INTERVAL_STEPS == 0 {
+        if (job.steps + j as u64 + 1).is_multiple_of(FLUSH_INTERVAL_STEPS) {
             half.flush_tiny();
         }
     }

@@ -20,7 +20,7 @@
 //! (eliminate apex → base, substitute base → apex). The two recurrences are independent chains
 //! that the CPU overlaps with the vector work of the segments.
 //!
-//! The kernel is generic over its lane group ([`Simd`]): four f64 (the model's precision) or
+//! The kernel is generic over its lane group ([`Simd`]): eight f64 (the model's precision) or
 //! eight f32 (the opt-in single-precision kernel: state, coefficients and both recurrences in
 //! f32, the Boltzmann remainder in a cancellation-free form). `y` is formed in increment form,
 //! `y = v/2 + [(v/2 - q) + (2P - 2I) v/2]`, so that rounding the coefficients (to f32 in
@@ -225,7 +225,7 @@ impl<S: Simd> Trapezoidal<S> {
             || {
                 if *pending == Pending::None {
                     let first = clock.steps == 0;
-                    if clock.steps % 2 == 0 {
+                    if clock.steps.is_multiple_of(2) {
                         prepare::<S, true>(
                             update,
                             down,

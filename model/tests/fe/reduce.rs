@@ -215,7 +215,28 @@ fn the_repository_set_is_the_calibrated_export() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../params/fe_human_700.json");
     let file: FeSegments = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
     let fresh = &fixture().calibrated;
-    assert_eq!(file.segments, fresh.segments);
+    // The FE solve's rounding depends on the instruction set faer dispatches to (AVX-512,
+    // AVX2, scalar), so the file is the export to within rounding, not bit for bit: the
+    // segments' values within 1e-9 relative (their x_m and dx_m exactly).
+    assert_eq!(file.segments.len(), fresh.segments.len());
+    let near = |x: f64, y: f64| (x - y).abs() <= 1e-9 * y.abs();
+    let mut worst = 0.0_f64;
+    for (s, t) in file.segments.iter().zip(&fresh.segments) {
+        assert!(s.x_m == t.x_m && s.dx_m == t.dx_m, "{s:?} vs {t:?}");
+        for (x, y) in [
+            (s.cf_hz, t.cf_hz),
+            (s.k_n_per_m3, t.k_n_per_m3),
+            (s.m_bm_kg_per_m2, t.m_bm_kg_per_m2),
+            (s.eta, t.eta),
+            (s.r_pa_s_per_m, t.r_pa_s_per_m),
+        ] {
+            assert!(near(x, y), "{s:?} vs {t:?}");
+            worst = worst.max((x - y).abs() / y.abs());
+        }
+        // The near-field mass is zero at the apex: relative to the segments' largest.
+        assert!((s.m_nf_kg_per_m2 - t.m_nf_kg_per_m2).abs() <= 1e-9, "{s:?} vs {t:?}");
+    }
+    eprintln!("largest relative difference of a segment value: {worst:.1e}");
     let (a, b) = (file.active.expect("the file is calibrated"), fresh.active.clone().unwrap());
     let close = |x: f64, y: f64| (x - y).abs() <= 1e-6 * y.abs().max(1.0);
     assert!(close(a.met_sensitivity_scale, b.met_sensitivity_scale), "{a:?} vs {b:?}");
