@@ -10,9 +10,10 @@
 use super::micromechanics::{Local, STATES, U_O, U_R, V, XI_O, XI_R};
 
 /// Lanes per f64 group: eight f64 fill one AVX-512 register. Measured with `corti bench
-/// active` (docs/active-model.md, "Eight f64 lanes"): on a Zen 5 core with AVX-512 the
-/// Boltzmann step is 1.2–1.4× faster than with four lanes; on AVX2 cores, where a group is
-/// two 256-bit halves, it is as fast as four lanes to within 0–10 %.
+/// active` (docs/active-model.md, "Eight f64 lanes with AVX-512"): on a Zen 5 core with
+/// AVX-512 the Boltzmann step is 1.28–1.36× faster than with four lanes; where a group is two
+/// AVX2 halves it is 0–20 % slower than four lanes were (the same core without AVX-512; on a
+/// Zen 3 core the same within the noise).
 pub(crate) const W: usize = 8;
 
 /// `W` segment values.
