@@ -550,14 +550,16 @@ fn a_bag_made_from_a_wav_replays_to_the_same_place() {
 /// `corti record` writes what the nodes publish into an MCAP bag that the independent
 /// `rosbags` reads with the definitions the bag carries: every topic has messages, and the
 /// places in the bag are the ones the launcher received. A folder that exists, or one that
-/// cannot be created, is refused by name before anything is recorded.
+/// cannot be created, is refused by name before anything is recorded. Paced in real time, as
+/// a recorder records a live system: `as_fast_as_possible` on a Zen 5 VM (a cochlea at 4.6×
+/// real time) once left the recorder with 44 of the 60 decimated frames.
 #[test]
 fn corti_record_writes_a_bag_that_rosbags_reads() {
     let dir = corti_testkit::scratch::fresh("ros", "record");
     let bag = dir.join("run1");
     let script = format!(
         "$B/corti_cochlea --ros-args -r __ns:=/rec 2>/dev/null & C=$!
-        $B/corti_stimulus --ros-args -r __ns:=/rec -p pace:=as_fast_as_possible 2>/dev/null & S=$!
+        $B/corti_stimulus --ros-args -r __ns:=/rec -p pace:=realtime 2>/dev/null & S=$!
         $B/corti_readout --ros-args -r __ns:=/rec -p spike_fibres:=2 2>/dev/null & R=$!
         $B/corti record --output {bag} --ns /rec --duration 8 --frames-every 100 --cochleagram 2>{dir}/record.err & P=$!
         sleep 1
