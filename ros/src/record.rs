@@ -230,6 +230,16 @@ impl Recorder {
     }
 }
 
+/// What a recording holds.
+#[derive(Debug, Clone, Default)]
+pub struct Recording {
+    /// Messages written, per topic.
+    pub counts: Vec<(String, u64)>,
+    /// With `frames_every` > 0: the iceoryx2 frames received, and those lost (missing from the
+    /// publisher's sequence, or refused because the recorder was behind).
+    pub frames: Option<(u64, u64)>,
+}
+
 /// Records the outputs of the nodes under `namespace` into the new bag folder `out`, for
 /// `duration_s` (0: until Ctrl-C).
 pub async fn record(
@@ -239,7 +249,7 @@ pub async fn record(
     keep_free: u64,
     frames_every: u64,
     cochleagram: bool,
-) -> Result<Vec<(String, u64)>> {
+) -> Result<Recording> {
     let ns = crate::args::normalise_namespace(namespace)?;
     let id = Identity::new(&RosArgs { namespace: Some(ns.clone()), ..Default::default() }, "corti_record", &ns)?;
     let mut rec = Recorder::create(out, keep_free)?;
@@ -270,6 +280,7 @@ pub async fn record(
         }
     };
     tokio::pin!(stop);
+    let mut received = 0u64;
     loop {
         tokio::select! {
             _ = &mut stop => break,
@@ -277,6 +288,7 @@ pub async fn record(
             Some((channel, bytes)) = rx.recv() => rec.write_cdr(channel, &bytes),
             f = async { match frames.as_mut() { Some((sub, _)) => sub.rx.recv().await, None => std::future::pending().await } } => {
                 if let (Some(frame), Some((_, c))) = (f, frames.as_ref()) {
+                    received += 1;
                     for snapshot in decimate(&frame, frames_every) {
                         if let Ok(bytes) = corti_wire::cdr::encode(&snapshot) {
                             rec.write_cdr(*c, &bytes);
@@ -290,9 +302,10 @@ pub async fn record(
         }
     }
     let counts = rec.channels.iter().map(|c| (c.topic.clone(), c.count)).collect();
+    let frames = frames.map(|(sub, _)| (received, sub.lost.load(std::sync::atomic::Ordering::Relaxed)));
     rec.finish(out)?;
     drop(ctx);
-    Ok(counts)
+    Ok(Recording { counts, frames })
 }
 
 /// A topic the recorder records: its row, its `.msg` text, and a task that forwards the CDR
@@ -393,10 +406,13 @@ pub fn from_cli(a: &RecordArgs) -> Result<()> {
     if !(a.keep_free_mb.is_finite() && a.keep_free_mb >= 0.0) {
         bail!("--keep-free-mb {} is out of range: it must be >= 0", a.keep_free_mb);
     }
-    let counts =
+    let recording =
         rt.block_on(record(&out, &a.ns, a.duration, (a.keep_free_mb * 1e6) as u64, a.frames_every, a.cochleagram))?;
-    for (topic, n) in counts {
+    for (topic, n) in recording.counts {
         eprintln!("{topic}: {n} messages");
+    }
+    if let Some((received, lost)) = recording.frames {
+        eprintln!("iceoryx2 frames: {received} received, {lost} lost");
     }
     eprintln!("bag: {}", out.display());
     Ok(())

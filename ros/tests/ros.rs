@@ -551,20 +551,23 @@ fn a_bag_made_from_a_wav_replays_to_the_same_place() {
 /// `rosbags` reads with the definitions the bag carries: every topic has messages, and the
 /// places in the bag are the ones the launcher received. A folder that exists, or one that
 /// cannot be created, is refused by name before anything is recorded. Paced in real time, as
-/// a recorder records a live system: `as_fast_as_possible` on a Zen 5 VM (a cochlea at 4.6×
-/// real time) once left the recorder with 44 of the 60 decimated frames.
+/// a recorder records a live system, with a cochlea that never sheds (`max_backlog_s: 0`: a
+/// loaded machine costs time, not frames). The recorder is stopped (Ctrl-C) a second after
+/// the launcher has received the tone's last place, not at a fixed time: a fixed 8 s once
+/// ended it 11 ms before the tone's end on a loaded machine (49 of 60 frames and neural
+/// frames). Every frame of the tone is in the bag or counted as lost by the recorder.
 #[test]
 fn corti_record_writes_a_bag_that_rosbags_reads() {
     let dir = corti_testkit::scratch::fresh("ros", "record");
     let bag = dir.join("run1");
     let script = format!(
-        "$B/corti_cochlea --ros-args -r __ns:=/rec 2>/dev/null & C=$!
+        "$B/corti_cochlea --ros-args -r __ns:=/rec -p max_backlog_s:=0 2>/dev/null & C=$!
         $B/corti_stimulus --ros-args -r __ns:=/rec -p pace:=realtime 2>/dev/null & S=$!
         $B/corti_readout --ros-args -r __ns:=/rec -p spike_fibres:=2 2>/dev/null & R=$!
-        $B/corti record --output {bag} --ns /rec --duration 8 --frames-every 100 --cochleagram 2>{dir}/record.err & P=$!
+        $B/corti record --output {bag} --ns /rec --duration 120 --frames-every 100 --cochleagram 2>{dir}/record.err & P=$!
         sleep 1
         $B/corti launch --external --ears rec --freqs 1000 --json; rc=$?
-        wait $P; r=$?
+        sleep 1; kill -INT $P; wait $P; r=$?
         $B/corti record --output {bag} --duration 1 2>>{dir}/refused.err; echo \"again=$?\" >&2
         $B/corti record --output /proc/corti-no/bag --duration 1 2>>{dir}/refused.err; echo \"proc=$?\" >&2
         kill -INT $C $S $R; wait
@@ -608,13 +611,25 @@ fn corti_record_writes_a_bag_that_rosbags_reads() {
     );
     assert_eq!(last["stimulus_frequency"], 1000.0);
     assert!(v["neural_frames"].as_u64().unwrap() >= 40 && v["neural_channels"] == 100, "{v}");
+    let record_err = std::fs::read_to_string(dir.join("record.err")).unwrap_or_default();
     // Two fibres per channel and type, 100 channels, a 60 ms tone and the silence around it:
     // the high-spontaneous fibres alone fire about 200 × 50 spikes/s × 0.06 s in it.
     assert!(v["spikes"].as_u64().unwrap_or(0) >= 300 && v["spike_types"] == serde_json::json!([0, 1, 2]), "{v}");
-    // Decimated frames (the 60 ms tone: 60 of them): a 1 kHz snapshot of the 700 RL displacements, never above the peak the
-    // cochlea's own profile (another path: DDS, not shared memory) gives for its window.
+    // Decimated frames: a 1 kHz snapshot of the 700 RL displacements, one per frame of 100
+    // steps the recorder received, never above the peak the cochlea's own profile (another
+    // path: DDS, not shared memory) gives for its window. The 60 ms tone is 60 frames: each is
+    // in the bag or counted lost, and most (the recorder buffers 16 ms) are in the bag.
+    let frames = record_err
+        .lines()
+        .find_map(|l| l.strip_prefix("iceoryx2 frames: "))
+        .and_then(|l| l.strip_suffix(" lost"))
+        .and_then(|l| l.split_once(" received, "))
+        .and_then(|(r, l)| Some((r.parse::<u64>().ok()?, l.parse::<u64>().ok()?)));
+    let Some((received, lost)) = frames else { panic!("no frame count from the recorder: {record_err}") };
     let snapshots = v["snapshots"].as_u64().unwrap_or(0);
-    assert!(snapshots >= 50 && v["snapshot_segments"] == 700, "{v}");
+    assert_eq!(snapshots, received, "one snapshot per frame received: {v}\n{record_err}");
+    assert_eq!(received + lost, 60, "every frame of the tone recorded or counted: {record_err}");
+    assert!(snapshots >= 30 && v["snapshot_segments"] == 700, "{v}\n{record_err}");
     assert!(v["snapshots_checked"].as_u64().unwrap_or(0) >= snapshots * 9 / 10, "{v}");
     assert!(v["snapshot_excess"].as_f64().unwrap_or(1.0) <= 0.0, "{v}");
     assert!(v["snapshot_max"].as_f64().unwrap_or(0.0) > 0.0, "{v}");
