@@ -52,6 +52,9 @@ pub enum Command {
     /// Distortion-product otoacoustic emissions in the sealed ear canal of the two-port middle
     /// ear: one point, a DP-gram (`--f2 FROM:TO:1/4oct`) or an I/O function (`--l2 FROM:TO:STEP`).
     Dpoae(DpoaeArgs),
+    /// Click-evoked (transient-evoked) otoacoustic emissions in the sealed ear canal of the
+    /// two-port middle ear: one click level, or an I/O function (`--level FROM:TO:STEP`).
+    Teoae(TeoaeArgs),
     /// DDS-Security (SROS2) keystores without a ROS install: `create-keystore DIR`, then
     /// `create-enclave DIR /NAME` for each enclave. The nodes use it with
     /// `ROS_SECURITY_ENABLE=true ROS_SECURITY_KEYSTORE=DIR` and `--ros-args --enclave /NAME`
@@ -112,6 +115,46 @@ pub struct DpoaeArgs {
     /// under the primaries) or `rest`.
     #[arg(long, value_enum, default_value = "working-point")]
     pub linearise: LineariseArg,
+}
+
+/// `corti teoae`.
+#[derive(Debug, Clone, Args)]
+pub struct TeoaeArgs {
+    /// Model options (the middle ear is the two-port of `--middle-ear`).
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// The click's peak-equivalent level in the ear canal, dB peSPL (the rms level of the tone
+    /// of equal peak-to-peak pressure), or an I/O function `FROM:TO:STEP` or a list.
+    #[arg(long, default_value = "80", allow_hyphen_values = true)]
+    pub level: String,
+    /// `nonlinear`: clicks of +1, +1, +1 and −3, whose mean cancels the click and everything
+    /// linear in it; `linear`: four equal clicks (the response to one, the click included).
+    #[arg(long, value_enum, default_value = "nonlinear")]
+    pub mode: ClickModeArg,
+    /// The middle ear (as `corti dpoae --middle-ear`).
+    #[arg(long, value_enum, default_value = "two-port")]
+    pub middle_ear: MiddleEarArg,
+    /// One click per frame, s (0.02: 50 clicks/s).
+    #[arg(long, default_value_t = 0.02, allow_negative_numbers = true)]
+    pub frame: f64,
+    /// Where the analysed part of a frame starts after the click, s.
+    #[arg(long, default_value_t = 0.0025, allow_negative_numbers = true)]
+    pub window_start: f64,
+    /// One JSON object per level (one line each).
+    #[arg(long)]
+    pub json: bool,
+    /// Write the response (one level) or the I/O function (several) as a PNG.
+    #[arg(long, value_name = "FILE.png")]
+    pub plot: Option<PathBuf>,
+}
+
+/// The click weights of `corti teoae`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ClickModeArg {
+    /// +1, +1, +1, −3.
+    Nonlinear,
+    /// Four equal clicks.
+    Linear,
 }
 
 /// The linearisation of `corti dpoae --sources`.

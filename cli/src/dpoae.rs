@@ -44,12 +44,18 @@ pub fn parse_f2(spec: &str) -> Result<Vec<f64>> {
 
 /// The model of `a` with the two-port middle ear it names.
 fn config(a: &DpoaeArgs) -> Result<CochleaConfig> {
-    let mut c = model_config(&a.model)?;
-    if a.model.integrator.is_none() && a.model.config.is_none() {
+    emission_config(&a.model, a.middle_ear)
+}
+
+/// The model of `model` for an emission: the two-port middle ear `middle_ear`, and the RK4
+/// integrator unless the options name one (its emissions are converged at 10 µs).
+pub fn emission_config(model: &crate::cli::ModelArgs, middle_ear: MiddleEarArg) -> Result<CochleaConfig> {
+    let mut c = model_config(model)?;
+    if model.integrator.is_none() && model.config.is_none() {
         c.integrator = Integrator::Rk4;
     }
     c.params.stapes = Stapes::TwoPort;
-    c.params.two_port = match a.middle_ear {
+    c.params.two_port = match middle_ear {
         MiddleEarArg::TwoPort => {
             TwoPort { ear_canal_volume_m3: c.params.two_port.ear_canal_volume_m3, ..TwoPort::default() }
         }
@@ -64,15 +70,38 @@ fn config(a: &DpoaeArgs) -> Result<CochleaConfig> {
 struct Point<'a> {
     #[serde(flatten)]
     dp: &'a Dpoae,
-    level_ref: &'static str,
-    middle_ear: &'static str,
     v_ec_m3: f64,
     dur_s: f64,
+    #[serde(flatten)]
+    run: Run,
+}
+
+/// What every emission's JSON object says of its run: the level convention, the middle ear,
+/// the model's grid, integrator and MET, and the wall-clock seconds it took.
+#[derive(Debug, Serialize)]
+pub struct Run {
+    level_ref: &'static str,
+    middle_ear: &'static str,
     n_segments: usize,
     dt_s: f64,
     scheme: &'static str,
     met: &'static str,
     wall_s: f64,
+}
+
+impl Run {
+    /// The run of `c` with `middle_ear`, levels in `level_ref`, `wall_s` long.
+    pub fn new(c: &CochleaConfig, level_ref: &'static str, middle_ear: MiddleEarArg, wall_s: f64) -> Self {
+        Self {
+            level_ref,
+            middle_ear: middle_ear_name(middle_ear),
+            n_segments: c.params.segments,
+            dt_s: c.params.dt_s,
+            scheme: c.integrator.as_str(),
+            met: c.met.as_str(),
+            wall_s,
+        }
+    }
 }
 
 #[derive(Debug, Serialize)]
@@ -112,15 +141,9 @@ pub fn run(a: &DpoaeArgs) -> Result<()> {
         for (dp, wall) in &results {
             let point = Point {
                 dp,
-                level_ref: LEVEL_REF,
-                middle_ear: name,
                 v_ec_m3: c.params.two_port.ear_canal_volume_m3,
                 dur_s: a.duration,
-                n_segments: c.params.segments,
-                dt_s: c.params.dt_s,
-                scheme: c.integrator.as_str(),
-                met: c.met.as_str(),
-                wall_s: *wall,
+                run: Run::new(&c, LEVEL_REF, a.middle_ear, *wall),
             };
             println!("{}", serde_json::to_string(&point)?);
         }
@@ -179,7 +202,8 @@ fn point(a: &DpoaeArgs, f2: f64, l2: f64) -> DpoaeParams {
     }
 }
 
-fn middle_ear_name(m: MiddleEarArg) -> &'static str {
+/// The name of a middle ear in the output (`two-port`, `talmadge`, `talmadge-21.4`).
+pub fn middle_ear_name(m: MiddleEarArg) -> &'static str {
     match m {
         MiddleEarArg::TwoPort => "two-port",
         MiddleEarArg::Talmadge => "talmadge",

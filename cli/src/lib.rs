@@ -9,6 +9,7 @@
 //! - [`levels`]: `corti levels`, the characteristic place against level.
 //! - [`neural`]: `corti neural`, the three fibre types of a tone's CF channel against level.
 //! - [`dpoae`]: `corti dpoae`, distortion-product otoacoustic emissions.
+//! - [`teoae`]: `corti teoae`, click-evoked otoacoustic emissions.
 //! - [`fe`]: `corti fe`, the finite-element box model and its export for the active model.
 //! - [`fe_time`]: `corti fe --time-domain`, the box model's travelling wave in time (Fig. 4).
 //! - [`pictures`]: cochleagrams and neurograms of any run of `corti simulate`.
@@ -23,3 +24,4 @@ pub mod levels;
 pub mod neural;
 pub mod pictures;
 pub mod simulate;
+pub mod teoae;

@@ -672,6 +672,47 @@ fn dpoae_reports_points_dp_grams_and_io_functions() {
     }
 }
 
+/// `corti teoae`: one level's JSON has the click's calibration, the response, noise,
+/// reproducibility and five half-octave bands with latencies, and states the conventions; an
+/// I/O function writes its PNG and a level's response its own; bad input names the option.
+#[test]
+fn teoae_reports_levels_bands_and_latencies() {
+    let out = corti(&["teoae", "--level", "80", "--json"]);
+    let lines = json_lines(&out);
+    assert_eq!(lines.len(), 1);
+    let p = &lines[0];
+    for key in ["click_peak_to_peak_pa", "response_db_spl_rms", "noise_db_spl_rms", "reproducibility_pct", "window_s"] {
+        assert!(p[key].is_number() || p[key].is_array(), "{key} missing: {p}");
+    }
+    assert!(p["level_ref"].as_str().unwrap().contains("peSPL"), "{p}");
+    assert_eq!(p["scheme"], "rk4");
+    assert_eq!(p["params"]["mode"], "nonlinear");
+    let bands = p["bands"].as_array().unwrap();
+    assert_eq!(bands.len(), 5);
+    assert!(bands.iter().all(|b| b["latency_s"].as_f64().is_some_and(|t| t > 0.0 && t < 0.02)), "{p}");
+    // 80 dB peSPL: p-p = 2 √2 · 20 µPa · 10^4.
+    assert!((p["click_peak_to_peak_pa"].as_f64().unwrap() - 0.565_685).abs() < 1e-5, "{p}");
+    let dir = scratch("teoae");
+    let io = dir.join("io.png");
+    let out = corti(&["teoae", "--level", "60:80:10", "--plot", io.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success() && text.contains("nonlinear mode") && text.lines().count() == 5, "{text}");
+    assert_eq!(png_size(&io), (900, 540));
+    let wave = dir.join("wave.png");
+    let out = corti(&["teoae", "--mode", "linear", "--plot", wave.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(png_size(&wave), (900, 540));
+    for (args, needle) in [
+        (&["teoae", "--level", "120"][..], "level_db_pespl"),
+        (&["teoae", "--frame", "0.5"][..], "frame_s"),
+        (&["teoae", "--level", "x"][..], "--level"),
+    ] {
+        let out = corti(args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains(needle), "{args:?}: {err}");
+    }
+}
+
 /// `corti dpoae --sources`: one JSON object per product whose shares add up to the recorded DP
 /// (superposition, checked in the model's tests; here that the CLI reports it), one share per
 /// segment; the text table and the PNG; a range refused.

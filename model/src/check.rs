@@ -48,6 +48,11 @@ pub fn check(field: &'static str, value: f64, ok: bool, bound: &'static str) -> 
     }
 }
 
+/// `value` finite and within `[lo, hi]`.
+pub fn within(field: &'static str, value: f64, lo: f64, hi: f64, bound: &'static str) -> Result<(), OutOfRange> {
+    check(field, value, value >= lo && value <= hi, bound)
+}
+
 /// `value` finite and `> 0`.
 pub fn positive(field: &'static str, value: f64) -> Result<(), OutOfRange> {
     check(field, value, value > 0.0, "finite and > 0")

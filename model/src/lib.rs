@@ -17,7 +17,7 @@
 //! - [`hearing_loss`]: an audiogram's loss split into the OHCs' part (a smooth map of their gain
 //!   along the cochlea, fitted to the model's own thresholds) and the IHCs' (the neural drive).
 //! - [`oae`]: distortion-product otoacoustic emissions in the ear-canal pressure of the two-port
-//!   middle ear.
+//!   middle ear, and click-evoked ones ([`oae::teoae`]).
 //! - [`check`]: the range errors every parameter type shares.
 //!
 //! SI units throughout (metres, seconds, pascals, volts); names carry the unit where a number

@@ -20,12 +20,16 @@
 //! physiological noise: the floor shows what is not steady, and numerical noise). A DP is
 //! *present* when it is at least 6 dB above the floor; the response is *steady* when the two
 //! halves of the window agree within 1 dB at `f_dp` and the floor is below −30 dB SPL.
+//!
+//! Click-evoked emissions (TEOAEs) are in [`teoae`].
+
+pub mod teoae;
 
 pub use faer::c64;
 
 use crate::active::linear::LinearError;
 use crate::active::{Cochlea, CochleaConfig, Frames, Met, ModelError, Stapes, StapesInput, StepError, Threads};
-use crate::check::OutOfRange;
+use crate::check::{within, OutOfRange};
 use crate::stimulus::{db_spl_to_pa, pa_to_db_spl, STAPES_VELOCITY_PER_PA};
 
 /// The scissors paradigm of Kummer, Janssen & Arnold (1998): `L1 = 0.4 L2 + 39` dB.
@@ -169,13 +173,6 @@ pub fn primaries(p: &DpoaeParams) -> (f64, f64) {
 }
 
 fn validate(p: &DpoaeParams, dt_s: f64) -> Result<(), OutOfRange> {
-    let within = |field: &'static str, v: f64, lo: f64, hi: f64, bound: &'static str| {
-        if v.is_finite() && v >= lo && v <= hi {
-            Ok(())
-        } else {
-            Err(OutOfRange::new(field, v, bound))
-        }
-    };
     within("window_s", p.window_s, 0.02, 1.0, ">= 0.02 and <= 1 s")?;
     within("onset_s", p.onset_s, 0.0, 0.1, ">= 0 and <= 0.1 s")?;
     within("duration_s", p.duration_s, p.window_s + p.onset_s, 10.0, ">= window_s + onset_s and <= 10 s")?;

@@ -26,5 +26,6 @@ mod model {
     mod sound;
     mod speech;
     mod stability;
+    mod teoae;
     mod threads;
 }

@@ -22,6 +22,7 @@ fn run(cli: &Cli) -> Result<()> {
         Command::Security { what } => security(what),
         Command::Neural(args) => corti::neural::run(args),
         Command::Dpoae(args) => corti::dpoae::run(args),
+        Command::Teoae(args) => corti::teoae::run(args),
     }
 }
 
