@@ -20,9 +20,10 @@
 //! the first `window_start_s`.
 //!
 //! **Analysis.** Each buffer is the mean of its four frames, `r(t) = (r_1 + r_2 + r_3 + r_4) /
-//! 4`, `t` from the click's onset. It is windowed from `window_start_s` (2.5 ms, past the
-//! click and the canal's ringing) to the frame's end with 1 ms raised-cosine edges and read by
-//! its DFT (bins of `1 / frame_s`). Reported: the response `(A + B) / 2` and the noise
+//! 4`, `t` from the click's onset: one period of the train's periodic response. It is limited
+//! to 0.5–5 kHz (its DFT's bins of `1 / frame_s` outside are dropped: exact for a period), then
+//! windowed from `window_start_s` (2.5 ms, past the click and the canal's ringing) to the
+//! frame's end with 1 ms raised-cosine edges, and read by its DFT. Reported: the response `(A + B) / 2` and the noise
 //! `(A - B) / 2` (a deterministic model has no physiological noise: the noise shows what is
 //! not periodic) as rms levels in dB re 20 µPa **rms** (the clinic's convention for a
 //! waveform) over 0.5–5 kHz and in half-octave bands at 1, 1.4, 2, 2.8 and 4 kHz, the
@@ -146,8 +147,8 @@ pub struct Teoae {
     /// click's onset (not windowed; not in the JSON).
     #[serde(skip_serializing)]
     pub response_pa: Vec<f64>,
-    /// The same, windowed and limited to 0.5–5 kHz, Pa (what a clinical device shows; not in
-    /// the JSON).
+    /// The same limited to 0.5–5 kHz, then windowed, Pa (what is analysed, and what a clinical
+    /// device shows; not in the JSON).
     #[serde(skip_serializing)]
     pub response_band_pa: Vec<f64>,
     /// The step, s.
@@ -241,11 +242,19 @@ pub fn measure(config: &CochleaConfig, p: &TeoaeParams) -> Result<Teoae, OaeErro
     let (a, b) = (buffer(p.warmup_groups), buffer(p.warmup_groups + 1));
     let response: Vec<f64> = a.iter().zip(&b).map(|(x, y)| 0.5 * (x + y)).collect();
     let noise: Vec<f64> = a.iter().zip(&b).map(|(x, y)| 0.5 * (x - y)).collect();
+    // Filter, then window (as a clinical device does): each mean frame is one period of the
+    // train's periodic response, so its DFT has no leakage, and the band 0.5–5 kHz is cut
+    // from it exactly. Windowing first would spread the large sub-0.5 kHz part of the derived
+    // response (the MET's rectified, slow residual) into the band through the window's edges.
+    let f_max = OVERALL_HZ[1] * 2f64.powf(0.25);
     let window = analysis_window(frame_steps, start, dt);
-    let windowed = |x: &[f64]| -> Vec<f64> { x.iter().zip(&window).map(|(v, w)| v * w).collect() };
-    let (wr, wn, wa, wb) = (windowed(&response), windowed(&noise), windowed(&a), windowed(&b));
-    let spectrum_r = Spectrum::new(&wr, dt, OVERALL_HZ[1] * 2f64.powf(0.25));
-    let spectrum_n = Spectrum::new(&wn, dt, OVERALL_HZ[1] * 2f64.powf(0.25));
+    let prepared = |x: &[f64]| -> Vec<f64> {
+        let band = Spectrum::new(x, dt, f_max).analytic(OVERALL_HZ);
+        band.iter().zip(&window).map(|((re, _), w)| re * w).collect()
+    };
+    let (wr, wn, wa, wb) = (prepared(&response), prepared(&noise), prepared(&a), prepared(&b));
+    let spectrum_r = Spectrum::new(&wr, dt, f_max);
+    let spectrum_n = Spectrum::new(&wn, dt, f_max);
     let bands = BAND_CENTRES_HZ
         .iter()
         .map(|&c| {
@@ -272,7 +281,7 @@ pub fn measure(config: &CochleaConfig, p: &TeoaeParams) -> Result<Teoae, OaeErro
         reproducibility_pct: if reproducibility.is_finite() { reproducibility } else { 0.0 },
         bands,
         window_s: [start as f64 * dt, frame_steps as f64 * dt],
-        response_band_pa: spectrum_r.analytic(OVERALL_HZ).into_iter().map(|(re, _)| re).collect(),
+        response_band_pa: wr,
         response_pa: response,
         dt_s: dt,
     })

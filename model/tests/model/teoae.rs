@@ -2,13 +2,14 @@
 //! own earlier output. The model's only nonlinearity is the MET, so with it linear the
 //! derived (nonlinear-mode) response is at the numerical floor; the derived mean cancels the
 //! click itself; the click is the level asked for in the ear canal; a saturating MET makes the
-//! emission grow compressively at high levels.
+//! emission grow compressively at high levels; the travelling wave sends low frequencies back
+//! later.
 
 use corti_model::active::{CochleaConfig, Integrator, Met, Stapes};
 use corti_model::oae::teoae::{measure, ClickMode, TeoaeParams};
 
-/// The RK4 integrator: its emissions are converged at 10 µs (the trapezoidal rule's high
-/// bands are not, for a click's broad spectrum; the overall levels agree within 0.2 dB).
+/// The RK4 integrator: its emissions are converged at 10 µs (the trapezoidal rule's bands
+/// at 2–4 kHz are not, for a click's broad spectrum; the overall levels agree within 2 dB).
 fn ear(met: Met) -> CochleaConfig {
     let mut c = CochleaConfig { met, integrator: Integrator::Rk4, ..Default::default() };
     c.params.stapes = Stapes::TwoPort;
@@ -81,6 +82,19 @@ fn the_emission_grows_compressively_at_high_levels() {
         lo.response_db_spl_rms,
         hi.response_db_spl_rms
     );
+}
+
+/// A travelling-wave cochlea sends the low frequencies back later: at 80 and 90 dB peSPL the
+/// 1 kHz band's latency exceeds the 4 kHz band's by over 2 ms (human ears: about 10 against
+/// 4–5 ms).
+#[test]
+fn the_low_frequencies_come_back_later() {
+    let c = ear(Met::Boltzmann);
+    for level in [80.0, 90.0] {
+        let t = measure(&c, &TeoaeParams { level_db_pespl: level, ..Default::default() }).unwrap();
+        let (low, high) = (t.bands[0].latency_s, t.bands[4].latency_s);
+        assert!(low > high + 2e-3, "{level} dB peSPL: 1 kHz {:.1} ms, 4 kHz {:.1} ms", low * 1e3, high * 1e3);
+    }
 }
 
 /// Bad parameters and the flat middle ear are refused, naming the field.
