@@ -35,7 +35,7 @@ use crate::active::{Cochlea, CochleaConfig, Frames, Met, Stapes, StapesInput};
 use crate::check::{within, OutOfRange};
 use crate::stimulus::{db_spl_to_pa, REFERENCE_PRESSURE_PA, STAPES_VELOCITY_PER_PA};
 
-use super::OaeError;
+use super::{c64, OaeError};
 
 /// How the clicks of a group of four are weighted.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -250,7 +250,7 @@ pub fn measure(config: &CochleaConfig, p: &TeoaeParams) -> Result<Teoae, OaeErro
     let window = analysis_window(frame_steps, start, dt);
     let prepared = |x: &[f64]| -> Vec<f64> {
         let band = Spectrum::new(x, dt, f_max).analytic(OVERALL_HZ);
-        band.iter().zip(&window).map(|((re, _), w)| re * w).collect()
+        band.iter().zip(&window).map(|(a, w)| a.re * w).collect()
     };
     let (wr, wn, wa, wb) = (prepared(&response), prepared(&noise), prepared(&a), prepared(&b));
     let spectrum_r = Spectrum::new(&wr, dt, f_max);
@@ -309,11 +309,12 @@ fn analysis_window(n: usize, start: usize, dt: f64) -> Vec<f64> {
         .collect()
 }
 
-/// The DFT of a frame up to `f_max` (bins of `1 / T`), `X_k = Σ x_j e^{-i 2π k j / n}`, with
-/// the sampling times for the band signals.
+/// The DFT of a frame up to `f_max` as complex amplitudes re `cos` ([`super::amplitude`]:
+/// `A_k = (2 / n) Σ_j x_j e^{-i 2π k j / n}`, bins of `1 / T`), with the sampling step for the
+/// band signals.
 struct Spectrum {
-    /// `(re, im)` of bins 0, 1, … up to `f_max`.
-    bins: Vec<(f64, f64)>,
+    /// `A_k` of bins 0, 1, … up to `f_max`.
+    bins: Vec<c64>,
     n: usize,
     dt: f64,
 }
@@ -323,20 +324,12 @@ impl Spectrum {
         let n = x.len();
         let df = 1.0 / (n as f64 * dt);
         let kmax = ((f_max / df).ceil() as usize).min(n / 2);
-        let bins = (0..=kmax)
-            .map(|k| {
-                let w = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
-                x.iter().enumerate().fold((0.0, 0.0), |(re, im), (j, &v)| {
-                    let (s, c) = (w * j as f64).sin_cos();
-                    (re + v * c, im - v * s)
-                })
-            })
-            .collect();
+        let bins = (0..=kmax).map(|k| super::amplitude(x, 0.0, dt, k as f64 * df)).collect();
         Self { bins, n, dt }
     }
 
     /// The bins in `[lo, hi)` Hz.
-    fn band(&self, [lo, hi]: [f64; 2]) -> impl Iterator<Item = (usize, (f64, f64))> + '_ {
+    fn band(&self, [lo, hi]: [f64; 2]) -> impl Iterator<Item = (usize, c64)> + '_ {
         let df = 1.0 / (self.n as f64 * self.dt);
         self.bins
             .iter()
@@ -345,28 +338,25 @@ impl Spectrum {
             .filter(move |&(k, _)| k > 0 && k as f64 * df >= lo && (k as f64 * df) < hi)
     }
 
-    /// The rms over the frame of the frame's part in `[lo, hi)` (Parseval: `2 |X_k|² / n²`
-    /// a bin), in dB re 20 µPa rms.
+    /// The rms over the frame of the frame's part in `[lo, hi)` (Parseval: `|A_k|² / 2` a
+    /// bin), in dB re 20 µPa rms.
     fn rms_db(&self, edges: [f64; 2]) -> f64 {
-        let n2 = (self.n * self.n) as f64;
-        let ms: f64 = self.band(edges).map(|(_, (re, im))| 2.0 * (re * re + im * im) / n2).sum();
+        let ms: f64 = self.band(edges).map(|(_, a)| 0.5 * a.norm_sqr()).sum();
         20.0 * (ms.sqrt() / REFERENCE_PRESSURE_PA).log10()
     }
 
-    /// The analytic signal of the band `[lo, hi)`, `a_j = (2 / n) Σ_k X_k e^{i 2π k j / n}`
-    /// over its bins (its real part is the band's part of the frame).
-    fn analytic(&self, edges: [f64; 2]) -> Vec<(f64, f64)> {
-        let bins: Vec<(usize, (f64, f64))> = self.band(edges).collect();
-        let scale = 2.0 / self.n as f64;
+    /// The analytic signal of the band `[lo, hi)`, `a_j = Σ_k A_k e^{i 2π k j / n}` over its
+    /// bins (its real part is the band's part of the frame).
+    fn analytic(&self, edges: [f64; 2]) -> Vec<c64> {
+        let bins: Vec<(usize, c64)> = self.band(edges).collect();
         (0..self.n)
             .map(|j| {
-                let (mut re, mut im) = (0.0, 0.0);
-                for &(k, (xr, xi)) in &bins {
-                    let (s, c) = (2.0 * std::f64::consts::PI * ((k * j) % self.n) as f64 / self.n as f64).sin_cos();
-                    re += xr * c - xi * s;
-                    im += xr * s + xi * c;
-                }
-                (re * scale, im * scale)
+                bins.iter()
+                    .map(|&(k, a)| {
+                        let (s, c) = (2.0 * std::f64::consts::PI * ((k * j) % self.n) as f64 / self.n as f64).sin_cos();
+                        a * c64::new(c, s)
+                    })
+                    .sum()
             })
             .collect()
     }
@@ -374,8 +364,8 @@ impl Spectrum {
     /// The energy centroid of the analytic signal of the band `[lo, hi)`, s.
     fn centroid_s(&self, edges: [f64; 2]) -> f64 {
         let (mut num, mut den) = (0.0, 0.0);
-        for (j, (re, im)) in self.analytic(edges).into_iter().enumerate() {
-            let e = re * re + im * im;
+        for (j, a) in self.analytic(edges).into_iter().enumerate() {
+            let e = a.norm_sqr();
             num += e * j as f64 * self.dt;
             den += e;
         }
@@ -413,7 +403,7 @@ mod tests {
         assert!((level - 20.0 * (rms / REFERENCE_PRESSURE_PA).log10()).abs() < 0.05, "{level}");
         // The band's real signal is the burst (its spectrum lies inside the band).
         let back = s.analytic([1000.0, 3000.0]);
-        let err = back.iter().zip(&x).map(|((re, _), v)| (re - v).abs()).fold(0.0, f64::max);
+        let err = back.iter().zip(&x).map(|(a, v)| (a.re - v).abs()).fold(0.0, f64::max);
         assert!(err < 1e-3, "{err}");
     }
 
