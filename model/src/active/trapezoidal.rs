@@ -432,84 +432,67 @@ struct Carry<S: Simd> {
     flow: S::Wide,
 }
 
-impl<'a, S: Simd> Pass<'a, S> {
+impl<S: Simd> Pass<'_, S> {
     /// `TOP_DOWN`: base → apex; otherwise apex → base.
     ///
     /// The next step's explicit part of a group runs `S::LAG` groups behind its update
     /// (software pipelining): the Boltzmann remainder's latency then overlaps with the next
     /// groups' updates instead of holding up the elimination chain.
     /// `KEEP`: store the whole new state in `groups`, not only `p` and `nl`.
+    ///
+    /// The groups are visited by index, every array indexed by the same `g`: one index
+    /// register serves the coefficients, the state, the pending step and the five output
+    /// rows, where iterators zipped over nine slices would step (and spill) nine pointers.
     #[inline(always)]
     fn run<T: Sample, const TOP_DOWN: bool, const BOLTZMANN: bool, const KEEP: bool>(
         &self,
-        groups: &'a mut [StateGroup<S>],
-        pending: &'a mut [PendingGroup<S>],
-        out: [&'a mut [T]; 5],
+        groups: &mut [StateGroup<S>],
+        pending: &mut [PendingGroup<S>],
+        out: [&mut [T]; 5],
     ) -> Option<f64> {
+        let n = self.update.len();
         let w = S::W;
         let [o_xr, o_xb, o_ur, o_v, o_p] = out;
+        let (groups, pending, dir) = (&mut groups[..n], &mut pending[..n], &self.dir[..n]);
+        let mut rows =
+            [&mut o_xr[..n * w], &mut o_xb[..n * w], &mut o_ur[..n * w], &mut o_v[..n * w], &mut o_p[..n * w]];
         let mut carry = Carry { p: 0.0, z: 0.0, abs_sum: S::default(), flow: S::Wide::default() };
-        let rows = o_xr
-            .chunks_exact_mut(w)
-            .zip(o_xb.chunks_exact_mut(w))
-            .zip(o_ur.chunks_exact_mut(w))
-            .zip(o_v.chunks_exact_mut(w))
-            .zip(o_p.chunks_exact_mut(w));
-        let groups = self.update.iter().zip(self.dir).zip(groups.iter_mut()).zip(pending.iter_mut()).zip(rows);
-        let mut behind: Lag<'a, S> = [None, None];
-        if TOP_DOWN {
-            for (g, group) in groups.enumerate() {
-                self.visit::<T, TOP_DOWN, BOLTZMANN, KEEP>(group, g, &mut behind, &mut carry);
-            }
-        } else {
-            let n = self.update.len();
-            for (j, group) in groups.rev().enumerate() {
-                self.visit::<T, TOP_DOWN, BOLTZMANN, KEEP>(group, n - 1 - j, &mut behind, &mut carry);
+        let mut behind: Lag<S> = [None, None];
+        for j in 0..n {
+            let g = if TOP_DOWN { j } else { n - 1 - j };
+            let new = self.update_group::<T, TOP_DOWN, BOLTZMANN, KEEP>(g, dir, groups, pending, &mut rows, &mut carry);
+            let oldest = if S::LAG >= 2 {
+                let o = behind[0].take();
+                behind[0] = std::mem::replace(&mut behind[1], Some(new));
+                o
+            } else {
+                std::mem::replace(&mut behind[1], Some(new))
+            };
+            if let Some(prev) = oldest {
+                self.next_step::<TOP_DOWN, BOLTZMANN>(prev, dir, pending, &mut carry);
             }
         }
         for prev in behind.into_iter().flatten() {
-            self.next_step::<TOP_DOWN, BOLTZMANN>(prev, &mut carry);
+            self.next_step::<TOP_DOWN, BOLTZMANN>(prev, dir, pending, &mut carry);
         }
         // A sum of magnitudes: NaN and infinity stick, and any |p| beyond the bound shows.
         (carry.abs_sum.total() < DIVERGED_PRESSURE_PA).then(|| S::wide_total(carry.flow))
     }
 
-    /// Group `g` of a pass: its update, then the next step of the group `S::LAG` before it.
-    #[inline(always)]
-    fn visit<T: Sample, const TOP_DOWN: bool, const BOLTZMANN: bool, const KEEP: bool>(
-        &self,
-        item: Item<'a, S, T>,
-        g: usize,
-        behind: &mut Lag<'a, S>,
-        carry: &mut Carry<S>,
-    ) {
-        let ((((u, d), s), pg), ((((a, b), c), e), f)) = item;
-        let (q, nstar_h2) = self.update_group::<T, TOP_DOWN, BOLTZMANN, KEEP>(u, d, s, pg, [a, b, c, e, f], carry);
-        let new = Some(Behind { u, d, p: s.p, q, nstar_h2, pg, g });
-        let oldest = if S::LAG >= 2 {
-            let o = behind[0].take();
-            behind[0] = std::mem::replace(&mut behind[1], new);
-            o
-        } else {
-            std::mem::replace(&mut behind[1], new)
-        };
-        if let Some(prev) = oldest {
-            self.next_step::<TOP_DOWN, BOLTZMANN>(prev, carry);
-        }
-    }
-
     /// The pending step of group `g`: back-substitution, local update, output, remainder.
-    /// Returns the new `q` and the next step's `nstar_h2` (stored in `s` only if `KEEP`).
+    /// Returns what the group's next step needs (the new `q`, the pressure and `nstar_h2`,
+    /// stored in the state only if `KEEP`).
     #[inline(always)]
     fn update_group<T: Sample, const TOP_DOWN: bool, const BOLTZMANN: bool, const KEEP: bool>(
         &self,
-        u: &UpdateGroup<S>,
-        d: &DirGroup<S>,
-        s: &mut StateGroup<S>,
-        pg: &PendingGroup<S>,
-        out: [&mut [T]; 5],
+        g: usize,
+        dir: &[DirGroup<S>],
+        groups: &mut [StateGroup<S>],
+        pending: &[PendingGroup<S>],
+        rows: &mut [&mut [T]; 5],
         carry: &mut Carry<S>,
-    ) -> ([S; STATES], S) {
+    ) -> Behind<S> {
+        let (u, d, s, pg) = (&self.update[g], &dir[g], &mut groups[g], &pending[g]);
         let a = S::splat(self.source0).fma(d.zeta, pg.z).mul(d.inv);
         let pn = d.substitute.run::<TOP_DOWN>(&a, carry.p);
         carry.p = Scan::last::<TOP_DOWN>(&pn);
@@ -520,13 +503,15 @@ impl<'a, S: Simd> Pass<'a, S> {
             s.q = x;
         }
         s.p = pn;
-        let [o_xr, o_xb, o_ur, o_v, o_p] = out;
-        x[XI_R].put(o_xr);
-        x[XI_R].add(x[XI_O]).put(o_xb);
-        x[U_R].put(o_ur);
-        x[V].put(o_v);
-        pn.put(o_p);
-        if BOLTZMANN {
+        let w = S::W;
+        let at = g * w..g * w + w;
+        let [o_xr, o_xb, o_ur, o_v, o_p] = rows;
+        x[XI_R].put(&mut o_xr[at.clone()]);
+        x[XI_R].add(x[XI_O]).put(&mut o_xb[at.clone()]);
+        x[U_R].put(&mut o_ur[at.clone()]);
+        x[V].put(&mut o_v[at.clone()]);
+        pn.put(&mut o_p[at]);
+        let nstar_h2 = if BOLTZMANN {
             let now = S::remainder(&u.met, x[XI_R], x[U_R]);
             let (w_now, w_prev) = (S::splat(0.75 * self.h), S::splat(-0.25 * self.h));
             let nstar_h2 = w_now.fma(now, w_prev.mul(s.nl));
@@ -534,16 +519,24 @@ impl<'a, S: Simd> Pass<'a, S> {
             if KEEP {
                 s.nstar_h2 = nstar_h2;
             }
-            (x, nstar_h2)
+            nstar_h2
         } else {
-            (x, S::default())
-        }
+            S::default()
+        };
+        Behind { p: pn, q: x, nstar_h2, g }
     }
 
-    /// The next step's explicit part and elimination of group `g`, whose update is done.
+    /// The next step's explicit part and elimination of group `b.g`, whose update is done.
     #[inline(always)]
-    fn next_step<const TOP_DOWN: bool, const BOLTZMANN: bool>(&self, b: Behind<'_, S>, carry: &mut Carry<S>) {
-        let Behind { u, d, p, q, nstar_h2, pg, g } = b;
+    fn next_step<const TOP_DOWN: bool, const BOLTZMANN: bool>(
+        &self,
+        b: Behind<S>,
+        dir: &[DirGroup<S>],
+        pending: &mut [PendingGroup<S>],
+        carry: &mut Carry<S>,
+    ) {
+        let Behind { p, q, nstar_h2, g } = b;
+        let (u, d, pg) = (&self.update[g], &dir[g], &mut pending[g]);
         let nstar_h2 = if BOLTZMANN { nstar_h2 } else { S::default() };
         let (y, r) = u.explicit(&q, p, nstar_h2, S::splat(0.5 * self.h));
         pg.y = y;
@@ -552,26 +545,17 @@ impl<'a, S: Simd> Pass<'a, S> {
     }
 }
 
-/// One group of a pass: its coefficients, state, pending step and output rows.
-type Item<'a, S, T> = (
-    (((&'a UpdateGroup<S>, &'a DirGroup<S>), &'a mut StateGroup<S>), &'a mut PendingGroup<S>),
-    ((((&'a mut [T], &'a mut [T]), &'a mut [T]), &'a mut [T]), &'a mut [T]),
-);
-
 /// The groups a pass has updated but not yet prepared, oldest first (the first slot is used
 /// only with `S::LAG = 2`).
-type Lag<'a, S> = [Option<Behind<'a, S>>; 2];
+type Lag<S> = [Option<Behind<S>>; 2];
 
 /// A group behind in a pass: updated, its next step not yet prepared.
-struct Behind<'a, S: Simd> {
-    u: &'a UpdateGroup<S>,
-    d: &'a DirGroup<S>,
+struct Behind<S: Simd> {
     /// Its new pressure (Pa), state and extrapolated remainder (held here, not re-read from
     /// the state, which a step inside a block does not store).
     p: S,
     q: [S; STATES],
     nstar_h2: S,
-    pg: &'a mut PendingGroup<S>,
     /// Its index.
     g: usize,
 }
