@@ -102,10 +102,10 @@ pub struct Report {
     pub every_step: Vec<(&'static str, &'static str)>,
 }
 
-const TRAPEZOIDAL_STEP: &str = "one fused sweep over the segments in groups of 8 lanes (f64: one AVX-512 register or two AVX2 halves; f32: one 256-bit register), alternating direction: \
+const TRAPEZOIDAL_STEP: &str = "one fused sweep over the segments in groups of 8 f64 or 16 f32 lanes (one AVX-512 register or two AVX2 halves), alternating direction: \
 back-substitution of this step's pressure solve (log2(lanes)-step parallel scan + one FMA on the chain per group), \
 local update q = y + (h/2) P b p, output of 5 quantities, Boltzmann remainder (exp + divide; in f32 without cancellation, see met::remainder_f32) with AB2; \
-one group (f64) or two (f32) behind: the next step's explicit part y = 2P (v/2) - q in the velocity and potential rows \
+one group behind: the next step's explicit part y = 2P (v/2) - q in the velocity and potential rows \
 (15 FMA; displacements from xi' = u) and its elimination (the other Thomas factorisation)";
 const RK4_STEP: &str = "five fused sweeps over the segments in 8-lane f64 groups, alternating direction: \
 stage 1 derivative at the known pressure; stages 2-4 each substitute their pressure (a parallel-scan \

@@ -3,9 +3,10 @@
 //! SIMD instruction. Vectors of segment values are padded to a multiple of `W` with zeros.
 //!
 //! [`Simd`] abstracts the group over its number type: eight f64 ([`Lane`], the model's own
-//! precision: one 512-bit register with AVX-512, two 256-bit halves with AVX2) or eight f32
-//! ([`Lane32`], the opt-in single-precision kernel: one 256-bit register). The width is the
-//! same on every CPU, so the results do not depend on the instruction set.
+//! precision: one 512-bit register with AVX-512, two 256-bit halves with AVX2) or sixteen f32
+//! ([`Lane32`], the opt-in single-precision kernel: likewise one 512-bit register or two
+//! 256-bit halves). The width is the same on every CPU, so the results do not depend on the
+//! instruction set.
 
 use super::micromechanics::{Local, STATES, U_O, U_R, V, XI_O, XI_R};
 
@@ -57,8 +58,11 @@ pub(crate) fn fma(a: &Lane, b: &Lane, c: &Lane) -> Lane {
     array!(W, |l| a[l].mul_add(b[l], c[l]))
 }
 
-/// Eight f32 segment values: the group of the single-precision kernel.
-pub(crate) type Lane32 = [f32; 8];
+/// Sixteen f32 segment values: the group of the single-precision kernel. Measured with the
+/// fused pass that visits groups by index (docs/active-model.md, "Sixteen f32 lanes"): on a
+/// Zen 5 core with AVX-512 the Boltzmann step is about 1.25× faster than with eight lanes
+/// in a 256-bit register; with AVX2 (two halves) it is as fast as eight.
+pub(crate) type Lane32 = [f32; 16];
 
 /// A group of segment values in one SIMD register, as the trapezoidal kernel needs it. Every
 /// method is a few lane-by-lane operations that compile to single instructions inside the
@@ -74,8 +78,9 @@ pub(crate) trait Simd: Copy + Default + PartialEq + std::fmt::Debug + Send + Syn
     /// How many groups the trapezoidal kernel's next-step part (explicit part, Boltzmann
     /// extrapolation, elimination) runs behind the update, 1 or 2: the deeper pipeline hides
     /// more of the Boltzmann's latency but holds more groups in registers. Measured with
-    /// `corti bench active` on a Zen 3 core (ns per step, alternating runs): f32 is 5–15 %
-    /// faster with 2, f64 5–10 % slower (its groups are twice the size).
+    /// `corti bench active` (ns per step, alternating runs): with eight f64 lanes 2 is 5–10 %
+    /// slower (Zen 3) and 15–20 % (Zen 5); with sixteen f32 lanes on Zen 5 about 15 %
+    /// slower. Both kernels use 1.
     const LAG: usize;
     /// State values below this magnitude are flushed to zero every
     /// [`FLUSH_INTERVAL_STEPS`](super::FLUSH_INTERVAL_STEPS) steps.
@@ -224,19 +229,19 @@ pub(crate) struct MetGroup32 {
 }
 
 impl Simd for Lane32 {
-    const W: usize = 8;
-    const LOG2_W: usize = 3;
+    const W: usize = 16;
+    const LOG2_W: usize = 4;
     const TINY: f64 = 1e-30;
-    const LAG: usize = 2;
+    const LAG: usize = 1;
     const FLUSH: f64 = super::FLUSH_BELOW_F32 as f64;
     type Met = MetGroup32;
-    type Steps = [Self; 3];
-    type Wide = [f64; 8];
-    simd_ops!(f32, 8);
+    type Steps = [Self; 4];
+    type Wide = [f64; 16];
+    simd_ops!(f32, 16);
     fn mets(locals: &[Local]) -> Vec<MetGroup32> {
         let mut out = vec![MetGroup32::default(); groups_of::<Self>(locals.len())];
         for (i, l) in locals.iter().enumerate() {
-            let (g, k) = (&mut out[i / 8], i % 8);
+            let (g, k) = (&mut out[i / Self::W], i % Self::W);
             let b = &l.boltzmann;
             g.a1[k] = (l.alpha_d * b.inv_is) as f32;
             g.a2[k] = (l.alpha_v * b.inv_is) as f32;
@@ -248,7 +253,7 @@ impl Simd for Lane32 {
     }
     #[inline(always)]
     fn remainder(met: &MetGroup32, xi_r: Self, u_r: Self) -> Self {
-        array!(8, |l| {
+        array!(16, |l| {
             let d = met.a1[l].mul_add(xi_r[l], met.a2[l] * u_r[l]);
             met.g2[l] * super::met::remainder_f32(d, met.p0[l], met.half_minus_p0[l])
         })

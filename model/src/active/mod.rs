@@ -55,7 +55,7 @@ use pressure::Tridiagonal;
 use segments::Segments;
 
 /// The instruction set the kernels are dispatched to on this CPU (chosen at run time):
-/// `avx512` (x86-64-v4: a group of eight f64 segments is one 512-bit register), `avx2+fma`
+/// `avx512` (x86-64-v4: a group of eight f64 or sixteen f32 segments is one 512-bit register), `avx2+fma`
 /// (x86-64-v3: two 256-bit halves), or `portable` (the compiler's code for the build
 /// target; on x86-64 without AVX2 and FMA every `mul_add` is a correctly rounded software
 /// call). The results are the same in each: the groups have the same width everywhere.
@@ -432,8 +432,8 @@ impl Single {
     /// Copies the f64 state into the f32 groups (rounding).
     fn load(&mut self, st: &State) {
         for (i, g) in self.groups.iter_mut().enumerate() {
-            for l in 0..8 {
-                let seg = 8 * i + l;
+            for l in 0..<lanes::Lane32 as lanes::Simd>::W {
+                let seg = <lanes::Lane32 as lanes::Simd>::W * i + l;
                 let Some(src) = st.groups.get(seg / lanes::W) else { continue };
                 let k = seg % lanes::W;
                 for c in 0..micromechanics::STATES {
@@ -449,8 +449,8 @@ impl Single {
     /// Copies the f32 groups into the f64 state (exactly).
     fn store(&self, st: &mut State) {
         for (i, g) in self.groups.iter().enumerate() {
-            for l in 0..8 {
-                let seg = 8 * i + l;
+            for l in 0..<lanes::Lane32 as lanes::Simd>::W {
+                let seg = <lanes::Lane32 as lanes::Simd>::W * i + l;
                 let Some(dst) = st.groups.get_mut(seg / lanes::W) else { continue };
                 let k = seg % lanes::W;
                 for c in 0..micromechanics::STATES {

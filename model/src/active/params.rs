@@ -180,7 +180,7 @@ pub enum Precision {
     #[default]
     F64,
     /// The opt-in single-precision kernel: state, coefficients and pressure solve in f32,
-    /// eight segments a 256-bit group, the Boltzmann remainder in a form without the
+    /// sixteen segments a group (one AVX-512 register, or two AVX2 halves), the Boltzmann remainder in a form without the
     /// cancellation of its large terms (`met::remainder_f32`). Trapezoidal integrator only.
     /// It matches the f64 model within 0.5 % in amplitude and 0.02 mm in place from 0 to
     /// 100 dB SPL (the model tests check this).

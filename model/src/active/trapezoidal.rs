@@ -21,7 +21,7 @@
 //! that the CPU overlaps with the vector work of the segments.
 //!
 //! The kernel is generic over its lane group ([`Simd`]): eight f64 (the model's precision) or
-//! eight f32 (the opt-in single-precision kernel: state, coefficients and both recurrences in
+//! sixteen f32 (the opt-in single-precision kernel: state, coefficients and both recurrences in
 //! f32, the Boltzmann remainder in a cancellation-free form). `y` is formed in increment form,
 //! `y = v/2 + [(v/2 - q) + (2P - 2I) v/2]`, so that rounding the coefficients (to f32 in
 //! the single kernel) perturbs the step's change, not the state it is added to.
@@ -136,8 +136,8 @@ pub(crate) struct Clock {
     pub flow_prev: f64,
 }
 
-/// The trapezoidal kernel with groups of `S`: `[f64; 4]` (the model's precision) or
-/// `[f32; 8]` (the opt-in single-precision kernel).
+/// The trapezoidal kernel with groups of `S`: `[f64; 8]` (the model's precision) or
+/// `[f32; 16]` (the opt-in single-precision kernel).
 pub(crate) struct Trapezoidal<S: Simd> {
     update: Vec<UpdateGroup<S>>,
     /// Thomas data of the base → apex and the apex → base passes.
@@ -364,7 +364,7 @@ impl ApexTerm {
     #[inline(always)]
     pub(super) fn add<S: Simd>(&self, g: usize, r: S) -> S {
         if g == self.group && self.value != 0.0 {
-            let mut e = [0.0; 8];
+            let mut e = [0.0; 16]; // the widest group
             e[self.lane] = self.value;
             r.add(S::from_f64s(&e[..S::W]))
         } else {
@@ -463,10 +463,10 @@ impl<S: Simd> Pass<'_, S> {
             let new = self.update_group::<T, TOP_DOWN, BOLTZMANN, KEEP>(g, dir, groups, pending, &mut rows, &mut carry);
             let oldest = if S::LAG >= 2 {
                 let o = behind[0].take();
-                behind[0] = std::mem::replace(&mut behind[1], Some(new));
+                behind[0] = behind[1].replace(new);
                 o
             } else {
-                std::mem::replace(&mut behind[1], Some(new))
+                behind[1].replace(new)
             };
             if let Some(prev) = oldest {
                 self.next_step::<TOP_DOWN, BOLTZMANN>(prev, dir, pending, &mut carry);
