@@ -85,8 +85,9 @@ impl Frames<f32> {
 impl<T: Sample> Frames<T> {
     /// A buffer for up to `capacity` steps of a `segments`-segment model.
     pub fn with_capacity(segments: usize, capacity: usize) -> Self {
-        // Whole groups of either kernel's lane count (8 f64 or 8 f32).
-        let stride = segments.div_ceil(8) * 8;
+        // Whole groups of either kernel's lane count (8 f64 or 16 f32): a multiple of both.
+        let widest = super::lanes::W.max(<super::lanes::Lane32 as super::lanes::Simd>::W);
+        let stride = segments.div_ceil(widest) * widest;
         Self {
             segments,
             stride,

@@ -110,6 +110,24 @@ fn two_threads_split_any_segment_count() {
     assert!(matches!(e, ModelError::TooFewSegmentsToSplit { segments: 8 }), "{e}");
 }
 
+/// The single-precision kernel (groups of sixteen f32) on one thread and on two, for segment
+/// counts that are not multiples of its group or of the f64 kernel's (eight): every segment
+/// is stepped and written, within the f32 kernel's bound of 0.5 % of the f64 model's peak.
+#[test]
+fn single_precision_steps_every_segment_count() {
+    let input = render(Stimulus::tone(2000.0, 50.0, 0.02), 0.02);
+    for n in [40, 600, 705, 1000] {
+        let mut reference = CochleaConfig::default();
+        reference.params.segments = n;
+        let expected = frames(&reference, &input, 97);
+        let single = CochleaConfig { precision: Precision::F32, ..reference };
+        for config in [single.clone(), two(single)] {
+            let d = differences(&expected, &frames(&config, &input, 97));
+            assert!(d[0] < 5e-3 && d[1] < 5e-3, "{n} segments, {:?}: {}", config.threads, show(&d));
+        }
+    }
+}
+
 /// The single-precision kernel on two threads against the f64 model, with the bound the
 /// one-thread f32 kernel is held to: 0.5 % of the peak in RL and BM displacement, here at
 /// every step (the other outputs are printed).
