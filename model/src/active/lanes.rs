@@ -75,13 +75,6 @@ pub(crate) trait Simd: Copy + Default + PartialEq + std::fmt::Debug + Send + Syn
     /// Magnitudes below this are stored as zero (they would be subnormal, which is slow, or
     /// are negligible against every value they meet).
     const TINY: f64;
-    /// How many groups the trapezoidal kernel's next-step part (explicit part, Boltzmann
-    /// extrapolation, elimination) runs behind the update, 1 or 2: the deeper pipeline hides
-    /// more of the Boltzmann's latency but holds more groups in registers. Measured with
-    /// `corti bench active` (ns per step, alternating runs): with eight f64 lanes 2 is 5–10 %
-    /// slower (Zen 3) and 15–20 % (Zen 5); with sixteen f32 lanes on Zen 5 about 15 %
-    /// slower. Both kernels use 1.
-    const LAG: usize;
     /// State values below this magnitude are flushed to zero every
     /// [`FLUSH_INTERVAL_STEPS`](super::FLUSH_INTERVAL_STEPS) steps.
     const FLUSH: f64;
@@ -198,7 +191,6 @@ impl Simd for Lane {
     const W: usize = 8;
     const LOG2_W: usize = 3;
     const TINY: f64 = 1e-280;
-    const LAG: usize = 1;
     const FLUSH: f64 = super::FLUSH_BELOW;
     type Met = MetGroup;
     type Steps = [Self; 3];
@@ -232,7 +224,6 @@ impl Simd for Lane32 {
     const W: usize = 16;
     const LOG2_W: usize = 4;
     const TINY: f64 = 1e-30;
-    const LAG: usize = 1;
     const FLUSH: f64 = super::FLUSH_BELOW_F32 as f64;
     type Met = MetGroup32;
     type Steps = [Self; 4];

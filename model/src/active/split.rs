@@ -41,9 +41,9 @@ use faer::traits::pulp::Arch;
 
 use super::frames::{Frames, Sample};
 use super::lanes::{self, groups_of, Simd, StateGroup};
-use super::micromechanics::{Local, STATES, U_R, V, XI_O, XI_R};
+use super::micromechanics::{Local, STATES, U_R, XI_R};
 use super::pressure::{chains, DirGroup, Scan, Tridiagonal};
-use super::trapezoidal::{update_groups, Apex, ApexTerm, PendingGroup, UpdateGroup};
+use super::trapezoidal::{put_outputs, update_groups, Apex, ApexTerm, PendingGroup, UpdateGroup};
 use super::{ModelError, State, DIVERGED_PRESSURE_PA, FLUSH_INTERVAL_STEPS};
 
 /// Spins on a mailbox before yielding the core (the other thread may share it), where the
@@ -132,7 +132,7 @@ impl<S: Simd> Half<S> {
         let mut p_carry = p_in;
         let mut abs_sum = S::default();
         let mut flow = S::Wide::default();
-        let [o_xr, o_xb, o_ur, o_v, o_p] = out;
+        let mut out = out;
         let n = self.update.len();
         for j in 0..n {
             let g = if TOP_DOWN { j } else { n - 1 - j };
@@ -145,11 +145,7 @@ impl<S: Simd> Half<S> {
             let x = u.implicit(&pg.y, pn, h2);
             flow = x[U_R].accumulate(u.flow, flow);
             s.p = pn;
-            x[XI_R].put(&mut o_xr[rows.clone()]);
-            x[XI_R].add(x[XI_O]).put(&mut o_xb[rows.clone()]);
-            x[U_R].put(&mut o_ur[rows.clone()]);
-            x[V].put(&mut o_v[rows.clone()]);
-            pn.put(&mut o_p[rows]);
+            put_outputs(&x, pn, &mut out, rows);
             let nstar_h2 = if BOLTZMANN {
                 let now = S::remainder(&u.met, x[XI_R], x[U_R]);
                 let nstar_h2 = w_now.fma(now, w_prev.mul(s.nl));

@@ -412,6 +412,23 @@ fn prepare<S: Simd, const TOP_DOWN: bool>(
     }
 }
 
+/// Writes a group's five outputs (RL displacement, BM displacement `xi_r + xi_o`, RL velocity,
+/// OHC potential, pressure) from its new state `x` and pressure `p` into `rows[..][at]`.
+#[inline(always)]
+pub(super) fn put_outputs<S: Simd, T: Sample>(
+    x: &[S; STATES],
+    p: S,
+    rows: &mut [&mut [T]; 5],
+    at: std::ops::Range<usize>,
+) {
+    let [o_xr, o_xb, o_ur, o_v, o_p] = rows;
+    x[XI_R].put(&mut o_xr[at.clone()]);
+    x[XI_R].add(x[XI_O]).put(&mut o_xb[at.clone()]);
+    x[U_R].put(&mut o_ur[at.clone()]);
+    x[V].put(&mut o_v[at.clone()]);
+    p.put(&mut o_p[at]);
+}
+
 /// One fused pass: finish the pending step and prepare the next.
 struct Pass<'a, S: Simd> {
     update: &'a [UpdateGroup<S>],
@@ -435,9 +452,11 @@ struct Carry<S: Simd> {
 impl<S: Simd> Pass<'_, S> {
     /// `TOP_DOWN`: base → apex; otherwise apex → base.
     ///
-    /// The next step's explicit part of a group runs `S::LAG` groups behind its update
-    /// (software pipelining): the Boltzmann remainder's latency then overlaps with the next
-    /// groups' updates instead of holding up the elimination chain.
+    /// The next step's explicit part of a group runs one group behind its update (software
+    /// pipelining): the Boltzmann remainder's latency then overlaps with the next group's
+    /// update instead of holding up the elimination chain. Two groups behind was slower for
+    /// both kernels (`corti bench active`, alternating runs: eight f64 lanes 5–10 % on Zen 3
+    /// and 15–20 % on Zen 5; sixteen f32 lanes about 15 % on Zen 5).
     /// `KEEP`: store the whole new state in `groups`, not only `p` and `nl`.
     ///
     /// The groups are visited by index, every array indexed by the same `g`: one index
@@ -457,22 +476,16 @@ impl<S: Simd> Pass<'_, S> {
         let mut rows =
             [&mut o_xr[..n * w], &mut o_xb[..n * w], &mut o_ur[..n * w], &mut o_v[..n * w], &mut o_p[..n * w]];
         let mut carry = Carry { p: 0.0, z: 0.0, abs_sum: S::default(), flow: S::Wide::default() };
-        let mut behind: Lag<S> = [None, None];
+        // The group updated but not yet prepared.
+        let mut behind: Option<Behind<S>> = None;
         for j in 0..n {
             let g = if TOP_DOWN { j } else { n - 1 - j };
             let new = self.update_group::<T, TOP_DOWN, BOLTZMANN, KEEP>(g, dir, groups, pending, &mut rows, &mut carry);
-            let oldest = if S::LAG >= 2 {
-                let o = behind[0].take();
-                behind[0] = behind[1].replace(new);
-                o
-            } else {
-                behind[1].replace(new)
-            };
-            if let Some(prev) = oldest {
+            if let Some(prev) = behind.replace(new) {
                 self.next_step::<TOP_DOWN, BOLTZMANN>(prev, dir, pending, &mut carry);
             }
         }
-        for prev in behind.into_iter().flatten() {
+        if let Some(prev) = behind {
             self.next_step::<TOP_DOWN, BOLTZMANN>(prev, dir, pending, &mut carry);
         }
         // A sum of magnitudes: NaN and infinity stick, and any |p| beyond the bound shows.
@@ -503,14 +516,7 @@ impl<S: Simd> Pass<'_, S> {
             s.q = x;
         }
         s.p = pn;
-        let w = S::W;
-        let at = g * w..g * w + w;
-        let [o_xr, o_xb, o_ur, o_v, o_p] = rows;
-        x[XI_R].put(&mut o_xr[at.clone()]);
-        x[XI_R].add(x[XI_O]).put(&mut o_xb[at.clone()]);
-        x[U_R].put(&mut o_ur[at.clone()]);
-        x[V].put(&mut o_v[at.clone()]);
-        pn.put(&mut o_p[at]);
+        put_outputs(&x, pn, rows, g * S::W..(g + 1) * S::W);
         let nstar_h2 = if BOLTZMANN {
             let now = S::remainder(&u.met, x[XI_R], x[U_R]);
             let (w_now, w_prev) = (S::splat(0.75 * self.h), S::splat(-0.25 * self.h));
@@ -544,10 +550,6 @@ impl<S: Simd> Pass<'_, S> {
         carry.z = Scan::last::<TOP_DOWN>(&pg.z);
     }
 }
-
-/// The groups a pass has updated but not yet prepared, oldest first (the first slot is used
-/// only with `S::LAG = 2`).
-type Lag<S> = [Option<Behind<S>>; 2];
 
 /// A group behind in a pass: updated, its next step not yet prepared.
 struct Behind<S: Simd> {
